@@ -437,10 +437,10 @@ fn sheared_monolayer(n: usize, c: f64, seed: u64) -> anyhow::Result<crate::syste
 /// Times full FTS resistance solves with lubrication (fast, and dense where N allows) on random
 /// monolayers in shear, and prints a table (Markdown) of time, iterations, memory and error.
 pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
-    use crate::solver::saddle::SaddlePreconditioning;
+    use crate::solver::schur::Preconditioning;
     let lub = LubricationParameters::default();
     let mut out = String::from(
-        "| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | Krylov (s) | iterations | one M∞ apply (s) | peak RSS (MB) | dense (s) | error vs dense |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error vs dense |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     let mut points = Vec::new();
     for &n in &o.sizes {
@@ -466,12 +466,14 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             ("—".into(), "—".into())
         };
         out.push_str(&format!(
-            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {} | {:.4} | {:.0} | {td} | {err} |\n",
+            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} | {:.2} | {:.0} | {td} | {err} |\n",
             rep.far_field_setup,
             rep.near_field_setup,
-            rep.krylov_seconds,
-            rep.saddle.krylov.iterations,
-            rep.apply_seconds,
+            rep.factorisation_seconds,
+            rep.iteration_seconds,
+            rep.krylov.iterations,
+            1e3 * rep.apply_seconds,
+            1e3 * rep.apply_fft_seconds,
             peak_rss_mb()
         ));
     }
@@ -498,15 +500,15 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             s.len()
         ));
         for (name, p) in [
-            ("sparse Cholesky", SaddlePreconditioning::SparseCholesky),
-            ("block Jacobi", SaddlePreconditioning::BlockJacobi),
-            ("none", SaddlePreconditioning::None),
+            ("sparse Cholesky", Preconditioning::SparseCholesky),
+            ("block Jacobi", Preconditioning::BlockJacobi),
+            ("none", Preconditioning::None),
         ] {
             let solver = FastSolver::new(o.tolerance)?.with_lubrication(lub).with_preconditioning(p);
             match solver.solve_with_report(&s) {
                 Ok((_, rep)) => out.push_str(&format!(
                     "| {name} | {} | yes | {:.2} |\n",
-                    rep.saddle.krylov.iterations, rep.krylov_seconds
+                    rep.krylov.iterations, rep.krylov_seconds
                 )),
                 Err(e) => out.push_str(&format!("| {name} | — | no: {e} | — |\n")),
             }

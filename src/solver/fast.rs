@@ -9,8 +9,9 @@
 //! at area fraction 0.4 with lubrication), so the far field is built for `tol/10` and MINRES is
 //! run to `tol/100`.
 
-use super::krylov::{KrylovOptions, LinearOperator};
-use super::saddle::{solve_saddle_point, SaddleOptions, SaddlePreconditioning, SaddleReport};
+use super::force_form::{solve_force_form, ForceFormOptions};
+use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
+use super::schur::{Preconditioning, SchurSolver};
 use super::{physical_solution, reduced_loads, HydrodynamicSolver, Solution};
 use crate::error::{InputError, SolveError};
 use crate::farfield::fast::{FastFarField, FastParameters};
@@ -18,6 +19,15 @@ use crate::farfield::Domain;
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
 use crate::system::{HydrodynamicLevel, Suspension};
 use std::time::Instant;
+
+/// The far field is built for `FAR_FIELD_SHARE · tol` and GMRES run to `KRYLOV_SHARE · tol`.
+/// Measured against dense SD with lubrication (N = 100 and 250, c = 0.4, shear,
+/// `monolayer-sd bench`): the velocity error is about the GMRES tolerance plus the far-field
+/// tolerance (no amplification by the near field in the force form); with both shares at 1/3
+/// the error is 0.2–0.5 `tol` over `tol` = 1e-2 … 1e-6.
+const FAR_FIELD_SHARE: f64 = 1.0 / 3.0;
+/// See [`FAR_FIELD_SHARE`].
+const KRYLOV_SHARE: f64 = 1.0 / 3.0;
 
 /// Adapter: the fast far field as a Krylov operator (`6N`, reduced units).
 struct FarFieldOperator<'a>(&'a FastFarField);
@@ -36,7 +46,7 @@ impl LinearOperator for FarFieldOperator<'_> {
 pub struct FastSolver {
     tolerance: f64,
     lubrication: Option<LubricationParameters>,
-    preconditioning: SaddlePreconditioning,
+    preconditioning: Preconditioning,
 }
 
 /// Where the time of one fast solve went, and how the Krylov solve went.
@@ -46,12 +56,20 @@ pub struct FastReport {
     pub far_field_setup: f64,
     /// Building the lubrication matrix (s).
     pub near_field_setup: f64,
-    /// The preconditioned Krylov solve (s).
+    /// The whole preconditioned Krylov solve, factorisation included (s).
     pub krylov_seconds: f64,
-    /// Iterations, residual, preconditioner used.
-    pub saddle: SaddleReport,
-    /// Mean time of one far-field application (s), from the solver's last apply.
+    /// Assembling and factorising the near-field Schur block `S` (s).
+    pub factorisation_seconds: f64,
+    /// The GMRES iterations alone (s).
+    pub iteration_seconds: f64,
+    /// GMRES iterations and residuals.
+    pub krylov: KrylovReport,
+    /// How the near-field Schur block of the preconditioner was solved.
+    pub schur: SchurSolver,
+    /// Time of one far-field application (s), the solver's last apply.
     pub apply_seconds: f64,
+    /// Of which the FFTs of the wave-space part (s).
+    pub apply_fft_seconds: f64,
 }
 
 impl FastSolver {
@@ -60,11 +78,11 @@ impl FastSolver {
         if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
             return Err(InputError::new("hydrodynamics.tolerance", format!("must lie in (0, 1), got {tolerance}")));
         }
-        Ok(Self { tolerance, lubrication: None, preconditioning: SaddlePreconditioning::SparseCholesky })
+        Ok(Self { tolerance, lubrication: None, preconditioning: Preconditioning::SparseCholesky })
     }
 
     /// Chooses the saddle-point preconditioner (default sparse Cholesky of the Schur block).
-    pub fn with_preconditioning(mut self, p: SaddlePreconditioning) -> Self {
+    pub fn with_preconditioning(mut self, p: Preconditioning) -> Self {
         self.preconditioning = p;
         self
     }
@@ -105,27 +123,27 @@ impl FastSolver {
         let a = s.radius();
         let pos: Vec<[f64; 2]> = s.positions().iter().map(|p| [p[0] / a, p[1] / a]).collect();
         let t0 = Instant::now();
-        let ff = FastFarField::new(&pos, &lattice, FastParameters::from_tolerance(0.1 * self.tolerance));
+        let ff = FastFarField::new(&pos, &lattice, FastParameters::from_tolerance(FAR_FIELD_SHARE * self.tolerance));
         let far_field_setup = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         let r_nf = match &self.lubrication {
-            Some(p) => Some(LubricationMatrix::new(&pos, &Domain::Periodic(lattice), p)?.to_sparse()),
+            Some(p) => Some(LubricationMatrix::new(&pos, &Domain::Periodic(lattice), p)?),
             None => None,
         };
         let near_field_setup = t0.elapsed().as_secs_f64();
-        let options = SaddleOptions {
-            krylov: KrylovOptions { tol: 0.01 * self.tolerance, ..SaddleOptions::default().krylov },
+        let options = ForceFormOptions {
+            krylov: KrylovOptions { tol: KRYLOV_SHARE * self.tolerance, ..ForceFormOptions::default().krylov },
             preconditioning: self.preconditioning,
-            ..SaddleOptions::default()
+            ..ForceFormOptions::default()
         };
         let t0 = Instant::now();
         let e = s.flow().strain_rate().components();
-        let sol = solve_saddle_point(&FarFieldOperator(&ff), r_nf.as_ref(), &reduced_loads(s), e, &options)?;
+        let sol = solve_force_form(&FarFieldOperator(&ff), r_nf.as_ref(), &reduced_loads(s), e, None, &options)?;
         let krylov_seconds = t0.elapsed().as_secs_f64();
-        if !sol.report.krylov.converged {
+        if !sol.krylov.converged {
             return Err(SolveError::NotConverged(format!(
-                "MINRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
-                sol.report.krylov.iterations, sol.report.krylov.relative_residual, options.krylov.tol
+                "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
+                sol.krylov.iterations, sol.krylov.relative_residual, options.krylov.tol
             )));
         }
         let report = FastReport {
@@ -133,7 +151,11 @@ impl FastSolver {
             near_field_setup,
             krylov_seconds,
             apply_seconds: ff.last_timing().total,
-            saddle: sol.report.clone(),
+            apply_fft_seconds: ff.last_timing().mesh.fft,
+            factorisation_seconds: sol.factorisation_seconds,
+            iteration_seconds: sol.iteration_seconds,
+            krylov: sol.krylov.clone(),
+            schur: sol.schur.clone(),
         };
         Ok((physical_solution(s, &sol.velocities, Some(&sol.stresslets_on_fluid))?, report))
     }

@@ -7,8 +7,10 @@
 
 pub mod dense;
 pub mod fast;
+pub mod force_form;
 pub mod krylov;
 pub mod saddle;
+pub mod schur;
 
 use crate::error::SolveError;
 use crate::sector::InPlaneTensor;

@@ -55,12 +55,11 @@
 use super::krylov::{
     gmres, minres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator, Preconditioner,
 };
+pub use super::schur::{Preconditioning, SchurSolver};
+use super::schur::NearFieldSchur;
 use crate::error::{InputError, SolveError};
 use crate::sector::{DOF, RIGID_DOF};
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::{SparseColMat, Triplet};
-use faer::{ColMut, Side};
+use faer::sparse::SparseColMat;
 use std::collections::HashMap;
 
 /// Which Krylov method solves the saddle-point system.
@@ -72,24 +71,13 @@ pub enum SaddleMethod {
     Gmres,
 }
 
-/// Which preconditioner to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SaddlePreconditioning {
-    /// None (identity).
-    None,
-    /// `diag(D, S)` with `S` replaced by its 3×3 diagonal blocks.
-    BlockJacobi,
-    /// `diag(D, S)` with `S` by sparse Cholesky (falls back to block Jacobi on failure).
-    SparseCholesky,
-}
-
 /// Options of [`solve_saddle_point`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SaddleOptions {
     /// Krylov method.
     pub method: SaddleMethod,
     /// Preconditioner.
-    pub preconditioning: SaddlePreconditioning,
+    pub preconditioning: Preconditioning,
     /// Tolerance (on the relative residual of the whole saddle system), iteration limit, restart.
     pub krylov: KrylovOptions,
     /// Diagonal of the self block of `M∞` used by the preconditioner (reduced units), in the
@@ -105,29 +93,11 @@ impl Default for SaddleOptions {
         let s = 3.0 / (20.0 * pi);
         Self {
             method: SaddleMethod::Minres,
-            preconditioning: SaddlePreconditioning::SparseCholesky,
+            preconditioning: Preconditioning::SparseCholesky,
             krylov: KrylovOptions { tol: 1e-10, max_iterations: 5000, restart: 100 },
             self_mobility: [t, t, 1.0 / (8.0 * pi), s, s, s],
         }
     }
-}
-
-/// How the Schur-complement block of the preconditioner was applied.
-#[derive(Clone, Debug, PartialEq)]
-pub enum SchurSolver {
-    /// No preconditioner.
-    Identity,
-    /// Sparse Cholesky of `S` (`nnz` stored entries of `S`, both triangles).
-    SparseCholesky {
-        /// Stored entries of `S`.
-        nnz: usize,
-    },
-    /// 3×3 diagonal blocks of `S`; `fallback_reason` is set when sparse Cholesky was asked for
-    /// and failed.
-    BlockJacobi {
-        /// Why the sparse Cholesky was not used, if it was requested.
-        fallback_reason: Option<String>,
-    },
 }
 
 /// What [`solve_saddle_point`] did.
@@ -310,66 +280,19 @@ fn check_near_field(r: &SparseColMat<usize, f64>, dim: usize) -> Result<(), Solv
     Ok(())
 }
 
-enum SchurBlock {
-    Identity,
-    Cholesky(Llt<usize, f64>),
-    BlockJacobi(Vec<[[f64; 3]; 3]>),
-}
-
 /// The block-diagonal SPD preconditioner `diag(D, S)⁻¹` of the saddle-point system (module
 /// documentation).
 pub struct SaddlePreconditioner {
     inv_self: Vec<f64>,
-    schur: SchurBlock,
+    schur: Option<NearFieldSchur>,
     n: usize,
-}
-
-#[allow(clippy::needless_range_loop)] // index arithmetic of a 3×3 Cholesky reads best as loops
-fn invert_spd3(a: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
-    // Cholesky of a 3×3 SPD matrix, then the inverse column by column
-    let mut l = [[0.0; 3]; 3];
-    for i in 0..3 {
-        for j in 0..=i {
-            let mut s = a[i][j];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            if i == j {
-                if !(s > 0.0 && s.is_finite()) {
-                    return None;
-                }
-                l[i][i] = s.sqrt();
-            } else {
-                l[i][j] = s / l[j][j];
-            }
-        }
-    }
-    let mut inv = [[0.0; 3]; 3];
-    for c in 0..3 {
-        let mut y = [0.0; 3];
-        for i in 0..3 {
-            let mut s = if i == c { 1.0 } else { 0.0 };
-            for k in 0..i {
-                s -= l[i][k] * y[k];
-            }
-            y[i] = s / l[i][i];
-        }
-        for i in (0..3).rev() {
-            let mut s = y[i];
-            for k in i + 1..3 {
-                s -= l[k][i] * inv[k][c];
-            }
-            inv[i][c] = s / l[i][i];
-        }
-    }
-    Some(inv)
 }
 
 impl SaddlePreconditioner {
     /// Builds the preconditioner for `system`; returns it and which Schur solver it uses.
     pub fn new(
         system: &SaddlePointSystem<'_>,
-        kind: SaddlePreconditioning,
+        kind: Preconditioning,
         self_mobility: &[f64; DOF],
     ) -> Result<(Self, SchurSolver), SolveError> {
         let (n, d) = (system.n, system.dof);
@@ -381,57 +304,18 @@ impl SaddlePreconditioner {
             .into());
         }
         let inv_self: Vec<f64> = (0..d * n).map(|i| 1.0 / self_mobility[i % d]).collect();
-        if kind == SaddlePreconditioning::None {
-            return Ok((Self { inv_self, schur: SchurBlock::Identity, n }, SchurSolver::Identity));
+        if kind == Preconditioning::None {
+            return Ok((Self { inv_self, schur: None, n }, SchurSolver::Identity));
         }
-        // S = R_rr + diag(1/D_rigid), as triplets on the 3N rigid unknowns
-        let mut trip: Vec<Triplet<usize, usize, f64>> =
-            (0..RIGID_DOF * n).map(|i| Triplet::new(i, i, 1.0 / self_mobility[i % RIGID_DOF])).collect();
-        if let Some(r) = system.r_nf {
-            for t in r.triplet_iter() {
-                let (pi, qi, pj, qj) = (t.row / d, t.row % d, t.col / d, t.col % d);
-                if qi < RIGID_DOF && qj < RIGID_DOF {
-                    trip.push(Triplet::new(RIGID_DOF * pi + qi, RIGID_DOF * pj + qj, *t.val));
-                }
-            }
-        }
-        let block_jacobi = |reason: Option<String>| {
-            let mut blocks = vec![[[0.0; 3]; 3]; n];
-            for t in &trip {
-                let (pi, pj) = (t.row / RIGID_DOF, t.col / RIGID_DOF);
-                if pi == pj {
-                    blocks[pi][t.row % RIGID_DOF][t.col % RIGID_DOF] += t.val;
-                }
-            }
-            let inv: Vec<[[f64; 3]; 3]> = blocks
-                .iter()
-                .map(|b| {
-                    invert_spd3(b).unwrap_or_else(|| {
-                        let mut d = [[0.0; 3]; 3];
-                        for (q, row) in d.iter_mut().enumerate() {
-                            row[q] = self_mobility[q];
-                        }
-                        d
-                    })
-                })
-                .collect();
-            (SchurBlock::BlockJacobi(inv), SchurSolver::BlockJacobi { fallback_reason: reason })
-        };
-        let (schur, used) = if kind == SaddlePreconditioning::BlockJacobi {
-            block_jacobi(None)
-        } else {
-            match SparseColMat::<usize, f64>::try_new_from_triplets(RIGID_DOF * n, RIGID_DOF * n, &trip) {
-                Err(e) => block_jacobi(Some(format!("assembling S failed: {e:?}"))),
-                Ok(s) => match s.sp_cholesky(Side::Lower) {
-                    Ok(llt) => {
-                        let nnz = s.compute_nnz();
-                        (SchurBlock::Cholesky(llt), SchurSolver::SparseCholesky { nnz })
-                    }
-                    Err(e) => block_jacobi(Some(format!("sparse Cholesky of S failed: {e}"))),
-                },
-            }
-        };
-        Ok((Self { inv_self, schur, n }, used))
+        // R_rr as entries on the 3N rigid unknowns
+        let r_rr = system.r_nf.into_iter().flat_map(|r| r.triplet_iter()).filter_map(|t| {
+            let (pi, qi, pj, qj) = (t.row / d, t.row % d, t.col / d, t.col % d);
+            (qi < RIGID_DOF && qj < RIGID_DOF).then(|| (RIGID_DOF * pi + qi, RIGID_DOF * pj + qj, *t.val))
+        });
+        let self_rigid = [self_mobility[0], self_mobility[1], self_mobility[2]];
+        let (schur, used) =
+            NearFieldSchur::new(n, r_rr, &self_rigid, kind == Preconditioning::SparseCholesky);
+        Ok((Self { inv_self, schur: Some(schur), n }, used))
     }
 }
 
@@ -445,19 +329,9 @@ impl Preconditioner for SaddlePreconditioner {
         let (rl, rv) = r.split_at(m);
         let (zl, zv) = z.split_at_mut(m);
         zl.iter_mut().zip(rl).zip(&self.inv_self).for_each(|((z, r), d)| *z = r * d);
-        match &self.schur {
-            SchurBlock::Identity => zv.copy_from_slice(rv),
-            SchurBlock::Cholesky(llt) => {
-                zv.copy_from_slice(rv);
-                llt.solve_in_place(ColMut::from_slice_mut(zv).as_mat_mut());
-            }
-            SchurBlock::BlockJacobi(inv) => {
-                for (p, b) in inv.iter().enumerate() {
-                    for i in 0..3 {
-                        zv[3 * p + i] = (0..3).map(|j| b[i][j] * rv[3 * p + j]).sum();
-                    }
-                }
-            }
+        zv.copy_from_slice(rv);
+        if let Some(schur) = &self.schur {
+            schur.solve_in_place(zv);
         }
     }
 }
@@ -510,7 +384,7 @@ pub fn solve_saddle_point(
     let (pre, schur) = SaddlePreconditioner::new(&system, options.preconditioning, &options.self_mobility)?;
     let mut x = vec![0.0; system.dim()];
     let identity = IdentityPreconditioner::new(system.dim());
-    let p: &dyn Preconditioner = if options.preconditioning == SaddlePreconditioning::None { &identity } else { &pre };
+    let p: &dyn Preconditioner = if options.preconditioning == Preconditioning::None { &identity } else { &pre };
     let krylov = match options.method {
         SaddleMethod::Minres => minres(&system, p, &b, &mut x, &options.krylov)?,
         SaddleMethod::Gmres => gmres(&system, p, &b, &mut x, &options.krylov)?,
