@@ -17,7 +17,7 @@ use monolayer_sd::solver::krylov::{
     gmres, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
 };
 use monolayer_sd::solver::saddle::{
-    solve_saddle_point, SaddleMethod, SaddleOptions, SaddlePreconditioning, SchurSolver,
+    solve_saddle_point, SaddleMethod, SaddleOptions, Preconditioning, SchurSolver,
 };
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
@@ -366,7 +366,7 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
     let mut its = Vec::new();
     for method in [SaddleMethod::Minres, SaddleMethod::Gmres] {
         for pre in
-            [SaddlePreconditioning::None, SaddlePreconditioning::BlockJacobi, SaddlePreconditioning::SparseCholesky]
+            [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky]
         {
             let run = |tol: f64, max_iterations: usize| {
                 let options = SaddleOptions {
@@ -379,7 +379,7 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
             };
             let count = run(1e-10, 4000);
             let k = &count.report.krylov;
-            let accurate = if pre == SaddlePreconditioning::None { None } else { Some(run(1e-13, 20000)) };
+            let accurate = if pre == Preconditioning::None { None } else { Some(run(1e-13, 20000)) };
             let (ev, es) = match &accurate {
                 Some(out) => {
                     assert!(out.report.krylov.converged, "{name} {method:?} {pre:?} did not converge");
@@ -411,7 +411,7 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
                 assert!(ev < 1e-10, "{name} {method:?} {pre:?}: velocity error {ev}");
                 assert!(es < 1e-10, "{name} {method:?} {pre:?}: stresslet error {es}");
             }
-            if pre == SaddlePreconditioning::SparseCholesky {
+            if pre == Preconditioning::SparseCholesky {
                 assert!(matches!(count.report.schur, SchurSolver::SparseCholesky { .. }));
             }
             if !fts {
