@@ -10,6 +10,7 @@
 //! is `μ = 1`; physical units are restored at the input/output boundary.
 
 pub mod app;
+pub mod benchmark;
 pub mod dynamics;
 pub mod error;
 pub mod farfield;

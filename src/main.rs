@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use clap::{Parser, Subcommand, ValueEnum};
-use monolayer_sd::app::{bench, build_solver, run as run_scene, BenchOptions, RunOptions};
+use monolayer_sd::app::{build_solver, run as run_scene, RunOptions};
+use monolayer_sd::benchmark::{bench, BenchOptions};
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::io::output::{write_atomically, SolveOutput};
 use monolayer_sd::io::scene::{Method, Scene};
@@ -54,21 +55,28 @@ enum Command {
     },
     /// Time full resistance solves (fast vs dense) on random monolayers and print a table.
     Bench {
-        /// Particle numbers.
-        #[arg(long, value_delimiter = ',', default_values_t = vec![100usize, 1000, 10000])]
+        /// Particle numbers of the scaling table (comma-separated; `--sizes` alone skips it).
+        #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = vec![100usize, 1000, 10000])]
         sizes: Vec<usize>,
         /// Area fraction.
         #[arg(long, default_value_t = 0.4)]
         area_fraction: f64,
-        /// Fast-solver tolerance.
+        /// Fast-solver tolerance of the scaling table and the hard case.
         #[arg(long, default_value_t = 1e-4)]
         tolerance: f64,
-        /// Largest N also solved densely.
+        /// Largest N of the scaling table also solved densely.
         #[arg(long, default_value_t = 500)]
         dense_max: usize,
-        /// Also time the hard case (c = 0.7) with and without preconditioning.
+        /// Also sweep tolerances 1e-2 … 1e-8 at this N against the dense reference.
         #[arg(long)]
-        hard: bool,
+        accuracy: Option<usize>,
+        /// Also run the hard case (c = 0.7, gaps down to 1e-6 a) at this N, with and without
+        /// the preconditioner.
+        #[arg(long)]
+        hard: Option<usize>,
+        /// Write scaling.png, error_vs_time.png and error_vs_tolerance.png into this directory.
+        #[arg(long)]
+        plots: Option<PathBuf>,
     },
     /// Print the reproducing periodic cell of a flow: basis, period, map, worst image spacing.
     Lattice {
@@ -117,8 +125,17 @@ fn run() -> anyhow::Result<()> {
             let summary = run_scene(&scene, &RunOptions { out_dir: out, resume, progress: true, method })?;
             println!("{summary}");
         }
-        Command::Bench { sizes, area_fraction, tolerance, dense_max, hard } => {
-            println!("{}", bench(&BenchOptions { sizes, area_fraction, tolerance, dense_max, hard_case: hard })?);
+        Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots } => {
+            let o = BenchOptions {
+                sizes,
+                area_fraction,
+                tolerance,
+                dense_max,
+                accuracy_n: accuracy,
+                hard_n: hard,
+                plot_dir: plots,
+            };
+            println!("{}", bench(&o)?);
         }
         Command::Lattice { lambda, rate, gradient, area } => {
             let flow = match (lambda, gradient) {

@@ -824,6 +824,44 @@ pub fn pairs_within(
     Ok(out)
 }
 
+/// A hard case for the solvers: pulls the close pairs (gap < 0.05, positions in units of the
+/// radius) of a seeded monolayer to gaps log-uniform in
+/// `[1e-6, 1e-2]` a, moving one sphere of each pair along the line of centres, a move kept only
+/// if it overlaps nothing. Returns the positions, the smallest gap and how many gaps are below
+/// `1e-4` a.
+pub fn squeeze_close_pairs(
+    lattice: &Lattice,
+    mut pos: Vec<[f64; 2]>,
+    rng: &mut Rng,
+) -> Result<(Vec<[f64; 2]>, f64, usize), InputError> {
+    let mut pairs = pairs_within(lattice, &pos, 2.05)?;
+    pairs.sort_by(|a, b| a.2.total_cmp(&b.2));
+    let mut moved = vec![false; pos.len()];
+    for (i, j, _) in pairs {
+        if moved[i] || moved[j] {
+            continue;
+        }
+        let d = lattice.minimum_image([pos[j][0] - pos[i][0], pos[j][1] - pos[i][1]]);
+        let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let gap = 10f64.powf(-6.0 + 4.0 * rng.uniform());
+        let s = (2.0 + gap) / r - 1.0;
+        let trial = [pos[j][0] + s * d[0], pos[j][1] + s * d[1]];
+        let clear = (0..pos.len()).filter(|&k| k != j).all(|k| {
+            let e = lattice.minimum_image([trial[0] - pos[k][0], trial[1] - pos[k][1]]);
+            let rk = (e[0] * e[0] + e[1] * e[1]).sqrt();
+            rk >= 2.0 + if k == i { 0.5 * gap } else { 1e-6 }
+        });
+        if clear {
+            pos[j] = trial;
+            moved[i] = true;
+            moved[j] = true;
+        }
+    }
+    let gaps: Vec<f64> = pairs_within(lattice, &pos, 2.05)?.iter().map(|p| p.2 - 2.0).collect();
+    let smallest = gaps.iter().copied().fold(f64::INFINITY, f64::min);
+    Ok((pos, smallest, gaps.iter().filter(|g| **g < 1e-4).count()))
+}
+
 /// The local six-fold bond-orientational order of one disk (Nelson & Halperin 1979;
 /// Steinhardt, Nelson & Ronchetti 1983): `ψ₆ⱼ = (1/n_j) Σ_k e^{6iθ_jk}` over its `n_j`
 /// neighbours, `θ_jk` the angle of the bond to neighbour `k`; 0 when it has none.

@@ -52,3 +52,54 @@ fn fast_solve_with_lubrication_matches_dense_sd() {
         assert!(eu < tol && es < tol, "tol {tol}: {eu:e} {es:e}");
     }
 }
+
+fn sheared(lat: Lattice, pos: Vec<[f64; 2]>) -> Suspension {
+    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
+    Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(lat), flow, HydrodynamicLevel::FTS).unwrap()
+}
+
+/// The force-form preconditioner removes both the lubrication stiffness and the `√N` growth of
+/// the monolayer's collective far-field modes: the iteration count must not grow with `N`
+/// (the saddle-point MINRES it replaced went 152 → 348 from N = 10³ to 4·10³).
+#[test]
+fn iterations_do_not_grow_with_n() {
+    let mut its = Vec::new();
+    for n in [300, 3000] {
+        let (lat, pos) = seed(&SeedOptions::new(n, 0.4, 1)).unwrap();
+        let (_, rep) = FastSolver::new(1e-4)
+            .unwrap()
+            .with_lubrication(LubricationParameters::default())
+            .solve_with_report(&sheared(lat, pos))
+            .unwrap();
+        println!("N = {n}: {} iterations, residual {:.1e}", rep.krylov.iterations, rep.krylov.relative_residual);
+        its.push(rep.krylov.iterations);
+    }
+    assert!(its[1] <= its[0] + 2, "iterations {its:?}");
+}
+
+/// Area fraction 0.7 with gaps pulled down to 1e-6 a: the iteration count stays bounded with the
+/// sparse-Cholesky preconditioner, and far above it without.
+#[test]
+fn hard_case_iterations_are_bounded() {
+    use monolayer_sd::seeding::{squeeze_close_pairs, Rng};
+    use monolayer_sd::solver::schur::Preconditioning;
+    let (lat, pos) = seed(&SeedOptions::new(400, 0.7, 2)).unwrap();
+    let (pos, smallest, below) = squeeze_close_pairs(&lat, pos, &mut Rng::seed_from_u64(5)).unwrap();
+    assert!(smallest < 1e-5 && below > 20, "smallest gap {smallest:e}, {below} gaps below 1e-4");
+    let s = sheared(lat, pos);
+    let mut its = Vec::new();
+    for p in [Preconditioning::SparseCholesky, Preconditioning::BlockJacobi] {
+        let (_, rep) = FastSolver::new(1e-4)
+            .unwrap()
+            .with_lubrication(LubricationParameters::default())
+            .with_preconditioning(p)
+            .solve_with_report(&s)
+            .unwrap();
+        println!(
+            "c = 0.7, smallest gap {smallest:.1e}, {below} gaps < 1e-4: {p:?} {} iterations",
+            rep.krylov.iterations
+        );
+        its.push(rep.krylov.iterations);
+    }
+    assert!(its[0] <= 40 && 4 * its[0] < its[1], "iterations {its:?}");
+}

@@ -13,12 +13,11 @@ use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::sector::{DOF, RIGID_DOF};
 use monolayer_sd::solver::dense::{DenseSolver, Formulation};
+use monolayer_sd::solver::force_form::{solve_force_form, ForceFormOptions, NearFieldBlocks};
 use monolayer_sd::solver::krylov::{
     gmres, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
 };
-use monolayer_sd::solver::saddle::{
-    solve_saddle_point, SaddleMethod, SaddleOptions, Preconditioning, SchurSolver,
-};
+use monolayer_sd::solver::saddle::{solve_saddle_point, Preconditioning, SaddleMethod, SaddleOptions, SchurSolver};
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
 
@@ -365,9 +364,7 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
     // not get there within the limit), then accuracy of the preconditioned solves at 1e-13
     let mut its = Vec::new();
     for method in [SaddleMethod::Minres, SaddleMethod::Gmres] {
-        for pre in
-            [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky]
-        {
+        for pre in [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky] {
             let run = |tol: f64, max_iterations: usize| {
                 let options = SaddleOptions {
                     method,
@@ -496,4 +493,155 @@ fn saddle_point_falls_back_to_block_jacobi() {
     println!("fallback: {:?}, {} iterations", out.report.schur, out.report.krylov.iterations);
     assert!(matches!(out.report.schur, SchurSolver::BlockJacobi { fallback_reason: Some(_) }));
     assert!(out.report.krylov.converged && out.report.krylov.relative_residual <= 1e-10);
+}
+
+// ---------------------------------------------------------------- force form vs dense
+
+/// A dense `6N × 6N` near field seen through its 6×6 blocks.
+struct DenseNearField(Mat<f64>);
+
+impl NearFieldBlocks for DenseNearField {
+    fn particles(&self) -> usize {
+        self.0.nrows() / DOF
+    }
+    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        self.0.apply(x, y)
+    }
+    fn visit_row(&self, i: usize, f: &mut dyn FnMut(usize, &[[f64; DOF]; DOF])) {
+        for j in 0..self.particles() {
+            let mut b = [[0.0; DOF]; DOF];
+            for q in 0..DOF {
+                for r in 0..DOF {
+                    b[q][r] = self.0[(DOF * i + q, DOF * j + r)];
+                }
+            }
+            if b.iter().flatten().any(|v| *v != 0.0) {
+                f(j, &b);
+            }
+        }
+    }
+}
+
+/// The force-form GMRES (Sierou & Brady) with each preconditioner against the dense
+/// reference at tolerance 1e-13 (preconditioned runs); returns the iteration counts to 1e-10 for
+/// `[none, block Jacobi, sparse Cholesky]`.
+fn check_force_form(name: &str, sc: &Scene, with_near_field: bool, nf_scale: f64, accuracy: f64) -> Vec<usize> {
+    let n = sc.s.len();
+    let m_full = DenseSolver::new().far_field_matrix(&sc.s);
+    let (r_full, pairs) = random_near_field(
+        &sc.s.positions().iter().map(|p| [p[0] / sc.s.radius(), p[1] / sc.s.radius()]).collect::<Vec<_>>(),
+        5.0,
+        nf_scale,
+        DOF,
+        77,
+    );
+    let fts = sc.s.level() == HydrodynamicLevel::FTS;
+    let dense = if with_near_field {
+        let r = r_full.clone();
+        DenseSolver::new().with_near_field(Box::new(move |_s: &Suspension| Ok(r.clone())))
+    } else {
+        DenseSolver::new().formulation(Formulation::Mobility)
+    };
+    let (v_ref, s_ref) = reduced(&dense.solve(&sc.s).unwrap(), &sc.s);
+    let m = if fts { m_full } else { rigid_sub(&m_full) };
+    let near = DenseNearField(r_full);
+    let nf: Option<&dyn NearFieldBlocks> = if with_near_field { Some(&near) } else { None };
+    let m_op = FnOperator::new(m.nrows(), |x: &[f64], y: &mut [f64]| m.apply(x, y));
+    let mut its = Vec::new();
+    for pre in [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky] {
+        let run = |tol: f64| {
+            let options = ForceFormOptions {
+                krylov: KrylovOptions { tol, max_iterations: 20000, restart: 100 },
+                preconditioning: pre,
+                ..ForceFormOptions::default()
+            };
+            solve_force_form(&m_op, nf, &sc.forces, sc.einf, None, &options).unwrap()
+        };
+        let count = run(1e-10);
+        its.push(count.krylov.iterations);
+        if pre == Preconditioning::None {
+            // the baseline only: unpreconditioned, a stiff near field leaves it at round-off
+            // far above 1e-13
+            println!(
+                "{name}: {pre:?}: {} iterations to 1e-10 (converged: {})",
+                count.krylov.iterations, count.krylov.converged
+            );
+            continue;
+        }
+        let out = run(1e-13);
+        assert!(count.krylov.converged && out.krylov.converged, "{name} {pre:?} did not converge");
+        let ev = max_rel(&out.velocities, &v_ref);
+        let es = if fts { max_rel(&out.stresslets_on_fluid, &s_ref) } else { 0.0 };
+        println!(
+            "{name}: N = {n}, {} pairs, {pre:?}: {} iterations to 1e-10; at 1e-13 error velocities {ev:.1e}, stresslets {es:.1e}",
+            if with_near_field { pairs } else { 0 },
+            count.krylov.iterations
+        );
+        assert!(ev < accuracy && es < accuracy, "{name} {pre:?}: errors {ev:e} {es:e}");
+        if !fts {
+            assert!(out.stresslets_on_fluid.is_empty());
+        }
+    }
+    its
+}
+
+#[test]
+fn force_form_matches_dense_resistance() {
+    check_force_form("unbounded FTS", &scene(14, false, HydrodynamicLevel::FTS, 21), true, 3.0, 1e-10);
+    check_force_form("periodic FTS", &scene(10, true, HydrodynamicLevel::FTS, 22), true, 3.0, 1e-10);
+    check_force_form("unbounded FTS, R_nf = 0", &scene(12, false, HydrodynamicLevel::FTS, 23), false, 0.0, 1e-10);
+    check_force_form("periodic FTS, R_nf = 0", &scene(8, true, HydrodynamicLevel::FTS, 24), false, 0.0, 1e-10);
+    check_force_form("unbounded FT", &scene(12, false, HydrodynamicLevel::FT, 25), true, 3.0, 1e-10);
+}
+
+/// With a stiff near field (pair blocks up to ~10⁴, i.e. 10²–10³ times the self resistance, as
+/// lubrication near contact) the sparse Cholesky preconditioner must keep the iterations few,
+/// and far below none. The stiffness makes the condition number of `R` about 10⁴–10⁵, so a
+/// residual of 1e-13 bounds the error only to about 1e-8 (measured: 8e-10 with block Jacobi).
+#[test]
+fn force_form_preconditioner_pays_off_with_a_stiff_near_field() {
+    for (name, sc) in [
+        ("unbounded FTS, stiff", scene(60, false, HydrodynamicLevel::FTS, 26)),
+        ("periodic FTS, stiff", scene(40, true, HydrodynamicLevel::FTS, 27)),
+    ] {
+        let its = check_force_form(name, &sc, true, 40.0, 1e-8);
+        assert!(its[2] <= 40 && 20 * its[2] < its[0], "{name}: iterations {its:?}");
+    }
+}
+
+#[test]
+fn force_form_rejects_bad_input() {
+    let m = Mat::<f64>::from_fn(12, 12, |i, j| if i == j { 0.05 } else { 0.0 });
+    let o = ForceFormOptions::default();
+    assert!(solve_force_form(&m, None, &[0.0; 5], [0.0; 3], None, &o).is_err());
+    let mut f = vec![0.0; 6];
+    f[4] = f64::NAN;
+    let err = solve_force_form(&m, None, &f, [0.0; 3], None, &o).unwrap_err();
+    assert!(err.to_string().contains("forces[4]"), "{err}");
+    let m3 = Mat::<f64>::from_fn(6, 6, |i, j| if i == j { 0.05 } else { 0.0 });
+    assert!(solve_force_form(&m3, None, &[0.0; 6], [1.0, 0.0, 0.0], None, &o).is_err());
+    let err = solve_force_form(&m, None, &[0.0; 6], [0.0; 3], Some(&[0.0; 3]), &o).unwrap_err();
+    assert!(err.to_string().contains("initial guess"), "{err}");
+    let out = solve_force_form(&m, None, &[0.0; 6], [0.0; 3], None, &o).unwrap();
+    assert!(out.velocities.iter().chain(&out.stresslets_on_fluid).all(|v| *v == 0.0));
+}
+
+/// A warm start at the solution needs no iteration.
+#[test]
+fn force_form_warm_start_from_the_solution() {
+    let sc = scene(10, true, HydrodynamicLevel::FTS, 29);
+    let m = DenseSolver::new().far_field_matrix(&sc.s);
+    let o = ForceFormOptions {
+        krylov: KrylovOptions { tol: 1e-10, ..ForceFormOptions::default().krylov },
+        ..Default::default()
+    };
+    let cold = solve_force_form(&m, None, &sc.forces, sc.einf, None, &o).unwrap();
+    let warm = solve_force_form(&m, None, &sc.forces, sc.einf, Some(&cold.far_field_forces), &o).unwrap();
+    println!("cold {} iterations, warm {}", cold.krylov.iterations, warm.krylov.iterations);
+    assert!(
+        cold.krylov.iterations > 3 && warm.krylov.iterations == 0,
+        "{} {}",
+        cold.krylov.iterations,
+        warm.krylov.iterations
+    );
 }

@@ -9,7 +9,7 @@
 //! at area fraction 0.4 with lubrication), so the far field is built for `tol/10` and MINRES is
 //! run to `tol/100`.
 
-use super::force_form::{solve_force_form, ForceFormOptions};
+use super::force_form::{solve_force_form, ForceFormOptions, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{Preconditioning, SchurSolver};
 use super::{physical_solution, reduced_loads, HydrodynamicSolver, Solution};
@@ -70,6 +70,8 @@ pub struct FastReport {
     pub apply_seconds: f64,
     /// Of which the FFTs of the wave-space part (s).
     pub apply_fft_seconds: f64,
+    /// The wave-space mesh (points along the two lattice vectors).
+    pub mesh: [usize; 2],
 }
 
 impl FastSolver {
@@ -138,7 +140,8 @@ impl FastSolver {
         };
         let t0 = Instant::now();
         let e = s.flow().strain_rate().components();
-        let sol = solve_force_form(&FarFieldOperator(&ff), r_nf.as_ref(), &reduced_loads(s), e, None, &options)?;
+        let near = r_nf.as_ref().map(|r| r as &dyn NearFieldBlocks);
+        let sol = solve_force_form(&FarFieldOperator(&ff), near, &reduced_loads(s), e, None, &options)?;
         let krylov_seconds = t0.elapsed().as_secs_f64();
         if !sol.krylov.converged {
             return Err(SolveError::NotConverged(format!(
@@ -152,6 +155,7 @@ impl FastSolver {
             krylov_seconds,
             apply_seconds: ff.last_timing().total,
             apply_fft_seconds: ff.last_timing().mesh.fft,
+            mesh: ff.mesh_size(),
             factorisation_seconds: sol.factorisation_seconds,
             iteration_seconds: sol.iteration_seconds,
             krylov: sol.krylov.clone(),

@@ -47,8 +47,11 @@
 //! ```
 //!
 //! equal to `v` at the exact solution; stiff (near-contact) directions come from the force
-//! balance, soft ones from the mobility. One more Cholesky solve; measured errors at N = 150,
-//! tol 1e-3: velocities 4.8e-4 → 2.8e-4, stresslets 4.4e-3 → 1.4e-4.
+//! balance, soft ones from the mobility. It is computed as the correction
+//! `v̂ = v + S⁻¹ [f + R_rs e∞ − λ_r − R_rr v]` by the force-balance residual, which stays exact at
+//! convergence when `S⁻¹` is only approximate (block Jacobi). One more near-field product and
+//! Schur solve; measured errors at N = 150, tol 1e-3: velocities 4.8e-4 → 2.8e-4, stresslets
+//! 4.4e-3 → 1.4e-4.
 //!
 //! One iteration costs one far-field application, one near-field product on the rigid slots and
 //! one sparse triangular solve pair; no inner iterations and no `M∞⁻¹`.
@@ -106,6 +109,32 @@ pub struct ForceFormSolution {
     pub iteration_seconds: f64,
 }
 
+/// A near-field resistance `R_nf` (`6N × 6N`, reduced units, symmetric positive semi-definite)
+/// given by its 6×6 blocks, as [`LubricationMatrix`] stores it. Implemented by the lubrication
+/// matrix; tests implement it for dense matrices.
+pub trait NearFieldBlocks: Sync {
+    /// Number of particles `N`.
+    fn particles(&self) -> usize;
+    /// `y = R_nf x` (`6N`).
+    fn mul_vec(&self, x: &[f64], y: &mut [f64]);
+    /// Calls `f(j, block)` for every stored block `(i, j)` of block row `i`.
+    fn visit_row(&self, i: usize, f: &mut dyn FnMut(usize, &[[f64; DOF]; DOF]));
+}
+
+impl NearFieldBlocks for LubricationMatrix {
+    fn particles(&self) -> usize {
+        LubricationMatrix::particles(self)
+    }
+    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
+        LubricationMatrix::mul_vec(self, x, y)
+    }
+    fn visit_row(&self, i: usize, f: &mut dyn FnMut(usize, &[[f64; DOF]; DOF])) {
+        for (j, b) in self.row(i) {
+            f(j, b)
+        }
+    }
+}
+
 /// The rigid–rigid 3×3 blocks of `R_nf` in block-CSR (the only part the iteration needs).
 struct RigidNearField {
     row_ptr: Vec<usize>,
@@ -114,21 +143,21 @@ struct RigidNearField {
 }
 
 impl RigidNearField {
-    fn new(r: &LubricationMatrix) -> Self {
+    fn new(r: &dyn NearFieldBlocks) -> Self {
         let n = r.particles();
         let mut row_ptr = Vec::with_capacity(n + 1);
-        let mut col = Vec::with_capacity(r.block_count());
-        let mut blocks = Vec::with_capacity(r.block_count());
+        let mut col = Vec::new();
+        let mut blocks = Vec::new();
         row_ptr.push(0);
         for i in 0..n {
-            for (j, b) in r.row(i) {
+            r.visit_row(i, &mut |j, b| {
                 let mut rr = [[0.0; 3]; 3];
                 for q in 0..3 {
                     rr[q].copy_from_slice(&b[q][..3]);
                 }
                 col.push(j);
                 blocks.push(rr);
-            }
+            });
             row_ptr.push(col.len());
         }
         Self { row_ptr, col, blocks }
@@ -229,7 +258,7 @@ impl LinearOperator for PreconditionedForceForm<'_> {
 /// A solve that does not reach the tolerance is returned with `krylov.converged = false`.
 pub fn solve_force_form(
     m_inf: &dyn LinearOperator,
-    r_nf: Option<&LubricationMatrix>,
+    r_nf: Option<&dyn NearFieldBlocks>,
     forces_reduced: &[f64],
     einf_components: [f64; 3],
     initial: Option<&[f64]>,
@@ -333,7 +362,12 @@ pub fn solve_force_form(
         Some(x0) => {
             return Err(InputError::new(
                 "force-form initial guess",
-                format!("must be {} finite values, got {} (finite: {})", d * n, x0.len(), x0.iter().all(|v| v.is_finite())),
+                format!(
+                    "must be {} finite values, got {} (finite: {})",
+                    d * n,
+                    x0.len(),
+                    x0.iter().all(|v| v.is_finite())
+                ),
             )
             .into())
         }
@@ -347,16 +381,18 @@ pub fn solve_force_form(
     m_inf.apply(&lam, &mut eps);
     let mut velocities: Vec<f64> =
         (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| eps[d * p + q]).collect();
-    if let (Some(schur), Some(_)) = (schur.as_ref(), r_nf) {
-        // v̂ = S⁻¹ [D_r⁻¹ (M∞λ)_r + f + R_rs e∞ − λ_r] (module documentation)
+    if let (Some(schur), Some(r)) = (schur.as_ref(), r_rr.as_ref()) {
+        // v̂ = v + S⁻¹ [f + R_rs e∞ − λ_r − R_rr v] (module documentation)
         let mut g = vec![0.0; RIGID_DOF * n];
+        r.mul_vec(&velocities, &mut g);
         for p in 0..n {
             for q in 0..RIGID_DOF {
-                g[RIGID_DOF * p + q] = inv_self[q] * velocities[RIGID_DOF * p + q] + b[d * p + q] - lam[d * p + q];
+                let i = RIGID_DOF * p + q;
+                g[i] = b[d * p + q] - lam[d * p + q] - g[i];
             }
         }
         schur.solve_in_place(&mut g);
-        velocities = g;
+        velocities.iter_mut().zip(&g).for_each(|(v, c)| *v += c);
     }
     let mut stresslets = Vec::new();
     if d == DOF {
@@ -365,7 +401,8 @@ pub fn solve_force_form(
         if let Some(r) = r_nf {
             let mut full = vec![0.0; DOF * n];
             for p in 0..n {
-                full[DOF * p..DOF * p + RIGID_DOF].copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
+                full[DOF * p..DOF * p + RIGID_DOF]
+                    .copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
                 for q in 0..3 {
                     full[DOF * p + RIGID_DOF + q] = -einf_components[q];
                 }
