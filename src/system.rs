@@ -122,19 +122,53 @@ impl Suspension {
         Ok(s)
     }
 
-    /// The first pair with centre distance below `2a` (minimum image when periodic), if any.
+    /// The overlapping pair `(i, j, r)`, `i < j`, with centre distance `r < 2a` (minimum image
+    /// when periodic) that comes first in the order of `(i, j)`, if any. `O(N log N)`: a cell
+    /// list when periodic ([`crate::seeding::pairs_within`]), a sweep along `x` in free space.
     pub fn first_overlap(&self) -> Option<(usize, usize, f64)> {
+        let d = 2.0 * self.radius;
+        let mut pairs: Vec<(usize, usize, f64)> = match &self.domain {
+            Domain::Periodic(l) => crate::seeding::pairs_within(l, &self.positions, d)
+                .map(|p| p.into_iter().filter(|q| q.2 < d).collect())
+                // positions and radius are validated before this is called; if the search
+                // still refuses them, fall back to all pairs
+                .unwrap_or_else(|_| self.all_pairs_closer_than(d)),
+            Domain::Unbounded => {
+                let mut order: Vec<usize> = (0..self.positions.len()).collect();
+                order.sort_by(|&a, &b| self.positions[a][0].total_cmp(&self.positions[b][0]));
+                let mut out = Vec::new();
+                for (k, &i) in order.iter().enumerate() {
+                    for &j in &order[k + 1..] {
+                        if self.positions[j][0] - self.positions[i][0] >= d {
+                            break;
+                        }
+                        let r = self.separation(i, j);
+                        let r = (r[0] * r[0] + r[1] * r[1]).sqrt();
+                        if r < d {
+                            out.push((i.min(j), i.max(j), r));
+                        }
+                    }
+                }
+                out
+            }
+        };
+        pairs.sort_by_key(|p| (p.0, p.1));
+        pairs.first().copied()
+    }
+
+    fn all_pairs_closer_than(&self, d: f64) -> Vec<(usize, usize, f64)> {
         let n = self.positions.len();
+        let mut out = Vec::new();
         for i in 0..n {
             for j in i + 1..n {
                 let r = self.separation(i, j);
                 let r = (r[0] * r[0] + r[1] * r[1]).sqrt();
-                if r < 2.0 * self.radius {
-                    return Some((i, j, r));
+                if r < d {
+                    out.push((i, j, r));
                 }
             }
         }
-        None
+        out
     }
 
     /// `x_i − x_j` (the minimum image when periodic).

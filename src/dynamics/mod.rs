@@ -168,19 +168,53 @@ impl<'a> Simulation<'a> {
         self.pairs_within_gap(p, t, self.control.min_gap)
     }
 
+    /// The pairs `(i, j)`, `i < j`, whose centres are closer than `dist` (minimum image), by a
+    /// cell list when periodic ([`crate::seeding::pairs_within`]) and a sweep along `x` in free
+    /// space: `O(N)` a call for bounded density, instead of the `O(N²)` double loop.
+    fn close_pairs(&self, domain: &Domain, p: &[[f64; 2]], dist: f64) -> Vec<(usize, usize)> {
+        let mut out = match domain {
+            Domain::Periodic(l) => match crate::seeding::pairs_within(l, p, dist) {
+                Ok(v) => v.into_iter().map(|(i, j, _)| (i, j)).collect(),
+                // positions are finite here; should the search still refuse, check all pairs
+                Err(_) => (0..p.len()).flat_map(|i| (i + 1..p.len()).map(move |j| (i, j))).collect(),
+            },
+            Domain::Unbounded => {
+                let mut order: Vec<usize> = (0..p.len()).collect();
+                order.sort_by(|&a, &b| p[a][0].total_cmp(&p[b][0]));
+                let mut v = Vec::new();
+                for (k, &i) in order.iter().enumerate() {
+                    for &j in &order[k + 1..] {
+                        if p[j][0] - p[i][0] >= dist {
+                            break;
+                        }
+                        v.push((i.min(j), i.max(j)));
+                    }
+                }
+                v
+            }
+        };
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
     /// Smallest gap `r − 2a` and the pairs whose gap is below `gap·a`, at time `t`.
     fn pairs_within_gap(&self, p: &[[f64; 2]], t: f64, gap: f64) -> (f64, Vec<(usize, usize, [f64; 2])>) {
         let domain = self.domain_at(t);
         let mut min_gap = f64::INFINITY;
         let mut over = Vec::new();
-        for i in 0..p.len() {
-            for j in i + 1..p.len() {
-                let d = self.separation(&domain, p, i, j);
-                let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                min_gap = min_gap.min(r - 2.0 * self.radius);
-                if r < self.radius * (2.0 + gap) {
-                    over.push((i, j, d));
-                }
+        // the smallest gap is looked for within 2a; beyond that (dilute) all pairs are checked
+        let reach = self.radius * (2.0 + gap.max(2.0));
+        let mut candidates = self.close_pairs(&domain, p, reach);
+        if candidates.is_empty() {
+            candidates = (0..p.len()).flat_map(|i| (i + 1..p.len()).map(move |j| (i, j))).collect();
+        }
+        for (i, j) in candidates {
+            let d = self.separation(&domain, p, i, j);
+            let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
+            min_gap = min_gap.min(r - 2.0 * self.radius);
+            if r < self.radius * (2.0 + gap) {
+                over.push((i, j, d));
             }
         }
         (min_gap, over)
@@ -195,24 +229,22 @@ impl<'a> Simulation<'a> {
     fn gap_limited_step(&self, p: &[[f64; 2]], u: &[[f64; 2]], t: f64) -> f64 {
         let domain = self.domain_at(t);
         let mut dt = f64::INFINITY;
-        for i in 0..p.len() {
-            for j in i + 1..p.len() {
-                let d = self.separation(&domain, p, i, j);
-                let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
-                let h = r - 2.0 * self.radius;
-                // pairs already at the contact floor are handled by separation, not by the step
-                if h > 2.0 * self.radius || h < 10.0 * self.control.min_gap * self.radius {
-                    continue;
-                }
-                // image velocities differ by L·n: use the relative velocity of the minimum image
-                let raw = [p[i][0] - p[j][0], p[i][1] - p[j][1]];
-                let shift = [d[0] - raw[0], d[1] - raw[1]];
-                let ls = self.flow.velocity_at(shift);
-                let du = [u[i][0] - u[j][0] + ls[0], u[i][1] - u[j][1] + ls[1]];
-                let w = -(du[0] * d[0] + du[1] * d[1]) / r;
-                if w > 0.0 {
-                    dt = dt.min(self.control.gap_fraction * h / w);
-                }
+        for (i, j) in self.close_pairs(&domain, p, 4.0 * self.radius) {
+            let d = self.separation(&domain, p, i, j);
+            let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
+            let h = r - 2.0 * self.radius;
+            // pairs already at the contact floor are handled by separation, not by the step
+            if h > 2.0 * self.radius || h < 10.0 * self.control.min_gap * self.radius {
+                continue;
+            }
+            // image velocities differ by L·n: use the relative velocity of the minimum image
+            let raw = [p[i][0] - p[j][0], p[i][1] - p[j][1]];
+            let shift = [d[0] - raw[0], d[1] - raw[1]];
+            let ls = self.flow.velocity_at(shift);
+            let du = [u[i][0] - u[j][0] + ls[0], u[i][1] - u[j][1] + ls[1]];
+            let w = -(du[0] * d[0] + du[1] * d[1]) / r;
+            if w > 0.0 {
+                dt = dt.min(self.control.gap_fraction * h / w);
             }
         }
         dt
