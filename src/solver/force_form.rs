@@ -74,10 +74,20 @@ pub struct ForceFormOptions {
     /// How `Ã⁻¹` is applied: sparse Cholesky of `S` (default), its 3×3 diagonal blocks, or not
     /// at all (`Ã = I`: GMRES on `A` itself, for comparison only).
     pub preconditioning: Preconditioning,
+    /// Off-diagonal 3×3 blocks of `R_rr` with Frobenius norm below `schur_coupling · 6π` are
+    /// dropped from `S` before factorising (0: keep all). Dropping the coupling block of a
+    /// pair keeps its diagonal blocks, and a pair matrix `[[A, B], [Bᵀ, C]] ⪰ 0` implies
+    /// `diag(A, C) ⪰ 0`, so the sparsified `S` stays SPD; weak (far) pairs cost fill and do
+    /// little for the preconditioner. Default 1: measured at N = 10⁴, c = 0.4 (13 iterations)
+    /// and N = 10³, c = 0.7 with gaps to 1e-6 a (24–25), the iteration counts are those of the
+    /// full `S` up to a threshold of 3 (16 at 10, 22 at 30), while factorising costs 15× less
+    /// (0.275 → 0.018 s at N = 10⁴).
+    pub schur_coupling: f64,
 }
 
 impl Default for ForceFormOptions {
-    /// GMRES(50) to `1e-10`, free-space self mobility, sparse Cholesky.
+    /// GMRES(50) to `1e-10`, free-space self mobility, sparse Cholesky of `S` without its
+    /// couplings weaker than the self resistance.
     fn default() -> Self {
         let pi = std::f64::consts::PI;
         let t = 1.0 / (6.0 * pi);
@@ -86,6 +96,7 @@ impl Default for ForceFormOptions {
             krylov: KrylovOptions { tol: 1e-10, max_iterations: 2000, restart: 50 },
             self_mobility: [t, t, 1.0 / (8.0 * pi), s, s, s],
             preconditioning: Preconditioning::SparseCholesky,
+            schur_coupling: 1.0,
         }
     }
 }
@@ -333,12 +344,20 @@ pub fn solve_force_form(
     }
     let r_rr = r_nf.map(RigidNearField::new);
     let self_rigid = [options.self_mobility[0], options.self_mobility[1], options.self_mobility[2]];
-    let entries = r_rr.iter().flat_map(|r| {
+    // off-diagonal blocks weaker than `schur_coupling · 6π` are left out of S (S stays SPD:
+    // see `ForceFormOptions::schur_coupling`)
+    let keep = options.schur_coupling * 6.0 * std::f64::consts::PI;
+    let entries = r_rr.iter().flat_map(move |r| {
         (0..n).flat_map(move |i| {
-            (r.row_ptr[i]..r.row_ptr[i + 1]).flat_map(move |k| {
-                let j = r.col[k];
-                (0..3).flat_map(move |q| (0..3).map(move |s| (3 * i + q, 3 * j + s, r.blocks[k][q][s])))
-            })
+            (r.row_ptr[i]..r.row_ptr[i + 1])
+                .filter(move |&k| {
+                    let j = r.col[k];
+                    j == i || r.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt() >= keep
+                })
+                .flat_map(move |k| {
+                    let j = r.col[k];
+                    (0..3).flat_map(move |q| (0..3).map(move |s| (3 * i + q, 3 * j + s, r.blocks[k][q][s])))
+                })
         })
     });
     let t0 = Instant::now();
