@@ -123,6 +123,10 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
     if let Some(dir) = &o.plot_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
+    // the two-body resistance table is built once a process, on first use: time it apart
+    let t0 = Instant::now();
+    let _ = crate::twobody::resistance_scalars(2.5);
+    writeln!(out, "two-body resistance table, built once a process: {:.2} s\n", t0.elapsed().as_secs_f64())?;
     // ---- scaling
     let mut fast_points = Vec::new();
     let mut dense_points = Vec::new();
@@ -133,7 +137,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a\n",
             o.area_fraction, o.tolerance
         )?;
-        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
@@ -150,11 +154,13 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
         };
         writeln!(
             out,
-            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {:.2} | {:.2} | {:.0} | {td} | {eu} | {es} |",
+            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} / {:.3} | {} | {:.2} | {:.2} | {:.0} | {td} | {eu} | {es} |",
             rep.far_field_setup,
             rep.near_field_setup,
             rep.factorisation_seconds,
             rep.iteration_seconds,
+            rep.iteration_far_field_seconds,
+            rep.iteration_near_field_seconds,
             rep.krylov.iterations,
             1e3 * rep.apply_seconds,
             1e3 * rep.apply_fft_seconds,

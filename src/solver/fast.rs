@@ -60,8 +60,12 @@ pub struct FastReport {
     pub krylov_seconds: f64,
     /// Assembling and factorising the near-field Schur block `S` (s).
     pub factorisation_seconds: f64,
-    /// The GMRES iterations alone (s).
+    /// The GMRES iterations alone (s), of which
     pub iteration_seconds: f64,
+    /// far-field applications (s) and
+    pub iteration_far_field_seconds: f64,
+    /// near-field products and Schur solves (s).
+    pub iteration_near_field_seconds: f64,
     /// GMRES iterations and residuals.
     pub krylov: KrylovReport,
     /// How the near-field Schur block of the preconditioner was solved.
@@ -158,6 +162,8 @@ impl FastSolver {
             mesh: ff.mesh_size(),
             factorisation_seconds: sol.factorisation_seconds,
             iteration_seconds: sol.iteration_seconds,
+            iteration_far_field_seconds: sol.far_field_seconds,
+            iteration_near_field_seconds: sol.near_field_seconds,
             krylov: sol.krylov.clone(),
             schur: sol.schur.clone(),
         };

@@ -62,6 +62,7 @@ use crate::error::{InputError, SolveError};
 use crate::lubrication::LubricationMatrix;
 use crate::sector::{DOF, RIGID_DOF};
 use rayon::prelude::*;
+use std::cell::Cell;
 use std::time::Instant;
 
 /// Options of [`solve_force_form`].
@@ -116,8 +117,12 @@ pub struct ForceFormSolution {
     pub schur: SchurSolver,
     /// Wall time of assembling and factorising `S` (s).
     pub factorisation_seconds: f64,
-    /// Wall time of the GMRES iterations (s).
+    /// Wall time of the GMRES iterations (s), of which
     pub iteration_seconds: f64,
+    /// in far-field applications (s) and
+    pub far_field_seconds: f64,
+    /// in near-field products and Schur solves (s); the rest is GMRES's own vector work.
+    pub near_field_seconds: f64,
 }
 
 /// A near-field resistance `R_nf` (`6N × 6N`, reduced units, symmetric positive semi-definite)
@@ -198,13 +203,19 @@ struct PreconditionedForceForm<'a> {
     inv_self: [f64; DOF],
     n: usize,
     dof: usize,
+    /// Seconds spent in `M∞` applications and in the near-field product + Schur solves.
+    far_seconds: Cell<f64>,
+    near_seconds: Cell<f64>,
 }
 
 impl PreconditionedForceForm<'_> {
     /// `A λ` (unpreconditioned) into `y`.
     fn apply_a(&self, lam: &[f64], y: &mut [f64]) {
         let (n, d) = (self.n, self.dof);
+        let t0 = Instant::now();
         self.m_inf.apply(lam, y); // y = M λ
+        self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
+        let t0 = Instant::now();
         if let Some(r) = self.r_rr {
             let mut mr = vec![0.0; RIGID_DOF * n];
             for p in 0..n {
@@ -224,12 +235,14 @@ impl PreconditionedForceForm<'_> {
                 }
             }
         }
+        self.near_seconds.set(self.near_seconds.get() + t0.elapsed().as_secs_f64());
     }
 
     /// `z = Ã⁻¹ g` in place.
     fn precondition(&self, g: &mut [f64]) {
         let (n, d) = (self.n, self.dof);
         let Some(schur) = self.schur else { return };
+        let t0 = Instant::now();
         let mut gr = vec![0.0; RIGID_DOF * n];
         for p in 0..n {
             gr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&g[d * p..d * p + RIGID_DOF]);
@@ -243,6 +256,7 @@ impl PreconditionedForceForm<'_> {
                 g[d * p + q] *= self.inv_self[q];
             }
         }
+        self.near_seconds.set(self.near_seconds.get() + t0.elapsed().as_secs_f64());
     }
 }
 
@@ -373,7 +387,16 @@ pub fn solve_force_form(
     for q in 0..DOF {
         inv_self[q] = 1.0 / options.self_mobility[q];
     }
-    let op = PreconditionedForceForm { m_inf, r_rr: r_rr.as_ref(), schur: schur.as_ref(), inv_self, n, dof: d };
+    let op = PreconditionedForceForm {
+        m_inf,
+        r_rr: r_rr.as_ref(),
+        schur: schur.as_ref(),
+        inv_self,
+        n,
+        dof: d,
+        far_seconds: Cell::new(0.0),
+        near_seconds: Cell::new(0.0),
+    };
     let mut rhs = b.clone();
     op.precondition(&mut rhs);
     let mut lam = match initial {
@@ -444,5 +467,7 @@ pub fn solve_force_form(
         schur: used,
         factorisation_seconds,
         iteration_seconds,
+        far_field_seconds: op.far_seconds.get(),
+        near_field_seconds: op.near_seconds.get(),
     })
 }
