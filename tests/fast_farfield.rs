@@ -392,3 +392,113 @@ fn xi_and_oversampling_balance() {
         }
     }
 }
+
+/// Random sequential addition of `n` non-overlapping spheres (gap ≥ 0.05a) in a square periodic
+/// cell at area fraction `c`, with a cell grid (fast for N = 10⁵).
+fn random_monolayer(n: usize, c: f64, seed: u64) -> (Lattice, Vec<[f64; 2]>) {
+    let side = (n as f64 * std::f64::consts::PI / c).sqrt();
+    let nc = (side / 2.05).floor() as usize;
+    let h = side / nc as f64;
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); nc * nc];
+    let mut rng = Rng(seed);
+    let mut out: Vec<[f64; 2]> = Vec::with_capacity(n);
+    while out.len() < n {
+        let p = [side * rng.next_f64(), side * rng.next_f64()];
+        let (ci, cj) = (((p[0] / h) as usize).min(nc - 1), ((p[1] / h) as usize).min(nc - 1));
+        let mut ok = true;
+        'outer: for di in [nc - 1, 0, 1] {
+            for dj in [nc - 1, 0, 1] {
+                for &q in &grid[((ci + di) % nc) * nc + (cj + dj) % nc] {
+                    let q = out[q as usize];
+                    let mut d = [p[0] - q[0], p[1] - q[1]];
+                    for v in d.iter_mut() {
+                        *v -= side * (*v / side).round();
+                    }
+                    if d[0] * d[0] + d[1] * d[1] <= 2.05 * 2.05 {
+                        ok = false;
+                        break 'outer;
+                    }
+                }
+            }
+        }
+        if ok {
+            grid[ci * nc + cj].push(out.len() as u32);
+            out.push(p);
+        }
+    }
+    (Lattice::square(side).unwrap(), out)
+}
+
+fn vm_hwm_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM")).and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// Timing report for one configuration (one process, so VmHWM is meaningful):
+/// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer.
+#[test]
+#[ignore]
+fn perf_report() {
+    let env = |k: &str, d: f64| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok()).unwrap_or(d);
+    let n = env("FF_N", 1e4) as usize;
+    let tol = env("FF_TOL", 3e-5);
+    let reps = env("FF_REPS", 15.0) as usize;
+    let (l, pos) = random_monolayer(n, 0.4, 7);
+    let x = random_vector(6 * n, 1);
+    let hwm0 = vm_hwm_mb();
+    let mut setups = Vec::new();
+    let mut ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
+    setups.push(ff.setup_time());
+    for _ in 0..2 {
+        drop(ff);
+        ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
+        setups.push(ff.setup_time());
+    }
+    let t0 = Instant::now();
+    ff.update_positions(&pos, &l);
+    let upd = t0.elapsed().as_secs_f64();
+    let mut y = vec![0.0; 6 * n];
+    ff.apply(&x, &mut y);
+    let mut tot = Vec::new();
+    let mut best = ff.last_timing();
+    for _ in 0..reps {
+        let t0 = Instant::now();
+        ff.apply(&x, &mut y);
+        let t = t0.elapsed().as_secs_f64();
+        let tm = ff.last_timing();
+        if tot.iter().all(|&b| t < b) {
+            best = tm;
+        }
+        tot.push(t);
+    }
+    tot.sort_by(f64::total_cmp);
+    let rp = ff.resolved();
+    let setup_min = setups.iter().cloned().fold(f64::INFINITY, f64::min);
+    println!(
+        "PERF N={n} tol={tol:.0e}: setup {:.3} s (min of {:?}) update {:.3} s | apply min {:.2} med {:.2} ms | real {:.2} spread {:.2} fft {:.2} mult {:.2} interp {:.2} ms | apply/fft {:.2} | VmHWM {:.0} MB (before ff {:.0}) | ξ {:.3} r_c {:.2} mesh {}x{} w {} pairs {} | checksum {:.12e}",
+        setup_min,
+        setups.iter().map(|s| (s * 1e3).round() / 1e3).collect::<Vec<_>>(),
+        upd,
+        1e3 * tot[0],
+        1e3 * tot[tot.len() / 2],
+        1e3 * best.real,
+        1e3 * best.mesh.spread,
+        1e3 * best.mesh.fft,
+        1e3 * best.mesh.multiply,
+        1e3 * best.mesh.interpolate,
+        best.total / best.mesh.fft,
+        vm_hwm_mb(),
+        hwm0,
+        rp.xi,
+        rp.real_cutoff,
+        rp.mesh[0],
+        rp.mesh[1],
+        rp.window_width,
+        ff.neighbour_count(),
+        y.iter().map(|v| v * v).sum::<f64>().sqrt()
+    );
+}

@@ -196,11 +196,14 @@ pub struct FastFarField {
     positions: Vec<[f64; 2]>,
     reference_positions: Vec<[f64; 2]>,
     candidates: Vec<Candidate>,
-    pairs: Vec<[u32; 2]>,
-    blocks: Vec<[f64; DOF * DOF]>,
+    /// The 12 slot bases of [`PairFrameBasis`] (the block of `x = r x̂` per unit radial slot).
+    frame_basis: PairFrameBasis,
+    pairs: Vec<PairEntry>,
     rebuilds: usize,
     setup_time: f64,
     timing: Mutex<FastTiming>,
+    /// Reusable per-thread accumulators of the real-space sum (all threads but the first).
+    scratch: Mutex<Vec<Vec<f64>>>,
 }
 
 impl FastFarField {
@@ -239,11 +242,12 @@ impl FastFarField {
             positions: Vec::new(),
             reference_positions: Vec::new(),
             candidates: Vec::new(),
+            frame_basis: PairFrameBasis::new(),
             pairs: Vec::new(),
-            blocks: Vec::new(),
             rebuilds: 0,
             setup_time: 0.0,
             timing: Mutex::new(FastTiming::default()),
+            scratch: Mutex::new(Vec::new()),
         };
         me.update_positions(positions, lattice);
         me.setup_time = t0.elapsed().as_secs_f64();
@@ -289,7 +293,8 @@ impl FastFarField {
         self.mesh.set_positions(positions);
         let red = lattice.reduced();
         let rc = self.resolved.real_cutoff;
-        let (pairs, blocks): (Vec<[u32; 2]>, Vec<[f64; DOF * DOF]>) = self
+        let basis = &self.frame_basis;
+        self.pairs = self
             .candidates
             .par_iter()
             .filter_map(|c| {
@@ -300,19 +305,10 @@ impl FastFarField {
                 if r >= rc {
                     return None;
                 }
-                let d = if r >= 2.0 { self.table_derivatives(r) } else { self.ewald.real_derivatives(r) };
-                let blk = pair_block(x, &d);
-                let mut flat = [0.0; DOF * DOF];
-                for q in 0..DOF {
-                    for p in 0..DOF {
-                        flat[q * DOF + p] = blk[q][p];
-                    }
-                }
-                Some(([c.a, c.b], flat))
+                let d = if r >= 2.0 { self.real_table.eval(r) } else { slots_of(&self.ewald.real_derivatives(r)) };
+                Some(PairEntry { a: c.a, b: c.b, c: x[0] / r, s: x[1] / r, m: basis.frame_block(r, &d) })
             })
-            .unzip();
-        self.pairs = pairs;
-        self.blocks = blocks;
+            .collect();
     }
 
     /// Radial derivatives of the real-space generating functions at `2 ≤ r ≤ r_c`, interpolated.
@@ -344,23 +340,37 @@ impl FastFarField {
             yp[0] += self.k0 * fx;
             yp[1] += self.k0 * fy;
         });
-        // real-space pairs, split in one contiguous range per thread
+        // real-space pairs, split in one contiguous range per thread; the first range adds into
+        // `y`, the others into reusable accumulators, summed at the end
         let threads = rayon::current_num_threads().max(1);
         if threads == 1 || self.pairs.len() < 1000 {
-            pair_apply(&self.pairs, &self.blocks, x, y);
+            pair_apply(&self.pairs, x, y);
         } else {
+            let mut guard = self.scratch.try_lock().ok();
+            let mut local = Vec::new();
+            let bufs: &mut Vec<Vec<f64>> = match guard.as_deref_mut() {
+                Some(b) => b,
+                None => &mut local,
+            };
             let chunk = self.pairs.len().div_ceil(threads);
-            let partial: Vec<Vec<f64>> = self
-                .pairs
-                .par_chunks(chunk)
-                .zip(self.blocks.par_chunks(chunk))
-                .map(|(pc, bc)| {
-                    let mut acc = vec![0.0; DOF * n];
-                    pair_apply(pc, bc, x, &mut acc);
-                    acc
-                })
-                .collect();
-            y.par_iter_mut().enumerate().for_each(|(i, v)| *v += partial.iter().map(|p| p[i]).sum::<f64>());
+            let used = self.pairs.len().div_ceil(chunk) - 1;
+            bufs.resize_with(used.max(bufs.len()), Vec::new);
+            bufs[..used].par_iter_mut().for_each(|b| {
+                b.clear();
+                b.resize(DOF * n, 0.0);
+            });
+            let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
+            outs.push(&mut *y);
+            outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
+            self.pairs.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| pair_apply(pc, x, acc));
+            let parts = &bufs[..used];
+            y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
+                for p in parts {
+                    for (v, a) in yc.iter_mut().zip(&p[4096 * i..]) {
+                        *v += a;
+                    }
+                }
+            });
         }
         let real = t0.elapsed().as_secs_f64();
         let mesh = self.mesh.apply_add(x, y);
@@ -410,7 +420,7 @@ impl FastFarField {
         self.resolved.real_cutoff
     }
 
-    /// Number of stored pair-image blocks (each unordered pair image within `r_c` once).
+    /// Number of stored pair images (each unordered pair image within `r_c` once).
     pub fn neighbour_count(&self) -> usize {
         self.pairs.len()
     }
@@ -431,28 +441,163 @@ impl FastFarField {
     }
 }
 
-fn pair_apply(pairs: &[[u32; 2]], blocks: &[[f64; DOF * DOF]], x: &[f64], y: &mut [f64]) {
-    for (&[a, b], blk) in pairs.iter().zip(blocks) {
-        let (a, b) = (a as usize * DOF, b as usize * DOF);
-        let mut xa = [0.0; DOF];
-        let mut xb = [0.0; DOF];
-        xa.copy_from_slice(&x[a..a + DOF]);
-        xb.copy_from_slice(&x[b..b + DOF]);
-        let mut ya = [0.0; DOF];
-        let mut yb = [0.0; DOF];
-        for q in 0..DOF {
-            let row = &blk[q * DOF..(q + 1) * DOF];
-            let mut s = 0.0;
-            for p in 0..DOF {
-                s += row[p] * xb[p];
-                yb[p] += row[p] * xa[q];
+/// One pair image within `r_c`: `x = x_a − x_b = r (c, s)` and the 12 independent entries of the
+/// block in the pair frame (see [`PairFrameBasis`]); 120 bytes instead of 36 doubles.
+#[derive(Clone, Copy, Debug)]
+struct PairEntry {
+    a: u32,
+    b: u32,
+    c: f64,
+    s: f64,
+    m: [f64; 12],
+}
+
+/// The radial slots `[ψ₁..ψ₄ of UF, UC, DC]` (the real-space table order) of `d`.
+fn slots_of(d: &KernelDerivatives) -> [f64; 12] {
+    let mut out = [0.0; 12];
+    for m in 0..4 {
+        out[m] = d.uf[m + 1];
+        out[4 + m] = d.uc[m + 1];
+        out[8 + m] = d.dc[m + 1];
+    }
+    out
+}
+
+/// Pair-frame form of the real-space block. With `R(θ)` the rotation about `z` acting on
+/// `(F_x, F_y)` by `θ`, on `(s1, s2)` by `2θ` and leaving `T_z`, `s3` alone (the stresslet basis
+/// is orthonormal), `M(r x̂_θ) = R(θ) M₀(r) R(θ)ᵀ` with `M₀(r) = M(r x̂)`. The mirror `y → −y`
+/// splits the six DOF into the even set `{0, 3, 5}` and the odd set `{1, 2, 4}`, and reciprocity
+/// (`M(−x) = M(x)ᵀ`, `−x` = rotation by π) makes the U–U and g–g parts symmetric and the U–g
+/// parts antisymmetric, so `M₀` has 12 independent entries
+///
+/// ```text
+/// even: m0 = M₀₀, m1 = M₃₃, m2 = M₃₅ = M₅₃, m3 = M₅₅, m4 = M₀₃ = −M₃₀, m5 = M₀₅ = −M₅₀
+/// odd:  m6 = M₁₁, m7 = M₂₂, m8 = M₂₄ = M₄₂, m9 = M₄₄, m10 = M₁₂ = −M₂₁, m11 = M₁₄ = −M₄₁
+/// ```
+///
+/// Each is linear in the 12 radial slots `ψ_m` with a coefficient homogeneous in `r` of degree
+/// `2m − 2` (UF), `2m − 3` (UC), `2m − 4` (DC) (`kernel::v_tensors`), so `M₀(r) = Σ_j ψ_j r^{deg_j}
+/// B_j` with `B_j = M₀(1)` for unit slot `j`, computed once from `kernel::pair_block`.
+#[derive(Clone, Debug)]
+struct PairFrameBasis {
+    b: [[f64; 12]; 12],
+    deg: [usize; 12],
+}
+
+const EVEN: [usize; 3] = [0, 3, 5];
+const ODD: [usize; 3] = [1, 2, 4];
+
+fn compact_of(blk: &[[f64; DOF]; DOF]) -> [f64; 12] {
+    let mut m = [0.0; 12];
+    for (o, set) in [(0, EVEN), (6, ODD)] {
+        m[o] = blk[set[0]][set[0]];
+        m[o + 1] = blk[set[1]][set[1]];
+        m[o + 2] = blk[set[1]][set[2]];
+        m[o + 3] = blk[set[2]][set[2]];
+        m[o + 4] = blk[set[0]][set[1]];
+        m[o + 5] = blk[set[0]][set[2]];
+    }
+    m
+}
+
+/// The full pair-frame block `M₀` from its 12 entries.
+#[cfg(test)]
+fn frame_matrix(m: &[f64; 12]) -> [[f64; DOF]; DOF] {
+    let mut b = [[0.0; DOF]; DOF];
+    for (o, set) in [(0, EVEN), (6, ODD)] {
+        let [i, j, k] = set;
+        b[i][i] = m[o];
+        b[j][j] = m[o + 1];
+        b[j][k] = m[o + 2];
+        b[k][j] = m[o + 2];
+        b[k][k] = m[o + 3];
+        b[i][j] = m[o + 4];
+        b[j][i] = -m[o + 4];
+        b[i][k] = m[o + 5];
+        b[k][i] = -m[o + 5];
+    }
+    b
+}
+
+impl PairFrameBasis {
+    fn new() -> Self {
+        let mut b = [[0.0; 12]; 12];
+        let mut deg = [0; 12];
+        for j in 0..12 {
+            let mut d = KernelDerivatives::default();
+            let m = j % 4 + 1;
+            match j / 4 {
+                0 => d.uf[m] = 1.0,
+                1 => d.uc[m] = 1.0,
+                _ => d.dc[m] = 1.0,
             }
-            ya[q] = s;
+            b[j] = compact_of(&pair_block([1.0, 0.0], &d));
+            // slots that do not enter the block (ψ₃, ψ₄ of UF, ψ₁ of UC and DC) have a zero basis
+            deg[j] = if b[j].iter().all(|&v| v == 0.0) { 0 } else { 2 * m - 2 - j / 4 };
+            assert!(deg[j] <= 4);
         }
-        for q in 0..DOF {
-            y[a + q] += ya[q];
-            y[b + q] += yb[q];
+        Self { b, deg }
+    }
+
+    /// The 12 pair-frame entries at distance `r` for radial slots `d`.
+    #[inline]
+    fn frame_block(&self, r: f64, d: &[f64; 12]) -> [f64; 12] {
+        let r2 = r * r;
+        let pw = [1.0, r, r2, r2 * r, r2 * r2];
+        let mut out = [0.0; 12];
+        for j in 0..12 {
+            let f = d[j] * pw[self.deg[j]];
+            for (o, b) in out.iter_mut().zip(&self.b[j]) {
+                *o += f * b;
+            }
         }
+        out
+    }
+}
+
+/// `R(θ)ᵀ v` (into the pair frame).
+#[inline(always)]
+fn to_frame(c: f64, s: f64, c2: f64, s2: f64, v: &[f64]) -> [f64; DOF] {
+    [c * v[0] + s * v[1], c * v[1] - s * v[0], v[2], c2 * v[3] + s2 * v[4], c2 * v[4] - s2 * v[3], v[5]]
+}
+
+/// `y += R(θ) w` (back from the pair frame).
+#[inline(always)]
+fn add_from_frame(c: f64, s: f64, c2: f64, s2: f64, w: &[f64; DOF], y: &mut [f64]) {
+    y[0] += c * w[0] - s * w[1];
+    y[1] += s * w[0] + c * w[1];
+    y[2] += w[2];
+    y[3] += c2 * w[3] - s2 * w[4];
+    y[4] += s2 * w[3] + c2 * w[4];
+    y[5] += w[5];
+}
+
+/// `w = M₀ u` (`sign = 1`) or `w = M₀ᵀ u` (`sign = −1`) from the 12 entries.
+#[inline(always)]
+fn frame_mul(m: &[f64; 12], u: &[f64; DOF], sign: f64) -> [f64; DOF] {
+    let (e4, e5, o4, o5) = (sign * m[4], sign * m[5], sign * m[10], sign * m[11]);
+    [
+        m[0] * u[0] + e4 * u[3] + e5 * u[5],
+        m[6] * u[1] + o4 * u[2] + o5 * u[4],
+        m[7] * u[2] + m[8] * u[4] - o4 * u[1],
+        m[1] * u[3] + m[2] * u[5] - e4 * u[0],
+        m[8] * u[2] + m[9] * u[4] - o5 * u[1],
+        m[2] * u[3] + m[3] * u[5] - e5 * u[0],
+    ]
+}
+
+/// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image.
+fn pair_apply(pairs: &[PairEntry], x: &[f64], y: &mut [f64]) {
+    for p in pairs {
+        let (a, b) = (p.a as usize * DOF, p.b as usize * DOF);
+        let (c, s) = (p.c, p.s);
+        let (c2, s2) = (c * c - s * s, 2.0 * c * s);
+        let ub = to_frame(c, s, c2, s2, &x[b..b + DOF]);
+        let ua = to_frame(c, s, c2, s2, &x[a..a + DOF]);
+        let wa = frame_mul(&p.m, &ub, 1.0);
+        let wb = frame_mul(&p.m, &ua, -1.0);
+        add_from_frame(c, s, c2, s2, &wa, &mut y[a..a + DOF]);
+        add_from_frame(c, s, c2, s2, &wb, &mut y[b..b + DOF]);
     }
 }
 
@@ -496,8 +641,11 @@ fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Ve
         cells[c[0] * nc[1] + c[1]].push(i as u32);
     }
     let r2 = radius * radius;
-    (0..positions.len())
-        .into_par_iter()
+    // cell by cell (in the order of the cells), so consecutive pairs share their neighbourhoods
+    // and the real-space apply touches a narrow strip of `x` and `y` at a time
+    cells
+        .par_iter()
+        .flat_map_iter(|members| members.iter().map(|&a| a as usize))
         .flat_map_iter(|a| {
             let (sa, oa) = frac[a];
             let ca = cell_of(sa);
@@ -529,4 +677,74 @@ fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Ve
             out.into_iter()
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rotation(c: f64, s: f64) -> [[f64; DOF]; DOF] {
+        let (c2, s2) = (c * c - s * s, 2.0 * c * s);
+        let mut r = [[0.0; DOF]; DOF];
+        r[0][0] = c;
+        r[0][1] = -s;
+        r[1][0] = s;
+        r[1][1] = c;
+        r[2][2] = 1.0;
+        r[3][3] = c2;
+        r[3][4] = -s2;
+        r[4][3] = s2;
+        r[4][4] = c2;
+        r[5][5] = 1.0;
+        r
+    }
+
+    #[test]
+    fn pair_frame_form_reproduces_pair_block() {
+        let basis = PairFrameBasis::new();
+        let mut seed = 0.37f64;
+        let mut rnd = || {
+            seed = (seed * 9301.0 + 0.49297).fract();
+            seed - 0.5
+        };
+        for _ in 0..50 {
+            let x = [6.0 * rnd(), 6.0 * rnd()];
+            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+            let slots: [f64; 12] = std::array::from_fn(|_| rnd() / r.powi(3));
+            let mut d = KernelDerivatives::default();
+            for m in 0..4 {
+                d.uf[m + 1] = slots[m];
+                d.uc[m + 1] = slots[4 + m];
+                d.dc[m + 1] = slots[8 + m];
+            }
+            let reference = pair_block(x, &d);
+            let scale = reference.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let m0 = frame_matrix(&basis.frame_block(r, &slots));
+            let rot = rotation(x[0] / r, x[1] / r);
+            // pattern: the frame block holds the 12 entries only
+            let direct = pair_block([r, 0.0], &d);
+            for q in 0..DOF {
+                for p in 0..DOF {
+                    assert!((direct[q][p] - m0[q][p]).abs() < 1e-13 * scale, "frame ({q},{p})");
+                    let mut v = 0.0;
+                    for i in 0..DOF {
+                        for j in 0..DOF {
+                            v += rot[q][i] * m0[i][j] * rot[p][j];
+                        }
+                    }
+                    assert!((v - reference[q][p]).abs() < 1e-13 * scale, "x = {x:?} ({q},{p})");
+                }
+            }
+            // the matrix-free pair kernel against the dense block and its transpose
+            let xv: Vec<f64> = (0..2 * DOF).map(|_| rnd()).collect();
+            let mut y = vec![0.0; 2 * DOF];
+            let e = PairEntry { a: 0, b: 1, c: x[0] / r, s: x[1] / r, m: basis.frame_block(r, &slots) };
+            pair_apply(&[e], &xv, &mut y);
+            for q in 0..DOF {
+                let ya: f64 = (0..DOF).map(|p| reference[q][p] * xv[DOF + p]).sum();
+                let yb: f64 = (0..DOF).map(|p| reference[p][q] * xv[p]).sum();
+                assert!((y[q] - ya).abs() < 1e-13 * scale && (y[DOF + q] - yb).abs() < 1e-13 * scale);
+            }
+        }
+    }
 }

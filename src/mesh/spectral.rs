@@ -23,7 +23,9 @@
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
 //! must hold them with oversampling `σ = M_i / (2 max|n_i| + 1) ≳ 2` for the ES error estimate.
 
-use super::q2d::{is_imaginary, BlockCoefficients, Q2dKernel};
+#[cfg(test)]
+use super::q2d::is_imaginary;
+use super::q2d::{BlockCoefficients, Q2dKernel};
 use super::window::EsWindow;
 use crate::lattice::Lattice;
 use crate::sector::DOF;
@@ -31,8 +33,79 @@ use rayon::prelude::*;
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::{Fft, FftPlanner};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
+
+/// Hermitian-packed block coefficients of one retained mode (21 of the 36 `c[q][p]`): by
+/// symmetry of `M_wave`, `Ĝ(k)` is Hermitian, so the real couplings (`U←F`, `g←D`) are symmetric
+/// and the imaginary ones antisymmetric, `c[p][q] = −c[q][p]` for `q < 2 ≤ p`.
+/// Layout: `[c00, c01, c11 | c[q][p], q ∈ {0,1}, p ∈ 2..6 (row-major) | c[q][p], 2 ≤ q ≤ p]`.
+#[derive(Clone, Copy, Debug)]
+struct Mode {
+    idx: u32,
+    c: [f64; 21],
+}
+
+fn pack(c: &BlockCoefficients) -> [f64; 21] {
+    let mut o = [0.0; 21];
+    o[0] = c[0][0];
+    o[1] = c[0][1];
+    o[2] = c[1][1];
+    for q in 0..2 {
+        for p in 2..DOF {
+            o[3 + 4 * q + (p - 2)] = c[q][p];
+        }
+    }
+    let mut k = 11;
+    for q in 2..DOF {
+        for p in q..DOF {
+            o[k] = c[q][p];
+            k += 1;
+        }
+    }
+    o
+}
+
+/// `o = Ĝ s` at one mode from the packed coefficients (see [`Mode`]).
+#[inline(always)]
+fn mode_multiply(c: &[f64; 21], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
+    let i_times = |z: Complex<f64>| Complex::new(-z.im, z.re);
+    let ud = |q: usize, p: usize| c[3 + 4 * q + (p - 2)];
+    // g-g part, symmetric
+    let dd = |q: usize, p: usize| {
+        let (a, b) = if q <= p { (q - 2, p - 2) } else { (p - 2, q - 2) };
+        // row offsets of the packed upper triangle of a 4×4 matrix
+        const OFF: [usize; 4] = [0, 4, 7, 9];
+        c[11 + OFF[a] + (b - a)]
+    };
+    let mut o = [Complex::new(0.0, 0.0); DOF];
+    for q in 0..2 {
+        let mut t = Complex::new(0.0, 0.0);
+        for p in 2..DOF {
+            t += s[p] * ud(q, p);
+        }
+        let uf = if q == 0 { s[0] * c[0] + s[1] * c[1] } else { s[0] * c[1] + s[1] * c[2] };
+        o[q] = uf + i_times(t);
+    }
+    for q in 2..DOF {
+        let tf = -(s[0] * ud(0, q) + s[1] * ud(1, q));
+        let mut g = Complex::new(0.0, 0.0);
+        for p in 2..DOF {
+            g += s[p] * dd(q, p);
+        }
+        o[q] = g + i_times(tf);
+    }
+    o
+}
+
+/// Buffers of one apply, kept between applies (no page faults, no zeroing of fresh memory).
+#[derive(Default)]
+struct Workspace {
+    fields: Vec<Vec<f64>>,
+    spectra: Vec<Vec<Complex<f64>>>,
+    rows: Vec<Vec<Complex<f64>>>,
+    values: Vec<[f64; DOF]>,
+}
 
 /// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (for the real-to-complex FFT).
 pub fn next_smooth_even(n: usize) -> usize {
@@ -82,14 +155,19 @@ pub struct SpectralMesh {
     used1: usize,
     window: EsWindow,
     plans: Plans,
-    /// Retained modes: index `n₁·M₂ + j₂` in the transposed half spectrum, and the deconvolved
-    /// block coefficients.
-    modes: Vec<(usize, BlockCoefficients)>,
-    /// Per particle: window start indices (wrapped) and the `2w` weights.
+    /// Retained modes, sorted by their index `n₁·M₂ + j₂` in the transposed half spectrum, with
+    /// the deconvolved block coefficients.
+    modes: Vec<Mode>,
+    /// Particles in mesh order (sorted by window start, for cache locality): `order[i]` is the
+    /// particle at sorted position `i`, `rank[p]` the sorted position of particle `p`.
+    order: Vec<u32>,
+    rank: Vec<u32>,
+    /// Per sorted position: window start indices (wrapped) and the `2w` weights.
     starts: Vec<[usize; 2]>,
     weights: Vec<f64>,
     lattice: Lattice,
     kmax: f64,
+    workspace: Mutex<Workspace>,
 }
 
 impl SpectralMesh {
@@ -112,10 +190,13 @@ impl SpectralMesh {
             window,
             plans,
             modes: Vec::new(),
+            order: Vec::new(),
+            rank: Vec::new(),
             starts: Vec::new(),
             weights: Vec::new(),
             lattice: lattice.reduced(),
             kmax,
+            workspace: Mutex::new(Workspace::default()),
         };
         me.set_lattice(lattice, kernel);
         me
@@ -154,11 +235,11 @@ impl SpectralMesh {
                     }
                     let scale = 1.0 / (area * (ph1[n1] * ph2[j]).powi(2));
                     let c = kernel.block(k).map(|row| row.map(|v| v * scale));
-                    Some((n1 * m2 + j, c))
+                    Some(Mode { idx: (n1 * m2 + j) as u32, c: pack(&c) })
                 })
             })
             .collect();
-        self.used1 = self.modes.iter().map(|(idx, _)| idx / m2 + 1).max().unwrap_or(1);
+        self.used1 = self.modes.iter().map(|md| md.idx as usize / m2 + 1).max().unwrap_or(1);
     }
 
     /// Mesh size `[M₁, M₂]` (along the reduced basis vectors `b₁`, `b₂`).
@@ -182,16 +263,36 @@ impl SpectralMesh {
         let [m1, m2] = self.m;
         let lat = self.lattice;
         let win = &self.window;
-        let mut starts = vec![[0usize; 2]; positions.len()];
-        let mut weights = vec![0.0; positions.len() * 2 * w];
-        starts.par_iter_mut().zip(weights.par_chunks_mut(2 * w)).zip(positions.par_iter()).for_each(|((st, wt), x)| {
-            let s = lat.fractional(*x);
-            let s = [s[0] - s[0].floor(), s[1] - s[1].floor()];
+        let n = positions.len();
+        let frac: Vec<[f64; 2]> = positions
+            .par_iter()
+            .map(|x| {
+                let s = lat.fractional(*x);
+                [s[0] - s[0].floor(), s[1] - s[1].floor()]
+            })
+            .collect();
+        // mesh order: by row band of width w, then along the row
+        let key = |s: &[f64; 2]| {
+            let row = ((s[1] * m2 as f64) as usize).min(m2 - 1) / w;
+            (row * m1 + ((s[0] * m1 as f64) as usize).min(m1 - 1)) as u64
+        };
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.par_sort_unstable_by_key(|&p| key(&frac[p as usize]));
+        let mut rank = vec![0u32; n];
+        for (i, &p) in order.iter().enumerate() {
+            rank[p as usize] = i as u32;
+        }
+        let mut starts = vec![[0usize; 2]; n];
+        let mut weights = vec![0.0; n * 2 * w];
+        starts.par_iter_mut().zip(weights.par_chunks_mut(2 * w)).zip(order.par_iter()).for_each(|((st, wt), &p)| {
+            let s = frac[p as usize];
             let (w1, w2) = wt.split_at_mut(w);
             let a = win.weights(s[0] * m1 as f64, w1);
             let b = win.weights(s[1] * m2 as f64, w2);
             *st = [a.rem_euclid(m1 as i64) as usize, b.rem_euclid(m2 as i64) as usize];
         });
+        self.order = order;
+        self.rank = rank;
         self.starts = starts;
         self.weights = weights;
     }
@@ -202,132 +303,185 @@ impl SpectralMesh {
         let n = self.starts.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n);
         let [m1, m2] = self.m;
-        let used1 = self.used1;
+        let (h1, used1) = (self.h1, self.used1);
         let w = self.window.width();
         let mut timing = MeshTiming::default();
+        let mut guard = self.workspace.try_lock().ok();
+        let mut local = Workspace::default();
+        let ws: &mut Workspace = match guard.as_deref_mut() {
+            Some(ws) => ws,
+            None => &mut local,
+        };
+        let zero = Complex::new(0.0, 0.0);
+        ws.fields.resize_with(DOF, Vec::new);
+        ws.spectra.resize_with(DOF, Vec::new);
+        ws.rows.resize_with(DOF, Vec::new);
+        let Workspace { fields, spectra, rows, values } = ws;
 
-        // 1. spread, one field per task
+        // 1. spread, one field per task, particles in mesh order
         let t0 = Instant::now();
-        let mut fields: Vec<Vec<f64>> = (0..DOF)
-            .into_par_iter()
-            .map(|f| {
-                let mut g = vec![0.0; m1 * m2];
-                for p in 0..n {
-                    let v = x[DOF * p + f];
-                    if v == 0.0 {
-                        continue;
-                    }
-                    let [a0, b0] = self.starts[p];
-                    let wt = &self.weights[2 * w * p..2 * w * (p + 1)];
-                    let (w1, w2) = wt.split_at(w);
-                    for (b, &wb) in w2.iter().enumerate() {
-                        let row = (b0 + b) % m2;
-                        let line = &mut g[row * m1..(row + 1) * m1];
-                        let vb = v * wb;
-                        if a0 + w <= m1 {
-                            for (dst, &wa) in line[a0..a0 + w].iter_mut().zip(w1) {
-                                *dst += vb * wa;
-                            }
-                        } else {
-                            for (a, &wa) in w1.iter().enumerate() {
-                                line[(a0 + a) % m1] += vb * wa;
-                            }
+        fields.par_iter_mut().enumerate().for_each(|(f, g)| {
+            g.clear();
+            g.resize(m1 * m2, 0.0);
+            for (i, &p) in self.order.iter().enumerate() {
+                let v = x[DOF * p as usize + f];
+                if v == 0.0 {
+                    continue;
+                }
+                let [a0, b0] = self.starts[i];
+                let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+                let (w1, w2) = wt.split_at(w);
+                let mut row = b0;
+                for &wb in w2 {
+                    let line = &mut g[row * m1..(row + 1) * m1];
+                    let vb = v * wb;
+                    if a0 + w <= m1 {
+                        for (dst, &wa) in line[a0..a0 + w].iter_mut().zip(w1) {
+                            *dst += vb * wa;
+                        }
+                    } else {
+                        let (head, tail) = w1.split_at(m1 - a0);
+                        for (dst, &wa) in line[a0..].iter_mut().zip(head) {
+                            *dst += vb * wa;
+                        }
+                        for (dst, &wa) in line.iter_mut().zip(tail) {
+                            *dst += vb * wa;
                         }
                     }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
                 }
-                g
-            })
-            .collect();
+            }
+        });
         timing.spread = t0.elapsed().as_secs_f64();
 
         // 2. forward FFT: rows (r2c) then columns, stored transposed as [n1][j2]
         let t0 = Instant::now();
-        let spectra: Vec<Vec<Complex<f64>>> = fields.par_iter_mut().map(|g| self.forward(g)).collect();
+        fields.par_iter_mut().zip(spectra.par_iter_mut()).zip(rows.par_iter_mut()).for_each(|((g, t), r)| {
+            r.resize(m2 * h1, zero);
+            t.resize(used1 * m2, zero);
+            self.forward(g, r, t)
+        });
         timing.fft += t0.elapsed().as_secs_f64();
 
-        // 3. multiply, one output field per task
+        // 3. multiply in place, mode by mode (all six fields at once), in column blocks
         let t0 = Instant::now();
-        let mut out: Vec<Vec<Complex<f64>>> = (0..DOF)
-            .into_par_iter()
-            .map(|q| {
-                let mut o = vec![Complex::new(0.0, 0.0); used1 * m2];
-                for (idx, c) in &self.modes {
-                    let mut acc = Complex::new(0.0, 0.0);
-                    for (p, s) in spectra.iter().enumerate() {
-                        let v = s[*idx] * c[q][p];
-                        acc += if is_imaginary(q, p) { Complex::new(-v.im, v.re) } else { v };
-                    }
-                    o[*idx] = acc;
+        let cols = used1.div_ceil(4 * rayon::current_num_threads().max(1)).max(1);
+        let block = cols * m2;
+        let nblocks = (used1 * m2).div_ceil(block);
+        let mut parts: Vec<Vec<&mut [Complex<f64>]>> = (0..nblocks).map(|_| Vec::with_capacity(DOF)).collect();
+        for sp in spectra.iter_mut() {
+            for (part, piece) in parts.iter_mut().zip(sp.chunks_mut(block)) {
+                part.push(piece);
+            }
+        }
+        parts.into_par_iter().enumerate().for_each(|(k, mut part)| {
+            let lo = k * block;
+            let len = part[0].len();
+            let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
+            let mut cursor = 0;
+            for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
+                let i = md.idx as usize - lo;
+                for piece in part.iter_mut() {
+                    piece[cursor..i].fill(zero);
                 }
-                o
-            })
-            .collect();
-        drop(spectra);
+                let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
+                let o = mode_multiply(&md.c, &sv);
+                for (piece, v) in part.iter_mut().zip(o) {
+                    piece[i] = v;
+                }
+                cursor = i + 1;
+            }
+            for piece in part.iter_mut() {
+                piece[cursor..].fill(zero);
+            }
+        });
         timing.multiply = t0.elapsed().as_secs_f64();
 
         // 4. inverse FFT back into the real fields
         let t0 = Instant::now();
-        out.par_iter_mut().zip(fields.par_iter_mut()).for_each(|(o, g)| self.inverse(o, g));
+        spectra
+            .par_iter_mut()
+            .zip(fields.par_iter_mut())
+            .zip(rows.par_iter_mut())
+            .for_each(|((o, g), r)| self.inverse(o, r, g));
         timing.fft += t0.elapsed().as_secs_f64();
 
-        // 5. interpolate
+        // 5. interpolate, in mesh order, then scatter back to particle order
         let t0 = Instant::now();
-        y.par_chunks_mut(DOF).enumerate().for_each(|(p, yp)| {
-            let [a0, b0] = self.starts[p];
-            let wt = &self.weights[2 * w * p..2 * w * (p + 1)];
+        values.resize(n, [0.0; DOF]);
+        values.par_iter_mut().enumerate().for_each(|(i, val)| {
+            let [a0, b0] = self.starts[i];
+            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
             let (w1, w2) = wt.split_at(w);
+            let wrap = a0 + w > m1;
             for (f, g) in fields.iter().enumerate() {
                 let mut acc = 0.0;
-                for (b, &wb) in w2.iter().enumerate() {
-                    let row = (b0 + b) % m2;
+                let mut row = b0;
+                for &wb in w2 {
                     let line = &g[row * m1..(row + 1) * m1];
                     let mut s = 0.0;
-                    if a0 + w <= m1 {
+                    if !wrap {
                         for (&src, &wa) in line[a0..a0 + w].iter().zip(w1) {
                             s += src * wa;
                         }
                     } else {
                         for (a, &wa) in w1.iter().enumerate() {
-                            s += line[(a0 + a) % m1] * wa;
+                            let c = a0 + a;
+                            s += line[if c >= m1 { c - m1 } else { c }] * wa;
                         }
                     }
                     acc += wb * s;
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
                 }
-                yp[f] += acc;
+                val[f] = acc;
+            }
+        });
+        y.par_chunks_mut(DOF).zip(self.rank.par_iter()).for_each(|(yp, &i)| {
+            for (v, a) in yp.iter_mut().zip(&values[i as usize]) {
+                *v += a;
             }
         });
         timing.interpolate = t0.elapsed().as_secs_f64();
         timing
     }
 
-    /// Forward 2D FFT of one real field (destroyed), returning the half spectrum transposed,
-    /// entry `n₁·M₂ + j₂`, for the columns `n₁ < used1` only.
-    fn forward(&self, g: &mut [f64]) -> Vec<Complex<f64>> {
+    /// Forward 2D FFT of one real field `g` (destroyed) through the row buffer `rows`
+    /// (`M₂ × h₁`), writing the half spectrum transposed into `t`, entry `n₁·M₂ + j₂`, for the
+    /// columns `n₁ < used1` only.
+    fn forward(&self, g: &mut [f64], rows: &mut [Complex<f64>], t: &mut [Complex<f64>]) {
         let [m1, m2] = self.m;
         let h1 = self.h1;
         let zero = Complex::new(0.0, 0.0);
-        let mut rows = vec![zero; m2 * h1];
         let mut scratch = vec![zero; self.plans.r2c.get_scratch_len()];
         for (line, spec) in g.chunks_mut(m1).zip(rows.chunks_mut(h1)) {
             self.plans.r2c.process_with_scratch(line, spec, &mut scratch).expect("r2c sizes");
         }
-        let u = self.used1;
-        let mut t = vec![zero; u * m2];
-        transpose(&rows, &mut t, m2, h1, u);
+        transpose(rows, t, m2, h1, self.used1);
         let mut scratch = vec![zero; self.plans.fwd.get_inplace_scratch_len()];
-        self.plans.fwd.process_with_scratch(&mut t, &mut scratch);
-        t
+        self.plans.fwd.process_with_scratch(t, &mut scratch);
     }
 
-    /// Inverse of [`Self::forward`] (unnormalised), writing the real field.
-    fn inverse(&self, spec: &mut [Complex<f64>], g: &mut [f64]) {
-        let [m1, m2] = self.m;
+    /// Inverse of [`Self::forward`] (unnormalised; `spec` and `rows` are destroyed), writing the
+    /// real field `g`.
+    fn inverse(&self, spec: &mut [Complex<f64>], rows: &mut [Complex<f64>], g: &mut [f64]) {
+        let m1 = self.m[0];
+        let m2 = self.m[1];
         let h1 = self.h1;
+        let u = self.used1;
         let zero = Complex::new(0.0, 0.0);
         let mut scratch = vec![zero; self.plans.inv.get_inplace_scratch_len()];
         self.plans.inv.process_with_scratch(spec, &mut scratch);
-        let mut rows = vec![zero; m2 * h1];
-        transpose_into(spec, &mut rows, self.used1, m2, h1);
+        // the pruned columns n₁ ≥ used1 are zero
+        for row in rows.chunks_mut(h1) {
+            row[u..].fill(zero);
+        }
+        transpose_into(spec, rows, u, m2, h1);
         let mut scratch = vec![zero; self.plans.c2r.get_scratch_len()];
         for (spec_row, line) in rows.chunks_mut(h1).zip(g.chunks_mut(m1)) {
             // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
@@ -363,6 +517,31 @@ fn transpose_into(src: &[Complex<f64>], dst: &mut [Complex<f64>], rows: usize, c
                 for c in c0..(c0 + TILE).min(cols) {
                     dst[c * width + r] = src[r * cols + c];
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn packed_mode_multiply_matches_the_full_block() {
+        let kern = Q2dKernel::new(0.4, 3.0);
+        for k in [[0.3, -0.1], [1.2, 0.7], [-0.05, 2.1]] {
+            let c = kern.block(k);
+            let scale = c.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let s: [Complex<f64>; DOF] =
+                std::array::from_fn(|p| Complex::new(0.3 + p as f64, 1.0 - 0.7 * p as f64 * p as f64));
+            let o = mode_multiply(&pack(&c), &s);
+            for q in 0..DOF {
+                let mut r = Complex::new(0.0, 0.0);
+                for p in 0..DOF {
+                    let v = s[p] * c[q][p];
+                    r += if is_imaginary(q, p) { Complex::new(-v.im, v.re) } else { v };
+                }
+                assert!((r - o[q]).norm() < 1e-13 * scale * 40.0, "k = {k:?} q = {q}: {r} vs {}", o[q]);
             }
         }
     }
