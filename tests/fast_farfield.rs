@@ -450,12 +450,16 @@ fn perf_report() {
     let (l, pos) = random_monolayer(n, 0.4, 7);
     let x = random_vector(6 * n, 1);
     let hwm0 = vm_hwm_mb();
+    let mut params = FastParameters::from_tolerance(tol);
+    if let Ok(xi) = std::env::var("FF_XI") {
+        params = params.with_xi(xi.parse().unwrap());
+    }
     let mut setups = Vec::new();
-    let mut ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
+    let mut ff = FastFarField::new(&pos, &l, params.clone());
     setups.push(ff.setup_time());
     for _ in 0..2 {
         drop(ff);
-        ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
+        ff = FastFarField::new(&pos, &l, params.clone());
         setups.push(ff.setup_time());
     }
     let t0 = Instant::now();
@@ -464,27 +468,32 @@ fn perf_report() {
     let mut y = vec![0.0; 6 * n];
     ff.apply(&x, &mut y);
     let mut tot = Vec::new();
+    // per-component minima over the repetitions (robust on a shared machine)
     let mut best = ff.last_timing();
     for _ in 0..reps {
         let t0 = Instant::now();
         ff.apply(&x, &mut y);
         let t = t0.elapsed().as_secs_f64();
         let tm = ff.last_timing();
-        if tot.iter().all(|&b| t < b) {
-            best = tm;
-        }
+        best.real = best.real.min(tm.real);
+        best.mesh.spread = best.mesh.spread.min(tm.mesh.spread);
+        best.mesh.fft = best.mesh.fft.min(tm.mesh.fft);
+        best.mesh.multiply = best.mesh.multiply.min(tm.mesh.multiply);
+        best.mesh.interpolate = best.mesh.interpolate.min(tm.mesh.interpolate);
         tot.push(t);
     }
+    best.total = best.real + best.mesh.spread + best.mesh.fft + best.mesh.multiply + best.mesh.interpolate;
     tot.sort_by(f64::total_cmp);
     let rp = ff.resolved();
     let setup_min = setups.iter().cloned().fold(f64::INFINITY, f64::min);
     println!(
-        "PERF N={n} tol={tol:.0e}: setup {:.3} s (min of {:?}) update {:.3} s | apply min {:.2} med {:.2} ms | real {:.2} spread {:.2} fft {:.2} mult {:.2} interp {:.2} ms | apply/fft {:.2} | VmHWM {:.0} MB (before ff {:.0}) | ξ {:.3} r_c {:.2} mesh {}x{} w {} pairs {} | checksum {:.12e}",
+        "PERF N={n} tol={tol:.0e}: setup {:.3} s (min of {:?}) update {:.3} s | apply min {:.2} med {:.2} ms | component minima: sum {:.2} real {:.2} spread {:.2} fft {:.2} mult {:.2} interp {:.2} ms | apply/fft {:.2} | VmHWM {:.0} MB (before ff {:.0}) | ξ {:.3} r_c {:.2} mesh {}x{} w {} pairs {} | checksum {:.12e}",
         setup_min,
         setups.iter().map(|s| (s * 1e3).round() / 1e3).collect::<Vec<_>>(),
         upd,
         1e3 * tot[0],
         1e3 * tot[tot.len() / 2],
+        1e3 * best.total,
         1e3 * best.real,
         1e3 * best.mesh.spread,
         1e3 * best.mesh.fft,

@@ -15,11 +15,15 @@
 //!
 //! * Real space: the 12 radial derivatives `ψ_m(r)` of the three real-space generating functions
 //!   (`QuasiTwoDEwald::real_derivatives`) are tabulated once per ξ on `[2a, r_c]` by piecewise
-//!   Chebyshev interpolation (`mesh::cheb`); the 6×6 block of every pair image within `r_c` is
-//!   computed once per configuration and stored for one orientation only
-//!   (`M(−x) = M(x)ᵀ` by reciprocity), found with a Verlet list (cutoff `r_c + skin`) built by a
-//!   cell list in the reduced lattice's fractional coordinates, so sheared and strained cells,
-//!   and cells smaller than `2r_c` (several images of one pair) are handled.
+//!   Chebyshev interpolation (`mesh::cheb`); every pair image within `r_c` is stored once per
+//!   configuration, for one orientation only (`M(−x) = M(x)ᵀ` by reciprocity), in its pair frame:
+//!   the direction `x̂` and the 12 independent entries of the block `M₀(r)` of `x = r ê_x`
+//!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, the apply is memory-bandwidth
+//!   bound), from which `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly. The pairs are found
+//!   with a Verlet list (cutoff `r_c + skin`) built by a cell list in the reduced lattice's
+//!   fractional coordinates, so sheared and strained cells, and cells smaller than `2r_c`
+//!   (several images of one pair) are handled; they are ordered cell by cell, so the apply works
+//!   on a narrow strip of `x` and `y` at a time (cache locality at N = 10⁵).
 //! * Wave space: `mesh::spectral::SpectralMesh` with the ES window (Barnett, Magland &
 //!   af Klinteberg 2019) — spectral Ewald (Lindbo & Tornberg 2011) / PSE (Fiore, Balboa
 //!   Usabiaga, Donev & Swan 2017) style spread–FFT–multiply–FFT–interpolate.

@@ -20,6 +20,11 @@
 //! factors of the couplet couplings, so no derivative windows are needed, and the operator is
 //! symmetric by construction (interpolation is the adjoint of spreading).
 //!
+//! Implementation notes: particles are processed in mesh order (sorted by window position) for
+//! cache locality; the multiply is one pass over the retained modes with Hermitian-packed
+//! coefficients (21 of 36), in place on the six spectra; all mesh buffers are kept between
+//! applies.
+//!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
 //! must hold them with oversampling `σ = M_i / (2 max|n_i| + 1) ≳ 2` for the ES error estimate.
 
@@ -318,13 +323,19 @@ impl SpectralMesh {
         ws.rows.resize_with(DOF, Vec::new);
         let Workspace { fields, spectra, rows, values } = ws;
 
-        // 1. spread, one field per task, particles in mesh order
+        // 1. spread, one field per task, particles in mesh order (sources gathered into that
+        //    order first, so the six passes read them sequentially)
         let t0 = Instant::now();
+        values.resize(n, [0.0; DOF]);
+        values.par_iter_mut().zip(self.order.par_iter()).for_each(|(v, &p)| {
+            v.copy_from_slice(&x[DOF * p as usize..DOF * (p as usize + 1)]);
+        });
+        let sources: &[[f64; DOF]] = values;
         fields.par_iter_mut().enumerate().for_each(|(f, g)| {
             g.clear();
             g.resize(m1 * m2, 0.0);
-            for (i, &p) in self.order.iter().enumerate() {
-                let v = x[DOF * p as usize + f];
+            for (i, xs) in sources.iter().enumerate() {
+                let v = xs[f];
                 if v == 0.0 {
                     continue;
                 }
@@ -411,7 +422,6 @@ impl SpectralMesh {
 
         // 5. interpolate, in mesh order, then scatter back to particle order
         let t0 = Instant::now();
-        values.resize(n, [0.0; DOF]);
         values.par_iter_mut().enumerate().for_each(|(i, val)| {
             let [a0, b0] = self.starts[i];
             let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
