@@ -459,11 +459,9 @@ struct PairEntry {
 /// The radial slots `[ψ₁..ψ₄ of UF, UC, DC]` (the real-space table order) of `d`.
 fn slots_of(d: &KernelDerivatives) -> [f64; 12] {
     let mut out = [0.0; 12];
-    for m in 0..4 {
-        out[m] = d.uf[m + 1];
-        out[4 + m] = d.uc[m + 1];
-        out[8 + m] = d.dc[m + 1];
-    }
+    out[..4].copy_from_slice(&d.uf[1..]);
+    out[4..8].copy_from_slice(&d.uc[1..]);
+    out[8..].copy_from_slice(&d.dc[1..]);
     out
 }
 
@@ -716,11 +714,9 @@ mod tests {
             let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
             let slots: [f64; 12] = std::array::from_fn(|_| rnd() / r.powi(3));
             let mut d = KernelDerivatives::default();
-            for m in 0..4 {
-                d.uf[m + 1] = slots[m];
-                d.uc[m + 1] = slots[4 + m];
-                d.dc[m + 1] = slots[8 + m];
-            }
+            d.uf[1..].copy_from_slice(&slots[..4]);
+            d.uc[1..].copy_from_slice(&slots[4..8]);
+            d.dc[1..].copy_from_slice(&slots[8..]);
             let reference = pair_block(x, &d);
             let scale = reference.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             let m0 = frame_matrix(&basis.frame_block(r, &slots));
