@@ -506,9 +506,10 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
         ] {
             let solver = FastSolver::new(o.tolerance)?.with_lubrication(lub).with_preconditioning(p);
             match solver.solve_with_report(&s) {
-                Ok((_, rep)) => {
-                    out.push_str(&format!("| {name} | {} | yes | {:.2} |\n", rep.krylov.iterations, rep.krylov_seconds))
-                }
+                Ok((_, rep)) => out.push_str(&format!(
+                    "| {name} | {} | yes | {:.2} |\n",
+                    rep.krylov.iterations, rep.krylov_seconds
+                )),
                 Err(e) => out.push_str(&format!("| {name} | — | no: {e} | — |\n")),
             }
         }

@@ -16,7 +16,9 @@ use monolayer_sd::solver::dense::{DenseSolver, Formulation};
 use monolayer_sd::solver::krylov::{
     gmres, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
 };
-use monolayer_sd::solver::saddle::{solve_saddle_point, Preconditioning, SaddleMethod, SaddleOptions, SchurSolver};
+use monolayer_sd::solver::saddle::{
+    solve_saddle_point, SaddleMethod, SaddleOptions, Preconditioning, SchurSolver,
+};
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
 
@@ -363,7 +365,9 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
     // not get there within the limit), then accuracy of the preconditioned solves at 1e-13
     let mut its = Vec::new();
     for method in [SaddleMethod::Minres, SaddleMethod::Gmres] {
-        for pre in [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky] {
+        for pre in
+            [Preconditioning::None, Preconditioning::BlockJacobi, Preconditioning::SparseCholesky]
+        {
             let run = |tol: f64, max_iterations: usize| {
                 let options = SaddleOptions {
                     method,

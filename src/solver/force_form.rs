@@ -333,12 +333,7 @@ pub fn solve_force_form(
         Some(x0) => {
             return Err(InputError::new(
                 "force-form initial guess",
-                format!(
-                    "must be {} finite values, got {} (finite: {})",
-                    d * n,
-                    x0.len(),
-                    x0.iter().all(|v| v.is_finite())
-                ),
+                format!("must be {} finite values, got {} (finite: {})", d * n, x0.len(), x0.iter().all(|v| v.is_finite())),
             )
             .into())
         }
@@ -370,8 +365,7 @@ pub fn solve_force_form(
         if let Some(r) = r_nf {
             let mut full = vec![0.0; DOF * n];
             for p in 0..n {
-                full[DOF * p..DOF * p + RIGID_DOF]
-                    .copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
+                full[DOF * p..DOF * p + RIGID_DOF].copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
                 for q in 0..3 {
                     full[DOF * p + RIGID_DOF + q] = -einf_components[q];
                 }

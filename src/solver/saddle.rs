@@ -55,8 +55,8 @@
 use super::krylov::{
     gmres, minres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator, Preconditioner,
 };
-use super::schur::NearFieldSchur;
 pub use super::schur::{Preconditioning, SchurSolver};
+use super::schur::NearFieldSchur;
 use crate::error::{InputError, SolveError};
 use crate::sector::{DOF, RIGID_DOF};
 use faer::sparse::SparseColMat;
@@ -313,7 +313,8 @@ impl SaddlePreconditioner {
             (qi < RIGID_DOF && qj < RIGID_DOF).then(|| (RIGID_DOF * pi + qi, RIGID_DOF * pj + qj, *t.val))
         });
         let self_rigid = [self_mobility[0], self_mobility[1], self_mobility[2]];
-        let (schur, used) = NearFieldSchur::new(n, r_rr, &self_rigid, kind == Preconditioning::SparseCholesky);
+        let (schur, used) =
+            NearFieldSchur::new(n, r_rr, &self_rigid, kind == Preconditioning::SparseCholesky);
         Ok((Self { inv_self, schur: Some(schur), n }, used))
     }
 }
