@@ -252,7 +252,7 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
         if outputs_done == n_out {
             let sol = sim.solution_now()?;
             let lat = sim.lattice_now();
-            let gap = min_gap(&state_now.positions, lat.as_ref(), a);
+            let gap = sim.smallest_gap_now();
             record(&sol, lat.as_ref(), &state_now, gap, &mut ts, &mut xyz)?;
             break;
         }
@@ -280,20 +280,6 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
     write_atomically(&opts.out_dir.join("summary.json"), summary.as_bytes())?;
     make_plots(&opts.out_dir, &ts_path, &sim, a)?;
     Ok(summary)
-}
-
-fn min_gap(p: &[[f64; 2]], lattice: Option<&Lattice>, a: f64) -> f64 {
-    let mut m = f64::INFINITY;
-    for i in 0..p.len() {
-        for j in i + 1..p.len() {
-            let mut d = [p[i][0] - p[j][0], p[i][1] - p[j][1]];
-            if let Some(l) = lattice {
-                d = l.minimum_image(d);
-            }
-            m = m.min((d[0] * d[0] + d[1] * d[1]).sqrt() - 2.0 * a);
-        }
-    }
-    m
 }
 
 fn read_rows(path: &Path) -> anyhow::Result<Vec<Row>> {

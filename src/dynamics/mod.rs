@@ -328,6 +328,11 @@ impl<'a> Simulation<'a> {
         }
     }
 
+    /// Smallest surface gap `r − 2a` of the current state (length; minimum image when periodic).
+    pub fn smallest_gap_now(&self) -> f64 {
+        self.pairs_within_gap(&self.state.positions, self.state.time, self.control.min_gap).0
+    }
+
     /// Evaluates the SD solution of the current state (for a final output).
     pub fn solution_now(&self) -> Result<Solution, SolveError> {
         self.evaluate(&self.state.positions, self.state.time)
