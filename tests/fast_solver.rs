@@ -32,7 +32,7 @@ fn rel_err(a: &Solution, b: &Solution, flow: &LinearFlow, pos: &[[f64; 2]]) -> (
 
 #[test]
 fn fast_solve_with_lubrication_matches_dense_sd() {
-    let (lat, pos) = seed(&SeedOptions::new(150, 0.4, 11)).unwrap();
+    let (lat, pos) = seed(&SeedOptions::new(200, 0.4, 11)).unwrap();
     let (b1, b2) = lat.basis();
     // a sheared description of the cell (same lattice), to exercise fractional coordinates
     let lat = Lattice::new(b1, [b2[0] + 2.0 * b1[0], b2[1] + 2.0 * b1[1]]).unwrap();
@@ -48,7 +48,7 @@ fn fast_solve_with_lubrication_matches_dense_sd() {
         let fast = FastSolver::new(tol).unwrap().with_lubrication(params).solve(&s).unwrap();
         let tf = t0.elapsed().as_secs_f64();
         let (eu, es) = rel_err(&fast, &dense, &flow, &pos);
-        println!("N = 150, c = 0.4, tol {tol:.0e}: velocity error {eu:.2e}, stresslet error {es:.2e} (fast {tf:.2} s, dense {td:.2} s)");
+        println!("N = 200, c = 0.4, tol {tol:.0e}: velocity error {eu:.2e}, stresslet error {es:.2e} (fast {tf:.2} s, dense {td:.2} s)");
         assert!(eu < tol && es < tol, "tol {tol}: {eu:e} {es:e}");
     }
 }
