@@ -103,3 +103,27 @@ fn hard_case_iterations_are_bounded() {
     }
     assert!(its[0] <= 40 && 4 * its[0] < its[1], "iterations {its:?}");
 }
+
+/// The FT level (no stresslets; the FT mobility is the rigid block of the FTS one) against the
+/// dense FT solve with lubrication: pure rotation (FT is exact only without strain) and
+/// external forces (zero net, as a periodic cell needs) and torques.
+#[test]
+fn fast_ft_solve_matches_dense() {
+    use monolayer_sd::seeding::Rng;
+    let n = 120;
+    let (lat, pos) = seed(&SeedOptions::new(n, 0.4, 13)).unwrap();
+    let flow = LinearFlow::new([[0.0, 1.0], [-1.0, 0.0]]).unwrap();
+    let mut rng = Rng::seed_from_u64(3);
+    let mut f: Vec<[f64; 2]> = (0..n).map(|_| [rng.uniform() - 0.5, rng.uniform() - 0.5]).collect();
+    let mean = f.iter().fold([0.0, 0.0], |m, v| [m[0] + v[0] / n as f64, m[1] + v[1] / n as f64]);
+    f.iter_mut().for_each(|v| *v = [v[0] - mean[0], v[1] - mean[1]]);
+    let t: Vec<f64> = (0..n).map(|_| rng.uniform() - 0.5).collect();
+    let s = Suspension::new(1.0, 1.0, pos.clone(), f, t, Domain::Periodic(lat), flow, HydrodynamicLevel::FT).unwrap();
+    let params = LubricationParameters::default();
+    let dense = dense_solver_with(params).solve(&s).unwrap();
+    let fast = FastSolver::new(1e-4).unwrap().with_lubrication(params).solve(&s).unwrap();
+    let (eu, _) = rel_err(&fast, &dense, &flow, &pos);
+    println!("FT, N = 120, tol 1e-4: velocity error {eu:.2e}");
+    assert!(eu < 1e-4, "{eu:e}");
+    assert!(fast.stresslets.iter().all(|t| t.xx == 0.0 && t.xy == 0.0 && t.yy == 0.0 && t.zz == 0.0));
+}

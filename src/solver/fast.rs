@@ -3,11 +3,12 @@
 //!
 //! `M∞` is the matrix-free [`FastFarField`] (real-space pairs + quasi-2D particle-mesh wave
 //! space), the near field the sparse [`LubricationMatrix`], and the two are combined in the
-//! saddle-point system of Fiore & Swan (2019) (theory.md §6), solved by preconditioned MINRES
-//! ([`super::saddle`]). One tolerance `tol` controls the accuracy of the *solution*: the near field
-//! amplifies far-field errors (measured: a far-field error ε gives velocity errors of about 2–5ε
-//! at area fraction 0.4 with lubrication), so the far field is built for `tol/10` and MINRES is
-//! run to `tol/100`.
+//! force form of Sierou & Brady (2001) ([`super::force_form`], theory.md "Accelerated solve"),
+//! solved by GMRES preconditioned with the sparse Cholesky factor of the near-field Schur block:
+//! iteration counts independent of `N` and of the gaps. One tolerance `tol` controls the
+//! accuracy of the *solution*: the far field is built for `tol/3` and GMRES run to `tol/3`
+//! ([`FAR_FIELD_SHARE`]); measured against dense SD the error is then 0.1–0.5 `tol`.
+//! FTS and FT levels (FT: forces and torques only, no stresslets, no imposed strain).
 
 use super::force_form::{solve_force_form, ForceFormOptions, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
@@ -17,17 +18,18 @@ use crate::error::{InputError, SolveError};
 use crate::farfield::fast::{FastFarField, FastParameters};
 use crate::farfield::Domain;
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
+use crate::sector::{DOF, RIGID_DOF};
 use crate::system::{HydrodynamicLevel, Suspension};
 use std::time::Instant;
 
-/// The far field is built for `FAR_FIELD_SHARE · tol` and GMRES run to `KRYLOV_SHARE · tol`.
+/// Shares of the tolerance: the far field is built for `FAR_FIELD_SHARE · tol` and GMRES run to `KRYLOV_SHARE · tol`.
 /// Measured against dense SD with lubrication (N = 100 and 250, c = 0.4, shear,
 /// `monolayer-sd bench`): the velocity error is about the GMRES tolerance plus the far-field
 /// tolerance (no amplification by the near field in the force form); with both shares at 1/3
 /// the error is 0.2–0.5 `tol` over `tol` = 1e-2 … 1e-6.
-const FAR_FIELD_SHARE: f64 = 1.0 / 3.0;
+pub const FAR_FIELD_SHARE: f64 = 1.0 / 3.0;
 /// See [`FAR_FIELD_SHARE`].
-const KRYLOV_SHARE: f64 = 1.0 / 3.0;
+pub const KRYLOV_SHARE: f64 = 1.0 / 3.0;
 
 /// Adapter: the fast far field as a Krylov operator (`6N`, reduced units).
 struct FarFieldOperator<'a>(&'a FastFarField);
@@ -41,7 +43,32 @@ impl LinearOperator for FarFieldOperator<'_> {
     }
 }
 
-/// The accelerated solver (periodic domains, FTS level).
+/// The FT block of the fast far field (`3N`: forces and torques to velocities and rotations,
+/// no stresslets), applied through the FTS operator with the stresslet slots zero: the FT
+/// level's `M∞` is exactly the rigid–rigid block of the FTS one.
+struct FtFarFieldOperator<'a> {
+    ff: &'a FastFarField,
+    x6: std::cell::RefCell<Vec<f64>>,
+    y6: std::cell::RefCell<Vec<f64>>,
+}
+
+impl LinearOperator for FtFarFieldOperator<'_> {
+    fn dim(&self) -> usize {
+        RIGID_DOF * self.ff.len()
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let (mut x6, mut y6) = (self.x6.borrow_mut(), self.y6.borrow_mut());
+        for p in 0..self.ff.len() {
+            x6[DOF * p..DOF * p + RIGID_DOF].copy_from_slice(&x[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
+        }
+        self.ff.apply(&x6, &mut y6);
+        for p in 0..self.ff.len() {
+            y[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&y6[DOF * p..DOF * p + RIGID_DOF]);
+        }
+    }
+}
+
+/// The accelerated solver (periodic domains, FTS or FT level).
 #[derive(Clone, Debug)]
 pub struct FastSolver {
     tolerance: f64,
@@ -123,9 +150,6 @@ impl FastSolver {
                 .into())
             }
         };
-        if s.level() != HydrodynamicLevel::FTS {
-            return Err(InputError::new("hydrodynamics.level", "the fast method solves at the FTS level only").into());
-        }
         let a = s.radius();
         let pos: Vec<[f64; 2]> = s.positions().iter().map(|p| [p[0] / a, p[1] / a]).collect();
         let t0 = Instant::now();
@@ -143,9 +167,21 @@ impl FastSolver {
             ..ForceFormOptions::default()
         };
         let t0 = Instant::now();
-        let e = s.flow().strain_rate().components();
         let near = r_nf.as_ref().map(|r| r as &dyn NearFieldBlocks);
-        let sol = solve_force_form(&FarFieldOperator(&ff), near, &reduced_loads(s), e, None, &options)?;
+        let fts = s.level() == HydrodynamicLevel::FTS;
+        let sol = if fts {
+            let e = s.flow().strain_rate().components();
+            solve_force_form(&FarFieldOperator(&ff), near, &reduced_loads(s), e, None, &options)?
+        } else {
+            // FT: no stresslets, and the imposed strain does not enter (as in the dense FT solve)
+            let n = s.len();
+            let op = FtFarFieldOperator {
+                ff: &ff,
+                x6: std::cell::RefCell::new(vec![0.0; DOF * n]),
+                y6: std::cell::RefCell::new(vec![0.0; DOF * n]),
+            };
+            solve_force_form(&op, near, &reduced_loads(s), [0.0; 3], None, &options)?
+        };
         let krylov_seconds = t0.elapsed().as_secs_f64();
         if !sol.krylov.converged {
             return Err(SolveError::NotConverged(format!(
@@ -167,6 +203,7 @@ impl FastSolver {
             krylov: sol.krylov.clone(),
             schur: sol.schur.clone(),
         };
-        Ok((physical_solution(s, &sol.velocities, Some(&sol.stresslets_on_fluid))?, report))
+        let stresslets = if fts { Some(sol.stresslets_on_fluid.as_slice()) } else { None };
+        Ok((physical_solution(s, &sol.velocities, stresslets)?, report))
     }
 }
