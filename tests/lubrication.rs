@@ -13,8 +13,8 @@ use monolayer_sd::farfield::Domain;
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::lubrication::pair::{
-    cutoff_truncation_error, exact_pair_resistance, far_field_pair_resistance, near_field_pair,
-    single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
+    cutoff_truncation_error, exact_pair_resistance, far_field_pair_resistance, frame_table_bytes, near_field_pair,
+    near_field_pair_exact, pair_frame, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
 };
 use monolayer_sd::lubrication::{
     near_pairs, overlapping_pairs, LubricationMatrix, LubricationParameters, OverlapPolicy, DEFAULT_CUTOFF,
@@ -155,6 +155,142 @@ fn pair_blocks_follow_the_twobody_scalars_on_the_line_of_centres() {
             assert!((r[i][j] - r[j][i]).abs() <= 1e-14 * r[i][j].abs().max(1.0), "R2B[{i}][{j}] ≠ R2B[{j}][{i}]");
         }
     }
+}
+
+/// The largest entry error of the fast pair matrix against the direct one, both scaled by the
+/// isolated-sphere diagonal: (relative to the largest scaled entry of the direct `R_nf`,
+/// relative to the larger of that and the isolated-sphere resistance, i.e. to the size of the
+/// parts `R2B` and `R2B∞` whose difference it is).
+fn fast_pair_error(x: [f64; 2], min_gap: f64) -> (f64, f64) {
+    let d = single_sphere_resistance_diagonal();
+    let (f, e) = (near_field_pair(x, min_gap), near_field_pair_exact(x, min_gap));
+    let (mut err, mut big) = (0.0f64, 0.0f64);
+    for i in 0..PAIR_DOF {
+        for j in 0..PAIR_DOF {
+            let s = (d[i % DOF] * d[j % DOF]).sqrt();
+            err = err.max((f[i][j] - e[i][j]).abs() / s);
+            big = big.max(e[i][j].abs() / s);
+        }
+    }
+    (err / big, err / big.max(1.0))
+}
+
+#[test]
+fn fast_pair_route_matches_the_direct_one() {
+    // random orientations, gaps 1e-8 … 8 (log-uniform), overlaps, several minimum gaps; the fast
+    // route (pair frame: R2B by a linear map of the scalars, R2B∞ from its Chebyshev table, one
+    // rotation) against the direct tensor forms + 12×12 inversion. R_nf = R2B − R2B∞ is a
+    // difference of O(1) scaled matrices that falls like r⁻⁶ (2e-3 at r = 4), so beyond the
+    // default cutoff its relative error is bounded by round-off of the O(1) parts (~1e-15
+    // absolute): the relative bound is asserted inside r < 4, the one relative to the parts
+    // everywhere.
+    let mut rng = Rng(11);
+    println!("table memory: {} bytes", frame_table_bytes());
+    for &min_gap in &[DEFAULT_MIN_GAP, 1e-8, 1e-3] {
+        let (mut rel_in, mut abs_all, mut at) = (0.0f64, 0.0f64, 0.0);
+        let mut check = |x: [f64; 2]| {
+            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+            let (rel, abs) = fast_pair_error(x, min_gap);
+            if r < DEFAULT_CUTOFF && rel > rel_in {
+                rel_in = rel;
+                at = r;
+            }
+            abs_all = abs_all.max(abs);
+        };
+        for k in 0..4000 {
+            let theta = 2.0 * PI * rng.next_f64();
+            let r = if k % 10 == 0 {
+                2.0 - 0.3 * rng.next_f64() // overlapping: held at 2 + min_gap
+            } else {
+                2.0 + (1e-8f64.ln() + rng.next_f64() * (8.0f64.ln() - 1e-8f64.ln())).exp()
+            };
+            check(dir(theta, r));
+        }
+        // beyond the table (direct far part) and at its ends
+        for &r in &[2.0, 2.0 + 1e-12, 3.999, 10.0, 10.5, 12.0] {
+            check(dir(0.37, r));
+        }
+        println!(
+            "min_gap {min_gap:.0e}: fast vs direct, max entry error relative to the pair's largest entry (r < 4) \
+             {rel_in:.2e} (at r = {at:.6}); relative to the parts (all r) {abs_all:.2e}"
+        );
+        assert!(
+            rel_in < 1e-10 && abs_all < 1e-13,
+            "fast pair route off: {rel_in:.2e} relative, {abs_all:.2e} absolute"
+        );
+    }
+}
+
+/// Largest difference between two near-field matrices of the same pattern, block by block, in
+/// scaled units relative to the larger of the block's largest scaled entry and 1.
+fn block_difference(a: &LubricationMatrix, b: &LubricationMatrix) -> f64 {
+    assert_eq!(a.particles(), b.particles());
+    assert_eq!(a.pair_count(), b.pair_count());
+    assert_eq!(a.block_count(), b.block_count());
+    let d = single_sphere_resistance_diagonal();
+    let mut worst = 0.0f64;
+    for i in 0..a.particles() {
+        for ((ja, ba), (jb, bb)) in a.row(i).zip(b.row(i)) {
+            assert_eq!(ja, jb, "block pattern differs in row {i}");
+            let (mut err, mut big) = (0.0f64, 0.0f64);
+            for q in 0..DOF {
+                for r in 0..DOF {
+                    let s = (d[q] * d[r]).sqrt();
+                    err = err.max((ba[q][r] - bb[q][r]).abs() / s);
+                    big = big.max(bb[q][r].abs() / s);
+                }
+            }
+            worst = worst.max(err / big.max(1.0));
+        }
+    }
+    worst
+}
+
+#[test]
+fn fast_matrix_matches_the_direct_construction() {
+    let params = LubricationParameters::default();
+    let check = |pos: &[[f64; 2]], domain: &Domain, params: &LubricationParameters, what: &str| {
+        let fast = LubricationMatrix::new(pos, domain, params).unwrap();
+        let direct = LubricationMatrix::new_direct(pos, domain, params).unwrap();
+        let e = block_difference(&fast, &direct);
+        println!("{what}: {} pairs, {} blocks, max block difference {e:.2e}", fast.pair_count(), fast.block_count());
+        assert!(e < 1e-13, "{what}: fast and direct R_nf differ by {e:.2e}");
+    };
+    // dense periodic monolayer with near-touching pairs (wide cell: one image per pair)
+    let (pos, lattice) = jittered_hex(12, 12, 0.6, 0.1, 6, 1e-7, true, 5);
+    check(&pos, &Domain::Periodic(lattice), &params, "periodic 12×12, φ = 0.6");
+    // the same, free space, other minimum gaps
+    check(&pos, &Domain::Unbounded, &LubricationParameters::new(5.0, 1e-3), "free space, cutoff 5, min_gap 1e-3");
+    check(&pos, &Domain::Unbounded, &LubricationParameters::new(4.0, 1e-8), "free space, min_gap 1e-8");
+    // small cells: several images of one pair, spheres near their own images
+    for (l, n) in
+        [(Lattice::new([5.5, 0.0], [1.7, 5.0]).unwrap(), 3usize), (Lattice::new([3.6, 0.0], [0.0, 3.9]).unwrap(), 1)]
+    {
+        let (b1, b2) = l.basis();
+        let mut rng = Rng(9);
+        let mut pos: Vec<[f64; 2]> = Vec::new();
+        while pos.len() < n {
+            let s = [rng.next_f64(), rng.next_f64()];
+            let p = [s[0] * b1[0] + s[1] * b2[0], s[0] * b1[1] + s[1] * b2[1]];
+            if pos.iter().all(|q| {
+                let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
+                (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
+            }) {
+                pos.push(p);
+            }
+        }
+        check(&pos, &Domain::Periodic(l), &params, &format!("small cell, N = {n}"));
+    }
+    // overlaps held at the minimum gap
+    let (mut pos, lattice) = jittered_hex(8, 8, 0.5, 0.1, 0, 0.0, true, 8);
+    let d = lattice.minimum_image([pos[1][0] - pos[0][0], pos[1][1] - pos[0][1]]);
+    pos[1] = [
+        pos[0][0] + 0.95 * d[0] * 2.0 / (d[0] * d[0] + d[1] * d[1]).sqrt(),
+        pos[0][1] + 0.95 * d[1] * 2.0 / (d[0] * d[0] + d[1] * d[1]).sqrt(),
+    ];
+    let held = params.with_overlap(OverlapPolicy::HoldAtMinGap);
+    assert_eq!(overlapping_pairs(&pos, &Domain::Periodic(lattice), 1.0).len(), 1);
+    check(&pos, &Domain::Periodic(lattice), &held, "periodic with an overlap held at min_gap");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -878,5 +1014,53 @@ fn grand_resistance_positive_definite_n100_many_seeds() {
             ev[ev.len() - 1] / ev[0]
         );
         assert!(ev[0] > 0.0);
+    }
+}
+
+/// Build time of `LubricationMatrix::new` at `c = 0.4` (N from `LUB_BENCH_N`, default 10⁴),
+/// phase by phase.
+#[test]
+#[ignore]
+fn near_field_build_timing() {
+    use monolayer_sd::seeding::{seed, SeedOptions};
+    use rayon::prelude::*;
+    let n: usize = std::env::var("LUB_BENCH_N").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
+    let (lattice, pos) = seed(&SeedOptions::new(n, 0.4, 1)).unwrap();
+    let domain = Domain::Periodic(lattice);
+    let params = LubricationParameters::default();
+    for rep in 0..3 {
+        let t0 = std::time::Instant::now();
+        let pairs = near_pairs(&pos, &domain, params.cutoff);
+        let t_search = t0.elapsed();
+        let t0 = std::time::Instant::now();
+        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair(p.x, params.min_gap)).collect();
+        let t_pairs = t0.elapsed();
+        drop(mats);
+        let t0 = std::time::Instant::now();
+        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair_exact(p.x, params.min_gap)).collect();
+        let t_pairs_exact = t0.elapsed();
+        drop(mats);
+        let t0 = std::time::Instant::now();
+        let frames: Vec<_> = pairs.par_iter().map(|p| pair_frame(p.x, params.min_gap)).collect();
+        let t_frames = t0.elapsed();
+        let t0 = std::time::Instant::now();
+        let rot: Vec<_> = frames.par_iter().map(|f| f.rotated()).collect();
+        let t_rot = t0.elapsed();
+        drop((frames, rot));
+        let t0 = std::time::Instant::now();
+        let m = LubricationMatrix::new(&pos, &domain, &params).unwrap();
+        let t_new = t0.elapsed();
+        let t0 = std::time::Instant::now();
+        let md = LubricationMatrix::new_direct(&pos, &domain, &params).unwrap();
+        let t_direct = t0.elapsed();
+        if rep == 0 {
+            println!("fast vs direct: max block difference {:.2e}", block_difference(&m, &md));
+        }
+        drop(md);
+        println!(
+            "rep {rep}: N = {n}, pairs {}, blocks {}: search {t_search:?}, pair matrices fast {t_pairs:?} / direct {t_pairs_exact:?}, frames {t_frames:?}, rotations {t_rot:?}; new {t_new:?}, new_direct {t_direct:?}",
+            m.pair_count(),
+            m.block_count()
+        );
     }
 }

@@ -51,7 +51,7 @@ use crate::system::Suspension;
 pub use crate::twobody::DEFAULT_MIN_GAP;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::Mat;
-use pair::{near_field_pair, PairMatrix};
+use pair::{near_field_pair_exact, pair_frame, parity_conjugate, PairMatrix};
 use rayon::prelude::*;
 pub use search::{near_pairs, NearPair};
 
@@ -186,7 +186,28 @@ impl LubricationMatrix {
                 return Err(overlap_error(&Overlap { i: p.i, j: p.j, distance: p.distance() }));
             }
         }
-        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair(p.x, params.min_gap)).collect();
+        let min_gap = params.min_gap;
+        Ok(Self::assemble(n, &pairs, |p| pair_frame(p.x, min_gap).rotated()))
+    }
+
+    /// Reference construction (slow; for tests and timing comparisons): the same matrix as
+    /// [`LubricationMatrix::new`] with every pair matrix by the direct route
+    /// ([`pair::near_field_pair_exact`]: tensor forms and a 12×12 inversion per pair) and the
+    /// original assembly (one entry per pair block, sorted and merged sequentially).
+    pub fn new_direct(
+        positions: &[[f64; 2]],
+        domain: &Domain,
+        params: &LubricationParameters,
+    ) -> Result<Self, SolveError> {
+        params.validate()?;
+        let n = positions.len();
+        let pairs = near_pairs(positions, domain, params.cutoff);
+        if params.overlap == OverlapPolicy::Error {
+            if let Some(p) = pairs.iter().find(|p| p.distance() < 2.0) {
+                return Err(overlap_error(&Overlap { i: p.i, j: p.j, distance: p.distance() }));
+            }
+        }
+        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair_exact(p.x, params.min_gap)).collect();
         // scatter into (row, col, block) entries, then merge duplicates
         let mut entries: Vec<(usize, usize, Block)> = Vec::with_capacity(4 * pairs.len() + n);
         for i in 0..n {
@@ -229,6 +250,124 @@ impl LubricationMatrix {
             row_ptr[i + 1] += row_ptr[i];
         }
         Ok(Self { n, row_ptr, col, blocks, pairs: pairs.len() })
+    }
+
+    /// Block-CSR from the pair list (sorted by `(i, j)`, as [`near_pairs`] returns it) and the
+    /// rotated blocks (1,1), (1,2) of each pair: blocks (2,2) by [`parity_conjugate`], (2,1) by
+    /// transposition. Pair blocks in parallel, then every block row gathered in parallel from
+    /// the groups of pairs (images of one `(i, j)`) it takes part in: no sort, no merge.
+    fn assemble<F>(n: usize, pairs: &[NearPair], blocks_of: F) -> Self
+    where
+        F: Fn(&NearPair) -> (Block, Block) + Sync + Send,
+    {
+        let pb: Vec<(Block, Block)> = pairs.par_iter().with_min_len(64).map(blocks_of).collect();
+        // groups of consecutive pairs with the same (i, j): pairs[gs[g]..gs[g + 1]]
+        let mut gs: Vec<usize> = Vec::with_capacity(pairs.len() + 1);
+        for (k, p) in pairs.iter().enumerate() {
+            if k == 0 || (pairs[k - 1].i, pairs[k - 1].j) != (p.i, p.j) {
+                gs.push(k);
+            }
+        }
+        let ng = gs.len();
+        gs.push(pairs.len());
+        let key = |g: usize| (pairs[gs[g]].i, pairs[gs[g]].j);
+        // groups with first particle i: up[up_ptr[i]..up_ptr[i + 1]] (contiguous, by j)
+        let mut up_ptr = vec![0usize; n + 1];
+        // groups with second particle i > first: low[low_ptr[i]..low_ptr[i + 1]] (by first)
+        let mut low_ptr = vec![0usize; n + 1];
+        for g in 0..ng {
+            let (i, j) = key(g);
+            up_ptr[i + 1] += 1;
+            if i < j {
+                low_ptr[j + 1] += 1;
+            }
+        }
+        for i in 0..n {
+            up_ptr[i + 1] += up_ptr[i];
+            low_ptr[i + 1] += low_ptr[i];
+        }
+        let mut low = vec![0usize; low_ptr[n]];
+        let mut fill = low_ptr.clone();
+        for g in 0..ng {
+            let (i, j) = key(g);
+            if i < j {
+                low[fill[j]] = g;
+                fill[j] += 1;
+            }
+        }
+        let mut row_ptr = vec![0usize; n + 1];
+        for i in 0..n {
+            let own = (up_ptr[i]..up_ptr[i + 1]).filter(|&g| key(g).1 == i).count();
+            row_ptr[i + 1] = row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]) + 1 + (up_ptr[i + 1] - up_ptr[i]) - own;
+        }
+        let total = row_ptr[n];
+        let mut col = vec![0usize; total];
+        let mut blocks: Vec<Block> = vec![[[0.0; DOF]; DOF]; total];
+        let mut rows: Vec<(&mut [usize], &mut [Block])> = Vec::with_capacity(n);
+        {
+            let (mut rc, mut rb) = (&mut col[..], &mut blocks[..]);
+            for i in 0..n {
+                let len = row_ptr[i + 1] - row_ptr[i];
+                let (c, c_rest) = std::mem::take(&mut rc).split_at_mut(len);
+                let (b, b_rest) = std::mem::take(&mut rb).split_at_mut(len);
+                rows.push((c, b));
+                rc = c_rest;
+                rb = b_rest;
+            }
+        }
+        rows.into_par_iter().enumerate().with_min_len(64).for_each(|(i, (cols, blks))| {
+            let add = |acc: &mut Block, b: &Block| {
+                for q in 0..DOF {
+                    for r in 0..DOF {
+                        acc[q][r] += b[q][r];
+                    }
+                }
+            };
+            let add_t = |acc: &mut Block, b: &Block| {
+                for q in 0..DOF {
+                    for r in 0..DOF {
+                        acc[q][r] += b[r][q];
+                    }
+                }
+            };
+            let mut k = 0;
+            // as second particle: (2,1) = (1,2)ᵀ off the diagonal, (2,2) = P (1,1) P on it
+            let mut diag_as_second = [[0.0; DOF]; DOF];
+            for &g in &low[low_ptr[i]..low_ptr[i + 1]] {
+                cols[k] = key(g).0;
+                for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
+                    add_t(&mut blks[k], b12);
+                    add(&mut diag_as_second, b11);
+                }
+                k += 1;
+            }
+            let kd = k;
+            cols[kd] = i;
+            k += 1;
+            let mut diag = parity_conjugate(&diag_as_second);
+            for g in up_ptr[i]..up_ptr[i + 1] {
+                let j = key(g).1;
+                if j == i {
+                    // a sphere and its own image: all four blocks on the diagonal
+                    for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
+                        add(&mut diag, b11);
+                        add(&mut diag, b12);
+                        add_t(&mut diag, b12);
+                        add(&mut diag, &parity_conjugate(b11));
+                    }
+                    continue;
+                }
+                cols[k] = j;
+                for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
+                    add(&mut blks[k], b12);
+                    add(&mut diag, b11);
+                }
+                k += 1;
+            }
+            blks[kd] = diag;
+            debug_assert_eq!(k, cols.len());
+        });
+        Self { n, row_ptr, col, blocks, pairs: pairs.len() }
     }
 
     /// Builds `R_nf` for a suspension (physical positions and lattice scaled by its radius; the

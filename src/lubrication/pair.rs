@@ -37,6 +37,7 @@ use crate::farfield::kernel::{free_space_derivatives, pair_block, self_block};
 use crate::sector::{stresslet_basis, DOF};
 use crate::twobody::{resistance_scalars, resistance_scalars_exact, ResistanceScalars, DEFAULT_MIN_GAP};
 use std::f64::consts::PI;
+use std::sync::OnceLock;
 
 /// Size of a pair matrix (two particles × [`DOF`]).
 pub const PAIR_DOF: usize = 2 * DOF;
@@ -336,10 +337,39 @@ fn invert(mut a: PairMatrix) -> PairMatrix {
 /// The near-field pair correction `R_nf = R2B − R2B∞` (12×12, reduced, `a = μ = 1`) for the pair
 /// at separation `x = x² − x¹`, with `R2B` held at `min_gap` ([`exact_pair_resistance`]).
 ///
+/// `R2B∞` is evaluated at the actual separation (so that `M∞⁻¹ + R_nf = R2B` for a lone pair, to
+/// the accuracy of its table), except for overlapping pairs (`|x| < 2`), where both parts are
+/// evaluated at the held distance `2 + min_gap` along `x` (the far-field polynomial forms are not
+/// valid there).
+///
+/// Fast route ([`pair_frame`]): both parts in the pair frame (`d = x̂`), `R2B` from the 22 scalars
+/// by a fixed linear map, `R2B∞` from a piecewise-Chebyshev table in `r`, then an in-plane
+/// rotation. Agrees with the direct [`near_field_pair_exact`] to ~1e-13 of the pair's scale.
+pub fn near_field_pair(x: [f64; 2], min_gap: f64) -> PairMatrix {
+    let f = pair_frame(x, min_gap);
+    let (b11, b12) = f.rotated();
+    let b22 = parity_conjugate(&b11);
+    let mut out = [[0.0; PAIR_DOF]; PAIR_DOF];
+    for p in 0..DOF {
+        for q in 0..DOF {
+            out[p][q] = b11[p][q];
+            out[p][DOF + q] = b12[p][q];
+            out[DOF + p][q] = b12[q][p];
+            out[DOF + p][DOF + q] = b22[p][q];
+        }
+    }
+    out
+}
+
+/// The near-field pair correction `R_nf = R2B − R2B∞` (12×12, reduced, `a = μ = 1`) for the pair
+/// at separation `x = x² − x¹`, with `R2B` held at `min_gap` ([`exact_pair_resistance`]), by the
+/// direct route: the tensor forms at the direction of `x` and a 12×12 inversion for `R2B∞`
+/// (the reference for the fast [`near_field_pair`]).
+///
 /// `R2B∞` is evaluated at the actual separation (so that `M∞⁻¹ + R_nf = R2B` exactly for a lone
 /// pair), except for overlapping pairs (`|x| < 2`), where both parts are evaluated at the held
 /// distance `2 + min_gap` along `x` (the far-field polynomial forms are not valid there).
-pub fn near_field_pair(x: [f64; 2], min_gap: f64) -> PairMatrix {
+pub fn near_field_pair_exact(x: [f64; 2], min_gap: f64) -> PairMatrix {
     let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
     let exact = exact_pair_resistance(x, min_gap);
     let xf = if r < 2.0 {
@@ -371,7 +401,7 @@ pub fn single_sphere_resistance_diagonal() -> [f64; DOF] {
 /// cut drops for a pair just beyond it. It is independent of the pair orientation (in-plane
 /// rotations act orthogonally on the scaled sector).
 pub fn cutoff_truncation_error(cutoff: f64) -> f64 {
-    let r = near_field_pair([cutoff, 0.0], DEFAULT_MIN_GAP);
+    let r = near_field_pair_exact([cutoff, 0.0], DEFAULT_MIN_GAP);
     let dg = single_sphere_resistance_diagonal();
     let mut s = 0.0;
     for i in 0..PAIR_DOF {
@@ -381,4 +411,276 @@ pub fn cutoff_truncation_error(cutoff: f64) -> f64 {
         }
     }
     s.sqrt()
+}
+
+// ---------------------------------------------------------------------------------------------
+// Fast route: pair frame + rotation
+// ---------------------------------------------------------------------------------------------
+
+/// A 6×6 block of a pair matrix.
+pub type Block6 = [[f64; DOF]; DOF];
+
+/// Entries `(p, q)` of a 6×6 block that can be non-zero in the pair frame `d = x̂`: reflection
+/// `y → −y` keeps `(U_x, e1, e3)` and flips `(U_y, Ω_z, e2)`, so only even–even and odd–odd
+/// couplings survive (18 of 36).
+const FRAME_NZ: [(usize, usize); 18] = [
+    (0, 0),
+    (0, 3),
+    (0, 5),
+    (3, 0),
+    (3, 3),
+    (3, 5),
+    (5, 0),
+    (5, 3),
+    (5, 5),
+    (1, 1),
+    (1, 2),
+    (1, 4),
+    (2, 1),
+    (2, 2),
+    (2, 4),
+    (4, 1),
+    (4, 2),
+    (4, 4),
+];
+
+/// Number of tabulated pair-frame functions (the non-zero entries of blocks (1,1) and (1,2)).
+const N_FRAME: usize = 2 * FRAME_NZ.len();
+
+/// Blocks (1,1) and (1,2) of a pair matrix in the pair frame, with the direction of the pair.
+#[derive(Clone, Copy, Debug)]
+pub struct PairFrame {
+    /// Block (1,1) in the pair frame (`d = x̂`).
+    pub b11: Block6,
+    /// Block (1,2) in the pair frame.
+    pub b12: Block6,
+    /// `cos θ` of the pair direction `d = (cos θ, sin θ)`.
+    pub cos: f64,
+    /// `sin θ`.
+    pub sin: f64,
+}
+
+impl PairFrame {
+    /// Blocks (1,1) and (1,2) rotated to the pair's direction: `Q B Q^T` with `Q` rotating
+    /// `(U_x, U_y)` by θ, `(e1, e2)` by 2θ (the spin-2 pair `Y1, Y2` of [`crate::sector`]) and
+    /// leaving `Ω_z`, `e3` alone. The other blocks: (2,2) = [`parity_conjugate`] of (1,1),
+    /// (2,1) = transpose of (1,2).
+    pub fn rotated(&self) -> (Block6, Block6) {
+        let q = Rotation::new(self.cos, self.sin);
+        (q.apply(&self.b11), q.apply(&self.b12))
+    }
+}
+
+/// The in-plane rotation of one particle's sector.
+#[derive(Clone, Copy)]
+struct Rotation {
+    c: f64,
+    s: f64,
+    c2: f64,
+    s2: f64,
+}
+
+impl Rotation {
+    fn new(c: f64, s: f64) -> Self {
+        Self { c, s, c2: c * c - s * s, s2: 2.0 * c * s }
+    }
+
+    /// `Q B Q^T`.
+    fn apply(&self, b: &Block6) -> Block6 {
+        let Rotation { c, s, c2, s2 } = *self;
+        let mut t = *b;
+        for col in 0..DOF {
+            let (a0, a1) = (t[0][col], t[1][col]);
+            t[0][col] = c * a0 - s * a1;
+            t[1][col] = s * a0 + c * a1;
+            let (a3, a4) = (t[3][col], t[4][col]);
+            t[3][col] = c2 * a3 - s2 * a4;
+            t[4][col] = s2 * a3 + c2 * a4;
+        }
+        for row in t.iter_mut() {
+            let (a0, a1) = (row[0], row[1]);
+            row[0] = c * a0 - s * a1;
+            row[1] = s * a0 + c * a1;
+            let (a3, a4) = (row[3], row[4]);
+            row[3] = c2 * a3 - s2 * a4;
+            row[4] = s2 * a3 + c2 * a4;
+        }
+        t
+    }
+}
+
+/// `P B P` with `P = diag(−1, −1, 1, 1, 1, 1)`: the block (2,2) of a pair matrix from its block
+/// (1,1). The half-turn about the midpoint swaps the spheres and maps `d → −d`; it flips `U, F`
+/// and leaves `Ω_z`, `T_z` and the in-plane tensors alone, so `R^{22}(d) = R^{11}(−d) = P R^{11}(d) P`.
+pub fn parity_conjugate(b: &Block6) -> Block6 {
+    let mut t = *b;
+    for p in 0..DOF {
+        for q in 0..DOF {
+            if (p < 2) != (q < 2) {
+                t[p][q] = -t[p][q];
+            }
+        }
+    }
+    t
+}
+
+/// One term of the linear map from the 22 scalars to the pair-frame `R2B`.
+#[derive(Clone, Copy)]
+struct Term {
+    entry: u8,
+    scalar: u8,
+    coef: f64,
+}
+
+/// The pair-frame `R2B` (blocks (1,1) and (1,2), the [`N_FRAME`] functions) is linear in the
+/// 22 scalars: the coefficients, read off [`exact_pair_resistance_with`] at `x = (1, 0)` with one
+/// scalar at 1 and the others at 0.
+fn r2b_terms() -> &'static [Term] {
+    static TERMS: OnceLock<Vec<Term>> = OnceLock::new();
+    TERMS.get_or_init(|| {
+        let mut terms = Vec::new();
+        for k in 0..22 {
+            let mut v = [0.0; 22];
+            v[k] = 1.0;
+            let m = exact_pair_resistance_with([1.0, 0.0], &ResistanceScalars::from_array(v));
+            for (e, &(p, q)) in FRAME_NZ.iter().enumerate() {
+                for (blk, off) in [(0usize, 0usize), (1, DOF)] {
+                    let c = m[p][off + q];
+                    if c != 0.0 {
+                        terms.push(Term { entry: (blk * FRAME_NZ.len() + e) as u8, scalar: k as u8, coef: c });
+                    }
+                }
+            }
+        }
+        terms.sort_by_key(|t| (t.entry, t.scalar));
+        terms
+    })
+}
+
+/// The pair-frame functions (blocks (1,1), (1,2) at the [`FRAME_NZ`] entries) of a 12×12 matrix.
+fn frame_values(m: &PairMatrix) -> [f64; N_FRAME] {
+    let mut out = [0.0; N_FRAME];
+    for (e, &(p, q)) in FRAME_NZ.iter().enumerate() {
+        out[e] = m[p][q];
+        out[FRAME_NZ.len() + e] = m[p][DOF + q];
+    }
+    out
+}
+
+/// Smallest centre distance of the `R2B∞` table (contact).
+pub const FAR_TABLE_R_MIN: f64 = 2.0;
+/// Largest centre distance of the `R2B∞` table; beyond it `R2B∞` is inverted directly.
+pub const FAR_TABLE_R_MAX: f64 = 10.0;
+/// Number of table panels (uniform in `r`).
+pub const FAR_TABLE_PANELS: usize = 64;
+/// Chebyshev degree per panel.
+pub const FAR_TABLE_DEGREE: usize = 11;
+
+/// Piecewise-Chebyshev table of the pair-frame `R2B∞(r)` on `[FAR_TABLE_R_MIN, FAR_TABLE_R_MAX]`.
+struct FarTable {
+    /// Chebyshev coefficients, `[panel][k][function]`.
+    coef: Vec<[f64; N_FRAME]>,
+    width: f64,
+}
+
+impl FarTable {
+    fn build() -> Self {
+        let n = FAR_TABLE_DEGREE + 1;
+        let width = (FAR_TABLE_R_MAX - FAR_TABLE_R_MIN) / FAR_TABLE_PANELS as f64;
+        let mut coef = vec![[0.0; N_FRAME]; FAR_TABLE_PANELS * n];
+        for panel in 0..FAR_TABLE_PANELS {
+            let mid = FAR_TABLE_R_MIN + (panel as f64 + 0.5) * width;
+            let vals: Vec<[f64; N_FRAME]> = (0..n)
+                .map(|m| {
+                    let x = (PI * (m as f64 + 0.5) / n as f64).cos();
+                    frame_values(&far_field_pair_resistance([mid + 0.5 * width * x, 0.0]))
+                })
+                .collect();
+            for k in 0..n {
+                let c = &mut coef[panel * n + k];
+                for (m, v) in vals.iter().enumerate() {
+                    let tk = (PI * k as f64 * (m as f64 + 0.5) / n as f64).cos();
+                    for f in 0..N_FRAME {
+                        c[f] += v[f] * tk;
+                    }
+                }
+                let scale = if k == 0 { 1.0 / n as f64 } else { 2.0 / n as f64 };
+                for v in c.iter_mut() {
+                    *v *= scale;
+                }
+            }
+        }
+        Self { coef, width }
+    }
+
+    /// The pair-frame functions at `FAR_TABLE_R_MIN ≤ r ≤ FAR_TABLE_R_MAX`.
+    fn eval(&self, r: f64) -> [f64; N_FRAME] {
+        let n = FAR_TABLE_DEGREE + 1;
+        let u = (r - FAR_TABLE_R_MIN) / self.width;
+        let panel = (u.floor().max(0.0) as usize).min(FAR_TABLE_PANELS - 1);
+        let x = 2.0 * (u - panel as f64) - 1.0;
+        let mut t = [0.0; FAR_TABLE_DEGREE + 1];
+        t[0] = 1.0;
+        t[1] = x;
+        for k in 2..n {
+            t[k] = 2.0 * x * t[k - 1] - t[k - 2];
+        }
+        let c = &self.coef[panel * n..(panel + 1) * n];
+        let mut out = [0.0; N_FRAME];
+        for k in 0..n {
+            let tk = t[k];
+            let ck = &c[k];
+            for f in 0..N_FRAME {
+                out[f] += ck[f] * tk;
+            }
+        }
+        out
+    }
+}
+
+fn far_table() -> &'static FarTable {
+    static TABLE: OnceLock<FarTable> = OnceLock::new();
+    TABLE.get_or_init(FarTable::build)
+}
+
+/// Memory of the fast route's tables in bytes (the `R2B∞` Chebyshev table and the `R2B` map).
+pub fn frame_table_bytes() -> usize {
+    std::mem::size_of_val(far_table().coef.as_slice()) + std::mem::size_of_val(r2b_terms())
+}
+
+/// The pair-frame `R2B∞` functions at centre distance `r`: table in its range, direct inversion
+/// beyond.
+fn far_frame(r: f64) -> [f64; N_FRAME] {
+    if (FAR_TABLE_R_MIN..=FAR_TABLE_R_MAX).contains(&r) {
+        far_table().eval(r)
+    } else {
+        frame_values(&far_field_pair_resistance([r, 0.0]))
+    }
+}
+
+/// The pair-frame `R2B` functions from the scalars.
+fn exact_frame(sc: &ResistanceScalars) -> [f64; N_FRAME] {
+    let v = sc.to_array();
+    let mut out = [0.0; N_FRAME];
+    for t in r2b_terms() {
+        out[t.entry as usize] += t.coef * v[t.scalar as usize];
+    }
+    out
+}
+
+/// `R_nf = R2B − R2B∞` of the pair at separation `x = x² − x¹` in the pair frame (blocks (1,1),
+/// (1,2)) and its direction; same holding rules as [`near_field_pair_exact`].
+pub fn pair_frame(x: [f64; 2], min_gap: f64) -> PairFrame {
+    let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+    let e = exact_frame(&held_scalars(r, min_gap));
+    let rf = if r < 2.0 { 2.0 + min_gap } else { r };
+    let f = far_frame(rf);
+    let mut b11 = [[0.0; DOF]; DOF];
+    let mut b12 = [[0.0; DOF]; DOF];
+    let nz = FRAME_NZ.len();
+    for (k, &(p, q)) in FRAME_NZ.iter().enumerate() {
+        b11[p][q] = e[k] - f[k];
+        b12[p][q] = e[nz + k] - f[nz + k];
+    }
+    PairFrame { b11, b12, cos: x[0] / r, sin: x[1] / r }
 }

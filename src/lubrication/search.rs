@@ -10,6 +10,7 @@
 
 use crate::farfield::Domain;
 use crate::lattice::Lattice;
+use rayon::prelude::*;
 use std::collections::HashMap;
 
 /// One interacting pair (one periodic image of it): particles `i ≤ j` and the separation
@@ -79,6 +80,9 @@ fn periodic(positions: &[[f64; 2]], lattice: &Lattice, cutoff: f64) -> Vec<NearP
     let len = |v: [f64; 2]| (v[0] * v[0] + v[1] * v[1]).sqrt();
     let m1 = ((area / len(b2)) / cutoff).floor().max(1.0) as usize;
     let m2 = ((area / len(b1)) / cutoff).floor().max(1.0) as usize;
+    if m1 >= 3 && m2 >= 3 {
+        return periodic_wide(positions, &r, cutoff, m1, m2);
+    }
     let bin_of = |p: &[f64; 2]| {
         let s = r.fractional(*p);
         let f = |v: f64, m: usize| (((v - v.floor()) * m as f64).floor() as usize).min(m - 1);
@@ -123,4 +127,72 @@ fn periodic(positions: &[[f64; 2]], lattice: &Lattice, cutoff: f64) -> Vec<NearP
         }
     }
     out
+}
+
+/// The periodic search when the cell is at least three cutoffs wide across both (reduced) basis
+/// vectors. Then a vector shorter than the cutoff has fractional components in `(−1/3, 1/3)`, so
+/// of all images of a pair at most one is within the cutoff — the one whose fractional separation
+/// is rounded into `[−1/2, 1/2]` — and no sphere is near its own image. Bins as in the general
+/// search (counting-sorted), particles in parallel; each particle's pairs sorted by `j`.
+fn periodic_wide(positions: &[[f64; 2]], r: &Lattice, cutoff: f64, m1: usize, m2: usize) -> Vec<NearPair> {
+    let n = positions.len();
+    let wrapped: Vec<[f64; 2]> = positions
+        .iter()
+        .map(|p| {
+            let s = r.fractional(*p);
+            [s[0] - s[0].floor(), s[1] - s[1].floor()]
+        })
+        .collect();
+    let bin_of = |w: &[f64; 2]| {
+        let f = |v: f64, m: usize| ((v * m as f64).floor() as usize).min(m - 1);
+        (f(w[0], m1), f(w[1], m2))
+    };
+    let mut start = vec![0usize; m1 * m2 + 1];
+    let home: Vec<(usize, usize)> = wrapped.iter().map(bin_of).collect();
+    for &(a, b) in &home {
+        start[a * m2 + b + 1] += 1;
+    }
+    for k in 0..m1 * m2 {
+        start[k + 1] += start[k];
+    }
+    let mut items = vec![0usize; n];
+    let mut fill = start.clone();
+    for (i, &(a, b)) in home.iter().enumerate() {
+        items[fill[a * m2 + b]] = i;
+        fill[a * m2 + b] += 1;
+    }
+    let (b1, b2) = r.basis();
+    let c2 = cutoff * cutoff;
+    let chunk = 256;
+    let parts: Vec<Vec<NearPair>> = (0..n.div_ceil(chunk))
+        .into_par_iter()
+        .map(|c| {
+            let mut out = Vec::new();
+            for i in c * chunk..((c + 1) * chunk).min(n) {
+                let first = out.len();
+                let (a, b) = home[i];
+                let wi = wrapped[i];
+                for na in [(a + m1 - 1) % m1, a, (a + 1) % m1] {
+                    for nb in [(b + m2 - 1) % m2, b, (b + 1) % m2] {
+                        let bin = na * m2 + nb;
+                        for &j in &items[start[bin]..start[bin + 1]] {
+                            if j <= i {
+                                continue;
+                            }
+                            let mut f = [wrapped[j][0] - wi[0], wrapped[j][1] - wi[1]];
+                            f[0] -= f[0].round();
+                            f[1] -= f[1].round();
+                            let x = [b1[0] * f[0] + b2[0] * f[1], b1[1] * f[0] + b2[1] * f[1]];
+                            if x[0] * x[0] + x[1] * x[1] < c2 {
+                                out.push(NearPair { i, j, x });
+                            }
+                        }
+                    }
+                }
+                out[first..].sort_unstable_by_key(|p| p.j);
+            }
+            out
+        })
+        .collect();
+    parts.concat()
 }
