@@ -14,7 +14,7 @@ use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::lubrication::pair::{
     cutoff_truncation_error, exact_pair_resistance, far_field_pair_resistance, frame_table_bytes, near_field_pair,
-    near_field_pair_exact, pair_frame, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
+    near_field_pair_exact, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
 };
 use monolayer_sd::lubrication::{
     near_pairs, overlapping_pairs, LubricationMatrix, LubricationParameters, OverlapPolicy, DEFAULT_CUTOFF,
@@ -1017,50 +1017,44 @@ fn grand_resistance_positive_definite_n100_many_seeds() {
     }
 }
 
-/// Build time of `LubricationMatrix::new` at `c = 0.4` (N from `LUB_BENCH_N`, default 10⁴),
-/// phase by phase.
+/// Build time of `LubricationMatrix::new` against the direct reference construction at
+/// `c = 0.4` (N from `LUB_BENCH_N`, default 10⁴; repetitions from `LUB_BENCH_REPS`, default 5;
+/// minimum over the repetitions, the variants interleaved).
 #[test]
 #[ignore]
 fn near_field_build_timing() {
     use monolayer_sd::seeding::{seed, SeedOptions};
-    use rayon::prelude::*;
-    let n: usize = std::env::var("LUB_BENCH_N").ok().and_then(|v| v.parse().ok()).unwrap_or(10_000);
+    let env = |k: &str, d: usize| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
+    let (n, reps) = (env("LUB_BENCH_N", 10_000), env("LUB_BENCH_REPS", 5));
     let (lattice, pos) = seed(&SeedOptions::new(n, 0.4, 1)).unwrap();
     let domain = Domain::Periodic(lattice);
     let params = LubricationParameters::default();
-    for rep in 0..3 {
+    let m = LubricationMatrix::new(&pos, &domain, &params).unwrap(); // tables built here
+    let md = LubricationMatrix::new_direct(&pos, &domain, &params).unwrap();
+    println!(
+        "N = {n}: {} pairs, {} blocks; fast vs direct: max block difference {:.2e}",
+        m.pair_count(),
+        m.block_count(),
+        block_difference(&m, &md)
+    );
+    drop((m, md));
+    let (mut t_search, mut t_new, mut t_direct) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
+    for _ in 0..reps {
         let t0 = std::time::Instant::now();
         let pairs = near_pairs(&pos, &domain, params.cutoff);
-        let t_search = t0.elapsed();
-        let t0 = std::time::Instant::now();
-        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair(p.x, params.min_gap)).collect();
-        let t_pairs = t0.elapsed();
-        drop(mats);
-        let t0 = std::time::Instant::now();
-        let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair_exact(p.x, params.min_gap)).collect();
-        let t_pairs_exact = t0.elapsed();
-        drop(mats);
-        let t0 = std::time::Instant::now();
-        let frames: Vec<_> = pairs.par_iter().map(|p| pair_frame(p.x, params.min_gap)).collect();
-        let t_frames = t0.elapsed();
-        let t0 = std::time::Instant::now();
-        let rot: Vec<_> = frames.par_iter().map(|f| f.rotated()).collect();
-        let t_rot = t0.elapsed();
-        drop((frames, rot));
+        t_search = t_search.min(t0.elapsed().as_secs_f64());
+        drop(pairs);
         let t0 = std::time::Instant::now();
         let m = LubricationMatrix::new(&pos, &domain, &params).unwrap();
-        let t_new = t0.elapsed();
+        t_new = t_new.min(t0.elapsed().as_secs_f64());
+        drop(m);
         let t0 = std::time::Instant::now();
-        let md = LubricationMatrix::new_direct(&pos, &domain, &params).unwrap();
-        let t_direct = t0.elapsed();
-        if rep == 0 {
-            println!("fast vs direct: max block difference {:.2e}", block_difference(&m, &md));
-        }
-        drop(md);
-        println!(
-            "rep {rep}: N = {n}, pairs {}, blocks {}: search {t_search:?}, pair matrices fast {t_pairs:?} / direct {t_pairs_exact:?}, frames {t_frames:?}, rotations {t_rot:?}; new {t_new:?}, new_direct {t_direct:?}",
-            m.pair_count(),
-            m.block_count()
-        );
+        let m = LubricationMatrix::new_direct(&pos, &domain, &params).unwrap();
+        t_direct = t_direct.min(t0.elapsed().as_secs_f64());
+        drop(m);
     }
+    println!(
+        "min over {reps}: pair search {t_search:.4} s; LubricationMatrix::new {t_new:.4} s; new_direct {t_direct:.4} s \
+         (same search; direct pairs, sorted assembly)"
+    );
 }

@@ -420,31 +420,25 @@ pub fn cutoff_truncation_error(cutoff: f64) -> f64 {
 /// A 6×6 block of a pair matrix.
 pub type Block6 = [[f64; DOF]; DOF];
 
-/// Entries `(p, q)` of a 6×6 block that can be non-zero in the pair frame `d = x̂`: reflection
-/// `y → −y` keeps `(U_x, e1, e3)` and flips `(U_y, Ω_z, e2)`, so only even–even and odd–odd
-/// couplings survive (18 of 36).
-const FRAME_NZ: [(usize, usize); 18] = [
-    (0, 0),
-    (0, 3),
-    (0, 5),
-    (3, 0),
-    (3, 3),
-    (3, 5),
-    (5, 0),
-    (5, 3),
-    (5, 5),
-    (1, 1),
-    (1, 2),
-    (1, 4),
-    (2, 1),
-    (2, 2),
-    (2, 4),
-    (4, 1),
-    (4, 2),
-    (4, 4),
-];
+/// Entries `(p, q)`, `p ≤ q`, of a 6×6 block that can be non-zero in the pair frame `d = x̂`:
+/// reflection `y → −y` keeps `(U_x, e1, e3)` and flips `(U_y, Ω_z, e2)`, so only even–even and
+/// odd–odd couplings survive (18 of 36), and of those the upper triangle determines the rest:
+/// block (1,1) is symmetric, and block (1,2) satisfies `(B¹²)ᵀ = B²¹ = P B¹² P`
+/// ([`parity_conjugate`]), i.e. `B¹²_qp = σ_p σ_q B¹²_pq` with `σ = −1` on `U_x, U_y`.
+const FRAME_NZ: [(usize, usize); 12] =
+    [(0, 0), (0, 3), (0, 5), (3, 3), (3, 5), (5, 5), (1, 1), (1, 2), (1, 4), (2, 2), (2, 4), (4, 4)];
 
-/// Number of tabulated pair-frame functions (the non-zero entries of blocks (1,1) and (1,2)).
+/// Parity sign `σ_p` of sector entry `p` under the half-turn (−1 for `U_x, U_y`).
+fn parity(p: usize) -> f64 {
+    if p < 2 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+/// Number of tabulated pair-frame functions (the independent non-zero entries of blocks (1,1)
+/// and (1,2)).
 const N_FRAME: usize = 2 * FRAME_NZ.len();
 
 /// Blocks (1,1) and (1,2) of a pair matrix in the pair frame, with the direction of the pair.
@@ -679,8 +673,41 @@ pub fn pair_frame(x: [f64; 2], min_gap: f64) -> PairFrame {
     let mut b12 = [[0.0; DOF]; DOF];
     let nz = FRAME_NZ.len();
     for (k, &(p, q)) in FRAME_NZ.iter().enumerate() {
-        b11[p][q] = e[k] - f[k];
-        b12[p][q] = e[nz + k] - f[nz + k];
+        let (v11, v12) = (e[k] - f[k], e[nz + k] - f[nz + k]);
+        b11[p][q] = v11;
+        b11[q][p] = v11;
+        b12[p][q] = v12;
+        b12[q][p] = parity(p) * parity(q) * v12;
     }
     PairFrame { b11, b12, cos: x[0] / r, sin: x[1] / r }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    #[test]
+    #[ignore]
+    fn frame_parts_timing() {
+        let n = 200_000;
+        let rs: Vec<f64> = (0..n).map(|k| 2.0 + 2.0 * ((k as f64 * 0.618).fract()).powi(2)).collect();
+        let _ = pair_frame([3.0, 0.0], 1e-6);
+        println!("r2b terms: {}", r2b_terms().len());
+        let time = |name: &str, f: &dyn Fn(f64) -> f64| {
+            let t0 = std::time::Instant::now();
+            let mut acc = 0.0;
+            for &r in &rs {
+                acc += f(r);
+            }
+            println!("{name}: {:.1} ns/pair ({acc:.3e})", t0.elapsed().as_nanos() as f64 / n as f64);
+        };
+        for _ in 0..2 {
+            time("held_scalars", &|r| held_scalars(r, 1e-6).xa11);
+            time("held+exact_frame", &|r| exact_frame(&held_scalars(r, 1e-6))[3]);
+            time("far_frame", &|r| far_frame(r)[5]);
+            time("pair_frame", &|r| pair_frame([r * 0.6, r * 0.8], 1e-6).b11[0][0]);
+            time("pair_frame+rotated", &|r| pair_frame([r * 0.6, r * 0.8], 1e-6).rotated().0[1][0]);
+            time("near_field_pair_exact", &|r| near_field_pair_exact([r * 0.6, r * 0.8], 1e-6)[1][0]);
+        }
+    }
 }
