@@ -32,6 +32,19 @@
 //! resistance matrix: `F^α ∋ B^{βα}ᵀ Ω^β`, `F^α_i ∋ G^{βα}_jki (−E∞)_jk`,
 //! `T^α_i ∋ H^{βα}_jki (−E∞)_jk`. The even sector keeps `U = (U_x, U_y, 0)`, `Ω = Ω_z ẑ`,
 //! `E = Σ e_γ Y_γ` and projects `s_γ = Y_γ : S`.
+//!
+//! # Fast route (pair frame)
+//!
+//! `R2B` and `R2B∞` depend on the direction `d = (cos θ, sin θ)` only through an in-plane rotation:
+//! `R(d) = Q(θ) R(x̂) Q(θ)ᵀ` per 6×6 block, `Q` rotating `(U_x, U_y)` by θ, the spin-2 pair
+//! `(e1, e2)` by 2θ and leaving `Ω_z`, `e3` alone. In the pair frame (`d = x̂`) reflection
+//! `y → −y` leaves 18 non-zero entries per block, 12 independent ones in each of the blocks (1,1)
+//! and (1,2); the blocks (2,2), (2,1) follow by the half-turn ([`parity_conjugate`]) and by
+//! symmetry. [`pair_frame`] evaluates these 24 functions: `R2B` as a fixed linear map of the 22
+//! tabulated scalars (read off the tensor forms once), `R2B∞` from a piecewise-Chebyshev table in
+//! `r` on `[2, 10]` ([`FAR_TABLE_PANELS`] panels of degree [`FAR_TABLE_DEGREE`], built once from
+//! the 12×12 inversions, ~150 kB; direct inversion beyond `r = 10`). About 0.3 µs per pair
+//! against ~10 µs for the direct [`near_field_pair_exact`], which stays as the reference.
 
 use crate::farfield::kernel::{free_space_derivatives, pair_block, self_block};
 use crate::sector::{stresslet_basis, DOF};
@@ -344,7 +357,9 @@ fn invert(mut a: PairMatrix) -> PairMatrix {
 ///
 /// Fast route ([`pair_frame`]): both parts in the pair frame (`d = x̂`), `R2B` from the 22 scalars
 /// by a fixed linear map, `R2B∞` from a piecewise-Chebyshev table in `r`, then an in-plane
-/// rotation. Agrees with the direct [`near_field_pair_exact`] to ~1e-13 of the pair's scale.
+/// rotation. Agrees with the direct [`near_field_pair_exact`] to round-off: largest entry
+/// difference ≤ 1e-14 of the parts `R2B`, `R2B∞` (isolated-sphere scaling) and ≤ 1e-12 of the
+/// largest entry of `R_nf` itself inside the default cutoff (tests/lubrication.rs).
 pub fn near_field_pair(x: [f64; 2], min_gap: f64) -> PairMatrix {
     let f = pair_frame(x, min_gap);
     let (b11, b12) = f.rotated();
