@@ -192,10 +192,14 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "\n## Error against time: N = {n}, c = {}, shear, against dense SD ({td:.1} s)\n",
             o.area_fraction
         )?;
-        out.push_str("| tolerance | error U | error S | fast solve (s) | one M∞ apply (ms) | its FFTs (ms) | mesh | iterations |\n|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| tolerance | error U | error S | fast solve (s, best of 3) | one M∞ apply (ms) | its FFTs (ms) | mesh | iterations |\n|---|---|---|---|---|---|---|---|\n");
         for k in 2..=8 {
             let tol = 10f64.powi(-k);
-            let (fast, rep, tf) = timed_fast(tol, &s, Preconditioning::SparseCholesky)?;
+            // best of three: single solves of a few ms are at the mercy of the machine
+            let (fast, rep, mut tf) = timed_fast(tol, &s, Preconditioning::SparseCholesky)?;
+            for _ in 0..2 {
+                tf = tf.min(timed_fast(tol, &s, Preconditioning::SparseCholesky)?.2);
+            }
             let (eu, es) = relative_errors(&fast, &dense, &s);
             err_time_u.push((tf, eu));
             err_time_s.push((tf, es));
@@ -249,6 +253,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
                 "N",
                 "wall time (s)",
                 &[("fast solve", fast_points), ("dense solve", dense_points), ("one far-field apply", apply_points)],
+                plots::Legend::LowerRight,
             )
             .map_err(e)?;
         }
@@ -259,6 +264,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
                 "fast solve time (s)",
                 "relative error",
                 &[("velocities", err_time_u), ("stresslets", err_time_s)],
+                plots::Legend::UpperRight,
             )
             .map_err(e)?;
             let diag: Vec<(f64, f64)> = err_tol_u.iter().map(|p| (p.0, p.0)).collect();
@@ -268,6 +274,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
                 "tolerance",
                 "relative error",
                 &[("velocities", err_tol_u), ("stresslets", err_tol_s), ("error = tolerance", diag)],
+                plots::Legend::UpperLeft,
             )
             .map_err(e)?;
         }

@@ -125,6 +125,17 @@ pub fn snapshot(
     Ok(())
 }
 
+/// Where a plot's legend goes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Legend {
+    /// Upper-left corner.
+    UpperLeft,
+    /// Lower-right corner.
+    LowerRight,
+    /// Upper-right corner.
+    UpperRight,
+}
+
 /// A log–log plot of named series of points `(x, y)` (positive values only; others are
 /// skipped), drawn as markers joined by lines: the performance plots of `monolayer-sd bench`.
 pub fn log_log_plot(
@@ -133,6 +144,7 @@ pub fn log_log_plot(
     xlabel: &str,
     ylabel: &str,
     series: &[(&str, Vec<(f64, f64)>)],
+    legend: Legend,
 ) -> PlotResult {
     ensure_font();
     let tmp = tmp_png(path);
@@ -150,26 +162,38 @@ pub fn log_log_plot(
         if !x0.is_finite() {
             (x0, x1, y0, y1) = (1.0, 10.0, 1.0, 10.0);
         }
-        // a factor 1.5 of margin on every side, in log space
-        let (x0, x1, y0, y1) = (x0 / 1.5, x1 * 1.5, y0 / 1.5, y1 * 1.5);
+        // drawn on linear axes of log10 values (so that every axis gets evenly spaced, labelled
+        // ticks however narrow its range), with a margin of a factor 1.5 on every side
+        let m = 1.5f64.log10();
+        let (x0, x1, y0, y1) = (x0.log10() - m, x1.log10() + m, y0.log10() - m, y1.log10() + m);
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 24))
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(80)
-            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+            .build_cartesian_2d(x0..x1, y0..y1)?;
+        let tick = |v: &f64| {
+            let p = 10f64.powf(*v);
+            if (v - v.round()).abs() < 1e-9 {
+                format!("1e{}", v.round())
+            } else {
+                format!("{p:.1e}")
+            }
+        };
         chart
             .configure_mesh()
             .x_desc(xlabel)
             .y_desc(ylabel)
-            .x_label_formatter(&|v| format!("{v:.0e}"))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_labels(8)
+            .y_labels(10)
+            .x_label_formatter(&tick)
+            .y_label_formatter(&tick)
             .label_style(("sans-serif", 15))
             .draw()?;
         let colors = [BLUE, RED, GREEN, MAGENTA, BLACK];
         for (i, (name, v)) in series.iter().enumerate() {
             let c = colors[i % colors.len()];
-            let pts: Vec<(f64, f64)> = v.iter().filter(ok).copied().collect();
+            let pts: Vec<(f64, f64)> = v.iter().filter(ok).map(|p| (p.0.log10(), p.1.log10())).collect();
             chart
                 .draw_series(LineSeries::new(pts.clone(), c.stroke_width(2)))?
                 .label(*name)
@@ -178,7 +202,11 @@ pub fn log_log_plot(
         }
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
+            .position(match legend {
+                Legend::UpperLeft => SeriesLabelPosition::UpperLeft,
+                Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            })
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .label_font(("sans-serif", 15))
