@@ -114,7 +114,7 @@ impl FastSolver {
         Ok(Self { tolerance, lubrication: None, preconditioning: Preconditioning::SparseCholesky })
     }
 
-    /// Chooses the saddle-point preconditioner (default sparse Cholesky of the Schur block).
+    /// Chooses the force-form preconditioner (default: sparse Cholesky of the Schur block `S`).
     pub fn with_preconditioning(mut self, p: Preconditioning) -> Self {
         self.preconditioning = p;
         self
