@@ -1,6 +1,7 @@
 //! The accelerated solver against the dense reference: full FTS resistance solves with
 //! lubrication in a periodic cell, velocities and stresslets within the requested tolerance.
 
+use monolayer_sd::benchmark::relative_errors;
 use monolayer_sd::farfield::Domain;
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
@@ -8,27 +9,9 @@ use monolayer_sd::lubrication::LubricationParameters;
 use monolayer_sd::seeding::{seed, SeedOptions};
 use monolayer_sd::solver::dense::dense_solver_with;
 use monolayer_sd::solver::fast::FastSolver;
-use monolayer_sd::solver::{HydrodynamicSolver, Solution};
+use monolayer_sd::solver::HydrodynamicSolver;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
 use std::time::Instant;
-
-fn rel_err(a: &Solution, b: &Solution, flow: &LinearFlow, pos: &[[f64; 2]]) -> (f64, f64) {
-    // disturbance velocities (the imposed flow would swamp the error measure) and stresslets
-    let (mut du, mut nu, mut ds, mut ns) = (0.0, 0.0, 0.0, 0.0);
-    for i in 0..a.velocities.len() {
-        let ui = flow.velocity_at(pos[i]);
-        for c in 0..2 {
-            du += (a.velocities[i][c] - b.velocities[i][c]).powi(2);
-            nu += (b.velocities[i][c] - ui[c]).powi(2);
-        }
-        du += (a.angular_velocities[i] - b.angular_velocities[i]).powi(2);
-        nu += (b.angular_velocities[i] - flow.angular_velocity()).powi(2);
-        let (x, y) = (a.stresslets[i], b.stresslets[i]);
-        ds += (x.xx - y.xx).powi(2) + 2.0 * (x.xy - y.xy).powi(2) + (x.yy - y.yy).powi(2) + (x.zz - y.zz).powi(2);
-        ns += y.xx.powi(2) + 2.0 * y.xy.powi(2) + y.yy.powi(2) + y.zz.powi(2);
-    }
-    ((du / nu).sqrt(), (ds / ns).sqrt())
-}
 
 #[test]
 fn fast_solve_with_lubrication_matches_dense_sd() {
@@ -47,7 +30,7 @@ fn fast_solve_with_lubrication_matches_dense_sd() {
         let t0 = Instant::now();
         let fast = FastSolver::new(tol).unwrap().with_lubrication(params).solve(&s).unwrap();
         let tf = t0.elapsed().as_secs_f64();
-        let (eu, es) = rel_err(&fast, &dense, &flow, &pos);
+        let (eu, es) = relative_errors(&fast, &dense, &s);
         println!("N = 200, c = 0.4, tol {tol:.0e}: velocity error {eu:.2e}, stresslet error {es:.2e} (fast {tf:.2} s, dense {td:.2} s)");
         assert!(eu < tol && es < tol, "tol {tol}: {eu:e} {es:e}");
     }
@@ -122,7 +105,7 @@ fn fast_ft_solve_matches_dense() {
     let params = LubricationParameters::default();
     let dense = dense_solver_with(params).solve(&s).unwrap();
     let fast = FastSolver::new(1e-4).unwrap().with_lubrication(params).solve(&s).unwrap();
-    let (eu, _) = rel_err(&fast, &dense, &flow, &pos);
+    let (eu, _) = relative_errors(&fast, &dense, &s);
     println!("FT, N = 120, tol 1e-4: velocity error {eu:.2e}");
     assert!(eu < 1e-4, "{eu:e}");
     assert!(fast.stresslets.iter().all(|t| t.xx == 0.0 && t.xy == 0.0 && t.yy == 0.0 && t.zz == 0.0));

@@ -56,6 +56,7 @@
 //! One iteration costs one far-field application, one near-field product on the rigid slots and
 //! one sparse triangular solve pair; no inner iterations and no `M∞⁻¹`.
 
+use super::check_krylov_input;
 use super::krylov::{gmres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{NearFieldSchur, Preconditioning, SchurSolver};
 use crate::error::{InputError, SolveError};
@@ -289,43 +290,11 @@ pub fn solve_force_form(
     initial: Option<&[f64]>,
     options: &ForceFormOptions,
 ) -> Result<ForceFormSolution, SolveError> {
-    if forces_reduced.len() % RIGID_DOF != 0 || forces_reduced.is_empty() {
-        return Err(InputError::new(
-            "force-form forces",
-            format!("have length {}, expected 3 (F_x, F_y, T_z) per particle", forces_reduced.len()),
-        )
-        .into());
-    }
-    if let Some(i) = forces_reduced.iter().position(|f| !f.is_finite()) {
-        return Err(InputError::new(format!("force-form forces[{i}]"), "is not finite").into());
-    }
-    if let Some(q) = einf_components.iter().position(|e| !e.is_finite()) {
-        return Err(InputError::new(format!("force-form E∞ component {q}"), "is not finite").into());
-    }
+    let (n, d) = check_krylov_input("force-form", m_inf.dim(), forces_reduced, &einf_components)?;
     if let Some(q) = options.self_mobility.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
         return Err(InputError::new(
             format!("force-form self_mobility[{q}]"),
             format!("must be positive and finite, got {}", options.self_mobility[q]),
-        )
-        .into());
-    }
-    let n = forces_reduced.len() / RIGID_DOF;
-    let dim = m_inf.dim();
-    let d = if dim == DOF * n {
-        DOF
-    } else if dim == RIGID_DOF * n {
-        RIGID_DOF
-    } else {
-        return Err(InputError::new(
-            "force-form M∞",
-            format!("has dimension {dim}, expected {} (FTS) or {} (FT) for {n} particles", DOF * n, RIGID_DOF * n),
-        )
-        .into());
-    };
-    if d == RIGID_DOF && einf_components.iter().any(|e| *e != 0.0) {
-        return Err(InputError::new(
-            "force-form E∞",
-            "is non-zero but M∞ is FT-sized (3N): a straining flow needs the FTS mobility (6N)",
         )
         .into());
     }

@@ -57,6 +57,52 @@ pub trait HydrodynamicSolver {
     fn solve(&self, suspension: &Suspension) -> Result<Solution, SolveError>;
 }
 
+/// Checks the reduced loads and imposed strain handed to a Krylov-based solve (`what` names the
+/// solve in messages) and returns the number of particles `N` and the unknowns a particle of the
+/// far-field operator of dimension `dim` (6 at FTS, 3 at FT).
+pub(crate) fn check_krylov_input(
+    what: &str,
+    dim: usize,
+    forces_reduced: &[f64],
+    einf_components: &[f64; 3],
+) -> Result<(usize, usize), SolveError> {
+    use crate::error::InputError;
+    use crate::sector::{DOF, RIGID_DOF};
+    if forces_reduced.len() % RIGID_DOF != 0 || forces_reduced.is_empty() {
+        return Err(InputError::new(
+            format!("{what} forces"),
+            format!("have length {}, expected 3 (F_x, F_y, T_z) per particle", forces_reduced.len()),
+        )
+        .into());
+    }
+    if let Some(i) = forces_reduced.iter().position(|f| !f.is_finite()) {
+        return Err(InputError::new(format!("{what} forces[{i}]"), "is not finite").into());
+    }
+    if let Some(q) = einf_components.iter().position(|e| !e.is_finite()) {
+        return Err(InputError::new(format!("{what} E∞ component {q}"), "is not finite").into());
+    }
+    let n = forces_reduced.len() / RIGID_DOF;
+    let d = if dim == DOF * n {
+        DOF
+    } else if dim == RIGID_DOF * n {
+        RIGID_DOF
+    } else {
+        return Err(InputError::new(
+            format!("{what} M∞"),
+            format!("has dimension {dim}, expected {} (FTS) or {} (FT) for {n} particles", DOF * n, RIGID_DOF * n),
+        )
+        .into());
+    };
+    if d == RIGID_DOF && einf_components.iter().any(|e| *e != 0.0) {
+        return Err(InputError::new(
+            format!("{what} E∞"),
+            "is non-zero but M∞ is FT-sized (3N): a straining flow needs the FTS mobility (6N)",
+        )
+        .into());
+    }
+    Ok((n, d))
+}
+
 /// External loads of `s` in reduced units (`a = μ = 1`): `(F/μa², T/μa³)` per particle, `3N`.
 pub fn reduced_loads(s: &Suspension) -> Vec<f64> {
     let (a, mu) = (s.radius(), s.viscosity());

@@ -52,6 +52,7 @@
 //! near-field graph is nearly planar, so the fill is small); if that fails its 3×3 diagonal
 //! blocks are used (block Jacobi) and the report says so.
 
+use super::check_krylov_input;
 use super::krylov::{
     gmres, minres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator, Preconditioner,
 };
@@ -356,29 +357,9 @@ pub fn solve_saddle_point(
     einf_components: [f64; 3],
     options: &SaddleOptions,
 ) -> Result<SaddleSolution, SolveError> {
-    if forces_reduced.len() % RIGID_DOF != 0 {
-        return Err(InputError::new(
-            "saddle point forces",
-            format!("have length {}, not a multiple of 3 (F_x, F_y, T_z per particle)", forces_reduced.len()),
-        )
-        .into());
-    }
-    if let Some(i) = forces_reduced.iter().position(|f| !f.is_finite()) {
-        return Err(InputError::new(format!("saddle point forces[{i}]"), "is not finite").into());
-    }
-    if let Some(q) = einf_components.iter().position(|e| !e.is_finite()) {
-        return Err(InputError::new(format!("saddle point E∞ component {q}"), "is not finite").into());
-    }
-    let n = forces_reduced.len() / RIGID_DOF;
+    let (n, _) = check_krylov_input("saddle point", m_inf.dim(), forces_reduced, &einf_components)?;
     let system = SaddlePointSystem::new(m_inf, r_nf, n)?;
     let d = system.dof;
-    if d == RIGID_DOF && einf_components.iter().any(|e| *e != 0.0) {
-        return Err(InputError::new(
-            "saddle point E∞",
-            "is non-zero but M∞ is FT-sized (3N): a straining flow needs the FTS mobility (6N)",
-        )
-        .into());
-    }
     let b = system.rhs(forces_reduced, einf_components);
     let (pre, schur) = SaddlePreconditioner::new(&system, options.preconditioning, &options.self_mobility)?;
     let mut x = vec![0.0; system.dim()];
