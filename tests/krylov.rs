@@ -620,6 +620,9 @@ fn force_form_rejects_bad_input() {
     assert!(err.to_string().contains("forces[4]"), "{err}");
     let m3 = Mat::<f64>::from_fn(6, 6, |i, j| if i == j { 0.05 } else { 0.0 });
     assert!(solve_force_form(&m3, None, &[0.0; 6], [1.0, 0.0, 0.0], None, &o).is_err());
+    let bad = ForceFormOptions { schur_coupling: f64::NAN, ..ForceFormOptions::default() };
+    let err = solve_force_form(&m, None, &[0.0; 6], [0.0; 3], None, &bad).unwrap_err();
+    assert!(err.to_string().contains("schur_coupling"), "{err}");
     let err = solve_force_form(&m, None, &[0.0; 6], [0.0; 3], Some(&[0.0; 3]), &o).unwrap_err();
     assert!(err.to_string().contains("initial guess"), "{err}");
     let out = solve_force_form(&m, None, &[0.0; 6], [0.0; 3], None, &o).unwrap();

@@ -291,6 +291,13 @@ pub fn solve_force_form(
     options: &ForceFormOptions,
 ) -> Result<ForceFormSolution, SolveError> {
     let (n, d) = check_krylov_input("force-form", m_inf.dim(), forces_reduced, &einf_components)?;
+    if !(options.schur_coupling.is_finite() && options.schur_coupling >= 0.0) {
+        return Err(InputError::new(
+            "force-form schur_coupling",
+            format!("must be finite and ≥ 0, got {}", options.schur_coupling),
+        )
+        .into());
+    }
     if let Some(q) = options.self_mobility.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
         return Err(InputError::new(
             format!("force-form self_mobility[{q}]"),
