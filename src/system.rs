@@ -123,52 +123,15 @@ impl Suspension {
     }
 
     /// The overlapping pair `(i, j, r)`, `i < j`, with centre distance `r < 2a` (minimum image
-    /// when periodic) that comes first in the order of `(i, j)`, if any. `O(N log N)`: a cell
-    /// list when periodic ([`crate::seeding::pairs_within`]), a sweep along `x` in free space.
+    /// when periodic) that comes first in the order of `(i, j)`, if any. `O(N log N)` through
+    /// [`close_pairs`].
     pub fn first_overlap(&self) -> Option<(usize, usize, f64)> {
         let d = 2.0 * self.radius;
-        let mut pairs: Vec<(usize, usize, f64)> = match &self.domain {
-            Domain::Periodic(l) => crate::seeding::pairs_within(l, &self.positions, d)
-                .map(|p| p.into_iter().filter(|q| q.2 < d).collect())
-                // positions and radius are validated before this is called; if the search
-                // still refuses them, fall back to all pairs
-                .unwrap_or_else(|_| self.all_pairs_closer_than(d)),
-            Domain::Unbounded => {
-                let mut order: Vec<usize> = (0..self.positions.len()).collect();
-                order.sort_by(|&a, &b| self.positions[a][0].total_cmp(&self.positions[b][0]));
-                let mut out = Vec::new();
-                for (k, &i) in order.iter().enumerate() {
-                    for &j in &order[k + 1..] {
-                        if self.positions[j][0] - self.positions[i][0] >= d {
-                            break;
-                        }
-                        let r = self.separation(i, j);
-                        let r = (r[0] * r[0] + r[1] * r[1]).sqrt();
-                        if r < d {
-                            out.push((i.min(j), i.max(j), r));
-                        }
-                    }
-                }
-                out
-            }
-        };
-        pairs.sort_by_key(|p| (p.0, p.1));
-        pairs.first().copied()
-    }
-
-    fn all_pairs_closer_than(&self, d: f64) -> Vec<(usize, usize, f64)> {
-        let n = self.positions.len();
-        let mut out = Vec::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                let r = self.separation(i, j);
-                let r = (r[0] * r[0] + r[1] * r[1]).sqrt();
-                if r < d {
-                    out.push((i, j, r));
-                }
-            }
-        }
-        out
+        close_pairs(&self.domain, &self.positions, d).into_iter().find_map(|(i, j)| {
+            let r = self.separation(i, j);
+            let r = (r[0] * r[0] + r[1] * r[1]).sqrt();
+            (r < d).then_some((i, j, r))
+        })
     }
 
     /// `x_i − x_j` (the minimum image when periodic).
@@ -231,4 +194,37 @@ impl Suspension {
     pub fn area_fraction(&self) -> Option<f64> {
         self.cell_area().map(|a| self.len() as f64 * std::f64::consts::PI * self.radius * self.radius / a)
     }
+}
+
+/// Candidate pairs `(i, j)`, `i < j`, sorted and without repeats, that include every pair whose
+/// centres are closer than `dist` (length; minimum image when periodic); callers measure the
+/// distance themselves. A cell list when periodic ([`crate::seeding::pairs_within`]) and a sweep
+/// along `x` in free space: `O(N)` to `O(N log N)` for bounded density, instead of the `O(N²)`
+/// double loop (the fallback should the cell list refuse the positions).
+pub fn close_pairs(domain: &Domain, positions: &[[f64; 2]], dist: f64) -> Vec<(usize, usize)> {
+    let n = positions.len();
+    let all = || (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect::<Vec<_>>();
+    let mut out = match domain {
+        Domain::Periodic(l) => match crate::seeding::pairs_within(l, positions, dist) {
+            Ok(v) => v.into_iter().map(|(i, j, _)| (i, j)).collect(),
+            Err(_) => all(),
+        },
+        Domain::Unbounded => {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.sort_by(|&a, &b| positions[a][0].total_cmp(&positions[b][0]));
+            let mut v = Vec::new();
+            for (k, &i) in order.iter().enumerate() {
+                for &j in &order[k + 1..] {
+                    if positions[j][0] - positions[i][0] >= dist {
+                        break;
+                    }
+                    v.push((i.min(j), i.max(j)));
+                }
+            }
+            v
+        }
+    };
+    out.sort_unstable();
+    out.dedup();
+    out
 }

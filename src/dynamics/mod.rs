@@ -17,7 +17,7 @@ use crate::farfield::Domain;
 use crate::flow::LinearFlow;
 use crate::lattice::reproducing::{flow_rate_scale, ReproducingLattice};
 use crate::solver::{HydrodynamicSolver, Solution};
-use crate::system::{HydrodynamicLevel, Suspension};
+use crate::system::{close_pairs, HydrodynamicLevel, Suspension};
 
 /// The periodic cell (if any) the particles live in, in physical lengths.
 #[derive(Clone, Debug)]
@@ -168,36 +168,6 @@ impl<'a> Simulation<'a> {
         self.pairs_within_gap(p, t, self.control.min_gap)
     }
 
-    /// The pairs `(i, j)`, `i < j`, whose centres are closer than `dist` (minimum image), by a
-    /// cell list when periodic ([`crate::seeding::pairs_within`]) and a sweep along `x` in free
-    /// space: `O(N)` a call for bounded density, instead of the `O(N²)` double loop.
-    fn close_pairs(&self, domain: &Domain, p: &[[f64; 2]], dist: f64) -> Vec<(usize, usize)> {
-        let mut out = match domain {
-            Domain::Periodic(l) => match crate::seeding::pairs_within(l, p, dist) {
-                Ok(v) => v.into_iter().map(|(i, j, _)| (i, j)).collect(),
-                // positions are finite here; should the search still refuse, check all pairs
-                Err(_) => (0..p.len()).flat_map(|i| (i + 1..p.len()).map(move |j| (i, j))).collect(),
-            },
-            Domain::Unbounded => {
-                let mut order: Vec<usize> = (0..p.len()).collect();
-                order.sort_by(|&a, &b| p[a][0].total_cmp(&p[b][0]));
-                let mut v = Vec::new();
-                for (k, &i) in order.iter().enumerate() {
-                    for &j in &order[k + 1..] {
-                        if p[j][0] - p[i][0] >= dist {
-                            break;
-                        }
-                        v.push((i.min(j), i.max(j)));
-                    }
-                }
-                v
-            }
-        };
-        out.sort_unstable();
-        out.dedup();
-        out
-    }
-
     /// Smallest gap `r − 2a` and the pairs whose gap is below `gap·a`, at time `t`.
     fn pairs_within_gap(&self, p: &[[f64; 2]], t: f64, gap: f64) -> (f64, Vec<(usize, usize, [f64; 2])>) {
         let domain = self.domain_at(t);
@@ -205,7 +175,7 @@ impl<'a> Simulation<'a> {
         let mut over = Vec::new();
         // the smallest gap is looked for within 2a; beyond that (dilute) all pairs are checked
         let reach = self.radius * (2.0 + gap.max(2.0));
-        let mut candidates = self.close_pairs(&domain, p, reach);
+        let mut candidates = close_pairs(&domain, p, reach);
         if candidates.is_empty() {
             candidates = (0..p.len()).flat_map(|i| (i + 1..p.len()).map(move |j| (i, j))).collect();
         }
@@ -229,7 +199,7 @@ impl<'a> Simulation<'a> {
     fn gap_limited_step(&self, p: &[[f64; 2]], u: &[[f64; 2]], t: f64) -> f64 {
         let domain = self.domain_at(t);
         let mut dt = f64::INFINITY;
-        for (i, j) in self.close_pairs(&domain, p, 4.0 * self.radius) {
+        for (i, j) in close_pairs(&domain, p, 4.0 * self.radius) {
             let d = self.separation(&domain, p, i, j);
             let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
             let h = r - 2.0 * self.radius;

@@ -63,7 +63,7 @@ use crate::error::{InputError, SolveError};
 use crate::lubrication::LubricationMatrix;
 use crate::sector::{DOF, RIGID_DOF};
 use rayon::prelude::*;
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
 /// Options of [`solve_force_form`].
@@ -206,6 +206,8 @@ struct PreconditionedForceForm<'a> {
     dof: usize,
     /// Seconds spent in `M∞` applications and in the near-field product + Schur solves.
     far_seconds: Cell<f64>,
+    /// Scratch vectors on the rigid slots (`3N`), reused by every application.
+    scratch: RefCell<[Vec<f64>; 2]>,
     near_seconds: Cell<f64>,
 }
 
@@ -218,12 +220,12 @@ impl PreconditionedForceForm<'_> {
         self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
         if let Some(r) = self.r_rr {
-            let mut mr = vec![0.0; RIGID_DOF * n];
+            let mut scratch = self.scratch.borrow_mut();
+            let [mr, rm] = &mut *scratch;
             for p in 0..n {
                 mr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&y[d * p..d * p + RIGID_DOF]);
             }
-            let mut rm = vec![0.0; RIGID_DOF * n];
-            r.mul_vec(&mr, &mut rm);
+            r.mul_vec(mr, rm);
             for p in 0..n {
                 for q in 0..RIGID_DOF {
                     y[d * p + q] = lam[d * p + q] + rm[RIGID_DOF * p + q];
@@ -244,11 +246,12 @@ impl PreconditionedForceForm<'_> {
         let (n, d) = (self.n, self.dof);
         let Some(schur) = self.schur else { return };
         let t0 = Instant::now();
-        let mut gr = vec![0.0; RIGID_DOF * n];
+        let mut scratch = self.scratch.borrow_mut();
+        let gr = &mut scratch[0];
         for p in 0..n {
             gr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&g[d * p..d * p + RIGID_DOF]);
         }
-        schur.solve_in_place(&mut gr);
+        schur.solve_in_place(gr);
         for p in 0..n {
             for q in 0..RIGID_DOF {
                 g[d * p + q] = self.inv_self[q] * gr[RIGID_DOF * p + q];
@@ -371,6 +374,7 @@ pub fn solve_force_form(
         n,
         dof: d,
         far_seconds: Cell::new(0.0),
+        scratch: RefCell::new([vec![0.0; RIGID_DOF * n], vec![0.0; RIGID_DOF * n]]),
         near_seconds: Cell::new(0.0),
     };
     let mut rhs = b.clone();
