@@ -331,8 +331,18 @@ fn rigid_sub(m: &Mat<f64>) -> Mat<f64> {
     Mat::from_fn(RIGID_DOF * n, RIGID_DOF * n, |i, j| m[(idx(i), idx(j))])
 }
 
-fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: f64, restart: usize) -> Vec<usize> {
-    let n = sc.s.len();
+/// The dense reference of a scene with a random pair-structured near field (`6N`, scale
+/// `nf_scale`): the full `M∞` (`6N`), `R_nf`, its pair count, and the dense solution's reduced
+/// velocities and stresslets (with `R_nf` if `with_near_field`, else the mobility solve).
+struct DenseReference {
+    m_full: Mat<f64>,
+    r_full: Mat<f64>,
+    pairs: usize,
+    v_ref: Vec<f64>,
+    s_ref: Vec<f64>,
+}
+
+fn dense_reference(sc: &Scene, with_near_field: bool, nf_scale: f64) -> DenseReference {
     let m_full = DenseSolver::new().far_field_matrix(&sc.s);
     let (r_full, pairs) = random_near_field(
         &sc.s.positions().iter().map(|p| [p[0] / sc.s.radius(), p[1] / sc.s.radius()]).collect::<Vec<_>>(),
@@ -341,15 +351,20 @@ fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: 
         DOF,
         77,
     );
-    let fts = sc.s.level() == HydrodynamicLevel::FTS;
     let dense = if with_near_field {
         let r = r_full.clone();
         DenseSolver::new().with_near_field(Box::new(move |_s: &Suspension| Ok(r.clone())))
     } else {
         DenseSolver::new().formulation(Formulation::Mobility)
     };
-    let sol = dense.solve(&sc.s).unwrap();
-    let (v_ref, s_ref) = reduced(&sol, &sc.s);
+    let (v_ref, s_ref) = reduced(&dense.solve(&sc.s).unwrap(), &sc.s);
+    DenseReference { m_full, r_full, pairs, v_ref, s_ref }
+}
+
+fn check_against_dense(name: &str, sc: &Scene, with_near_field: bool, nf_scale: f64, restart: usize) -> Vec<usize> {
+    let n = sc.s.len();
+    let DenseReference { m_full, r_full, pairs, v_ref, s_ref } = dense_reference(sc, with_near_field, nf_scale);
+    let fts = sc.s.level() == HydrodynamicLevel::FTS;
     let (m, r) = if fts { (m_full, r_full) } else { (rigid_sub(&m_full), rigid_sub(&r_full)) };
     let r_sparse = to_sparse(&r);
     let rnf = if with_near_field { Some(&r_sparse) } else { None };
@@ -527,22 +542,8 @@ impl NearFieldBlocks for DenseNearField {
 /// `[none, block Jacobi, sparse Cholesky]`.
 fn check_force_form(name: &str, sc: &Scene, with_near_field: bool, nf_scale: f64, accuracy: f64) -> Vec<usize> {
     let n = sc.s.len();
-    let m_full = DenseSolver::new().far_field_matrix(&sc.s);
-    let (r_full, pairs) = random_near_field(
-        &sc.s.positions().iter().map(|p| [p[0] / sc.s.radius(), p[1] / sc.s.radius()]).collect::<Vec<_>>(),
-        5.0,
-        nf_scale,
-        DOF,
-        77,
-    );
+    let DenseReference { m_full, r_full, pairs, v_ref, s_ref } = dense_reference(sc, with_near_field, nf_scale);
     let fts = sc.s.level() == HydrodynamicLevel::FTS;
-    let dense = if with_near_field {
-        let r = r_full.clone();
-        DenseSolver::new().with_near_field(Box::new(move |_s: &Suspension| Ok(r.clone())))
-    } else {
-        DenseSolver::new().formulation(Formulation::Mobility)
-    };
-    let (v_ref, s_ref) = reduced(&dense.solve(&sc.s).unwrap(), &sc.s);
     let m = if fts { m_full } else { rigid_sub(&m_full) };
     let near = DenseNearField(r_full);
     let nf: Option<&dyn NearFieldBlocks> = if with_near_field { Some(&near) } else { None };
