@@ -57,6 +57,25 @@ fn dir(theta: f64, r: f64) -> [f64; 2] {
 // 1. The pair resistance R2B
 // ---------------------------------------------------------------------------------------------
 
+/// `n` random centres in the cell of `l`, all at least `dist` apart (minimum image), by
+/// rejection with the test generator seeded `seed`.
+fn random_in_cell(l: &Lattice, n: usize, dist: f64, seed: u64) -> Vec<[f64; 2]> {
+    let (b1, b2) = l.basis();
+    let mut rng = Rng(seed);
+    let mut pos: Vec<[f64; 2]> = Vec::new();
+    while pos.len() < n {
+        let s = [rng.next_f64(), rng.next_f64()];
+        let p = [s[0] * b1[0] + s[1] * b2[0], s[0] * b1[1] + s[1] * b2[1]];
+        if pos.iter().all(|q| {
+            let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
+            (d[0] * d[0] + d[1] * d[1]).sqrt() > dist
+        }) {
+            pos.push(p);
+        }
+    }
+    pos
+}
+
 #[test]
 fn pair_resistance_is_symmetric_and_positive_definite() {
     let mut worst_asym = 0.0f64;
@@ -266,19 +285,7 @@ fn fast_matrix_matches_the_direct_construction() {
     for (l, n) in
         [(Lattice::new([5.5, 0.0], [1.7, 5.0]).unwrap(), 3usize), (Lattice::new([3.6, 0.0], [0.0, 3.9]).unwrap(), 1)]
     {
-        let (b1, b2) = l.basis();
-        let mut rng = Rng(9);
-        let mut pos: Vec<[f64; 2]> = Vec::new();
-        while pos.len() < n {
-            let s = [rng.next_f64(), rng.next_f64()];
-            let p = [s[0] * b1[0] + s[1] * b2[0], s[0] * b1[1] + s[1] * b2[1]];
-            if pos.iter().all(|q| {
-                let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
-                (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
-            }) {
-                pos.push(p);
-            }
-        }
+        let pos = random_in_cell(&l, n, 2.05, 9);
         check(&pos, &Domain::Periodic(l), &params, &format!("small cell, N = {n}"));
     }
     // overlaps held at the minimum gap
@@ -816,18 +823,7 @@ fn periodic_images_sum_like_a_supercell() {
         [(Lattice::new([5.5, 0.0], [1.7, 5.0]).unwrap(), 3usize), (Lattice::new([3.6, 0.0], [0.0, 3.9]).unwrap(), 1)]
     {
         let (b1, b2) = l.basis();
-        let mut rng = Rng(7);
-        let mut pos: Vec<[f64; 2]> = Vec::new();
-        while pos.len() < n {
-            let s = [rng.next_f64(), rng.next_f64()];
-            let p = [s[0] * b1[0] + s[1] * b2[0], s[0] * b1[1] + s[1] * b2[1]];
-            if pos.iter().all(|q| {
-                let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
-                (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.1
-            }) {
-                pos.push(p);
-            }
-        }
+        let pos = random_in_cell(&l, n, 2.1, 7);
         let small =
             LubricationMatrix::new(&pos, &Domain::Periodic(l), &LubricationParameters::default()).unwrap().to_dense();
         let sup_l = Lattice::new([2.0 * b1[0], 2.0 * b1[1]], b2).unwrap();
