@@ -37,13 +37,13 @@ impl LinearFlow {
     /// (the in-plane flow of a monolayer is incompressible in the imposed part).
     pub fn new(gradient: [[f64; 2]; 2]) -> Result<Self, InputError> {
         if gradient.iter().flatten().any(|v| !v.is_finite()) {
-            return Err(InputError::new("flow.gradient", "has a non-finite entry"));
+            return Err(InputError::new("gradient", "has a non-finite entry"));
         }
         let scale = gradient.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
         let tr = gradient[0][0] + gradient[1][1];
         if tr.abs() > Self::TRACE_TOLERANCE * scale.max(f64::MIN_POSITIVE) && tr != 0.0 {
             return Err(InputError::new(
-                "flow.gradient",
+                "gradient",
                 format!("must be traceless (L_xx + L_yy = {tr:e}); an in-plane linear flow that is not is not incompressible"),
             ));
         }
@@ -53,10 +53,10 @@ impl LinearFlow {
     /// The four-roll-mill flow `L = rate·[[0, 1], [λ, 0]]` (λ = 1 strain, 0 shear, −1 rotation).
     pub fn four_roll(lambda: f64, rate: f64) -> Result<Self, InputError> {
         if !lambda.is_finite() || !rate.is_finite() {
-            return Err(InputError::new("flow.four_roll", "lambda and rate must be finite"));
+            return Err(InputError::new("four_roll", "lambda and rate must be finite"));
         }
         if !(-1.0..=1.0).contains(&lambda) {
-            return Err(InputError::new("flow.four_roll.lambda", format!("must lie in [−1, 1], got {lambda}")));
+            return Err(InputError::new("lambda", format!("must lie in [−1, 1], got {lambda}")));
         }
         Self::new([[0.0, rate], [lambda * rate, 0.0]])
     }

@@ -26,7 +26,7 @@
 
 use crate::contact::asperity::AsperityLaw;
 use crate::contact::{AsperityContact, ContactModel, HardContact};
-use crate::dynamics::StepControl;
+use crate::dynamics::{Cell, StepControl};
 use crate::error::InputError;
 use crate::flow::LinearFlow;
 use crate::lattice::reproducing::ReproducingLattice;
@@ -444,6 +444,169 @@ fn resolve_contact(c: &ContactSection, lubrication: bool) -> Result<ContactModel
     Ok(model)
 }
 
+impl Scene {
+    /// The cell a run of this scene moves in ([`run_cell`]).
+    pub fn run_cell(&self) -> Result<Cell, InputError> {
+        run_cell(self.cell.as_ref(), &self.suspension)
+    }
+
+    /// The resolved scene as TOML: every default filled in, the centres explicit (a random start
+    /// written out), the flow as its gradient and a reproducing cell by its area. Parsing it
+    /// back ([`Scene::from_toml_str`]) gives the same suspension, settings and run bit for bit
+    /// (floats are written in Rust's shortest round-trip form), so it is the scene's
+    /// provenance record and a way to hand a scene built in code to the CLI.
+    pub fn to_toml(&self) -> String {
+        use toml::{Table, Value};
+        fn f(v: f64) -> Value {
+            Value::Float(v)
+        }
+        fn rows(v: &[[f64; 2]]) -> Value {
+            Value::Array(v.iter().map(|p| Value::Array(vec![f(p[0]), f(p[1])])).collect())
+        }
+        fn table(items: Vec<(&str, Value)>) -> Value {
+            Value::Table(items.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
+        }
+        let s = &self.suspension;
+        let mut doc = Table::new();
+        doc.insert("fluid".into(), table(vec![("viscosity", f(s.viscosity()))]));
+        let mut particles = vec![("radius", f(s.radius())), ("positions", rows(s.positions()))];
+        if s.forces().iter().flatten().any(|v| *v != 0.0) {
+            particles.push(("forces", rows(s.forces())));
+        }
+        if s.torques().iter().any(|v| *v != 0.0) {
+            particles.push(("torques", Value::Array(s.torques().iter().map(|t| f(*t)).collect())));
+        }
+        doc.insert("particles".into(), table(particles));
+        let domain = match (&self.cell, s.domain()) {
+            (Some(r), _) => table(vec![("kind", "reproducing".into()), ("area", f(r.area()))]),
+            (None, Domain::Unbounded) => table(vec![("kind", "unbounded".into())]),
+            (None, Domain::Periodic(l)) => {
+                let (b1, b2) = l.basis();
+                table(vec![("kind", "periodic".into()), ("lattice", rows(&[b1, b2]))])
+            }
+        };
+        doc.insert("domain".into(), domain);
+        doc.insert("flow".into(), table(vec![("gradient", rows(&s.flow().gradient()))]));
+        let h = &self.hydrodynamics;
+        let mut hydro = vec![
+            (
+                "level",
+                match s.level() {
+                    HydrodynamicLevel::FTS => "FTS",
+                    HydrodynamicLevel::FT => "FT",
+                }
+                .into(),
+            ),
+            ("lubrication", Value::Boolean(h.lubrication.is_some())),
+            (
+                "method",
+                match h.method {
+                    Method::Dense => "dense",
+                    Method::Fast => "fast",
+                }
+                .into(),
+            ),
+            ("tolerance", f(h.fast.tolerance)),
+        ];
+        if let Some(l) = &h.lubrication {
+            hydro.push(("lubrication_cutoff", f(l.cutoff())));
+        }
+        if let Some(xi) = h.fast.ewald_xi {
+            hydro.push(("ewald_xi", f(xi)));
+        }
+        doc.insert("hydrodynamics".into(), table(hydro));
+        let contact = match &self.contact {
+            ContactModel::None => None,
+            ContactModel::Hard(c) => Some(vec![
+                ("model", "hard".into()),
+                ("roughness", f(c.roughness())),
+                ("friction", f(c.friction())),
+            ]),
+            ContactModel::Asperity(c) => {
+                let mut t = vec![
+                    ("model", "asperity".into()),
+                    ("roughness", f(c.roughness())),
+                    ("friction", f(c.friction())),
+                    ("force_factor", f(c.force_factor())),
+                ];
+                match c.law() {
+                    AsperityLaw::Hyperbolic => t.push(("law", "hyperbolic".into())),
+                    AsperityLaw::Linear => t.push(("law", "linear".into())),
+                    AsperityLaw::InversePower { exponent } => {
+                        t.push(("law", "inverse_power".into()));
+                        t.push(("exponent", f(exponent)));
+                    }
+                }
+                Some(t)
+            }
+        };
+        if let Some(c) = contact {
+            doc.insert("contact".into(), table(c));
+        }
+        if let Some(r) = &self.run {
+            let scheme = match r.step.scheme {
+                crate::dynamics::Scheme::BogackiShampine32 => "bs32",
+                crate::dynamics::Scheme::DormandPrince54 => "dp54",
+            };
+            doc.insert(
+                "run".into(),
+                table(vec![
+                    ("strain", f(r.strain)),
+                    ("output_every", f(r.cadence.output_every)),
+                    ("checkpoint_every", Value::Integer(r.cadence.checkpoint_every as i64)),
+                    ("max_step", f(r.step.max_step)),
+                    ("tolerance", f(r.step.tolerance)),
+                    ("min_step", f(r.step.min_step)),
+                    ("scheme", scheme.into()),
+                ]),
+            );
+        }
+        let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
+        format!("# the resolved scene (monolayer-sd {}): every default filled in, centres explicit\n{body}", env!("CARGO_PKG_VERSION"))
+    }
+}
+
+/// The cell a run of `suspension` moves in: the reproducing cell of a `domain.kind =
+/// "reproducing"` scene, or free space. A fixed periodic lattice is refused (a flow would not
+/// reproduce it), naming `domain.kind`.
+pub fn run_cell(cell: Option<&ReproducingLattice>, suspension: &Suspension) -> Result<Cell, InputError> {
+    match (cell, suspension.domain()) {
+        (Some(r), _) => Ok(Cell::Reproducing(r.clone())),
+        (None, Domain::Unbounded) => Ok(Cell::Unbounded),
+        (None, Domain::Periodic(_)) if !suspension.flow().gradient().iter().flatten().any(|v| *v != 0.0) => {
+            Err(InputError::new("domain.kind", "use \"reproducing\" for periodic runs (the cell must move with the flow)"))
+        }
+        (None, Domain::Periodic(_)) => Err(InputError::new(
+            "domain.kind",
+            "= \"periodic\" has a fixed cell, which a flow would not reproduce; use kind = \"reproducing\" for runs",
+        )),
+    }
+}
+
+/// Where a model-layer parameter sits in a scene file: the model types ([`Suspension::new`],
+/// [`LinearFlow`], [`Lattice`], [`ReproducingLattice`]) name their own parameters (`radius`,
+/// `positions[3]`, `gradient`, `area`, ...); this maps the first component of an error's item to
+/// its scene key (`particles.radius`, `particles.positions[3]`, `flow.gradient`, `domain.area`).
+/// Items it does not know are returned unchanged. The Python module uses it too, so both name
+/// the same keys.
+pub fn scene_key(e: InputError) -> InputError {
+    let head_len = e.what.find(|c: char| c == '[' || c == '.' || c == ' ').unwrap_or(e.what.len());
+    let (head, rest) = e.what.split_at(head_len);
+    let key = match head {
+        "radius" | "positions" | "forces" | "torques" => format!("particles.{head}"),
+        "viscosity" => "fluid.viscosity".to_string(),
+        "level" => "hydrodynamics.level".to_string(),
+        "lattice" | "basis" => "domain.lattice".to_string(),
+        "area" => "domain.area".to_string(),
+        "cell" => "domain.kind".to_string(),
+        "gradient" => "flow.gradient".to_string(),
+        "four_roll" => "flow.four_roll".to_string(),
+        "lambda" => "flow.four_roll.lambda".to_string(),
+        _ => return e,
+    };
+    InputError { what: format!("{key}{rest}"), why: e.why }
+}
+
 /// The `[hydrodynamics]` table as typed settings (defaults from the settings types).
 fn resolve_hydrodynamics(h: &HydrodynamicsSection, domain: &Domain) -> Result<HydrodynamicSettings, InputError> {
     let under = |e: InputError| e.under("hydrodynamics");
@@ -551,8 +714,8 @@ impl Scene {
             (Some(_), Some(_)) => {
                 return Err(InputError::new("flow", "give either `gradient` or `four_roll`, not both"))
             }
-            (Some(g), None) => LinearFlow::new(g)?,
-            (None, Some(fr)) => LinearFlow::four_roll(fr.lambda, fr.rate)?,
+            (Some(g), None) => LinearFlow::new(g).map_err(scene_key)?,
+            (None, Some(fr)) => LinearFlow::four_roll(fr.lambda, fr.rate).map_err(scene_key)?,
             (None, None) => LinearFlow::quiescent(),
         };
         let radius = f.particles.radius;
@@ -568,7 +731,7 @@ impl Scene {
             (DomainKind::Unbounded, Some(_)) => {
                 return Err(InputError::new("domain.lattice", "is given but domain.kind is \"unbounded\""));
             }
-            (DomainKind::Periodic, Some(b)) => Domain::Periodic(Lattice::new(b[0], b[1])?),
+            (DomainKind::Periodic, Some(b)) => Domain::Periodic(Lattice::new(b[0], b[1]).map_err(scene_key)?),
             (DomainKind::Periodic, None) => {
                 return Err(InputError::new("domain.lattice", "is required when domain.kind = \"periodic\""));
             }
@@ -603,7 +766,7 @@ impl Scene {
                         ))
                     }
                 };
-                let r = ReproducingLattice::new(&flow, area)?;
+                let r = ReproducingLattice::new(&flow, area).map_err(scene_key)?;
                 let b0 = r.initial_basis();
                 cell = Some(r);
                 Domain::Periodic(b0)
@@ -661,7 +824,8 @@ impl Scene {
             domain,
             flow,
             level,
-        )?;
+        )
+        .map_err(scene_key)?;
         hydrodynamics.check_cost(&suspension).map_err(|e| e.under("hydrodynamics"))?;
         let run = f.run.as_ref().map(resolve_run).transpose()?;
         if let Some(delta) = contact.roughness() {

@@ -68,20 +68,20 @@ impl Suspension {
         level: HydrodynamicLevel,
     ) -> Result<Self, InputError> {
         if !(radius.is_finite() && radius > 0.0) {
-            return Err(InputError::new("particles.radius", format!("must be a positive finite length, got {radius}")));
+            return Err(InputError::new("radius", format!("must be a positive finite length, got {radius}")));
         }
         if !(viscosity.is_finite() && viscosity > 0.0) {
-            return Err(InputError::new("fluid.viscosity", format!("must be positive and finite, got {viscosity}")));
+            return Err(InputError::new("viscosity", format!("must be positive and finite, got {viscosity}")));
         }
         if !(RADIUS_RANGE[0]..=RADIUS_RANGE[1]).contains(&radius) {
             return Err(InputError::new(
-                "particles.radius",
+                "radius",
                 format!("= {radius:e} is outside [{:e}, {:e}]: stresslets scale like μa³ and would overflow or underflow f64; rescale the length unit", RADIUS_RANGE[0], RADIUS_RANGE[1]),
             ));
         }
         if !(VISCOSITY_RANGE[0]..=VISCOSITY_RANGE[1]).contains(&viscosity) {
             return Err(InputError::new(
-                "fluid.viscosity",
+                "viscosity",
                 format!("= {viscosity:e} is outside [{:e}, {:e}]: forces and stresslets scale with μ and would overflow or underflow f64; rescale the units", VISCOSITY_RANGE[0], VISCOSITY_RANGE[1]),
             ));
         }
@@ -89,7 +89,7 @@ impl Suspension {
         let stress_scale = viscosity * radius.powi(3) * rate;
         if rate > 0.0 && !(stress_scale > 1.0 / MAX_SCALE && stress_scale < MAX_SCALE) {
             return Err(InputError::new(
-                "fluid.viscosity",
+                "viscosity",
                 format!("· radius³ · flow rate = {stress_scale:e} (the stresslet scale μa³G) is outside [1e-250, 1e250]; rescale the units"),
             ));
         }
@@ -97,21 +97,21 @@ impl Suspension {
             + torques.iter().fold(0.0f64, |m, v| m.max(v.abs())) / (viscosity * radius.powi(3));
         if load_scale.is_finite() && load_scale > MAX_SCALE {
             return Err(InputError::new(
-                "particles.forces",
+                "forces",
                 format!("in reduced units (|F|/μa², |T|/μa³) reach {load_scale:e}, beyond 1e250; rescale the units"),
             ));
         }
         let n = positions.len();
         if n == 0 {
-            return Err(InputError::new("particles.positions", "is empty: a scene needs at least one sphere"));
+            return Err(InputError::new("positions", "is empty: a scene needs at least one sphere"));
         }
         for (i, p) in positions.iter().enumerate() {
             if !p.iter().all(|v| v.is_finite()) {
-                return Err(InputError::new(format!("particles.positions[{i}]"), "is not finite"));
+                return Err(InputError::new(format!("positions[{i}]"), "is not finite"));
             }
             if p.iter().any(|v| v.abs() > MAX_COORDINATE_IN_RADII * radius) {
                 return Err(InputError::new(
-                    format!("particles.positions[{i}]"),
+                    format!("positions[{i}]"),
                     format!("lies more than {MAX_COORDINATE_IN_RADII:e} radii from the origin; rescale or recentre the scene"),
                 ));
             }
@@ -119,25 +119,25 @@ impl Suspension {
         let forces = if forces.is_empty() { vec![[0.0; 2]; n] } else { forces };
         let torques = if torques.is_empty() { vec![0.0; n] } else { torques };
         if forces.len() != n {
-            return Err(InputError::new("particles.forces", format!("has {} entries for {n} particles", forces.len())));
+            return Err(InputError::new("forces", format!("has {} entries for {n} particles", forces.len())));
         }
         if torques.len() != n {
             return Err(InputError::new(
-                "particles.torques",
+                "torques",
                 format!("has {} entries for {n} particles", torques.len()),
             ));
         }
         for (i, f) in forces.iter().enumerate() {
             if !f.iter().all(|v| v.is_finite()) {
-                return Err(InputError::new(format!("particles.forces[{i}]"), "is not finite"));
+                return Err(InputError::new(format!("forces[{i}]"), "is not finite"));
             }
         }
         if let Some(i) = torques.iter().position(|t| !t.is_finite()) {
-            return Err(InputError::new(format!("particles.torques[{i}]"), "is not finite"));
+            return Err(InputError::new(format!("torques[{i}]"), "is not finite"));
         }
         if level == HydrodynamicLevel::FT && flow.has_strain() {
             return Err(InputError::new(
-                "hydrodynamics.level",
+                "level",
                 "is \"FT\" but the flow has a rate of strain; FT drops the stresslets a straining flow induces, so use \"FTS\" (FT is exact only for pure rotation or no flow)",
             ));
         }
@@ -145,7 +145,7 @@ impl Suspension {
             let shortest = lattice.shortest_vector();
             if shortest < 2.0 * radius {
                 return Err(InputError::new(
-                    "domain.lattice",
+                    "lattice",
                     format!("is too small: its shortest period {shortest} is less than a sphere diameter {}, so each sphere overlaps its own image", 2.0 * radius),
                 ));
             }
@@ -154,7 +154,7 @@ impl Suspension {
                 .fold((0.0, 0.0, 0.0), |(sx, sy, s), f| (sx + f[0], sy + f[1], s + f[0].abs() + f[1].abs()));
             if (sx * sx + sy * sy).sqrt() > 1e-12 * scale {
                 return Err(InputError::new(
-                    "particles.forces",
+                    "forces",
                     format!("sum to ({sx:e}, {sy:e}) per cell; a doubly periodic monolayer cannot carry a net force (the flow it drives grows without bound away from the plane), so the external forces must sum to zero"),
                 ));
             }
@@ -162,7 +162,7 @@ impl Suspension {
         let s = Self { radius, viscosity, positions, forces, torques, domain, flow, level };
         if let Some((i, j, r)) = s.first_overlap() {
             return Err(InputError::new(
-                format!("particles.positions[{i}] and [{j}]"),
+                format!("positions[{i}] and [{j}]"),
                 format!("overlap: centre distance {r} < 2a = {}", 2.0 * radius),
             ));
         }

@@ -21,7 +21,7 @@ use super::geometry::{contact_pairs, ContactMap, ContactPair};
 use super::lcp::{self, BbOptions};
 use super::ContactModel;
 use crate::error::SolveError;
-use crate::solver::{PreparedProblem, Solution};
+use crate::solver::{HydrodynamicSettings, Method, PreparedProblem, Solution};
 use crate::system::Suspension;
 
 /// The contact pairs of one evaluation and their normal forces.
@@ -51,6 +51,18 @@ pub enum LcpMethod {
     Dense,
     /// Projected Barzilai–Borwein to this relative residual.
     Iterative(f64),
+}
+
+impl LcpMethod {
+    /// The LCP method that matches a solver: exact on the dense path (the reference), projected
+    /// Barzilai–Borwein on the fast path, to a third of the solver's tolerance so the contact
+    /// forces' error stays below the hydrodynamic one.
+    pub fn for_hydrodynamics(settings: &HydrodynamicSettings) -> Self {
+        match settings.method {
+            Method::Dense => Self::Dense,
+            Method::Fast => Self::Iterative(settings.fast.tolerance / 3.0),
+        }
+    }
 }
 
 /// Solves the configuration `s` (its own external loads, imposed flow on) prepared as `problem`

@@ -342,16 +342,16 @@ impl<'a> Simulation<'a> {
             (Cell::Reproducing(r), Domain::Periodic(l)) => {
                 if !l.same_lattice_as(&r.basis_at(0.0), 1e-9) {
                     return Err(InputError::new(
-                        "domain.lattice",
+                        "lattice",
                         "differs from the reproducing cell's lattice at time 0",
                     ));
                 }
             }
             (Cell::Unbounded, Domain::Periodic(_)) => {
-                return Err(InputError::new("domain.kind", "is periodic but the cell is free space"))
+                return Err(InputError::new("cell", "is free space but the suspension is periodic"))
             }
             (Cell::Reproducing(_), Domain::Unbounded) => {
-                return Err(InputError::new("domain.kind", "is free space but the cell is a reproducing one"))
+                return Err(InputError::new("cell", "is a reproducing one but the suspension is in free space"))
             }
         }
         let positions = suspension.positions().to_vec();

@@ -15,13 +15,13 @@ use crate::lattice::Lattice;
 use crate::vec2::norm;
 use rayon::prelude::*;
 
-/// `Err` naming `particles.positions` when there are none or one is not finite.
+/// `Err` naming `positions` when there are none or one is not finite.
 pub(crate) fn check_positions(positions: &[[f64; 2]]) -> Result<(), InputError> {
     if positions.is_empty() {
-        return Err(InputError::new("particles.positions", "is empty"));
+        return Err(InputError::new("positions", "is empty"));
     }
     if let Some(i) = positions.iter().position(|p| !p[0].is_finite() || !p[1].is_finite()) {
-        return Err(InputError::new(format!("particles.positions[{i}]"), "has a non-finite coordinate"));
+        return Err(InputError::new(format!("positions[{i}]"), "has a non-finite coordinate"));
     }
     Ok(())
 }

@@ -29,13 +29,13 @@ impl Lattice {
     /// A lattice from two basis vectors; fails when they are non-finite or (nearly) parallel.
     pub fn new(b1: [f64; 2], b2: [f64; 2]) -> Result<Self, InputError> {
         if b1.iter().chain(&b2).any(|v| !v.is_finite()) {
-            return Err(InputError::new("domain.lattice", "has a non-finite entry"));
+            return Err(InputError::new("basis", "has a non-finite entry"));
         }
         let det = b1[0] * b2[1] - b1[1] * b2[0];
         let scale = norm2(b1).sqrt() * norm2(b2).sqrt();
         if scale == 0.0 || det.abs() <= 1e-10 * scale {
             return Err(InputError::new(
-                "domain.lattice",
+                "basis",
                 "is degenerate: the two basis vectors are zero or parallel, so they span no cell",
             ));
         }

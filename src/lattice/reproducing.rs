@@ -424,7 +424,7 @@ impl ReproducingLattice {
     pub fn with_map(flow: &LinearFlow, area: f64, map: IntMat) -> Result<Self, InputError> {
         if flow.class() != FlowClass::Hyperbolic {
             return Err(InputError::new(
-                "lattice.map",
+                "map",
                 "a caller-chosen map M applies only to hyperbolic (strain-dominated, −det L > 0) flows",
             ));
         }
@@ -440,10 +440,10 @@ impl ReproducingLattice {
     /// non-positive `shear_aspect`, or a given map with `det M ≠ 1` or `tr M < 3`.
     pub fn with_options(flow: &LinearFlow, area: f64, options: ReproducingOptions) -> Result<Self, InputError> {
         if !area.is_finite() {
-            return Err(InputError::new("domain.area", format!("must be finite, got {area}")));
+            return Err(InputError::new("area", format!("must be finite, got {area}")));
         }
         if area <= 0.0 {
-            return Err(InputError::new("domain.area", format!("must be positive (a cell area), got {area}")));
+            return Err(InputError::new("area", format!("must be positive (a cell area), got {area}")));
         }
         let class = flow.class();
         let l = flow.gradient();
@@ -465,7 +465,7 @@ impl ReproducingLattice {
                 let aspect = options.shear_aspect;
                 if !aspect.is_finite() || aspect <= 0.0 {
                     return Err(InputError::new(
-                        "lattice.shear_aspect",
+                        "shear_aspect",
                         format!("must be a finite positive ratio Lx/Ly, got {aspect}"),
                     ));
                 }
@@ -518,13 +518,13 @@ impl ReproducingLattice {
                     HyperbolicMap::Given(m) => {
                         if int_det(m) != 1 {
                             return Err(InputError::new(
-                                "lattice.map",
+                                "map",
                                 format!("must have det M = 1 (got {}) to map the lattice onto itself", int_det(m)),
                             ));
                         }
                         if m[0][0] + m[1][1] < 3 {
                             return Err(InputError::new(
-                                "lattice.map",
+                                "map",
                                 format!(
                                     "must have trace ≥ 3 (got {}) to reproduce a strain-dominated flow (eigenvalues μ, 1/μ > 0)",
                                     m[0][0] + m[1][1]
@@ -536,7 +536,7 @@ impl ReproducingLattice {
                     HyperbolicMap::Automatic => return Ok(Self::automatic_hyperbolic(flow, area, base)),
                 };
                 let (b0, period, ep, em) = hyperbolic_cell(flow, area, map, 0, true).ok_or_else(|| {
-                    InputError::new("lattice.map", "gives no usable cell for this flow (internal construction failed)")
+                    InputError::new("map", "gives no usable cell for this flow (internal construction failed)")
                 })?;
                 Ok(Self { b0, period, map, eigenvectors: Some((ep, em)), ..base })
             }
