@@ -155,6 +155,7 @@ fn lattice_report_lists_the_lattice_and_refuses_a_bad_area() {
     for area in ["-1", "0", "nan"] {
         let out = bin().args(["lattice", "--lambda", "0.5", &format!("--area={area}")]).output().unwrap();
         assert_eq!(out.status.code(), Some(2));
-        assert!(String::from_utf8_lossy(&out.stderr).contains("domain.area"));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--area: must be"), "{err}");
     }
 }

@@ -268,5 +268,5 @@ fn bad_step_controls_are_named() {
     assert!(Simulation::new(&solver, s.clone(), Cell::Unbounded, cases[0].0).is_err());
     let cell = monolayer_sd::lattice::reproducing::ReproducingLattice::new(&shear, 100.0).unwrap();
     let err = Simulation::new(&solver, s, Cell::Reproducing(cell), d).err().unwrap();
-    assert_eq!(err.what, "domain.kind");
+    assert_eq!(err.what, "cell");
 }

@@ -397,10 +397,10 @@ fn larger_trace_maps_keep_nearly_shear_cells_fat() {
         println!("λ={lam}: Kraynik–Reinelt {d:.4}, automatic {:?} {wa:.4}", a.map());
     }
     // bad maps
-    assert_eq!(ReproducingLattice::with_map(&f, 1.0, [[2, 1], [2, 1]]).unwrap_err().what, "lattice.map");
-    assert_eq!(ReproducingLattice::with_map(&f, 1.0, [[1, 1], [0, 1]]).unwrap_err().what, "lattice.map");
+    assert_eq!(ReproducingLattice::with_map(&f, 1.0, [[2, 1], [2, 1]]).unwrap_err().what, "map");
+    assert_eq!(ReproducingLattice::with_map(&f, 1.0, [[1, 1], [0, 1]]).unwrap_err().what, "map");
     let shear = LinearFlow::four_roll(0.0, 1.0).unwrap();
-    assert_eq!(ReproducingLattice::with_map(&shear, 1.0, [[2, 1], [1, 1]]).unwrap_err().what, "lattice.map");
+    assert_eq!(ReproducingLattice::with_map(&shear, 1.0, [[2, 1], [1, 1]]).unwrap_err().what, "map");
 }
 
 fn test_flows() -> Vec<(&'static str, ReproducingLattice)> {
@@ -580,12 +580,12 @@ fn bad_input_is_rejected_with_a_named_error() {
     let f = LinearFlow::four_roll(0.5, 1.0).unwrap();
     for area in [f64::NAN, f64::INFINITY, -f64::INFINITY, 0.0, -1.0] {
         let e = ReproducingLattice::new(&f, area).unwrap_err();
-        assert_eq!(e.what, "domain.area");
+        assert_eq!(e.what, "area");
         assert!(e.why.contains("finite") || e.why.contains("positive"), "{}", e.why);
     }
     let shear = LinearFlow::four_roll(0.0, 1.0).unwrap();
     for aspect in [0.0, -2.0, f64::NAN] {
         let o = ReproducingOptions { shear_aspect: aspect, ..Default::default() };
-        assert_eq!(ReproducingLattice::with_options(&shear, 1.0, o).unwrap_err().what, "lattice.shear_aspect");
+        assert_eq!(ReproducingLattice::with_options(&shear, 1.0, o).unwrap_err().what, "shear_aspect");
     }
 }

@@ -94,7 +94,9 @@ fn describe(out: &mut String, lat: &ReproducingLattice) {
 /// lattice-table.md; Kraynik & Reinelt 1992; Lees & Edwards 1972; Hunt, Bernardi & Todd 2010).
 /// Bad input (non-finite or non-positive `area`) is an [`InputError`].
 pub fn try_lattice_report(flow: &LinearFlow, area: f64) -> Result<String, InputError> {
-    let lat = ReproducingLattice::new(flow, area)?;
+    // the CLI's own names for the model's parameters
+    let flag = |e: InputError| if e.what == "area" { InputError { what: "--area".into(), why: e.why } } else { e };
+    let lat = ReproducingLattice::new(flow, area).map_err(flag)?;
     let l = flow.gradient();
     let mut out = String::new();
     let _ = writeln!(out, "Reproducing periodic lattice (theory.md §7)");
