@@ -171,6 +171,22 @@ pub struct Run<'a> {
     allow_change: bool,
     /// Per output: the bytes hashed so far and their running hash.
     hashed: Vec<(u64, Fnv64)>,
+    /// Callers watching the samples (not outputs: no file, nothing in the checkpoint).
+    observers: Vec<Observer<'a>>,
+}
+
+/// A caller's view of a run at every output time: it sees the sample and the configuration, and
+/// returns `false` to stop the run there (the run then ends with [`Stopped`]).
+pub type Observer<'a> = Box<dyn FnMut(&Sample, &Frame) -> bool + 'a>;
+
+/// The error a run ends with when an [`Observer`] asked it to stop (downcast an
+/// `anyhow::Error` to tell it from a failure). Outputs keep what they wrote; the checkpoint is
+/// the last one taken, so `--resume` continues from there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("the run was stopped by its observer at output {output}")]
+pub struct Stopped {
+    /// The index of the output at which the observer asked to stop.
+    pub output: u64,
 }
 
 impl<'a> Run<'a> {
@@ -207,6 +223,7 @@ impl<'a> Run<'a> {
             solvers: vec![SolverSegment { from_output: 0, method: method.to_string(), settings: method.to_string() }],
             allow_change: false,
             hashed: Vec::new(),
+            observers: Vec::new(),
         }
     }
 
@@ -238,6 +255,12 @@ impl<'a> Run<'a> {
         self.add_output(Box::new(RunPlots::new(dir)));
         self.add_output(Box::new(Summary::new(&dir.join("summary.json"))));
         self.checkpoint_to(&dir.join("checkpoint.json"), scene_digest);
+    }
+
+    /// Adds an observer, called after the outputs at every output time (e.g. a Python callback
+    /// or an iterator of states). Observers are not outputs: a resume need not have the same ones.
+    pub fn observe(&mut self, observer: Observer<'a>) {
+        self.observers.push(observer);
     }
 
     /// Writes checkpoints to `path`, stamped with the fingerprint `scene_digest`.
@@ -308,8 +331,16 @@ impl<'a> Run<'a> {
         for o in &mut self.outputs {
             o.write(&sample, &frame)?;
         }
+        let mut go_on = true;
+        for watch in &mut self.observers {
+            go_on &= watch(&sample, &frame);
+        }
         self.samples.push(sample);
-        Ok(())
+        if go_on {
+            Ok(())
+        } else {
+            Err(Stopped { output: self.outputs_done }.into())
+        }
     }
 
     fn write_checkpoint(&mut self) -> anyhow::Result<()> {

@@ -176,6 +176,39 @@ pub struct HydrodynamicsSection {
     pub ewald_xi: Option<f64>,
 }
 
+impl HydrodynamicsSection {
+    /// The table as typed settings, every default filled from the settings types; `domain`
+    /// (when known) refuses `ewald_xi` in free space. Errors name the key
+    /// (`hydrodynamics.tolerance`). The Python module's `Hydrodynamics` calls this too.
+    pub fn resolve(&self, domain: Option<&Domain>) -> Result<HydrodynamicSettings, InputError> {
+        let h = self;
+        let under = |e: InputError| e.under("hydrodynamics");
+        if h.lubrication_cutoff.is_some() && !h.lubrication {
+            return Err(InputError::new("hydrodynamics.lubrication_cutoff", "is set but lubrication is off"));
+        }
+        if h.ewald_xi.is_some() && matches!(domain, Some(Domain::Unbounded)) {
+            return Err(InputError::new(
+                "hydrodynamics.ewald_xi",
+                "is set but the domain is unbounded: free space has no Ewald sum (remove the key)",
+            ));
+        }
+        let lubrication = if h.lubrication {
+            Some(
+                LubricationParameters::new(h.lubrication_cutoff.unwrap_or(DEFAULT_CUTOFF), DEFAULT_MIN_GAP)
+                    .map_err(under)?,
+            )
+        } else {
+            None
+        };
+        Ok(HydrodynamicSettings {
+            method: h.method,
+            dense: DenseSettings::new(h.ewald_xi).map_err(under)?,
+            fast: FastSettings::new(h.tolerance.unwrap_or(DEFAULT_TOLERANCE), h.ewald_xi).map_err(under)?,
+            lubrication,
+        })
+    }
+}
+
 impl Default for HydrodynamicsSection {
     fn default() -> Self {
         Self {
@@ -517,11 +550,9 @@ impl Scene {
         doc.insert("hydrodynamics".into(), table(hydro));
         let contact = match &self.contact {
             ContactModel::None => None,
-            ContactModel::Hard(c) => Some(vec![
-                ("model", "hard".into()),
-                ("roughness", f(c.roughness())),
-                ("friction", f(c.friction())),
-            ]),
+            ContactModel::Hard(c) => {
+                Some(vec![("model", "hard".into()), ("roughness", f(c.roughness())), ("friction", f(c.friction()))])
+            }
             ContactModel::Asperity(c) => {
                 let mut t = vec![
                     ("model", "asperity".into()),
@@ -562,7 +593,10 @@ impl Scene {
             );
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
-        format!("# the resolved scene (monolayer-sd {}): every default filled in, centres explicit\n{body}", env!("CARGO_PKG_VERSION"))
+        format!(
+            "# the resolved scene (monolayer-sd {}): every default filled in, centres explicit\n{body}",
+            env!("CARGO_PKG_VERSION")
+        )
     }
 }
 
@@ -573,9 +607,9 @@ pub fn run_cell(cell: Option<&ReproducingLattice>, suspension: &Suspension) -> R
     match (cell, suspension.domain()) {
         (Some(r), _) => Ok(Cell::Reproducing(r.clone())),
         (None, Domain::Unbounded) => Ok(Cell::Unbounded),
-        (None, Domain::Periodic(_)) if !suspension.flow().gradient().iter().flatten().any(|v| *v != 0.0) => {
-            Err(InputError::new("domain.kind", "use \"reproducing\" for periodic runs (the cell must move with the flow)"))
-        }
+        (None, Domain::Periodic(_)) if !suspension.flow().gradient().iter().flatten().any(|v| *v != 0.0) => Err(
+            InputError::new("domain.kind", "use \"reproducing\" for periodic runs (the cell must move with the flow)"),
+        ),
         (None, Domain::Periodic(_)) => Err(InputError::new(
             "domain.kind",
             "= \"periodic\" has a fixed cell, which a flow would not reproduce; use kind = \"reproducing\" for runs",
@@ -605,34 +639,6 @@ pub fn scene_key(e: InputError) -> InputError {
         _ => return e,
     };
     InputError { what: format!("{key}{rest}"), why: e.why }
-}
-
-/// The `[hydrodynamics]` table as typed settings (defaults from the settings types).
-fn resolve_hydrodynamics(h: &HydrodynamicsSection, domain: &Domain) -> Result<HydrodynamicSettings, InputError> {
-    let under = |e: InputError| e.under("hydrodynamics");
-    if h.lubrication_cutoff.is_some() && !h.lubrication {
-        return Err(InputError::new("hydrodynamics.lubrication_cutoff", "is set but lubrication is off"));
-    }
-    if h.ewald_xi.is_some() && matches!(domain, Domain::Unbounded) {
-        return Err(InputError::new(
-            "hydrodynamics.ewald_xi",
-            "is set but the domain is unbounded: free space has no Ewald sum (remove the key)",
-        ));
-    }
-    let lubrication = if h.lubrication {
-        Some(
-            LubricationParameters::new(h.lubrication_cutoff.unwrap_or(DEFAULT_CUTOFF), DEFAULT_MIN_GAP)
-                .map_err(under)?,
-        )
-    } else {
-        None
-    };
-    Ok(HydrodynamicSettings {
-        method: h.method,
-        dense: DenseSettings::new(h.ewald_xi).map_err(under)?,
-        fast: FastSettings::new(h.tolerance.unwrap_or(DEFAULT_TOLERANCE), h.ewald_xi).map_err(under)?,
-        lubrication,
-    })
 }
 
 impl Scene {
@@ -810,7 +816,7 @@ impl Scene {
             (None, None) => unreachable!("one of positions, file, random was checked to be present"),
         };
         let h = f.hydrodynamics;
-        let hydrodynamics = resolve_hydrodynamics(&h, &domain)?;
+        let hydrodynamics = h.resolve(Some(&domain))?;
         let level = match h.level {
             LevelName::FTS => HydrodynamicLevel::FTS,
             LevelName::FT => HydrodynamicLevel::FT,

@@ -122,10 +122,7 @@ impl Suspension {
             return Err(InputError::new("forces", format!("has {} entries for {n} particles", forces.len())));
         }
         if torques.len() != n {
-            return Err(InputError::new(
-                "torques",
-                format!("has {} entries for {n} particles", torques.len()),
-            ));
+            return Err(InputError::new("torques", format!("has {} entries for {n} particles", torques.len())));
         }
         for (i, f) in forces.iter().enumerate() {
             if !f.iter().all(|v| v.is_finite()) {

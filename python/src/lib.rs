@@ -8,16 +8,15 @@
 //! (`ValueError` for an `InputError`, `RuntimeError` for a failed solve).
 
 mod operators;
+mod states;
 
 use monolayer_sd::error::{InputError, SolveError};
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::reproducing::ReproducingLattice;
 use monolayer_sd::lattice::Lattice;
-use monolayer_sd::lubrication::{LubricationParameters, DEFAULT_CUTOFF, DEFAULT_MIN_GAP};
 use monolayer_sd::output::SolveOutput;
 use monolayer_sd::run::RunSettings;
-use monolayer_sd::solver::dense::DenseSettings;
-use monolayer_sd::solver::fast::{FastReport, FastSettings, FastSolver, DEFAULT_TOLERANCE};
+use monolayer_sd::solver::fast::{FastReport, FastSolver, DEFAULT_TOLERANCE};
 use monolayer_sd::solver::{HydrodynamicSettings, Method, Solution};
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension as RsSuspension};
@@ -34,7 +33,8 @@ use std::time::Instant;
 
 /// An `InputError` as a `ValueError` carrying the library's message (`key: why`).
 pub(crate) fn input_err(e: InputError) -> PyErr {
-    PyValueError::new_err(e.to_string())
+    // the model types name bare parameters (`radius`); Python names the scene keys, as the CLI does
+    PyValueError::new_err(monolayer_sd::scene::scene_key(e).to_string())
 }
 
 /// A `SolveError`: bad input → `ValueError`, a numerical failure → `RuntimeError`.
@@ -46,7 +46,7 @@ pub(crate) fn solve_err(e: SolveError) -> PyErr {
 }
 
 /// An `anyhow` error of a run: an `InputError` inside → `ValueError`, else `RuntimeError`.
-fn run_err(e: anyhow::Error) -> PyErr {
+pub(crate) fn run_err(e: anyhow::Error) -> PyErr {
     if let Some(i) = e.downcast_ref::<InputError>() {
         return input_err(i.clone());
     }
@@ -566,26 +566,21 @@ impl Hydrodynamics {
         lubrication_cutoff: Option<f64>,
         ewald_xi: Option<f64>,
     ) -> PyResult<Self> {
-        let under = |e: InputError| input_err(e.under("hydrodynamics"));
         let level = parse_level(level)?;
-        let method = parse_method(method)?;
-        if lubrication_cutoff.is_some() && !lubrication {
-            return Err(PyValueError::new_err("hydrodynamics.lubrication_cutoff: is set but lubrication is off"));
-        }
-        let lub = if lubrication {
-            Some(
-                LubricationParameters::new(lubrication_cutoff.unwrap_or(DEFAULT_CUTOFF), DEFAULT_MIN_GAP)
-                    .map_err(under)?,
-            )
-        } else {
-            None
+        let section = monolayer_sd::scene::HydrodynamicsSection {
+            level: match level {
+                HydrodynamicLevel::FTS => monolayer_sd::scene::LevelName::FTS,
+                HydrodynamicLevel::FT => monolayer_sd::scene::LevelName::FT,
+            },
+            lubrication,
+            lubrication_cutoff,
+            method: parse_method(method)?,
+            tolerance: Some(tolerance),
+            ewald_xi,
         };
-        let settings = HydrodynamicSettings {
-            method,
-            dense: DenseSettings::new(ewald_xi).map_err(under)?,
-            fast: FastSettings::new(tolerance, ewald_xi).map_err(under)?,
-            lubrication: lub,
-        };
+        // the scene's own resolver: one place for defaults and checks (the domain is not known
+        // yet: `ewald_xi` in free space is refused at the solve)
+        let settings = section.resolve(None).map_err(input_err)?;
         Ok(Self { settings, level, ewald_xi })
     }
 
@@ -885,6 +880,42 @@ fn scene_from(py: Python<'_>, text: String, base: &Path, path: Option<PathBuf>) 
     })
 }
 
+impl Scene {
+    /// The library's scene of this one (for `to_toml`).
+    fn resolved(&self) -> monolayer_sd::scene::Scene {
+        let susp = self.suspension.get();
+        monolayer_sd::scene::Scene {
+            suspension: susp.inner.clone(),
+            hydrodynamics: self.hydrodynamics.get().settings.clone(),
+            cell: susp.cell.clone(),
+            run: self.run,
+            contact: self.contact,
+        }
+    }
+}
+
+/// A dict of scene keys → a TOML table (numbers, strings, booleans); other values are refused
+/// naming `table.key`.
+fn table_of(table: &str, d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
+    let mut t = toml::Table::new();
+    for (k, v) in d.iter() {
+        let key: String = k.extract().map_err(|_| PyValueError::new_err(format!("{table}: keys must be strings")))?;
+        let val = if let Ok(b) = v.extract::<bool>() {
+            toml::Value::Boolean(b)
+        } else if let (true, Ok(i)) = (v.is_instance_of::<pyo3::types::PyInt>(), v.extract::<i64>()) {
+            toml::Value::Integer(i)
+        } else if let Ok(x) = v.extract::<f64>() {
+            toml::Value::Float(x)
+        } else if let Ok(s) = v.extract::<String>() {
+            toml::Value::String(s)
+        } else {
+            return Err(PyValueError::new_err(format!("{table}.{key}: must be a number, a string or a bool")));
+        };
+        t.insert(key, val);
+    }
+    Ok(t)
+}
+
 #[pymethods]
 impl Scene {
     /// A scene from TOML text; relative `particles.file` paths are resolved against `base_dir`.
@@ -926,6 +957,54 @@ impl Scene {
         let (sol, report, name, seconds) = solve_rs(py, s, &h.settings, None)?;
         make_result(py, s, &sol, name, seconds, report)
     }
+    /// The resolved scene as TOML (every default filled in, centres explicit): parses back to
+    /// the same scene bit for bit, and `monolayer-sd run` reads it.
+    fn to_toml(&self) -> String {
+        self.resolved().to_toml()
+    }
+    /// A scene built in Python: `suspension` and `hydrodynamics` objects plus the scene file's
+    /// `[run]` and `[contact]` tables as dicts of their keys (``{"strain": 2.0, "max_step":
+    /// 0.025}``, ``{"model": "hard", "roughness": 0.01}``); validated as a scene file is, errors
+    /// naming the key (``run.strain``).
+    #[staticmethod]
+    #[pyo3(signature = (suspension, hydrodynamics = None, run = None, contact = None))]
+    fn from_parts(
+        py: Python<'_>,
+        suspension: &Suspension,
+        hydrodynamics: Option<&Hydrodynamics>,
+        run: Option<&Bound<'_, PyDict>>,
+        contact: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let default_h;
+        let h = match hydrodynamics {
+            Some(h) => h,
+            None => {
+                default_h = Hydrodynamics::py_new("FTS", true, "fast", DEFAULT_TOLERANCE, None, None)?;
+                &default_h
+            }
+        };
+        let base = monolayer_sd::scene::Scene {
+            suspension: suspension.inner.clone(),
+            hydrodynamics: h.settings.clone(),
+            cell: suspension.cell.clone(),
+            run: None,
+            contact: monolayer_sd::contact::ContactModel::None,
+        };
+        let text = base.to_toml();
+        let mut doc: toml::Table = text.parse().map_err(|e| PyRuntimeError::new_err(format!("{e}")))?;
+        if h.level == HydrodynamicLevel::FT {
+            if let Some(toml::Value::Table(t)) = doc.get_mut("hydrodynamics") {
+                t.insert("level".into(), toml::Value::String("FT".into()));
+            }
+        }
+        for (name, d) in [("run", run), ("contact", contact)] {
+            if let Some(d) = d {
+                doc.insert(name.into(), toml::Value::Table(table_of(name, d)?));
+            }
+        }
+        let text = toml::to_string(&doc).map_err(|e| PyRuntimeError::new_err(format!("{e}")))?;
+        scene_from(py, text, Path::new("."), None)
+    }
     fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
         Ok(format!(
             "Scene({}, {}, run={})",
@@ -948,7 +1027,7 @@ fn load_scene(py: Python<'_>, path: PathBuf) -> PyResult<Scene> {
 
 /// Runs the scene's `[run]` into `out_dir` (as `monolayer-sd run`); returns `summary.json`'s text.
 #[pyfunction]
-#[pyo3(signature = (scene, out_dir, resume = false, method = None, progress = false))]
+#[pyo3(signature = (scene, out_dir, resume = false, method = None, progress = false, strain = None))]
 fn run_scene(
     py: Python<'_>,
     scene: &Scene,
@@ -956,53 +1035,26 @@ fn run_scene(
     resume: bool,
     method: Option<&str>,
     progress: bool,
+    strain: Option<f64>,
 ) -> PyResult<String> {
-    use monolayer_sd::dynamics::Cell;
-    use monolayer_sd::run::{digest, Run};
-    let Some(settings) = scene.run else {
-        return Err(input_err(InputError::new("run", "the scene has no [run] table (strain, output_every, ...)")));
-    };
-    let susp = scene.suspension.get();
-    let s = susp.inner.clone();
-    let cell = match (&susp.cell, s.domain()) {
-        (Some(r), _) => Cell::Reproducing(r.clone()),
-        (None, Domain::Unbounded) => Cell::Unbounded,
-        (None, Domain::Periodic(_)) => return Err(input_err(InputError::new(
-            "domain.kind",
-            "= \"periodic\" has a fixed cell, which a flow would not reproduce; use kind = \"reproducing\" for runs",
-        ))),
-    };
-    let mut hydro = scene.hydrodynamics.get().settings.clone();
-    if let Some(m) = method {
-        hydro.method = parse_method(m)?;
-    }
-    let text = scene.text.clone();
-    let contact = scene.contact;
-    py.detach(move || {
-        on_pool(move || -> anyhow::Result<String> {
-            use anyhow::Context;
-            let solver = hydro.build();
-            use monolayer_sd::contact::resolve::LcpMethod;
-            let lcp = match hydro.method {
-                Method::Dense => LcpMethod::Dense,
-                Method::Fast => LcpMethod::Iterative(hydro.fast.tolerance / 3.0),
-            };
-            let sim = monolayer_sd::dynamics::Simulation::new(solver.as_ref(), s, cell, settings.step)?
-                .with_contact(contact, lcp)?;
-            let mut run = Run::from_simulation(sim, settings);
-            std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
-            run.add_standard_outputs(&out_dir, &digest(&text));
-            run.show_progress(progress);
-            if resume {
-                run.resume()?;
-            } else {
-                run.start()?;
-            }
-            run.run_to_end()?;
-            std::fs::read_to_string(out_dir.join("summary.json")).context("reading back summary.json")
-        })
-    })
-    .map_err(run_err)
+    let job = states::job_of(scene, Some(out_dir), resume, method, progress, strain)?;
+    let summary = py.detach(move || on_pool(move || states::execute(job, None))).map_err(run_err)?;
+    Ok(summary.unwrap_or_default())
+}
+
+/// The states of the scene's `[run]` as an iterator (the run on its own thread, writing into
+/// `out_dir` when given).
+#[pyfunction]
+#[pyo3(signature = (scene, out_dir = None, resume = false, method = None, strain = None))]
+fn run_states(
+    scene: &Scene,
+    out_dir: Option<PathBuf>,
+    resume: bool,
+    method: Option<&str>,
+    strain: Option<f64>,
+) -> PyResult<states::RunStates> {
+    let job = states::job_of(scene, out_dir, resume, method, false, strain)?;
+    Ok(states::RunStates::spawn(job))
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1019,6 +1071,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(solve, m)?)?;
     m.add_function(wrap_pyfunction!(load_scene, m)?)?;
     m.add_function(wrap_pyfunction!(run_scene, m)?)?;
+    m.add_function(wrap_pyfunction!(run_states, m)?)?;
+    m.add_class::<states::RunStates>()?;
     m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
     m.add_function(wrap_pyfunction!(operators::far_field_operator, m)?)?;

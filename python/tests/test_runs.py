@@ -57,3 +57,77 @@ def test_read_run_of_a_directory_that_is_not_a_run(tmp_path):
 def test_simulation_needs_a_run_table():
     with pytest.raises(ValueError, match="^run"):
         m.Simulation(m.load_scene(CONFIGS / "pair_in_shear.toml"))
+
+
+def test_states_iterate_the_same_run_as_the_directory(tmp_path):
+    """The iterator of states sees exactly the samples the run writes (same numbers as
+    timeseries.csv, which is written by the same run)."""
+    sim = m.Simulation(m.Scene.from_toml(SCENE))
+    states = list(sim.states(out_dir=tmp_path / "it"))
+    ts, summary = m.read_run(tmp_path / "it", as_frame=False)
+    assert len(states) == len(ts["strain"]) == summary["outputs"]
+    for k, s in enumerate(states):
+        assert isinstance(s, m.State)
+        assert s.positions.shape == (20, 2) and s.lattice.shape == (2, 2)
+        assert s.strain == pytest.approx(ts["strain"][k], abs=1e-15)
+        assert s.viscosity_ratio == pytest.approx(ts["viscosity_ratio"][k], rel=1e-12)
+        assert s.stress[1] == pytest.approx(ts["sigma_xy"][k], rel=1e-12)
+    # a separate run written by run() is the same run, bit for bit
+    m.Simulation(m.Scene.from_toml(SCENE)).run(tmp_path / "plain")
+    assert (tmp_path / "plain" / "timeseries.csv").read_bytes() == (tmp_path / "it" / "timeseries.csv").read_bytes()
+
+
+def test_callback_sees_every_state_and_can_stop_the_run(tmp_path):
+    seen = []
+    m.Simulation(m.Scene.from_toml(SCENE)).run(strain=0.1, callback=lambda s: seen.append(s.strain))
+    np.testing.assert_allclose(seen, [0.0, 0.05, 0.1], atol=1e-12)
+    # stopping at the second state: nothing after it, and no summary (the run is unfinished)
+    seen = []
+
+    def stop_early(s):
+        seen.append(s.strain)
+        return len(seen) < 2
+
+    m.Simulation(m.Scene.from_toml(SCENE)).run(out_dir=tmp_path / "stopped", callback=stop_early)
+    assert len(seen) == 2
+    assert not (tmp_path / "stopped" / "summary.json").exists()
+    # the run stopped at that very output time: its time series ends there
+    assert len((tmp_path / "stopped" / "timeseries.csv").read_text().splitlines()) == 1 + 2
+    # and the stopped run resumes to the same end as an uninterrupted one
+    m.Simulation(m.Scene.from_toml(SCENE)).run(tmp_path / "stopped", resume=True)
+    m.Simulation(m.Scene.from_toml(SCENE)).run(tmp_path / "whole")
+    assert (tmp_path / "stopped" / "timeseries.csv").read_bytes() == (tmp_path / "whole" / "timeseries.csv").read_bytes()
+
+
+def test_run_without_directory_or_callback_is_refused():
+    with pytest.raises(ValueError, match="out_dir"):
+        m.Simulation(m.Scene.from_toml(SCENE)).run()
+
+
+def test_scene_to_toml_round_trips_and_the_cli_runs_it(tmp_path, cli):
+    import subprocess
+
+    sc = m.Scene.from_toml(SCENE)
+    text = sc.to_toml()
+    again = m.Scene.from_toml(text)
+    assert again.to_toml() == text
+    np.testing.assert_array_equal(again.suspension.positions, sc.suspension.positions)
+    (tmp_path / "scene.toml").write_text(text)
+    subprocess.run([str(cli), "run", str(tmp_path / "scene.toml"), "--out", str(tmp_path / "cli")], check=True,
+                   capture_output=True)
+    m.Simulation(sc).run(tmp_path / "py")
+    assert (tmp_path / "cli" / "timeseries.csv").read_bytes() == (tmp_path / "py" / "timeseries.csv").read_bytes()
+
+
+def test_scene_from_parts_validates_its_tables():
+    s = m.Suspension([[-1.05, 0.0], [1.05, 0.0]], flow=m.Flow.four_roll(0.0, 1.0))
+    h = m.Hydrodynamics(method="dense", lubrication=True)
+    sc = m.Scene.from_parts(s, h, run={"strain": 0.1, "output_every": 0.05}, contact={"model": "hard", "roughness": 0.01})
+    assert sc.run["strain"] == 0.1
+    assert "[contact]" in sc.to_toml() and 'model = "hard"' in sc.to_toml()
+    with pytest.raises(ValueError, match=r"^run\.strain"):
+        m.Scene.from_parts(s, h, run={"strain": -1.0})
+    with pytest.raises(ValueError, match=r"contact\.roughness"):
+        m.Scene.from_parts(s, h, contact={"model": "hard"})
+    with pytest.raises(ValueError, match=r"run\.max_step"):
+        m.Scene.from_parts(s, h, run={"strain": 1.0, "max_step": [1, 2]})

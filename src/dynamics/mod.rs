@@ -341,10 +341,7 @@ impl<'a> Simulation<'a> {
             (Cell::Unbounded, Domain::Unbounded) => {}
             (Cell::Reproducing(r), Domain::Periodic(l)) => {
                 if !l.same_lattice_as(&r.basis_at(0.0), 1e-9) {
-                    return Err(InputError::new(
-                        "lattice",
-                        "differs from the reproducing cell's lattice at time 0",
-                    ));
+                    return Err(InputError::new("lattice", "differs from the reproducing cell's lattice at time 0"));
                 }
             }
             (Cell::Unbounded, Domain::Periodic(_)) => {

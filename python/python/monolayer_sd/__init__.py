@@ -19,7 +19,7 @@ from __future__ import annotations
 import csv
 import json
 import os
-from typing import Any, Dict, NamedTuple, Optional, Union
+from typing import Any, Callable, Dict, Iterator, NamedTuple, Optional, Union
 
 import numpy as np
 
@@ -48,6 +48,7 @@ __all__ = [
     "Result",
     "Scene",
     "Simulation",
+    "State",
     "RunOutput",
     "solve",
     "load_scene",
@@ -173,9 +174,34 @@ def read_run(out_dir: PathLike, as_frame: Optional[bool] = None) -> RunOutput:
     return RunOutput(series, summary)
 
 
+class State(NamedTuple):
+    """A run at one output time (what :meth:`Simulation.states` yields and a
+    :meth:`Simulation.run` callback receives). Physical units of the scene; NaN-free: quantities
+    that are undefined (free space, no strain) are None."""
+
+    step: int
+    """Accepted steps so far."""
+    time: float
+    strain: float
+    """Strain G·t."""
+    positions: np.ndarray
+    """Centres, (N, 2)."""
+    lattice: Optional[np.ndarray]
+    """The cell's basis at this time, rows b1, b2 (2, 2); None in free space."""
+    stress: Optional[np.ndarray]
+    """Particle stress Σᵖ (xx, xy, yy, zz), force/length; None in free space."""
+    viscosity_ratio: Optional[float]
+    normal_in_plane: Optional[float]
+    normal_out_of_plane: Optional[float]
+    min_gap: float
+    """Smallest surface gap, in radii."""
+    overlaps: int
+    contacts_per_particle: float
+
+
 class Simulation:
     """A time-dependent run of a scene's ``[run]`` table (the library's ``Run``, as
-    ``monolayer-sd run`` drives it), written into an output directory."""
+    ``monolayer-sd run`` drives it)."""
 
     def __init__(self, scene: Scene, method: Optional[str] = None) -> None:
         if not isinstance(scene, Scene):
@@ -185,9 +211,74 @@ class Simulation:
         self.scene = scene
         self.method = method
 
-    def run(self, out_dir: PathLike, resume: bool = False, progress: bool = False) -> RunOutput:
-        """Runs to the end (GIL released), writing ``timeseries.csv``, ``trajectory.xyz``, the
-        plots, ``checkpoint.json`` and ``summary.json`` into ``out_dir``; ``resume=True``
-        continues from its checkpoint. Returns :func:`read_run` of the directory."""
-        _native.run_scene(self.scene, os.fspath(out_dir), resume, self.method, progress)
+    def run(
+        self,
+        out_dir: Optional[PathLike] = None,
+        strain: Optional[float] = None,
+        callback: Optional[Callable[[State], Optional[bool]]] = None,
+        resume: bool = False,
+        progress: bool = False,
+    ) -> Optional[RunOutput]:
+        """Runs to ``strain`` (default the scene's ``run.strain``) with the GIL released.
+
+        With ``out_dir`` it writes ``timeseries.csv``, ``trajectory.xyz``, the plots,
+        ``checkpoint.json`` and ``summary.json`` there (``resume=True`` continues from the
+        checkpoint) and returns :func:`read_run` of the directory; without, nothing is written
+        and None is returned. ``callback(state)`` is called at every output time with a
+        :class:`State`; returning ``False`` stops the run there (what was written stays, the
+        last checkpoint can be resumed)."""
+        if callback is None:
+            if out_dir is None:
+                raise ValueError("out_dir: give an output directory or a callback (else the run is lost)")
+            _native.run_scene(self.scene, os.fspath(out_dir), resume, self.method, progress, strain)
+            return read_run(out_dir)
+        states = self.states(out_dir=out_dir, strain=strain, resume=resume)
+        try:
+            for state in states:
+                if callback(state) is False:
+                    break
+        finally:
+            states.close()
+        if out_dir is None:
+            return None
         return read_run(out_dir)
+
+    def states(
+        self,
+        out_dir: Optional[PathLike] = None,
+        strain: Optional[float] = None,
+        resume: bool = False,
+    ) -> "Iterator[State]":
+        """The run's states at its output times, as an iterator (the run steps on its own thread,
+        one state ahead; ``next`` waits with the GIL released). ``out_dir`` as in :meth:`run`.
+        Stop early with ``.close()`` (or by dropping the iterator)."""
+        native = _native.run_states(
+            self.scene, None if out_dir is None else os.fspath(out_dir), resume, self.method, strain
+        )
+        return _States(native)
+
+
+class _States:
+    """Iterator of :class:`State` over a native ``RunStates``."""
+
+    def __init__(self, native: Any) -> None:
+        self.native = native
+
+    def __iter__(self) -> "_States":
+        return self
+
+    def __next__(self) -> State:
+        d = self.native.__next__()
+        if d is None:
+            raise StopIteration
+        return State(**d)
+
+    def close(self) -> None:
+        """Stops the run at its next output time and waits for it."""
+        self.native.close()
+
+    @property
+    def summary(self) -> Optional[Dict[str, Any]]:
+        """``summary.json`` as a dict once a run with an output directory finished."""
+        s = self.native.summary
+        return None if s is None else json.loads(s)

@@ -198,6 +198,27 @@ class Scene:
         """The ``[run]`` table with every default filled, or None."""
     def solve(self, method: Optional[Literal["fast", "dense"]] = None) -> Result:
         """Solves the scene as ``monolayer-sd solve`` does."""
+    def to_toml(self) -> str:
+        """The resolved scene as TOML (every default filled in, centres explicit); parses back
+        to the same scene bit for bit."""
+    @staticmethod
+    def from_parts(
+        suspension: Suspension,
+        hydrodynamics: Optional[Hydrodynamics] = None,
+        run: Optional[Dict[str, Any]] = None,
+        contact: Optional[Dict[str, Any]] = None,
+    ) -> Scene:
+        """A scene from Python objects plus the ``[run]``/``[contact]`` tables as dicts of
+        their scene keys; validated as a scene file is."""
+
+class RunStates:
+    """The native iterator behind ``Simulation.states`` (dicts of one output time each)."""
+
+    def __iter__(self) -> RunStates: ...
+    def __next__(self) -> Optional[Dict[str, Any]]: ...
+    def close(self) -> None: ...
+    @property
+    def summary(self) -> Optional[str]: ...
 
 class FarFieldOperator:
     """M∞ applied in Rust (see ``monolayer_sd.far_field_mobility``)."""
@@ -239,6 +260,7 @@ def run_scene(
     resume: bool = False,
     method: Optional[str] = None,
     progress: bool = False,
+    strain: Optional[float] = None,
 ) -> str:
     """Runs the scene's ``[run]`` into ``out_dir``; returns summary.json's text."""
 
@@ -253,3 +275,11 @@ def far_field_operator(
     ewald_xi: Optional[float] = None,
 ) -> FarFieldOperator: ...
 def near_field_operator(suspension: Suspension, lubrication_cutoff: Optional[float] = None) -> NearFieldOperator: ...
+
+def run_states(
+    scene: Scene,
+    out_dir: Optional[PathLike] = None,
+    resume: bool = False,
+    method: Optional[str] = None,
+    strain: Optional[float] = None,
+) -> RunStates: ...
