@@ -624,7 +624,7 @@ pub fn run_cell(cell: Option<&ReproducingLattice>, suspension: &Suspension) -> R
 /// Items it does not know are returned unchanged. The Python module uses it too, so both name
 /// the same keys.
 pub fn scene_key(e: InputError) -> InputError {
-    let head_len = e.what.find(|c: char| c == '[' || c == '.' || c == ' ').unwrap_or(e.what.len());
+    let head_len = e.what.find(['[', '.', ' ']).unwrap_or(e.what.len());
     let (head, rest) = e.what.split_at(head_len);
     let key = match head {
         "radius" | "positions" | "forces" | "torques" => format!("particles.{head}"),

@@ -7,7 +7,7 @@ use monolayer_sd::contact::resolve::LcpMethod;
 use monolayer_sd::contact::ContactModel;
 use monolayer_sd::dynamics::{Cell, Simulation};
 use monolayer_sd::output::{Frame, Sample};
-use monolayer_sd::run::{digest, Run, RunSettings, Stopped};
+use monolayer_sd::run::{digest, Observer, Run, RunSettings, Stopped};
 use monolayer_sd::solver::HydrodynamicSettings;
 use monolayer_sd::system::Suspension as RsSuspension;
 use pyo3::prelude::*;
@@ -42,10 +42,7 @@ pub(crate) struct StateMsg {
 /// Runs `job` as the CLI does (solver, LCP method by solver, contact model, outputs, resume),
 /// calling `observer` at every output time; returns the summary's text when an output
 /// directory was given. A run the observer stopped ends with [`Stopped`].
-pub(crate) fn execute(
-    job: RunJob,
-    observer: Option<Box<dyn FnMut(&Sample, &Frame) -> bool + '_>>,
-) -> anyhow::Result<Option<String>> {
+pub(crate) fn execute(job: RunJob, observer: Option<Observer<'_>>) -> anyhow::Result<Option<String>> {
     use anyhow::Context;
     let solver = job.hydrodynamics.build();
     let lcp = LcpMethod::for_hydrodynamics(&job.hydrodynamics);

@@ -2,12 +2,11 @@
 
 use anyhow::{bail, Context};
 use monolayer_sd::contact::resolve::LcpMethod;
-use monolayer_sd::dynamics::{Cell, Simulation};
+use monolayer_sd::dynamics::Simulation;
 use monolayer_sd::error::InputError;
 use monolayer_sd::run::{digest, Run};
 use monolayer_sd::scene::Scene;
 use monolayer_sd::solver::Method;
-use monolayer_sd::system::Domain;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -34,31 +33,15 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
     let Some(settings) = sc.run else {
         bail!(InputError::new("run", "the scene has no [run] table (strain, output_every, ...)"));
     };
+    let cell = sc.run_cell()?;
     let s = sc.suspension;
-    let cell = match (sc.cell, s.domain()) {
-        (Some(r), _) => Cell::Reproducing(r),
-        (None, Domain::Unbounded) => Cell::Unbounded,
-        (None, Domain::Periodic(_)) if s.flow().gradient().iter().flatten().all(|v| *v == 0.0) => {
-            bail!(InputError::new(
-                "domain.kind",
-                "use \"reproducing\" for periodic runs (the cell must move with the flow)"
-            ))
-        }
-        (None, Domain::Periodic(_)) => bail!(InputError::new(
-            "domain.kind",
-            "= \"periodic\" has a fixed cell, which a flow would not reproduce; use kind = \"reproducing\" for runs"
-        )),
-    };
     let hydro = match opts.method {
         Some(m) => sc.hydrodynamics.with_method(m),
         None => sc.hydrodynamics,
     };
     hydro.check_cost(&s).map_err(|e| e.under("hydrodynamics"))?;
     let solver = hydro.build();
-    let lcp = match hydro.method {
-        Method::Dense => LcpMethod::Dense,
-        Method::Fast => LcpMethod::Iterative(hydro.fast.tolerance / 3.0),
-    };
+    let lcp = LcpMethod::for_hydrodynamics(&hydro);
     let sim = Simulation::new(solver.as_ref(), s, cell, settings.step)?.with_contact(sc.contact, lcp)?;
     let mut run = Run::from_simulation(sim, settings);
     run.describe_solver(&hydro.describe());
