@@ -9,7 +9,7 @@
 //! uninterrupted run bit for bit.
 
 use crate::contact::resolve::ContactForces;
-use crate::contact::stress::{contact_stress, contacts_per_particle};
+use crate::contact::stress::contacts_per_particle;
 use crate::contact::ContactModel;
 use crate::dynamics::{Cell, Simulation, State, StepControl};
 use crate::error::InputError;
@@ -278,7 +278,7 @@ impl<'a> Run<'a> {
                     state.positions.iter().zip(&self.forces).map(|(x, f)| (*x, *f)).collect();
                 let c = n as f64 * std::f64::consts::PI * a * a / l.area();
                 let e = self.flow.strain_rate();
-                let cs = contact_stress(&contacts.pairs, &contacts.lambda, l.area());
+                let cs = contacts.stress(l.area());
                 let mut st = particle_stress(&sol.stresslets, &moments, l.area());
                 st.xx += cs.xx;
                 st.xy += cs.xy;

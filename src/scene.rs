@@ -248,7 +248,8 @@ pub struct ContactSection {
     pub model: ContactModelName,
     /// Roughness height `δ/a` (required with a model).
     pub roughness: Option<f64>,
-    /// Coulomb friction coefficient (default 0).
+    /// Coulomb friction coefficient `μ ≥ 0` (default 0; hard contact only, refused with
+    /// `"asperity"`).
     pub friction: Option<f64>,
     /// Asperity force factor `ff` (asperity model; required there).
     pub force_factor: Option<f64>,
@@ -429,12 +430,6 @@ fn resolve_contact(c: &ContactSection, lubrication: bool) -> Result<ContactModel
             ContactModel::Asperity(AsperityContact::with_law(delta, ff, law, c.friction.unwrap_or(0.0)).map_err(under)?)
         }
     };
-    if model.friction() > 0.0 {
-        return Err(InputError::new(
-            "contact.friction",
-            "> 0 is not implemented yet (frictionless contact only); remove the key or set it to 0",
-        ));
-    }
     if !lubrication {
         return Err(InputError::new(
             "contact.model",

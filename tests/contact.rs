@@ -514,3 +514,133 @@ fn lcp_with_the_exact_pair_mobility_gives_the_hard_contact_force() {
     let rep = solve_bbpgd(map.delassus(mob), &q, &mut lam, BbOptions::default()).unwrap();
     assert!(rep.converged && (lam[0] - expect).abs() < 1e-8 * expect, "{rep:?}");
 }
+
+// ---------------------------------------------------------------- Coulomb friction (LCP level)
+
+use monolayer_sd::contact::friction::{self, FrictionSolution, StaggeredOptions};
+use monolayer_sd::contact::stress::frictional_contact_stress;
+
+/// A frictional test problem: `W` (2m × 2m, SPD or PSD of rank `k`) and a drive that pushes
+/// about two thirds of the contacts together and shears all of them.
+fn friction_problem(rng: &mut Rng, m: usize, k: usize, shift: f64) -> (Vec<f64>, Vec<f64>) {
+    let w = random_w(rng, 2 * m, k, shift);
+    let q: Vec<f64> = (0..2 * m)
+        .map(|i| if i < m { if rng.next() < 0.67 { -rng.next() } else { rng.next() } } else { rng.normal() })
+        .collect();
+    (w, q)
+}
+
+/// Checks Coulomb's conditions on a solution from its own velocities `W x + q` (recomputed
+/// here), to `tol` relative to `‖q‖∞` (velocities) and `max λ` (forces); returns the counts of
+/// (separated, stick, slip) contacts.
+fn check_coulomb(w: &[f64], q: &[f64], mu: f64, s: &FrictionSolution, tol: f64) -> (usize, usize, usize) {
+    let m = q.len() / 2;
+    let x: Vec<f64> = s.lambda.iter().chain(&s.tangential).copied().collect();
+    let y: Vec<f64> = (0..2 * m).map(|r| q[r] + (0..2 * m).map(|c| w[r * 2 * m + c] * x[c]).sum::<f64>()).collect();
+    let vq = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    let fl = s.lambda.iter().fold(0.0f64, |a, v| a.max(*v)).max(f64::MIN_POSITIVE);
+    let (mut sep, mut stick, mut slip) = (0, 0, 0);
+    for k in 0..m {
+        let (l, f, hd, v) = (s.lambda[k], s.tangential[k], y[k], y[m + k]);
+        assert!(l >= 0.0 && hd >= -tol * vq, "contact {k}: λ = {l}, ḣ = {hd}");
+        assert!((l * hd).abs() <= tol * vq * fl, "contact {k}: λḣ = {}", l * hd);
+        assert!(f.abs() <= mu * l + tol * fl, "contact {k}: |f| = {} > μλ = {}", f.abs(), mu * l);
+        if l <= tol * fl {
+            sep += 1;
+            assert!(f.abs() <= tol * fl);
+        } else if f.abs() < mu * l * (1.0 - 1e-9) {
+            stick += 1;
+            assert!(v.abs() <= tol * vq, "sticking contact {k} slips at {v:e}");
+        } else {
+            slip += 1;
+            assert!((f.abs() - mu * l).abs() <= tol * fl, "sliding contact {k}: |f| = {f} vs μλ = {}", mu * l);
+            assert!(f * v <= tol * vq * fl, "sliding contact {k}: f v = {} > 0 (friction must oppose slip)", f * v);
+        }
+    }
+    (sep, stick, slip)
+}
+
+#[test]
+fn friction_lcp_at_zero_mu_is_the_frictionless_lcp() {
+    let mut rng = Rng(11);
+    for m in [1, 3, 8, 20] {
+        let (w, q) = friction_problem(&mut rng, m, 2 * m, 0.05);
+        let s = friction::solve_dense(&w, &q, 0.0).unwrap();
+        let wnn: Vec<f64> = (0..m * m).map(|e| w[(e / m) * 2 * m + e % m]).collect();
+        let r = solve_dense(&wnn, &q[..m]).unwrap();
+        let scale = r.lambda.iter().fold(0.0f64, |a, v| a.max(*v)).max(1e-300);
+        let d = s.lambda.iter().zip(&r.lambda).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        println!("μ = 0, m = {m}: |λ(friction LCP) − λ(normal LCP)| = {:.1e} (relative), max |f| = {:e}", d / scale,
+            s.tangential.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        assert!(d <= 1e-12 * scale && s.tangential.iter().all(|f| *f == 0.0));
+    }
+}
+
+#[test]
+fn dense_friction_lcp_satisfies_coulomb_and_matches_enumeration() {
+    let mut rng = Rng(23);
+    let mut counts = (0, 0, 0);
+    for trial in 0..60 {
+        let m = 1 + trial % 6;
+        let mu = [0.1, 0.5, 1.0, 3.0][trial % 4];
+        let (w, q) = friction_problem(&mut rng, m, 2 * m, 0.02);
+        let s = friction::solve_dense(&w, &q, mu).unwrap();
+        assert!(s.residual <= 1e-12, "residual {:e}", s.residual);
+        let c = check_coulomb(&w, &q, mu, &s, 1e-12);
+        counts = (counts.0 + c.0, counts.1 + c.1, counts.2 + c.2);
+        // every state assignment: the dense solution is one of the solutions found
+        let all = friction::solve_brute_force(&w, &q, mu, 1e-11);
+        assert!(!all.is_empty(), "enumeration found no solution (m = {m}, μ = {mu})");
+        let close = all.iter().any(|b| {
+            b.lambda.iter().chain(&b.tangential).zip(s.lambda.iter().chain(&s.tangential)).all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + y.abs()))
+        });
+        assert!(close, "Lemke's solution is not among the {} enumerated ones", all.len());
+    }
+    println!("dense friction LCP, 60 problems (m ≤ 6, μ = 0.1 … 3): contacts separated / stick / slip = {counts:?}");
+    assert!(counts.1 > 20 && counts.2 > 20, "{counts:?}: both stick and slip must be exercised");
+    // larger problems, SPD and rank-deficient
+    for (m, k) in [(40, 80), (60, 120), (30, 40)] {
+        let (w, q) = friction_problem(&mut rng, m, k, if k < 2 * m { 0.0 } else { 0.01 });
+        let s = friction::solve_dense(&w, &q, 0.5).unwrap();
+        let c = check_coulomb(&w, &q, 0.5, &s, 1e-12);
+        println!("dense friction LCP m = {m}, rank {k}: {} pivots, residual {:.1e}, separated/stick/slip {c:?}", s.iterations, s.residual);
+    }
+}
+
+#[test]
+fn staggered_friction_solve_matches_the_dense_reference() {
+    let mut rng = Rng(5);
+    for (m, mu) in [(5, 0.5), (20, 0.2), (40, 0.5), (40, 2.0)] {
+        let (w, q) = friction_problem(&mut rng, m, 2 * m, 0.05);
+        let d = friction::solve_dense(&w, &q, mu).unwrap();
+        let (mut l, mut f) = (vec![0.0; m], vec![0.0; m]);
+        let apply = |x: &[f64], o: &mut [f64]| -> Result<(), ()> {
+            for r in 0..2 * m {
+                o[r] = (0..2 * m).map(|c| w[r * 2 * m + c] * x[c]).sum();
+            }
+            Ok(())
+        };
+        let rep = friction::solve_staggered(apply, &q, mu, &mut l, &mut f, StaggeredOptions { tolerance: 1e-10, ..Default::default() }).unwrap();
+        let scale = d.lambda.iter().fold(0.0f64, |a, v| a.max(*v));
+        let err = l.iter().chain(&f).zip(d.lambda.iter().chain(&d.tangential)).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / scale;
+        println!("staggered m = {m}, μ = {mu}: {} rounds, {} applications, residual {:.1e}, |x − x_dense|/max λ = {err:.1e}", rep.rounds, rep.applications, rep.residual);
+        assert!(rep.converged && err < 1e-7, "{rep:?} {err}");
+    }
+}
+
+#[test]
+fn frictional_contact_stress_is_the_symmetric_dipole() {
+    // a pair along x: normal force λ and tangential force f (on i along t = ŷ)
+    let pos = vec![[2.001, 0.0], [0.0, 0.0]];
+    let pairs = contact_pairs(&Domain::Unbounded, &pos, 1.0, 0.01);
+    let (lam, f, area) = (vec![2.5], vec![-0.7], 50.0);
+    let s = frictional_contact_stress(&pairs, &lam, &f, area);
+    let p = pairs[0];
+    assert_eq!(p.normal, [1.0, 0.0]);
+    // −(1/A) sym(d ⊗ F), d = (r, 0), F = (λ, f): xx = −rλ/A, xy = −r f/(2A), yy = 0
+    assert!((s.xx + 2.001 * 2.5 / area).abs() < 1e-15 && (s.xy + 2.001 * -0.7 / (2.0 * area)).abs() < 1e-15 && s.yy == 0.0);
+    let reference = particle_stress(&[], &[(p.separation, [2.5, -0.7])], area);
+    assert!((s.xx - reference.xx).abs() < 1e-15 && (s.xy - reference.xy).abs() < 1e-15 && (s.yy - reference.yy).abs() < 1e-15);
+    // without tangential force it is the frictionless stress bit for bit
+    assert_eq!(frictional_contact_stress(&pairs, &lam, &[0.0], area), contact_stress(&pairs, &lam, area));
+}

@@ -191,7 +191,13 @@ fn bad_contact_input_is_refused_naming_the_key() {
         (base("model = \"hard\"\nroughness = nan", true, far), "contact.roughness"),
         (base("model = \"hard\"", true, far), "contact.roughness"),
         (base("model = \"hard\"\nroughness = 0.01\nfriction = -1.0", true, far), "contact.friction"),
-        (base("model = \"hard\"\nroughness = 0.01\nfriction = 0.5", true, far), "contact.friction"),
+        (base("model = \"hard\"\nroughness = 0.01\nfriction = nan", true, far), "contact.friction"),
+        (base("model = \"hard\"\nroughness = 0.01\nfriction = 1e3", true, far), "contact.friction"),
+        (
+            base("model = \"asperity\"\nroughness = 0.01\nforce_factor = 1e-4\nfriction = 0.5", true, far),
+            "contact.friction",
+        ),
+        (base("model = \"none\"\nfriction = 0.5", true, far), "contact.friction"),
         (base("model = \"asperity\"\nroughness = 0.01\nforce_factor = -1e-4", true, far), "contact.force_factor"),
         (base("model = \"asperity\"\nroughness = 0.01", true, far), "contact.force_factor"),
         (base("model = \"hard\"\nroughness = 0.01\nforce_factor = 1e-4", true, far), "contact.force_factor"),
@@ -206,8 +212,294 @@ fn bad_contact_input_is_refused_naming_the_key() {
         println!("{}: {}", e.what, e.why);
         assert_eq!(e.what, key, "{}", e.why);
     }
-    // a valid rough scene loads
-    assert!(
-        Scene::from_toml_str(&base("model = \"hard\"\nroughness = 0.01", true, far), std::path::Path::new(".")).is_ok()
+    // valid rough scenes load, with and without friction
+    for ok in ["model = \"hard\"\nroughness = 0.01", "model = \"hard\"\nroughness = 0.01\nfriction = 0.5"] {
+        let sc = Scene::from_toml_str(&base(ok, true, far), std::path::Path::new(".")).unwrap();
+        assert_eq!(sc.contact.roughness(), Some(0.01));
+    }
+    let sc = Scene::from_toml_str(&base("model = \"hard\"\nroughness = 0.01\nfriction = 0.5", true, far), std::path::Path::new("."))
+        .unwrap();
+    assert_eq!(sc.contact.friction(), 0.5);
+}
+
+// ---------------------------------------------------------------- Coulomb friction
+
+/// The in-plane two-sphere problem of a pair at `x` in simple shear `u = (y, 0)` (a = μ = 1),
+/// solved by hand from the exact resistance functions (src/twobody conventions: `d = (x² −
+/// x¹)/r`, F, T the force and torque each sphere exerts on the fluid, equal to the contact loads
+/// on it), with `constraints` = 0 (free), 1 (no approach: `ḣ = 0`, unknown λ) or 2 (no approach
+/// and no slip: `ḣ = 0`, `v = 0`, unknowns λ and f). Returns `(U⁰, U¹, Ω⁰, Ω¹, λ, f)` in the
+/// solver's pair convention (`n` from particle 1 to particle 0, `t = ẑ × n`, contact point at
+/// `r/2`).
+fn pair_in_shear_by_hand(x: [[f64; 2]; 2], constraints: usize) -> ([[f64; 2]; 2], [f64; 2], f64, f64) {
+    use monolayer_sd::twobody::resistance_scalars;
+    let pi = std::f64::consts::PI;
+    let dv = [x[1][0] - x[0][0], x[1][1] - x[0][1]];
+    let r = dv[0].hypot(dv[1]);
+    let d = [dv[0] / r, dv[1] / r];
+    let rs = resistance_scalars(r);
+    let even = |a: usize, b: usize, v11: f64, v12: f64| if a == b { v11 } else { v12 };
+    // odd functions: Y_22 = −Y_11, Y_21 = −Y_12 (same d for every block)
+    let odd = |a: usize, b: usize, v11: f64, v12: f64| (if a == 0 { 1.0 } else { -1.0 }) * if a == b { v11 } else { v12 };
+    let e = [[0.0, 0.5], [0.5, 0.0]];
+    let omega_inf = -0.5;
+    let uinf = |p: [f64; 2]| [p[1], 0.0];
+    let ed = [e[0][0] * d[0] + e[0][1] * d[1], e[1][0] * d[0] + e[1][1] * d[1]];
+    let ded = d[0] * ed[0] + d[1] * ed[1];
+    // unknowns: u' = U − U∞(x) (4), ω' = Ω − Ω∞ (2), then λ, f
+    let k = 6 + constraints;
+    let mut a = vec![0.0; k * k];
+    let mut b = vec![0.0; k];
+    for al in 0..2 {
+        for be in 0..2 {
+            let (xa, ya) = (even(al, be, rs.xa11, rs.xa12), even(al, be, rs.ya11, rs.ya12));
+            for i in 0..2 {
+                for j in 0..2 {
+                    let dd = d[i] * d[j];
+                    let id = if i == j { 1.0 } else { 0.0 };
+                    a[(2 * al + i) * k + 2 * be + j] = 6.0 * pi * (xa * dd + ya * (id - dd));
+                }
+            }
+            // F^α from Ω^β: 4π Y^B_βα (d × ẑ) = 4π Y^B_βα (d_y, −d_x); T^α from U^β: 4π Y^B_αβ (d_y, −d_x)·U
+            let ybt = odd(be, al, rs.yb11, rs.yb12);
+            a[(2 * al) * k + 4 + be] = 4.0 * pi * ybt * d[1];
+            a[(2 * al + 1) * k + 4 + be] = -4.0 * pi * ybt * d[0];
+            let yb = odd(al, be, rs.yb11, rs.yb12);
+            a[(4 + al) * k + 2 * be] = 4.0 * pi * yb * d[1];
+            a[(4 + al) * k + 2 * be + 1] = -4.0 * pi * yb * d[0];
+            a[(4 + al) * k + 4 + be] = 8.0 * pi * even(al, be, rs.yc11, rs.yc12);
+            // the strain terms F^α = −Σ_β G^{βα}:E, T^α = −Σ_β H^{βα}:E, moved to the right
+            let (xg, yg) = (odd(be, al, rs.xg11, rs.xg12), odd(be, al, rs.yg11, rs.yg12));
+            for i in 0..2 {
+                b[2 * al + i] += 4.0 * pi * (xg * ded * d[i] + yg * (2.0 * ed[i] - 2.0 * ded * d[i]));
+            }
+            b[4 + al] += 16.0 * pi * even(be, al, rs.yh11, rs.yh12) * (d[0] * ed[1] - d[1] * ed[0]);
+        }
+    }
+    // contact loads: n from 1 to 0, on 0: λn + f t and torque −(r/2) f; on 1 the opposite force
+    // and the same torque
+    let n = [-d[0], -d[1]];
+    let t = [-n[1], n[0]];
+    let l = 0.5 * r;
+    let du_inf = [uinf(x[0])[0] - uinf(x[1])[0], uinf(x[0])[1] - uinf(x[1])[1]];
+    if constraints >= 1 {
+        for i in 0..2 {
+            a[i * k + 6] = -n[i];
+            a[(2 + i) * k + 6] = n[i];
+        }
+        // ḣ = n·(U⁰ − U¹) = 0
+        a[6 * k] = n[0];
+        a[6 * k + 1] = n[1];
+        a[6 * k + 2] = -n[0];
+        a[6 * k + 3] = -n[1];
+        b[6] = -(n[0] * du_inf[0] + n[1] * du_inf[1]);
+    }
+    if constraints >= 2 {
+        for i in 0..2 {
+            a[i * k + 7] = -t[i];
+            a[(2 + i) * k + 7] = t[i];
+        }
+        a[4 * k + 7] = l;
+        a[5 * k + 7] = l;
+        // v = t·(U⁰ − U¹) − (r/2)(Ω⁰ + Ω¹) = 0
+        a[7 * k] = t[0];
+        a[7 * k + 1] = t[1];
+        a[7 * k + 2] = -t[0];
+        a[7 * k + 3] = -t[1];
+        a[7 * k + 4] = -l;
+        a[7 * k + 5] = -l;
+        b[7] = -(t[0] * du_inf[0] + t[1] * du_inf[1]) + 2.0 * l * omega_inf;
+    }
+    // Gaussian elimination with partial pivoting
+    for c in 0..k {
+        let p = (c..k).max_by(|&i, &j| a[i * k + c].abs().total_cmp(&a[j * k + c].abs())).unwrap();
+        for j in 0..k {
+            a.swap(p * k + j, c * k + j);
+        }
+        b.swap(p, c);
+        for rr in c + 1..k {
+            let fac = a[rr * k + c] / a[c * k + c];
+            for j in c..k {
+                a[rr * k + j] -= fac * a[c * k + j];
+            }
+            b[rr] -= fac * b[c];
+        }
+    }
+    for rr in (0..k).rev() {
+        let mut v = b[rr];
+        for j in rr + 1..k {
+            v -= a[rr * k + j] * b[j];
+        }
+        b[rr] = v / a[rr * k + rr];
+    }
+    let u0 = uinf(x[0]);
+    let u1 = uinf(x[1]);
+    let u = [[b[0] + u0[0], b[1] + u0[1]], [b[2] + u1[0], b[3] + u1[1]]];
+    let w = [b[4] + omega_inf, b[5] + omega_inf];
+    (u, w, if constraints >= 1 { b[6] } else { 0.0 }, if constraints >= 2 { b[7] } else { 0.0 })
+}
+
+#[test]
+fn a_rough_pair_with_large_friction_rolls_without_slip_as_the_two_sphere_problem() {
+    // a pair held at the roughness height on the compressional side of simple shear: with
+    // μ = 100 the contact sticks, and the full solver (dense SD with lubrication, friction LCP by
+    // Lemke) must give the motion of the two-sphere problem solved by hand with the no-slip
+    // constraint; the free and the frictionless cases check the hand route itself
+    let delta = 1e-2;
+    let r = 2.0 + delta * (1.0 + 0.5 * CONTACT_BAND);
+    let theta = 2.0f64; // d = x¹ − x⁰ at 115°: approaching in u = (y, 0)
+    let x = [[0.3, -0.2], [0.3 + r * theta.cos(), -0.2 + r * theta.sin()]];
+    let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
+    let s = Suspension::new(1.0, 1.0, x.to_vec(), vec![], vec![], Domain::Unbounded, shear(), HydrodynamicLevel::FTS)
+        .unwrap();
+    let p = solver.prepare(&s).unwrap();
+    let rel = |u: &[[f64; 2]], w: &[f64], hand: &([[f64; 2]; 2], [f64; 2], f64, f64)| {
+        let mut e = 0.0f64;
+        let mut scale = 0.0f64;
+        for i in 0..2 {
+            for c in 0..2 {
+                e = e.max((u[i][c] - hand.0[i][c]).abs());
+                scale = scale.max(hand.0[i][c].abs());
+            }
+            e = e.max((w[i] - hand.1[i]).abs());
+            scale = scale.max(hand.1[i].abs());
+        }
+        e / scale
+    };
+    let free = p.solve(s.forces(), s.torques(), true).unwrap();
+    let hand0 = pair_in_shear_by_hand(x, 0);
+    let e0 = rel(&free.velocities, &free.angular_velocities, &hand0);
+    let frictionless = ContactModel::Hard(HardContact::new(delta).unwrap());
+    let (s1, c1) = solve_with_contact(&frictionless, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let hand1 = pair_in_shear_by_hand(x, 1);
+    let e1 = rel(&s1.velocities, &s1.angular_velocities, &hand1);
+    let el1 = (c1.lambda[0] - hand1.2).abs() / hand1.2;
+    let sticky = ContactModel::Hard(HardContact::with_friction(delta, 100.0).unwrap());
+    let (s2, c2) = solve_with_contact(&sticky, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let hand2 = pair_in_shear_by_hand(x, 2);
+    let e2 = rel(&s2.velocities, &s2.angular_velocities, &hand2);
+    let el2 = (c2.lambda[0] - hand2.2).abs() / hand2.2;
+    let ef2 = (c2.tangential[0] - hand2.3).abs() / hand2.2;
+    println!(
+        "pair at 115° in shear, gap {:.4e}: free |ΔU, ΔΩ| {e0:.1e}; frictionless λ = {:.10} (hand {:.10}), |ΔU, ΔΩ| {e1:.1e}; μ = 100: λ = {:.10} (hand {:.10}), f = {:.10} (hand {:.10}), f/λ = {:.4}, |ΔU, ΔΩ| {e2:.1e}",
+        r - 2.0, c1.lambda[0], hand1.2, c2.lambda[0], hand2.2, c2.tangential[0], hand2.3, c2.tangential[0] / c2.lambda[0]
     );
+    assert!(hand1.2 > 0.0 && hand2.2 > 0.0, "the pair must be pressed together");
+    assert!(e0 < 1e-8 && e1 < 1e-8 && el1 < 1e-8, "{e0} {e1} {el1}");
+    assert!(e2 < 1e-8 && el2 < 1e-8 && ef2 < 1e-8, "{e2} {el2} {ef2}");
+    // a lone equal pair: the tangential load does not act along the line of centres, so the
+    // normal force is the frictionless one
+    assert!((c2.lambda[0] - c1.lambda[0]).abs() < 1e-10 * c1.lambda[0], "{} vs {}", c2.lambda[0], c1.lambda[0]);
+    assert!(c2.tangential[0].abs() < 100.0 * c2.lambda[0], "the contact must stick");
+    // sticking is rolling without slip: the slip rate of the solved motion vanishes
+    let map = monolayer_sd::contact::ContactMap::new(c2.pairs.clone(), 2);
+    let v = map.slip_rates(&s2.velocities, &s2.angular_velocities, s.flow());
+    let v1 = map.slip_rates(&s1.velocities, &s1.angular_velocities, s.flow());
+    println!("slip rate: frictionless {:.3e}, μ = 100 {:.1e}", v1[0], v[0]);
+    assert!(v[0].abs() < 1e-9 * v1[0].abs() && v1[0].abs() > 1e-2);
+    // and with a small coefficient the same contact slides at the bound, opposing the slip
+    let slippery = ContactModel::Hard(HardContact::with_friction(delta, 0.01).unwrap());
+    let (s3, c3) = solve_with_contact(&slippery, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let v3 = map.slip_rates(&s3.velocities, &s3.angular_velocities, s.flow());
+    assert!((c3.tangential[0].abs() - 0.01 * c3.lambda[0]).abs() < 1e-12 * c3.lambda[0] && c3.tangential[0] * v3[0] < 0.0);
+}
+
+#[test]
+fn fast_frictional_contact_solve_agrees_with_the_dense_reference() {
+    let delta = 1e-2;
+    let mu = 0.5;
+    let (lat, pos) = crowded(200, 0.6, delta);
+    let s = Suspension::new(
+        1.0,
+        1.0,
+        pos,
+        vec![],
+        vec![],
+        Domain::Periodic(lat),
+        LinearFlow::four_roll(0.5, 1.0).unwrap(),
+        HydrodynamicLevel::FTS,
+    )
+    .unwrap();
+    let model = ContactModel::Hard(HardContact::with_friction(delta, mu).unwrap());
+    let dense = dense_solver_with(LubricationParameters::default());
+    let p = dense.prepare(&s).unwrap();
+    let (sd, cd) = solve_with_contact(&model, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let tol = 1e-5;
+    let fast = FastSolver::new(tol).unwrap().with_lubrication(LubricationParameters::default());
+    let p = fast.prepare(&s).unwrap();
+    let (sf, cf) = solve_with_contact(&model, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Iterative(tol / 3.0)).unwrap();
+    assert_eq!(cd.pairs.len(), cf.pairs.len());
+    let (eu, es) = relative_errors(&sf, &sd, &s);
+    let nl = cd.lambda.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let dl = cf.lambda.iter().chain(&cf.tangential).zip(cd.lambda.iter().chain(&cd.tangential)).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let (mut stick, mut slip) = (0, 0);
+    for (l, f) in cd.lambda.iter().zip(&cd.tangential) {
+        if *l > 0.0 {
+            if f.abs() < mu * l * (1.0 - 1e-9) {
+                stick += 1;
+            } else {
+                slip += 1;
+            }
+        }
+    }
+    println!(
+        "μ = {mu}: {} pairs in contact band, {} loaded (dense: {stick} stick, {slip} slip; {} Lemke pivots, residual {:.1e}) / {} (fast, {} staggered rounds); errors: velocities {eu:.2e}, stresslets {es:.2e}, forces {:.2e}",
+        cd.pairs.len(), cd.active(), cd.iterations, cd.residual, cf.active(), cf.iterations, dl / nl
+    );
+    assert!(cd.active() >= 30 && stick > 0 && slip > 0, "{} loaded, {stick} stick, {slip} slip", cd.active());
+    assert!(cd.residual <= 1e-12);
+    // Coulomb's conditions from the solved velocities themselves
+    let map = monolayer_sd::contact::ContactMap::new(cd.pairs.clone(), s.len());
+    let rates = map.approach_rates(&sd.velocities, s.flow());
+    let slips = map.slip_rates(&sd.velocities, &sd.angular_velocities, s.flow());
+    let scale = rates.iter().chain(&slips).fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    for k in 0..cd.pairs.len() {
+        let (l, f, w, v) = (cd.lambda[k], cd.tangential[k], rates[k], slips[k]);
+        assert!(l >= 0.0 && w >= -1e-9 * scale && (l * w).abs() <= 1e-9 * scale * nl, "λ = {l}, ḣ = {w}");
+        assert!(f.abs() <= mu * l * (1.0 + 1e-12));
+        if l > 0.0 && f.abs() < mu * l * (1.0 - 1e-9) {
+            assert!(v.abs() <= 1e-9 * scale, "sticking contact {k} slips at {v:e}");
+        } else if l > 0.0 {
+            assert!(f * v <= 1e-9 * scale * nl, "sliding contact {k}: f v = {}", f * v);
+        }
+    }
+    assert!(eu < 10.0 * tol && es < 10.0 * tol && dl / nl < 100.0 * tol, "{eu} {es} {}", dl / nl);
+}
+
+#[test]
+fn friction_turns_a_lone_rough_pair_but_does_not_move_its_exit() {
+    // For two equal spheres the tangential contact load (force pair ±f t with equal torques
+    // −(r/2) f) drives only transverse motion and rotation: by the point symmetry of the pair
+    // it has no component along the line of centres (W_nt = 0). So the normal force, the
+    // contact arc r = 2a + δ and the release at θ = π/2 are those of frictionless contact, and
+    // the exit offset is the same; friction changes how fast the pair turns and how the spheres
+    // spin (rolling instead of slipping), and adds its tangential force to the contact stress.
+    let delta = 1e-2;
+    let (y_free, _, _, _) = pass(ContactModel::Hard(HardContact::new(delta).unwrap()), 8.0, 0.3);
+    let (y, smallest, overlaps, projections) =
+        pass(ContactModel::Hard(HardContact::with_friction(delta, 1.0).unwrap()), 8.0, 0.3);
+    println!(
+        "rough collision y0 = 0.3: μ = 0 exit {y_free:.6}; μ = 1 exit {y:.6} (Δ = {:.1e}), smallest gap {smallest:.6e}, projections {projections}",
+        y - y_free
+    );
+    assert_eq!(overlaps, 0);
+    assert!(smallest >= delta * (1.0 - 1e-6));
+    // within the step convergence of the collision (the_rough_collision_is_converged_in_the_step_tolerance)
+    assert!((y - y_free).abs() < 1e-3, "exit {y} vs frictionless {y_free}");
+}
+
+/// The exit offset of the rough collision (δ = 0.01, start (−8, 0.3)) against μ, for
+/// docs/validation.md ("Friction"):
+/// `cargo test --release --test rough -- --ignored exit_offset_against_friction --nocapture`.
+#[test]
+#[ignore]
+fn exit_offset_against_friction() {
+    let delta = 1e-2;
+    for mu in [0.0, 0.1, 0.5, 1.0, 100.0] {
+        for y0 in [0.1, 0.3] {
+            let (y, smallest, overlaps, projections) =
+                pass(ContactModel::Hard(HardContact::with_friction(delta, mu).unwrap()), 8.0, y0);
+            println!("μ = {mu:5}: y0 = {y0}: exit offset {y:.6}, smallest gap {smallest:.6e}, overlaps {overlaps}, projections {projections}");
+        }
+    }
 }

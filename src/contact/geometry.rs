@@ -211,6 +211,125 @@ impl ContactMap {
     }
 }
 
+/// Tangential maps for Coulomb friction ([`super::friction`]). For pair `α` the tangent is
+/// `t = ẑ × n = (−n_y, n_x)` and the contact point sits at the middle of the line of centres,
+/// a lever `ℓ = r/2` from each centre (`x_i − ℓn` on `i`, `x_j + ℓn` on `j`; `ℓ = a + h/2`, so
+/// it differs from `a` by `O(δ)`). Choosing one point for both spheres makes the pair of contact
+/// forces free of any net couple (the angular momentum of the pair is untouched, and the total
+/// stress stays symmetric, [`super::stress`]).
+///
+/// * `G` (tangential column): a tangential force `f` (on `i` along `t`) gives `+f t` on `i`,
+///   `−f t` on `j`, and the torques `(−ℓn) × (f t) = −ℓ f ẑ` on `i` and `(ℓn) × (−f t) = −ℓ f ẑ`
+///   on `j`.
+/// * `Gᵀ` (slip rate): the velocity of `i`'s contact point is `U_i + Ω_i ẑ × (−ℓn) = U_i − ℓΩ_i t`,
+///   of `j`'s (its image at `x_j − s` moving with `U_j − L·s`) `U_j − L·s + ℓΩ_j t`, so the slip of
+///   `i` relative to `j` along `t` is `v = t·(U_i − U_j + L·s) − ℓ(Ω_i + Ω_j)`. The power of the
+///   contact forces is `λ ḣ + f v`, so these maps are transposes of each other and Coulomb's
+///   force opposes `v`.
+impl ContactMap {
+    /// Linear part of the tangential `Gᵀ`: `out_α = t_α·(U_i − U_j) − ℓ_α(Ω_i + Ω_j)` (velocity)
+    /// for particle velocities and angular velocities `Ω_z` (1/time).
+    pub fn apply_gt_tangential(&self, velocities: &[[f64; 2]], omegas: &[f64], out: &mut [f64]) {
+        assert_eq!(velocities.len(), self.particles);
+        assert_eq!(omegas.len(), self.particles);
+        assert_eq!(out.len(), self.pairs.len());
+        for (o, p) in out.iter_mut().zip(&self.pairs) {
+            let (u, v) = (velocities[p.i], velocities[p.j]);
+            let t = [-p.normal[1], p.normal[0]];
+            *o = t[0] * (u[0] - v[0]) + t[1] * (u[1] - v[1]) - 0.5 * p.distance * (omegas[p.i] + omegas[p.j]);
+        }
+    }
+
+    /// The full slip rates `v_α = t_α·(U_i − U_j + L·s_α) − ℓ_α(Ω_i + Ω_j)` (velocity) for
+    /// absolute velocities and angular velocities in the flow `flow`.
+    pub fn slip_rates(&self, velocities: &[[f64; 2]], omegas: &[f64], flow: &LinearFlow) -> Vec<f64> {
+        let mut out = vec![0.0; self.pairs.len()];
+        self.apply_gt_tangential(velocities, omegas, &mut out);
+        for (o, p) in out.iter_mut().zip(&self.pairs) {
+            let ls = flow.velocity_at(p.shift);
+            *o += -p.normal[1] * ls[0] + p.normal[0] * ls[1];
+        }
+        out
+    }
+
+    /// `G` with friction: particle forces (force) and torques (force × length) from normal
+    /// forces `lambda` and tangential forces `tangential` (both force; [`Self::apply_g`] plus the
+    /// tangential column above). `forces` and `torques` are overwritten.
+    pub fn apply_g_friction(
+        &self,
+        lambda: &[f64],
+        tangential: &[f64],
+        forces: &mut [[f64; 2]],
+        torques: &mut [f64],
+    ) {
+        assert_eq!(tangential.len(), self.pairs.len());
+        assert_eq!(torques.len(), self.particles);
+        self.apply_g(lambda, forces);
+        torques.iter_mut().for_each(|t| *t = 0.0);
+        for (&f, p) in tangential.iter().zip(&self.pairs) {
+            let t = [-p.normal[1] * f, p.normal[0] * f];
+            forces[p.i][0] += t[0];
+            forces[p.i][1] += t[1];
+            forces[p.j][0] -= t[0];
+            forces[p.j][1] -= t[1];
+            let torque = -0.5 * p.distance * f;
+            torques[p.i] += torque;
+            torques[p.j] += torque;
+        }
+    }
+
+    /// `out = W x` for `x = (λ, f)` (length `2m`; `out` likewise `(ḣ, v)`) through one
+    /// application of `mobility(forces, torques, velocities, angular velocities)`.
+    pub fn apply_delassus_friction<E>(
+        &self,
+        mobility: &mut impl FnMut(&[[f64; 2]], &[f64], &mut [[f64; 2]], &mut [f64]) -> Result<(), E>,
+        x: &[f64],
+        out: &mut [f64],
+    ) -> Result<(), E> {
+        let m = self.pairs.len();
+        assert!(x.len() == 2 * m && out.len() == 2 * m);
+        let mut f = vec![[0.0; 2]; self.particles];
+        let mut t = vec![0.0; self.particles];
+        let mut u = vec![[0.0; 2]; self.particles];
+        let mut w = vec![0.0; self.particles];
+        self.apply_g_friction(&x[..m], &x[m..], &mut f, &mut t);
+        mobility(&f, &t, &mut u, &mut w)?;
+        let (on, ot) = out.split_at_mut(m);
+        self.apply_gt(&u, on);
+        self.apply_gt_tangential(&u, &w, ot);
+        Ok(())
+    }
+
+    /// The dense frictional `W` (row-major `2m × 2m`, unknowns `(λ, f)`) by `2m` applications
+    /// of `mobility`, symmetrised (`(W + Wᵀ)/2`); for the dense reference
+    /// ([`super::friction::solve_dense`]).
+    pub fn dense_delassus_friction<E>(
+        &self,
+        mut mobility: impl FnMut(&[[f64; 2]], &[f64], &mut [[f64; 2]], &mut [f64]) -> Result<(), E>,
+    ) -> Result<Vec<f64>, E> {
+        let n = 2 * self.pairs.len();
+        let mut w = vec![0.0; n * n];
+        let mut e = vec![0.0; n];
+        let mut col = vec![0.0; n];
+        for k in 0..n {
+            e.iter_mut().for_each(|v| *v = 0.0);
+            e[k] = 1.0;
+            self.apply_delassus_friction(&mut mobility, &e, &mut col)?;
+            for r in 0..n {
+                w[r * n + k] = col[r];
+            }
+        }
+        for r in 0..n {
+            for c in r + 1..n {
+                let s = 0.5 * (w[r * n + c] + w[c * n + r]);
+                w[r * n + c] = s;
+                w[c * n + r] = s;
+            }
+        }
+        Ok(w)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -305,26 +305,72 @@ pub struct BbReport {
 /// `ω = 1/α₀`) is `≤ options.tolerance` or after `options.max_iterations`; `converged` in the
 /// report says which.
 pub fn solve_bbpgd<E>(
-    mut apply: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
+    apply: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
     q: &[f64],
     lambda: &mut [f64],
     options: BbOptions,
 ) -> Result<BbReport, E> {
     let m = q.len();
+    solve_bbpgd_box(apply, q, &vec![0.0; m], &vec![f64::INFINITY; m], lambda, options)
+}
+
+/// The box-constrained form of [`solve_bbpgd`]: `min ½xᵀWx + qᵀx` over `lower ≤ x ≤ upper`
+/// (`lower` finite, `upper` possibly `+∞`, `lower ≤ upper`, and `0` in every box), by the same
+/// projected Barzilai–Borwein iteration with the projection `clamp(x, lower, upper)` and the
+/// residual `‖mid(ω(x − lower), g, ω(x − upper))‖∞ / ‖q‖∞` (the natural map; `mid` the median).
+/// With `lower = 0`, `upper = ∞` every operation is that of the LCP iteration, bit for bit
+/// (`mid(ωx, g, −∞) = min(ωx, g)`). Used for the tangential Coulomb problem `|f| ≤ μλ`
+/// ([`super::friction`]); its optimality conditions are Coulomb's stick/slip conditions.
+pub fn solve_bbpgd_box<E>(
+    mut apply: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
+    q: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    lambda: &mut [f64],
+    options: BbOptions,
+) -> Result<BbReport, E> {
+    let m = q.len();
     assert_eq!(lambda.len(), m);
+    assert!(lower.len() == m && upper.len() == m);
     let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-    lambda.iter_mut().for_each(|v| *v = if v.is_finite() { v.max(0.0) } else { 0.0 });
+    let clamp = |v: f64, i: usize| v.max(lower[i]).min(upper[i]);
+    for (i, v) in lambda.iter_mut().enumerate() {
+        *v = if v.is_finite() { clamp(*v, i) } else { clamp(0.0, i) };
+    }
     if m == 0 || inf_norm(q) == 0.0 {
-        lambda.iter_mut().for_each(|v| *v = 0.0);
+        for (i, v) in lambda.iter_mut().enumerate() {
+            *v = clamp(0.0, i);
+        }
         return Ok(BbReport { iterations: 0, applications: 0, residual: 0.0, converged: true });
     }
+    let residual_of = |l: &[f64], g: &[f64], omega: f64| {
+        let r = (0..m).fold(0.0f64, |r, i| {
+            let (a, c) = (omega * (l[i] - lower[i]), omega * (l[i] - upper[i]));
+            r.max(a.min(g[i]).max(a.max(g[i]).min(c)).abs())
+        });
+        let qn = inf_norm(q);
+        if qn > 0.0 {
+            r / qn
+        } else {
+            r
+        }
+    };
     let mut g = vec![0.0; m];
     apply(lambda, &mut g)?;
     g.iter_mut().zip(q).for_each(|(x, b)| *x += b);
     let mut applications = 1;
     // ω for the residual and α₀ from the Rayleigh quotient of the first gradient (of the
-    // projected gradient when λ = 0, so a pure release costs nothing)
-    let pg: Vec<f64> = lambda.iter().zip(&g).map(|(&l, &x)| if l > 0.0 || x < 0.0 { x } else { 0.0 }).collect();
+    // projected gradient at the bounds, so a pure release costs nothing)
+    let pg: Vec<f64> = (0..m)
+        .map(|i| {
+            let (l, x) = (lambda[i], g[i]);
+            if (l > lower[i] || x < 0.0) && (l < upper[i] || x > 0.0) {
+                x
+            } else {
+                0.0
+            }
+        })
+        .collect();
     if inf_norm(&pg) == 0.0 {
         return Ok(BbReport { iterations: 0, applications, residual: 0.0, converged: true });
     }
@@ -334,7 +380,7 @@ pub fn solve_bbpgd<E>(
     let curv = dot(&pg, &wg);
     let mut alpha = if curv > 0.0 { dot(&pg, &pg) / curv } else { 1.0 };
     let omega = 1.0 / alpha;
-    let mut residual = minimum_map_residual(lambda, &g, q, omega);
+    let mut residual = residual_of(lambda, &g, omega);
     if residual <= options.tolerance {
         return Ok(BbReport { iterations: 0, applications, residual, converged: true });
     }
@@ -347,7 +393,7 @@ pub fn solve_bbpgd<E>(
     recent.push_back(objective(lambda, &g));
     for k in 1..=options.max_iterations {
         for i in 0..m {
-            new[i] = (lambda[i] - alpha * g[i]).max(0.0);
+            new[i] = clamp(lambda[i] - alpha * g[i], i);
         }
         apply(&new, &mut gnew)?;
         applications += 1;
@@ -373,13 +419,15 @@ pub fn solve_bbpgd<E>(
             yy += y * y;
         }
         if t < 1.0 {
-            lambda.iter_mut().for_each(|v| *v = v.max(0.0));
+            for (i, v) in lambda.iter_mut().enumerate() {
+                *v = clamp(*v, i);
+            }
         }
         if recent.len() == NONMONOTONE_MEMORY {
             recent.pop_front();
         }
         recent.push_back(objective(lambda, &g));
-        residual = minimum_map_residual(lambda, &g, q, omega);
+        residual = residual_of(lambda, &g, omega);
         if residual <= options.tolerance {
             return Ok(BbReport { iterations: k, applications, residual, converged: true });
         }

@@ -11,6 +11,8 @@
 //! * [`lcp`]: the linear complementarity problem `0 ≤ λ ⟂ Wλ + q ≥ 0` of hard contact (Yan et al.
 //!   2020, J. Comput. Phys. 416:109524): a dense exact reference and the matrix-free projected
 //!   Barzilai–Borwein gradient;
+//! * [`friction`]: Coulomb friction at hard contacts (roll–slip, `|f| ≤ μλ`): the exact
+//!   Stewart–Trinkle LCP by Lemke's method (dense) and staggered projections (matrix-free);
 //! * [`asperity`]: the soft-contact force law, its stiffness and time scale;
 //! * [`stress`]: the contact contribution to the particle stress and the contact number;
 //! * [`resolve`]: one hydrodynamic evaluation with the contact forces it needs.
@@ -20,6 +22,7 @@
 //! i**, a normal contact force `λ ≥ 0` is repulsive, `+λ n` on `i` and `−λ n` on `j`.
 
 pub mod asperity;
+pub mod friction;
 pub mod geometry;
 pub mod lcp;
 pub mod resolve;
@@ -73,7 +76,10 @@ fn check_friction(friction: f64) -> Result<(), InputError> {
 /// Hard contact: surfaces touch when the gap `h = r − 2a` reaches the roughness height `δ`; a
 /// normal force `λ ≥ 0` acts then, just large enough to stop further approach, and is released
 /// when it would turn tensile (da Cunha & Hinch 1996 JFM 309:211; Wilson & Davis 2000 JFM
-/// 421:339). Defaults: none for `roughness` (must be given), `friction = 0` (frictionless).
+/// 421:339). With `friction = μ > 0` a tangential Coulomb force `|f| ≤ μλ` acts too: the
+/// contact sticks (rolls without slip) below the bound and slides at it ([`friction`]; Wilson &
+/// Davis 2002 JFM 452:425). Defaults: none for `roughness` (must be given), `friction = 0`
+/// (frictionless).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HardContact {
     roughness: f64,
@@ -134,7 +140,9 @@ impl AsperityContact {
         Self::with_law(roughness, force_factor, AsperityLaw::default(), 0.0)
     }
 
-    /// Full constructor. Errors name `roughness`, `force_factor`, `law.exponent` or `friction`.
+    /// Full constructor. Errors name `roughness`, `force_factor`, `law.exponent` or `friction`
+    /// (which must be 0: friction is not implemented for asperities, a tangential law for a
+    /// force-law normal load is not part of this model).
     pub fn with_law(roughness: f64, force_factor: f64, law: AsperityLaw, friction: f64) -> Result<Self, InputError> {
         check_roughness(roughness)?;
         if !force_factor.is_finite() || force_factor <= 0.0 {
@@ -153,6 +161,12 @@ impl AsperityContact {
         }
         law.validate()?;
         check_friction(friction)?;
+        if friction > 0.0 {
+            return Err(InputError::new(
+                "friction",
+                format!("= {friction}: Coulomb friction is implemented for hard contact only (model = \"hard\"); with compressible asperities use friction = 0"),
+            ));
+        }
         Ok(Self { roughness, force_factor, law, friction })
     }
 

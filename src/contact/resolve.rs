@@ -18,6 +18,7 @@
 //! * **None**: one solve, nothing else.
 
 use super::geometry::{contact_pairs, ContactMap, ContactPair};
+use super::friction::{self, StaggeredOptions};
 use super::lcp::{self, BbOptions};
 use super::ContactModel;
 use crate::error::SolveError;
@@ -31,6 +32,9 @@ pub struct ContactForces {
     pub pairs: Vec<ContactPair>,
     /// Normal force on each pair (force, ≥ 0, repulsive).
     pub lambda: Vec<f64>,
+    /// Tangential (Coulomb friction) force on each pair (force; on `i` along `t = ẑ × n`,
+    /// `|f| ≤ μλ`, [`super::friction`]); **empty** when the model has no friction.
+    pub tangential: Vec<f64>,
     /// LCP iterations (fast path) or pivots (dense); 0 without an LCP.
     pub iterations: usize,
     /// Relative minimum-map residual of the LCP (0 without one).
@@ -41,6 +45,17 @@ impl ContactForces {
     /// Pairs carrying a force (`λ > 0`).
     pub fn active(&self) -> usize {
         self.lambda.iter().filter(|l| **l > 0.0).count()
+    }
+
+    /// The contact stress of these forces in a cell of area `area` (length²; force/length):
+    /// [`super::stress::contact_stress`] without friction, the symmetric part of the full
+    /// dipole ([`super::stress::frictional_contact_stress`]) with it.
+    pub fn stress(&self, area: f64) -> crate::sector::InPlaneTensor {
+        if self.tangential.is_empty() {
+            super::stress::contact_stress(&self.pairs, &self.lambda, area)
+        } else {
+            super::stress::frictional_contact_stress(&self.pairs, &self.lambda, &self.tangential, area)
+        }
     }
 }
 
@@ -78,7 +93,10 @@ pub fn solve_with_contact(
             let map = ContactMap::new(pairs, n);
             let forces = with_contact(&map, &lambda, s.forces());
             let sol = problem.solve(&forces, s.torques(), true)?;
-            Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, iterations: 0, residual: 0.0 }))
+            Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations: 0, residual: 0.0 }))
+        }
+        ContactModel::Hard(hard) if hard.friction() > 0.0 => {
+            solve_with_friction(hard.friction(), hard.contact_gap(a) * (1.0 + band), problem, s, method)
         }
         ContactModel::Hard(hard) => {
             let sol0 = problem.solve(s.forces(), s.torques(), true)?;
@@ -93,7 +111,7 @@ pub fn solve_with_contact(
                 let m = map.len();
                 return Ok((
                     sol0,
-                    ContactForces { pairs: map.pairs().to_vec(), lambda: vec![0.0; m], iterations: 0, residual: 0.0 },
+                    ContactForces { pairs: map.pairs().to_vec(), lambda: vec![0.0; m], tangential: vec![], iterations: 0, residual: 0.0 },
                 ));
             }
             let zero_t = vec![0.0; n];
@@ -128,13 +146,98 @@ pub fn solve_with_contact(
                 }
             };
             if lambda.iter().all(|l| *l == 0.0) {
-                return Ok((sol0, ContactForces { pairs: map.pairs().to_vec(), lambda, iterations, residual }));
+                return Ok((sol0, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations, residual }));
             }
             let forces = with_contact(&map, &lambda, s.forces());
             let sol = problem.solve(&forces, s.torques(), true)?;
-            Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, iterations, residual }))
+            Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations, residual }))
         }
     }
+}
+
+/// Hard contact with Coulomb friction `mu > 0` among the pairs within `reach` (gap, length):
+/// the approach and slip rates `(ḣ⁰, v⁰)` of the solve without contact forces drive the
+/// frictional problem of [`super::friction`]; `W` maps `(λ, f)` to `(ḣ, v)` through solves with
+/// the flow off (forces and torques); the dense path forms it (`2m` back-substitutions) and
+/// solves exactly (Lemke + polish), the fast path iterates staggered projections (each product
+/// one warm-started fast solve) to the relative residual asked. Without any approaching pair no
+/// force acts (`λ = 0` forces `f = 0`).
+fn solve_with_friction(
+    mu: f64,
+    reach: f64,
+    problem: &dyn PreparedProblem,
+    s: &Suspension,
+    method: LcpMethod,
+) -> Result<(Solution, ContactForces), SolveError> {
+    let (a, n) = (s.radius(), s.len());
+    let sol0 = problem.solve(s.forces(), s.torques(), true)?;
+    let pairs = contact_pairs(s.domain(), s.positions(), a, reach);
+    if pairs.is_empty() {
+        return Ok((sol0, ContactForces::default()));
+    }
+    let map = ContactMap::new(pairs, n);
+    let m = map.len();
+    let qn = map.approach_rates(&sol0.velocities, s.flow());
+    if qn.iter().all(|v| *v >= 0.0) {
+        let c = ContactForces {
+            pairs: map.pairs().to_vec(),
+            lambda: vec![0.0; m],
+            tangential: vec![0.0; m],
+            iterations: 0,
+            residual: 0.0,
+        };
+        return Ok((sol0, c));
+    }
+    let qt = map.slip_rates(&sol0.velocities, &sol0.angular_velocities, s.flow());
+    let q: Vec<f64> = qn.iter().chain(&qt).copied().collect();
+    let mobility = |f: &[[f64; 2]], t: &[f64], u: &mut [[f64; 2]], w: &mut [f64]| -> Result<(), SolveError> {
+        let r = problem.solve(f, t, false)?;
+        u.copy_from_slice(&r.velocities);
+        w.copy_from_slice(&r.angular_velocities);
+        Ok(())
+    };
+    let (lambda, tangential, iterations, residual) = match method {
+        LcpMethod::Dense => {
+            let w = map.dense_delassus_friction(mobility)?;
+            let sol = friction::solve_dense(&w, &q, mu)?;
+            (sol.lambda, sol.tangential, sol.iterations, sol.residual)
+        }
+        LcpMethod::Iterative(tolerance) => {
+            let mut mob = mobility;
+            let (mut l, mut f) = (vec![0.0; m], vec![0.0; m]);
+            let rep = friction::solve_staggered(
+                |x: &[f64], o: &mut [f64]| map.apply_delassus_friction(&mut mob, x, o),
+                &q,
+                mu,
+                &mut l,
+                &mut f,
+                StaggeredOptions { tolerance, ..StaggeredOptions::default() },
+            )?;
+            if !rep.converged {
+                return Err(SolveError::NotConverged(format!(
+                    "the frictional contact problem ({m} pairs, μ = {mu}) stopped after {} staggered rounds at residual {:.2e} (asked {tolerance:.1e})",
+                    rep.rounds, rep.residual
+                )));
+            }
+            (l, f, rep.rounds, rep.residual)
+        }
+    };
+    let contacts = ContactForces { pairs: map.pairs().to_vec(), lambda, tangential, iterations, residual };
+    if contacts.lambda.iter().all(|l| *l == 0.0) {
+        return Ok((sol0, contacts));
+    }
+    let mut forces = vec![[0.0; 2]; n];
+    let mut torques = vec![0.0; n];
+    map.apply_g_friction(&contacts.lambda, &contacts.tangential, &mut forces, &mut torques);
+    for (fi, e) in forces.iter_mut().zip(s.forces()) {
+        fi[0] += e[0];
+        fi[1] += e[1];
+    }
+    for (ti, e) in torques.iter_mut().zip(s.torques()) {
+        *ti += e;
+    }
+    let sol = problem.solve(&forces, &torques, true)?;
+    Ok((sol, contacts))
 }
 
 /// External forces plus the contact forces `G λ`.

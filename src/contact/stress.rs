@@ -30,6 +30,30 @@ pub fn contact_stress(pairs: &[ContactPair], lambda: &[f64], area: f64) -> InPla
     t.scaled(1.0 / area)
 }
 
+/// The contact stress with friction: `Σᶜ = −(1/A) Σ_α sym(d_α ⊗ F_α)`, `F_α = λ_α n_α + f_α t_α`
+/// (force on `i` from `j`, `t = ẑ × n`), i.e. `−(1/A) Σ r (λ nn + f sym(nt))` (force/length;
+/// `zz = 0`). **Only the symmetric part is reported**, and it is the whole contact contribution
+/// to the (symmetric) suspension stress: the antisymmetric part of the dipole, `−(1/A) Σ r f
+/// (nt − tn)/2`, is cancelled by the antisymmetric stress of the torques the particles pass to
+/// the fluid — the particles are torque-free, so each carries a hydrodynamic torque equal and
+/// opposite to the contact torques `−(r/2) f` on `i` and on `j`, and with the contact point at
+/// `r/2` the pair of contact forces has no net couple (Batchelor 1970: the mean stress is
+/// symmetric without external couples). The hydrodynamic stresslets returned by the solver
+/// already contain the response to those torques.
+pub fn frictional_contact_stress(pairs: &[ContactPair], lambda: &[f64], tangential: &[f64], area: f64) -> InPlaneTensor {
+    assert_eq!(pairs.len(), lambda.len());
+    assert_eq!(pairs.len(), tangential.len());
+    let mut t = InPlaneTensor::default();
+    for ((p, &l), &f) in pairs.iter().zip(lambda).zip(tangential) {
+        let (n, tg) = (p.normal, [-p.normal[1], p.normal[0]]);
+        let (d, force) = (p.separation, [l * n[0] + f * tg[0], l * n[1] + f * tg[1]]);
+        t.xx -= d[0] * force[0];
+        t.yy -= d[1] * force[1];
+        t.xy -= 0.5 * (d[0] * force[1] + d[1] * force[0]);
+    }
+    t.scaled(1.0 / area)
+}
+
 /// Mean number of contacts per particle, `2 N_c / N`, counting pairs whose normal force exceeds
 /// `threshold` (force; `0` counts every pair carrying any force).
 pub fn contacts_per_particle(lambda: &[f64], particles: usize, threshold: f64) -> f64 {

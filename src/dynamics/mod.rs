@@ -264,7 +264,8 @@ pub struct Evaluation {
     pub solution: Solution,
     /// The cell lattice at that time (`None` in free space).
     pub lattice: Option<Lattice>,
-    /// The contact pairs and their normal forces (empty for smooth spheres).
+    /// The contact pairs and their normal (and, with friction, tangential) forces (empty for
+    /// smooth spheres).
     pub contacts: ContactForces,
 }
 
