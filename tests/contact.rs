@@ -525,7 +525,17 @@ use monolayer_sd::contact::stress::frictional_contact_stress;
 fn friction_problem(rng: &mut Rng, m: usize, k: usize, shift: f64) -> (Vec<f64>, Vec<f64>) {
     let w = random_w(rng, 2 * m, k, shift);
     let q: Vec<f64> = (0..2 * m)
-        .map(|i| if i < m { if rng.next() < 0.67 { -rng.next() } else { rng.next() } } else { rng.normal() })
+        .map(|i| {
+            if i < m {
+                if rng.next() < 0.67 {
+                    -rng.next()
+                } else {
+                    rng.next()
+                }
+            } else {
+                rng.normal()
+            }
+        })
         .collect();
     (w, q)
 }
@@ -570,8 +580,11 @@ fn friction_lcp_at_zero_mu_is_the_frictionless_lcp() {
         let r = solve_dense(&wnn, &q[..m]).unwrap();
         let scale = r.lambda.iter().fold(0.0f64, |a, v| a.max(*v)).max(1e-300);
         let d = s.lambda.iter().zip(&r.lambda).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
-        println!("μ = 0, m = {m}: |λ(friction LCP) − λ(normal LCP)| = {:.1e} (relative), max |f| = {:e}", d / scale,
-            s.tangential.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        println!(
+            "μ = 0, m = {m}: |λ(friction LCP) − λ(normal LCP)| = {:.1e} (relative), max |f| = {:e}",
+            d / scale,
+            s.tangential.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+        );
         assert!(d <= 1e-12 * scale && s.tangential.iter().all(|f| *f == 0.0));
     }
 }
@@ -592,7 +605,11 @@ fn dense_friction_lcp_satisfies_coulomb_and_matches_enumeration() {
         let all = friction::solve_brute_force(&w, &q, mu, 1e-11);
         assert!(!all.is_empty(), "enumeration found no solution (m = {m}, μ = {mu})");
         let close = all.iter().any(|b| {
-            b.lambda.iter().chain(&b.tangential).zip(s.lambda.iter().chain(&s.tangential)).all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + y.abs()))
+            b.lambda
+                .iter()
+                .chain(&b.tangential)
+                .zip(s.lambda.iter().chain(&s.tangential))
+                .all(|(x, y)| (x - y).abs() <= 1e-9 * (1.0 + y.abs()))
         });
         assert!(close, "Lemke's solution is not among the {} enumerated ones", all.len());
     }
@@ -603,7 +620,10 @@ fn dense_friction_lcp_satisfies_coulomb_and_matches_enumeration() {
         let (w, q) = friction_problem(&mut rng, m, k, if k < 2 * m { 0.0 } else { 0.01 });
         let s = friction::solve_dense(&w, &q, 0.5).unwrap();
         let c = check_coulomb(&w, &q, 0.5, &s, 1e-12);
-        println!("dense friction LCP m = {m}, rank {k}: {} pivots, residual {:.1e}, separated/stick/slip {c:?}", s.iterations, s.residual);
+        println!(
+            "dense friction LCP m = {m}, rank {k}: {} pivots, residual {:.1e}, separated/stick/slip {c:?}",
+            s.iterations, s.residual
+        );
     }
 }
 
@@ -620,10 +640,23 @@ fn staggered_friction_solve_matches_the_dense_reference() {
             }
             Ok(())
         };
-        let rep = friction::solve_staggered(apply, &q, mu, &mut l, &mut f, StaggeredOptions { tolerance: 1e-10, ..Default::default() }).unwrap();
+        let rep = friction::solve_staggered(
+            apply,
+            &q,
+            mu,
+            &mut l,
+            &mut f,
+            StaggeredOptions { tolerance: 1e-10, ..Default::default() },
+        )
+        .unwrap();
         let scale = d.lambda.iter().fold(0.0f64, |a, v| a.max(*v));
-        let err = l.iter().chain(&f).zip(d.lambda.iter().chain(&d.tangential)).fold(0.0f64, |a, (x, y)| a.max((x - y).abs())) / scale;
-        println!("staggered m = {m}, μ = {mu}: {} rounds, {} applications, residual {:.1e}, |x − x_dense|/max λ = {err:.1e}", rep.rounds, rep.applications, rep.residual);
+        let err =
+            l.iter().chain(&f).zip(d.lambda.iter().chain(&d.tangential)).fold(0.0f64, |a, (x, y)| a.max((x - y).abs()))
+                / scale;
+        println!(
+            "staggered m = {m}, μ = {mu}: {} rounds, {} applications, residual {:.1e}, |x − x_dense|/max λ = {err:.1e}",
+            rep.rounds, rep.applications, rep.residual
+        );
         assert!(rep.converged && err < 1e-7, "{rep:?} {err}");
     }
 }
@@ -638,9 +671,15 @@ fn frictional_contact_stress_is_the_symmetric_dipole() {
     let p = pairs[0];
     assert_eq!(p.normal, [1.0, 0.0]);
     // −(1/A) sym(d ⊗ F), d = (r, 0), F = (λ, f): xx = −rλ/A, xy = −r f/(2A), yy = 0
-    assert!((s.xx + 2.001 * 2.5 / area).abs() < 1e-15 && (s.xy + 2.001 * -0.7 / (2.0 * area)).abs() < 1e-15 && s.yy == 0.0);
+    assert!(
+        (s.xx + 2.001 * 2.5 / area).abs() < 1e-15 && (s.xy + 2.001 * -0.7 / (2.0 * area)).abs() < 1e-15 && s.yy == 0.0
+    );
     let reference = particle_stress(&[], &[(p.separation, [2.5, -0.7])], area);
-    assert!((s.xx - reference.xx).abs() < 1e-15 && (s.xy - reference.xy).abs() < 1e-15 && (s.yy - reference.yy).abs() < 1e-15);
+    assert!(
+        (s.xx - reference.xx).abs() < 1e-15
+            && (s.xy - reference.xy).abs() < 1e-15
+            && (s.yy - reference.yy).abs() < 1e-15
+    );
     // without tangential force it is the frictionless stress bit for bit
     assert_eq!(frictional_contact_stress(&pairs, &lam, &[0.0], area), contact_stress(&pairs, &lam, area));
 }

@@ -217,8 +217,11 @@ fn bad_contact_input_is_refused_naming_the_key() {
         let sc = Scene::from_toml_str(&base(ok, true, far), std::path::Path::new(".")).unwrap();
         assert_eq!(sc.contact.roughness(), Some(0.01));
     }
-    let sc = Scene::from_toml_str(&base("model = \"hard\"\nroughness = 0.01\nfriction = 0.5", true, far), std::path::Path::new("."))
-        .unwrap();
+    let sc = Scene::from_toml_str(
+        &base("model = \"hard\"\nroughness = 0.01\nfriction = 0.5", true, far),
+        std::path::Path::new("."),
+    )
+    .unwrap();
     assert_eq!(sc.contact.friction(), 0.5);
 }
 
@@ -240,7 +243,8 @@ fn pair_in_shear_by_hand(x: [[f64; 2]; 2], constraints: usize) -> ([[f64; 2]; 2]
     let rs = resistance_scalars(r);
     let even = |a: usize, b: usize, v11: f64, v12: f64| if a == b { v11 } else { v12 };
     // odd functions: Y_22 = −Y_11, Y_21 = −Y_12 (same d for every block)
-    let odd = |a: usize, b: usize, v11: f64, v12: f64| (if a == 0 { 1.0 } else { -1.0 }) * if a == b { v11 } else { v12 };
+    let odd =
+        |a: usize, b: usize, v11: f64, v12: f64| (if a == 0 { 1.0 } else { -1.0 }) * if a == b { v11 } else { v12 };
     let e = [[0.0, 0.5], [0.5, 0.0]];
     let omega_inf = -0.5;
     let uinf = |p: [f64; 2]| [p[1], 0.0];
@@ -401,7 +405,9 @@ fn a_rough_pair_with_large_friction_rolls_without_slip_as_the_two_sphere_problem
     let slippery = ContactModel::Hard(HardContact::with_friction(delta, 0.01).unwrap());
     let (s3, c3) = solve_with_contact(&slippery, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
     let v3 = map.slip_rates(&s3.velocities, &s3.angular_velocities, s.flow());
-    assert!((c3.tangential[0].abs() - 0.01 * c3.lambda[0]).abs() < 1e-12 * c3.lambda[0] && c3.tangential[0] * v3[0] < 0.0);
+    assert!(
+        (c3.tangential[0].abs() - 0.01 * c3.lambda[0]).abs() < 1e-12 * c3.lambda[0] && c3.tangential[0] * v3[0] < 0.0
+    );
 }
 
 #[test]
@@ -431,7 +437,12 @@ fn fast_frictional_contact_solve_agrees_with_the_dense_reference() {
     assert_eq!(cd.pairs.len(), cf.pairs.len());
     let (eu, es) = relative_errors(&sf, &sd, &s);
     let nl = cd.lambda.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let dl = cf.lambda.iter().chain(&cf.tangential).zip(cd.lambda.iter().chain(&cd.tangential)).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let dl = cf
+        .lambda
+        .iter()
+        .chain(&cf.tangential)
+        .zip(cd.lambda.iter().chain(&cd.tangential))
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
     let (mut stick, mut slip) = (0, 0);
     for (l, f) in cd.lambda.iter().zip(&cd.tangential) {
         if *l > 0.0 {

@@ -442,8 +442,7 @@ pub fn solve_dense(w: &[f64], q: &[f64], mu: f64) -> Result<FrictionSolution, So
             "Lemke's method found no solution of the frictional contact LCP ({m} contacts, μ = {mu})"
         ))
     })?;
-    let raw: Vec<f64> =
-        (0..m).map(|i| z[i] / omega).chain((0..m).map(|i| (z[m + i] - z[2 * m + i]) / omega)).collect();
+    let raw: Vec<f64> = (0..m).map(|i| z[i] / omega).chain((0..m).map(|i| (z[m + i] - z[2 * m + i]) / omega)).collect();
     let first = record(w, q, mu, &raw, pivots);
     // polish: the equalities of the states found, solved exactly, then verified
     let lscale = inf_norm(&raw[..m]).max(f64::MIN_POSITIVE);

@@ -255,13 +255,7 @@ impl ContactMap {
     /// `G` with friction: particle forces (force) and torques (force × length) from normal
     /// forces `lambda` and tangential forces `tangential` (both force; [`Self::apply_g`] plus the
     /// tangential column above). `forces` and `torques` are overwritten.
-    pub fn apply_g_friction(
-        &self,
-        lambda: &[f64],
-        tangential: &[f64],
-        forces: &mut [[f64; 2]],
-        torques: &mut [f64],
-    ) {
+    pub fn apply_g_friction(&self, lambda: &[f64], tangential: &[f64], forces: &mut [[f64; 2]], torques: &mut [f64]) {
         assert_eq!(tangential.len(), self.pairs.len());
         assert_eq!(torques.len(), self.particles);
         self.apply_g(lambda, forces);

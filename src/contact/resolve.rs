@@ -17,8 +17,8 @@
 //!   solve.
 //! * **None**: one solve, nothing else.
 
-use super::geometry::{contact_pairs, ContactMap, ContactPair};
 use super::friction::{self, StaggeredOptions};
+use super::geometry::{contact_pairs, ContactMap, ContactPair};
 use super::lcp::{self, BbOptions};
 use super::ContactModel;
 use crate::error::SolveError;
@@ -93,7 +93,10 @@ pub fn solve_with_contact(
             let map = ContactMap::new(pairs, n);
             let forces = with_contact(&map, &lambda, s.forces());
             let sol = problem.solve(&forces, s.torques(), true)?;
-            Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations: 0, residual: 0.0 }))
+            Ok((
+                sol,
+                ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations: 0, residual: 0.0 },
+            ))
         }
         ContactModel::Hard(hard) if hard.friction() > 0.0 => {
             solve_with_friction(hard.friction(), hard.contact_gap(a) * (1.0 + band), problem, s, method)
@@ -111,7 +114,13 @@ pub fn solve_with_contact(
                 let m = map.len();
                 return Ok((
                     sol0,
-                    ContactForces { pairs: map.pairs().to_vec(), lambda: vec![0.0; m], tangential: vec![], iterations: 0, residual: 0.0 },
+                    ContactForces {
+                        pairs: map.pairs().to_vec(),
+                        lambda: vec![0.0; m],
+                        tangential: vec![],
+                        iterations: 0,
+                        residual: 0.0,
+                    },
                 ));
             }
             let zero_t = vec![0.0; n];
@@ -146,7 +155,10 @@ pub fn solve_with_contact(
                 }
             };
             if lambda.iter().all(|l| *l == 0.0) {
-                return Ok((sol0, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations, residual }));
+                return Ok((
+                    sol0,
+                    ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations, residual },
+                ));
             }
             let forces = with_contact(&map, &lambda, s.forces());
             let sol = problem.solve(&forces, s.torques(), true)?;

@@ -40,7 +40,12 @@ pub fn contact_stress(pairs: &[ContactPair], lambda: &[f64], area: f64) -> InPla
 /// `r/2` the pair of contact forces has no net couple (Batchelor 1970: the mean stress is
 /// symmetric without external couples). The hydrodynamic stresslets returned by the solver
 /// already contain the response to those torques.
-pub fn frictional_contact_stress(pairs: &[ContactPair], lambda: &[f64], tangential: &[f64], area: f64) -> InPlaneTensor {
+pub fn frictional_contact_stress(
+    pairs: &[ContactPair],
+    lambda: &[f64],
+    tangential: &[f64],
+    area: f64,
+) -> InPlaneTensor {
     assert_eq!(pairs.len(), lambda.len());
     assert_eq!(pairs.len(), tangential.len());
     let mut t = InPlaneTensor::default();
