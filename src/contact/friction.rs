@@ -17,10 +17,11 @@
 //! 0 ≤ λ ⟂ ḣ ≥ 0;     |f| ≤ μλ;     |f| < μλ ⇒ v = 0 (stick);     |f| = μλ ⇒ f v ≤ 0 (slip).
 //! ```
 //!
-//! The friction force opposes the slip of `i`'s contact point relative to `j`'s: the power the
-//! contact forces put into the particles is `λḣ + f v ≤ 0`... at a solution it is `f v = −μλ|v|`
-//! (dissipative; this is the sign Wilson & Davis 2002 correct in their 2000 paper — we derive
-//! it here from the slip kinematics, [`super::geometry::ContactMap::apply_gt_friction`]).
+//! The friction force opposes the slip of `i`'s contact point relative to `j`'s. The power the
+//! contact forces put into the particles is `λḣ + f v`; at a solution `λḣ = 0` and `f v = 0`
+//! (stick) or `−μλ|v|` (slip): friction only dissipates. (The sign of the tangential force is
+//! what Wilson & Davis 2002 correct in their 2000 paper; here it follows from the slip
+//! kinematics of [`super::geometry::ContactMap::apply_gt_tangential`].)
 //!
 //! In the monolayer the tangent plane of a contact meets the plane of motion in one line, so the
 //! friction "cone" is the interval `[−μλ, μλ]` and the polyhedral formulation of Stewart &

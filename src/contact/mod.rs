@@ -19,7 +19,9 @@
 //!
 //! Units: lengths physical (the sphere radius `a` sets them), forces physical, time physical;
 //! roughness is given in radii (`δ/a`). Sign conventions: pair `(i, j)`, normal `n` **from j to
-//! i**, a normal contact force `λ ≥ 0` is repulsive, `+λ n` on `i` and `−λ n` on `j`.
+//! i**, a normal contact force `λ ≥ 0` is repulsive, `+λ n` on `i` and `−λ n` on `j`; a
+//! tangential (friction) force `f` acts as `+f t` on `i`, `−f t` on `j`, `t = ẑ × n`, at the
+//! middle of the line of centres (torques `−(r/2) f` on both; [`friction`]).
 
 pub mod asperity;
 pub mod friction;
