@@ -248,8 +248,7 @@ pub struct ContactSection {
     pub model: ContactModelName,
     /// Roughness height `δ/a` (required with a model).
     pub roughness: Option<f64>,
-    /// Coulomb friction coefficient `μ ≥ 0` (default 0; hard contact only, refused with
-    /// `"asperity"`).
+    /// Coulomb friction coefficient `μ ≥ 0` (default 0; `"hard"` and `"asperity"`).
     pub friction: Option<f64>,
     /// Asperity force factor `ff` (asperity model; required there).
     pub force_factor: Option<f64>,

@@ -194,7 +194,7 @@ fn bad_contact_input_is_refused_naming_the_key() {
         (base("model = \"hard\"\nroughness = 0.01\nfriction = nan", true, far), "contact.friction"),
         (base("model = \"hard\"\nroughness = 0.01\nfriction = 1e3", true, far), "contact.friction"),
         (
-            base("model = \"asperity\"\nroughness = 0.01\nforce_factor = 1e-4\nfriction = 0.5", true, far),
+            base("model = \"asperity\"\nroughness = 0.01\nforce_factor = 1e-4\nfriction = -0.5", true, far),
             "contact.friction",
         ),
         (base("model = \"none\"\nfriction = 0.5", true, far), "contact.friction"),
@@ -213,7 +213,11 @@ fn bad_contact_input_is_refused_naming_the_key() {
         assert_eq!(e.what, key, "{}", e.why);
     }
     // valid rough scenes load, with and without friction
-    for ok in ["model = \"hard\"\nroughness = 0.01", "model = \"hard\"\nroughness = 0.01\nfriction = 0.5"] {
+    for ok in [
+        "model = \"hard\"\nroughness = 0.01",
+        "model = \"hard\"\nroughness = 0.01\nfriction = 0.5",
+        "model = \"asperity\"\nroughness = 0.01\nforce_factor = 1e-4\nfriction = 0.5",
+    ] {
         let sc = Scene::from_toml_str(&base(ok, true, far), std::path::Path::new(".")).unwrap();
         assert_eq!(sc.contact.roughness(), Some(0.01));
     }
@@ -233,8 +237,13 @@ fn bad_contact_input_is_refused_naming_the_key() {
 /// on it), with `constraints` = 0 (free), 1 (no approach: `ḣ = 0`, unknown λ) or 2 (no approach
 /// and no slip: `ḣ = 0`, `v = 0`, unknowns λ and f). Returns `(U⁰, U¹, Ω⁰, Ω¹, λ, f)` in the
 /// solver's pair convention (`n` from particle 1 to particle 0, `t = ẑ × n`, contact point at
-/// `r/2`).
-fn pair_in_shear_by_hand(x: [[f64; 2]; 2], constraints: usize) -> ([[f64; 2]; 2], [f64; 2], f64, f64) {
+/// `r/2`). With `given_lambda` (and `constraints = 2`) the normal force is that value instead of
+/// the unknown that stops approach (compressible asperities).
+fn pair_in_shear_by_hand(
+    x: [[f64; 2]; 2],
+    constraints: usize,
+    given_lambda: Option<f64>,
+) -> ([[f64; 2]; 2], [f64; 2], f64, f64) {
     use monolayer_sd::twobody::resistance_scalars;
     let pi = std::f64::consts::PI;
     let dv = [x[1][0] - x[0][0], x[1][1] - x[0][1]];
@@ -314,6 +323,12 @@ fn pair_in_shear_by_hand(x: [[f64; 2]; 2], constraints: usize) -> ([[f64; 2]; 2]
         a[7 * k + 5] = -l;
         b[7] = -(t[0] * du_inf[0] + t[1] * du_inf[1]) + 2.0 * l * omega_inf;
     }
+    if let Some(l0) = given_lambda {
+        // the normal force is given: the row ḣ = 0 becomes λ = l0
+        a[6 * k..7 * k].iter_mut().for_each(|v| *v = 0.0);
+        a[6 * k + 6] = 1.0;
+        b[6] = l0;
+    }
     // Gaussian elimination with partial pivoting
     for c in 0..k {
         let p = (c..k).max_by(|&i, &j| a[i * k + c].abs().total_cmp(&a[j * k + c].abs())).unwrap();
@@ -371,16 +386,16 @@ fn a_rough_pair_with_large_friction_rolls_without_slip_as_the_two_sphere_problem
         e / scale
     };
     let free = p.solve(s.forces(), s.torques(), true).unwrap();
-    let hand0 = pair_in_shear_by_hand(x, 0);
+    let hand0 = pair_in_shear_by_hand(x, 0, None);
     let e0 = rel(&free.velocities, &free.angular_velocities, &hand0);
     let frictionless = ContactModel::Hard(HardContact::new(delta).unwrap());
     let (s1, c1) = solve_with_contact(&frictionless, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
-    let hand1 = pair_in_shear_by_hand(x, 1);
+    let hand1 = pair_in_shear_by_hand(x, 1, None);
     let e1 = rel(&s1.velocities, &s1.angular_velocities, &hand1);
     let el1 = (c1.lambda[0] - hand1.2).abs() / hand1.2;
     let sticky = ContactModel::Hard(HardContact::with_friction(delta, 100.0).unwrap());
     let (s2, c2) = solve_with_contact(&sticky, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
-    let hand2 = pair_in_shear_by_hand(x, 2);
+    let hand2 = pair_in_shear_by_hand(x, 2, None);
     let e2 = rel(&s2.velocities, &s2.angular_velocities, &hand2);
     let el2 = (c2.lambda[0] - hand2.2).abs() / hand2.2;
     let ef2 = (c2.tangential[0] - hand2.3).abs() / hand2.2;
@@ -412,8 +427,19 @@ fn a_rough_pair_with_large_friction_rolls_without_slip_as_the_two_sphere_problem
 
 #[test]
 fn fast_frictional_contact_solve_agrees_with_the_dense_reference() {
+    fast_against_dense_with_friction(0.5, true);
+}
+
+/// The crowded scene with large friction (most contacts stick; the staggered iteration needs
+/// more rounds): `cargo test --release --test rough -- --ignored fast_frictional_contact_solve_at_large --nocapture`.
+#[test]
+#[ignore]
+fn fast_frictional_contact_solve_at_large_friction() {
+    fast_against_dense_with_friction(5.0, false);
+}
+
+fn fast_against_dense_with_friction(mu: f64, both_states: bool) {
     let delta = 1e-2;
-    let mu = 0.5;
     let (lat, pos) = crowded(200, 0.6, delta);
     let s = Suspension::new(
         1.0,
@@ -457,7 +483,11 @@ fn fast_frictional_contact_solve_agrees_with_the_dense_reference() {
         "μ = {mu}: {} pairs in contact band, {} loaded (dense: {stick} stick, {slip} slip; {} Lemke pivots, residual {:.1e}) / {} (fast, {} staggered rounds); errors: velocities {eu:.2e}, stresslets {es:.2e}, forces {:.2e}",
         cd.pairs.len(), cd.active(), cd.iterations, cd.residual, cf.active(), cf.iterations, dl / nl
     );
-    assert!(cd.active() >= 30 && stick > 0 && slip > 0, "{} loaded, {stick} stick, {slip} slip", cd.active());
+    assert!(
+        cd.active() >= 30 && stick > 0 && (slip > 0 || !both_states),
+        "{} loaded, {stick} stick, {slip} slip",
+        cd.active()
+    );
     assert!(cd.residual <= 1e-12);
     // Coulomb's conditions from the solved velocities themselves
     let map = monolayer_sd::contact::ContactMap::new(cd.pairs.clone(), s.len());
@@ -513,4 +543,97 @@ fn exit_offset_against_friction() {
             println!("μ = {mu:5}: y0 = {y0}: exit offset {y:.6}, smallest gap {smallest:.6e}, overlaps {overlaps}, projections {projections}");
         }
     }
+}
+
+#[test]
+fn friction_on_compressed_asperities_matches_the_two_sphere_problem() {
+    // the same pair compressed into its asperity layer (gap 0.8 δ): the law gives λ, and with
+    // μ = 100 the tangential force makes the contact roll without slip — against the hand
+    // solution with λ given and v = 0; with μ = 0.01 it slides at |f| = μλ opposing the slip
+    let delta = 1e-2;
+    let r = 2.0 + 0.8 * delta;
+    let theta = 2.0f64;
+    let x = [[0.3, -0.2], [0.3 + r * theta.cos(), -0.2 + r * theta.sin()]];
+    let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
+    let s = Suspension::new(1.0, 1.0, x.to_vec(), vec![], vec![], Domain::Unbounded, shear(), HydrodynamicLevel::FTS)
+        .unwrap();
+    let p = solver.prepare(&s).unwrap();
+    let law = monolayer_sd::contact::asperity::AsperityLaw::default();
+    let sticky = ContactModel::Asperity(AsperityContact::with_law(delta, 1e-4, law, 100.0).unwrap());
+    let (sol, c) = solve_with_contact(&sticky, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let hand = pair_in_shear_by_hand(x, 2, Some(c.lambda[0]));
+    let mut e = 0.0f64;
+    let mut scale = 0.0f64;
+    for i in 0..2 {
+        for k in 0..2 {
+            e = e.max((sol.velocities[i][k] - hand.0[i][k]).abs());
+            scale = scale.max(hand.0[i][k].abs());
+        }
+        e = e.max((sol.angular_velocities[i] - hand.1[i]).abs());
+    }
+    let ef = (c.tangential[0] - hand.3).abs() / c.lambda[0];
+    println!(
+        "asperity pair at gap 0.8 δ: λ = {:.6} (law), f = {:.10} (hand {:.10}), |ΔU, ΔΩ| = {:.1e}, dense residual {:.1e}",
+        c.lambda[0],
+        c.tangential[0],
+        hand.3,
+        e / scale,
+        c.residual
+    );
+    assert!(c.lambda[0] > 0.0 && e / scale < 1e-8 && ef < 1e-8, "{} {ef}", e / scale);
+    assert!(c.tangential[0].abs() < 100.0 * c.lambda[0]);
+    let map = monolayer_sd::contact::ContactMap::new(c.pairs.clone(), 2);
+    let v = map.slip_rates(&sol.velocities, &sol.angular_velocities, s.flow());
+    assert!(v[0].abs() < 1e-10, "slip {v:?}");
+    let slippery = ContactModel::Asperity(AsperityContact::with_law(delta, 1e-4, law, 0.01).unwrap());
+    let (s3, c3) = solve_with_contact(&slippery, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let v3 = map.slip_rates(&s3.velocities, &s3.angular_velocities, s.flow());
+    assert!(
+        (c3.tangential[0].abs() - 0.01 * c3.lambda[0]).abs() < 1e-12 * c3.lambda[0] && c3.tangential[0] * v3[0] < 0.0
+    );
+}
+
+#[test]
+fn fast_asperity_friction_agrees_with_the_dense_reference() {
+    // a crowded periodic scene with pairs pressed into the asperity layer (gap 0.8 δ), μ = 0.5
+    let delta = 1e-2;
+    let n = 120;
+    let c = 0.55;
+    let l = (n as f64 * std::f64::consts::PI / c).sqrt();
+    let lat = Lattice::new([l, 0.0], [0.3 * l, l]).unwrap();
+    let pos = seed_in(&lat, n, 5, SeedMethod::Compression, 1.01 * delta).unwrap();
+    let (pos, placed) = place_pairs_at_gap(&lat, pos, 0.8 * delta, 2.1, 1.05 * delta, n).unwrap();
+    let s = Suspension::new(
+        1.0,
+        1.0,
+        pos,
+        vec![],
+        vec![],
+        Domain::Periodic(lat),
+        LinearFlow::four_roll(0.5, 1.0).unwrap(),
+        HydrodynamicLevel::FTS,
+    )
+    .unwrap();
+    let law = monolayer_sd::contact::asperity::AsperityLaw::default();
+    let model = ContactModel::Asperity(AsperityContact::with_law(delta, 1e-4, law, 0.5).unwrap());
+    let dense = dense_solver_with(LubricationParameters::default());
+    let p = dense.prepare(&s).unwrap();
+    let (sd, cd) = solve_with_contact(&model, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Dense).unwrap();
+    let tol = 1e-5;
+    let fast = FastSolver::new(tol).unwrap().with_lubrication(LubricationParameters::default());
+    let p = fast.prepare(&s).unwrap();
+    let (sf, cf) = solve_with_contact(&model, p.as_ref(), &s, CONTACT_BAND, LcpMethod::Iterative(tol / 3.0)).unwrap();
+    let (eu, es) = relative_errors(&sf, &sd, &s);
+    let nl = cd.lambda.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let df = cf.tangential.iter().zip(&cd.tangential).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let slip = cd.lambda.iter().zip(&cd.tangential).filter(|(l, f)| f.abs() >= 0.5 * **l * (1.0 - 1e-9)).count();
+    println!(
+        "asperity friction: {placed} pairs placed, {} compressed ({slip} sliding), dense residual {:.1e}; fast {} iterations; errors: velocities {eu:.2e}, stresslets {es:.2e}, tangential forces {:.2e}",
+        cd.pairs.len(),
+        cd.residual,
+        cf.iterations,
+        df / nl
+    );
+    assert!(cd.pairs.len() >= 20 && cd.residual <= 1e-12);
+    assert!(eu < 10.0 * tol && es < 10.0 * tol && df / nl < 100.0 * tol, "{eu} {es} {}", df / nl);
 }

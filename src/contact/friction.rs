@@ -629,3 +629,104 @@ pub fn solve_staggered<E>(
     }
     Ok(StaggeredReport { rounds: options.max_rounds, applications, residual, converged: false })
 }
+
+/// The tangential Coulomb problem with **given** normal forces (compressible asperities, where
+/// the normal force is the law's): `v = v⁰ + W_tt f`, `|f_α| ≤ b_α = μλ_α`, stick `v = 0` inside
+/// the bound, slip `f v ≤ 0` at it — the optimality conditions of the convex box QP
+/// `min ½fᵀW_tt f + v⁰ᵀf, −b ≤ f ≤ b`. Its relative residual:
+/// `max_α |mid(ω(f + b), v, ω(f − b))| / ‖v⁰‖∞` (`ω` the largest diagonal entry of `W_tt`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TangentialSolution {
+    /// Tangential forces `f` (force).
+    pub tangential: Vec<f64>,
+    /// Slip rates `v = v⁰ + W_tt f` (velocity).
+    pub slip_rates: Vec<f64>,
+    /// Barzilai–Borwein iterations before the polish.
+    pub iterations: usize,
+    /// The relative residual above.
+    pub residual: f64,
+}
+
+fn tangential_residual(f: &[f64], v: &[f64], b: &[f64], omega: f64, vnorm: f64) -> f64 {
+    let r = (0..f.len()).fold(0.0f64, |r, k| r.max(median(omega * (f[k] + b[k]), v[k], omega * (f[k] - b[k])).abs()));
+    if vnorm > 0.0 {
+        r / vnorm
+    } else {
+        r
+    }
+}
+
+/// Exact solution of the tangential problem with given bounds `bound = μλ ≥ 0` for a formed SPD
+/// `wtt` (row-major `m × m`, velocity per force) and drive `v0` (velocity): box-projected
+/// Barzilai–Borwein ([`solve_bbpgd_box`]) to `1e-11`, then the polish of [`solve_dense`] (the
+/// stick equalities `v = 0` solved exactly by LU with the sliding forces at their bounds),
+/// verified: the residual is `≤ 1e-12` on return, else `NotConverged`.
+pub fn solve_tangential_dense(wtt: &[f64], v0: &[f64], bound: &[f64]) -> Result<TangentialSolution, SolveError> {
+    let m = v0.len();
+    if wtt.len() != m * m || bound.len() != m {
+        return Err(SolveError::Input(crate::error::InputError::new(
+            "contact.delassus",
+            format!("has {} entries for {m} contacts (expected {})", wtt.len(), m * m),
+        )));
+    }
+    if wtt.iter().chain(v0).chain(bound).any(|v| !v.is_finite()) || bound.iter().any(|b| *b < 0.0) {
+        return Err(SolveError::NonFinite("the tangential contact data W_tt, v⁰ or the bounds μλ".into()));
+    }
+    let omega = (0..m).fold(0.0f64, |a, i| a.max(wtt[i * m + i])).max(f64::MIN_POSITIVE);
+    let vnorm = inf_norm(v0);
+    let lo: Vec<f64> = bound.iter().map(|b| -b).collect();
+    let mut f = vec![0.0; m];
+    let rep = solve_bbpgd_box(
+        |x: &[f64], o: &mut [f64]| -> Result<(), SolveError> {
+            for r in 0..m {
+                o[r] = (0..m).map(|c| wtt[r * m + c] * x[c]).sum();
+            }
+            Ok(())
+        },
+        v0,
+        &lo,
+        bound,
+        &mut f,
+        BbOptions { tolerance: 1e-11, max_iterations: 100_000 },
+    )?;
+    let slip = |f: &[f64]| -> Vec<f64> {
+        (0..m).map(|r| v0[r] + (0..m).map(|c| wtt[r * m + c] * f[c]).sum::<f64>()).collect()
+    };
+    let mut best = f.clone();
+    let mut best_r = tangential_residual(&f, &slip(&f), bound, omega, vnorm);
+    // polish: sticking contacts (strictly inside the bound) solve v = 0 exactly
+    let stick: Vec<usize> = (0..m).filter(|&k| bound[k] > 0.0 && f[k].abs() < bound[k] * (1.0 - 1e-9)).collect();
+    let mut x = f.clone();
+    for k in 0..m {
+        if !stick.contains(&k) {
+            x[k] = if bound[k] == 0.0 { 0.0 } else { bound[k].copysign(f[k]) };
+        }
+    }
+    let ks = stick.len();
+    let mut a = vec![0.0; ks * ks];
+    let mut rhs = vec![0.0; ks];
+    for (r, &kr) in stick.iter().enumerate() {
+        rhs[r] = -v0[kr] - (0..m).filter(|c| !stick.contains(c)).map(|c| wtt[kr * m + c] * x[c]).sum::<f64>();
+        for (c, &kc) in stick.iter().enumerate() {
+            a[r * ks + c] = wtt[kr * m + kc];
+        }
+    }
+    if let Some(sol) = if ks == 0 { Some(vec![]) } else { lu_solve(a, rhs, ks) } {
+        for (u, &k) in stick.iter().enumerate() {
+            x[k] = sol[u];
+        }
+        let r = tangential_residual(&x, &slip(&x), bound, omega, vnorm);
+        if r < best_r {
+            best = x;
+            best_r = r;
+        }
+    }
+    if best_r > 1e-12 {
+        return Err(SolveError::NotConverged(format!(
+            "the tangential contact problem ({m} contacts) reached residual {best_r:.2e} after {} iterations and polishing",
+            rep.iterations
+        )));
+    }
+    let v = slip(&best);
+    Ok(TangentialSolution { tangential: best, slip_rates: v, iterations: rep.iterations, residual: best_r })
+}

@@ -120,7 +120,8 @@ impl HardContact {
 
 /// Compressible asperities (soft contact): below the roughness height the asperity layer is
 /// compressed and pushes the spheres apart with `F(h) = F0 g((δ − h)/δ)`, `F0 = ff·6πμa²G/δ²`
-/// ([`asperity`] states the law, its source status and its hard limit). Defaults: `law =`
+/// ([`asperity`] states the law, its source status and its hard limit), optionally with Coulomb
+/// friction `|f| ≤ μλ` on the asperity force `λ`. Defaults: `law =`
 /// [`AsperityLaw::Hyperbolic`], `friction = 0`; `roughness` and `force_factor` must be given
 /// (studied: δ/a = 0.0034, 0.0044; ff = 1e-4 … 3e-4).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,9 +143,9 @@ impl AsperityContact {
         Self::with_law(roughness, force_factor, AsperityLaw::default(), 0.0)
     }
 
-    /// Full constructor. Errors name `roughness`, `force_factor`, `law.exponent` or `friction`
-    /// (which must be 0: friction is not implemented for asperities, a tangential law for a
-    /// force-law normal load is not part of this model).
+    /// Full constructor. Errors name `roughness`, `force_factor`, `law.exponent` or `friction`.
+    /// With `friction = μ > 0` the asperity force `λ` of a compressed pair bounds a tangential
+    /// Coulomb force `|f| ≤ μλ` (the same roll–slip law as hard contact, with λ the law's force).
     pub fn with_law(roughness: f64, force_factor: f64, law: AsperityLaw, friction: f64) -> Result<Self, InputError> {
         check_roughness(roughness)?;
         if !force_factor.is_finite() || force_factor <= 0.0 {
@@ -163,12 +164,6 @@ impl AsperityContact {
         }
         law.validate()?;
         check_friction(friction)?;
-        if friction > 0.0 {
-            return Err(InputError::new(
-                "friction",
-                format!("= {friction}: Coulomb friction is implemented for hard contact only (model = \"hard\"); with compressible asperities use friction = 0"),
-            ));
-        }
         Ok(Self { roughness, force_factor, law, friction })
     }
 

@@ -14,7 +14,9 @@
 //!   step, so the stages of an embedded Runge–Kutta step and its FSAL reuse see one right-hand
 //!   side. Drift below `δ` over a step is removed by the stepping's projection (counted).
 //! * **Compressible asperities**: the force law of every pair below `δ` added to the loads; one
-//!   solve.
+//!   solve. With friction `μ > 0` the law's force `λ` bounds a tangential Coulomb force
+//!   `|f| ≤ μλ` (stick/slip, [`super::friction::solve_tangential_dense`]), solved after that
+//!   solve and applied with one more.
 //! * **None**: one solve, nothing else.
 
 use super::friction::{self, StaggeredOptions};
@@ -93,6 +95,9 @@ pub fn solve_with_contact(
             let map = ContactMap::new(pairs, n);
             let forces = with_contact(&map, &lambda, s.forces());
             let sol = problem.solve(&forces, s.torques(), true)?;
+            if asp.friction() > 0.0 && lambda.iter().any(|l| *l > 0.0) {
+                return asperity_friction(asp.friction(), map, lambda, sol, problem, s, method);
+            }
             Ok((
                 sol,
                 ContactForces { pairs: map.pairs().to_vec(), lambda, tangential: vec![], iterations: 0, residual: 0.0 },
@@ -250,6 +255,90 @@ fn solve_with_friction(
     }
     let sol = problem.solve(&forces, &torques, true)?;
     Ok((sol, contacts))
+}
+
+/// Coulomb friction on top of the asperity forces `lambda` (given by the law): the tangential
+/// problem with bounds `μλ` ([`friction::solve_tangential_dense`] on the formed `W_tt` on the
+/// dense path, box-projected Barzilai–Borwein on the fast one, [`lcp::solve_bbpgd_box`]) driven
+/// by the slip rates of `sol` (the solve with the asperity forces), then one more solve with
+/// both forces and the friction torques.
+fn asperity_friction(
+    mu: f64,
+    map: ContactMap,
+    lambda: Vec<f64>,
+    sol: Solution,
+    problem: &dyn PreparedProblem,
+    s: &Suspension,
+    method: LcpMethod,
+) -> Result<(Solution, ContactForces), SolveError> {
+    let (m, n) = (map.len(), s.len());
+    let v0 = map.slip_rates(&sol.velocities, &sol.angular_velocities, s.flow());
+    let bound: Vec<f64> = lambda.iter().map(|l| mu * l).collect();
+    let mut mobility = |f: &[[f64; 2]], t: &[f64], u: &mut [[f64; 2]], w: &mut [f64]| -> Result<(), SolveError> {
+        let r = problem.solve(f, t, false)?;
+        u.copy_from_slice(&r.velocities);
+        w.copy_from_slice(&r.angular_velocities);
+        Ok(())
+    };
+    // f ↦ W_tt f: the slip part of W(0, f)
+    let mut x = vec![0.0; 2 * m];
+    let mut y = vec![0.0; 2 * m];
+    let mut apply = |f: &[f64], o: &mut [f64]| -> Result<(), SolveError> {
+        x[..m].iter_mut().for_each(|v| *v = 0.0);
+        x[m..].copy_from_slice(f);
+        map.apply_delassus_friction(&mut mobility, &x, &mut y)?;
+        o.copy_from_slice(&y[m..]);
+        Ok(())
+    };
+    let (tangential, iterations, residual) = match method {
+        LcpMethod::Dense => {
+            let mut wtt = vec![0.0; m * m];
+            let mut e = vec![0.0; m];
+            let mut col = vec![0.0; m];
+            for k in 0..m {
+                e.iter_mut().for_each(|v| *v = 0.0);
+                e[k] = 1.0;
+                apply(&e, &mut col)?;
+                for r in 0..m {
+                    wtt[r * m + k] = col[r];
+                }
+            }
+            for r in 0..m {
+                for c in r + 1..m {
+                    let v = 0.5 * (wtt[r * m + c] + wtt[c * m + r]);
+                    wtt[r * m + c] = v;
+                    wtt[c * m + r] = v;
+                }
+            }
+            let t = friction::solve_tangential_dense(&wtt, &v0, &bound)?;
+            (t.tangential, t.iterations, t.residual)
+        }
+        LcpMethod::Iterative(tolerance) => {
+            let lo: Vec<f64> = bound.iter().map(|b| -b).collect();
+            let mut f = vec![0.0; m];
+            let rep =
+                lcp::solve_bbpgd_box(apply, &v0, &lo, &bound, &mut f, BbOptions { tolerance, ..BbOptions::default() })?;
+            if !rep.converged {
+                return Err(SolveError::NotConverged(format!(
+                    "the tangential asperity contact problem ({m} pairs) stopped after {} iterations at residual {:.2e} (asked {tolerance:.1e})",
+                    rep.iterations, rep.residual
+                )));
+            }
+            (f, rep.iterations, rep.residual)
+        }
+    };
+    let mut forces = vec![[0.0; 2]; n];
+    let mut torques = vec![0.0; n];
+    map.apply_g_friction(&lambda, &tangential, &mut forces, &mut torques);
+    for (fi, e) in forces.iter_mut().zip(s.forces()) {
+        fi[0] += e[0];
+        fi[1] += e[1];
+    }
+    for (ti, e) in torques.iter_mut().zip(s.torques()) {
+        *ti += e;
+    }
+    let sol = problem.solve(&forces, &torques, true)?;
+    Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential, iterations, residual }))
 }
 
 /// External forces plus the contact forces `G λ`.
