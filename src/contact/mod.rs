@@ -11,15 +11,20 @@
 //! * [`lcp`]: the linear complementarity problem `0 ≤ λ ⟂ Wλ + q ≥ 0` of hard contact (Yan et al.
 //!   2020, J. Comput. Phys. 416:109524): a dense exact reference and the matrix-free projected
 //!   Barzilai–Borwein gradient;
+//! * [`friction`]: Coulomb friction at hard contacts (roll–slip, `|f| ≤ μλ`): the exact
+//!   Stewart–Trinkle LCP by Lemke's method (dense) and staggered projections (matrix-free);
 //! * [`asperity`]: the soft-contact force law, its stiffness and time scale;
 //! * [`stress`]: the contact contribution to the particle stress and the contact number;
 //! * [`resolve`]: one hydrodynamic evaluation with the contact forces it needs.
 //!
 //! Units: lengths physical (the sphere radius `a` sets them), forces physical, time physical;
 //! roughness is given in radii (`δ/a`). Sign conventions: pair `(i, j)`, normal `n` **from j to
-//! i**, a normal contact force `λ ≥ 0` is repulsive, `+λ n` on `i` and `−λ n` on `j`.
+//! i**, a normal contact force `λ ≥ 0` is repulsive, `+λ n` on `i` and `−λ n` on `j`; a
+//! tangential (friction) force `f` acts as `+f t` on `i`, `−f t` on `j`, `t = ẑ × n`, at the
+//! middle of the line of centres (torques `−(r/2) f` on both; [`friction`]).
 
 pub mod asperity;
+pub mod friction;
 pub mod geometry;
 pub mod lcp;
 pub mod resolve;
@@ -73,7 +78,10 @@ fn check_friction(friction: f64) -> Result<(), InputError> {
 /// Hard contact: surfaces touch when the gap `h = r − 2a` reaches the roughness height `δ`; a
 /// normal force `λ ≥ 0` acts then, just large enough to stop further approach, and is released
 /// when it would turn tensile (da Cunha & Hinch 1996 JFM 309:211; Wilson & Davis 2000 JFM
-/// 421:339). Defaults: none for `roughness` (must be given), `friction = 0` (frictionless).
+/// 421:339). With `friction = μ > 0` a tangential Coulomb force `|f| ≤ μλ` acts too: the
+/// contact sticks (rolls without slip) below the bound and slides at it ([`friction`]; Wilson &
+/// Davis 2002 JFM 452:425). Defaults: none for `roughness` (must be given), `friction = 0`
+/// (frictionless).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HardContact {
     roughness: f64,
@@ -112,7 +120,8 @@ impl HardContact {
 
 /// Compressible asperities (soft contact): below the roughness height the asperity layer is
 /// compressed and pushes the spheres apart with `F(h) = F0 g((δ − h)/δ)`, `F0 = ff·6πμa²G/δ²`
-/// ([`asperity`] states the law, its source status and its hard limit). Defaults: `law =`
+/// ([`asperity`] states the law, its source status and its hard limit), optionally with Coulomb
+/// friction `|f| ≤ μλ` on the asperity force `λ`. Defaults: `law =`
 /// [`AsperityLaw::Hyperbolic`], `friction = 0`; `roughness` and `force_factor` must be given
 /// (studied: δ/a = 0.0034, 0.0044; ff = 1e-4 … 3e-4).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -135,6 +144,8 @@ impl AsperityContact {
     }
 
     /// Full constructor. Errors name `roughness`, `force_factor`, `law.exponent` or `friction`.
+    /// With `friction = μ > 0` the asperity force `λ` of a compressed pair bounds a tangential
+    /// Coulomb force `|f| ≤ μλ` (the same roll–slip law as hard contact, with λ the law's force).
     pub fn with_law(roughness: f64, force_factor: f64, law: AsperityLaw, friction: f64) -> Result<Self, InputError> {
         check_roughness(roughness)?;
         if !force_factor.is_finite() || force_factor <= 0.0 {
