@@ -205,3 +205,51 @@ fn mobility_and_resistance_formulations_agree_in_a_crowded_cell() {
         assert!((a.stresslets[i].zz - b.stresslets[i].zz).abs() < 1e-9);
     }
 }
+
+/// The real-space radial functions of the dense Ewald sum come from a Chebyshev table of the
+/// wave part on `[2a, r_c]`; against the exact radial quadrature they must agree to 1e-13.
+/// Error measure: for each of the 12 functions `ψ_m^real = ψ_m^free − ψ_m^wave` (m = 1..4 of
+/// the UF, UC, DC kernels), `|table − quadrature|` divided by the size of the free-space terms
+/// at that `r`, `(|(r⁻¹d/dr)^m r| + c |(r⁻¹d/dr)^m r⁻¹|)/8π` (the scale of the subtraction the
+/// real-space function is, and the scale on which the quadrature itself is exact), maximised over
+/// 2500 off-node points spread over the whole table range and its two ends, for ξ from that of
+/// N = 2000 spheres at c = 0.4 (0.048) to a large user choice (3).
+#[test]
+fn real_space_table_matches_the_exact_quadrature() {
+    use monolayer_sd::farfield::ewald::QuasiTwoDEwald;
+    for (xi, area) in [(0.048f64, 15_700.0f64), (0.21, 785.0), (0.375, 256.0), (1.0, 36.0), (3.0, 4.0)] {
+        let l = Lattice::new([area.sqrt(), 0.0], [0.3 * area.sqrt(), area.sqrt()]).unwrap();
+        let e = QuasiTwoDEwald::new(l, EwaldParameters::with_xi(xi));
+        let (lo, hi) = e.real_table_range().expect("a table for r_c > 2a");
+        assert_eq!(lo, 2.0);
+        assert!((hi - e.parameters().real_cutoff).abs() < 1e-12 * hi);
+        let n = 2500;
+        let mut worst = (0.0f64, 0.0, 0usize);
+        for k in 0..=n + 1 {
+            let r = match k {
+                0 => lo,
+                k if k == n + 1 => hi,
+                k => lo + (hi - lo) * (k as f64 - 0.63) / n as f64,
+            };
+            let (t, x) = (e.real_derivatives(r), e.real_derivatives_exact(r));
+            let lin = [0.0, 1.0 / r, 1.0 / r.powi(3), 3.0 / r.powi(5), 15.0 / r.powi(7)];
+            let inv = [0.0, 1.0 / r.powi(3), 3.0 / r.powi(5), 15.0 / r.powi(7), 105.0 / r.powi(9)];
+            for (i, (c, tk, xk)) in
+                [(2.0 / 3.0, &t.uf, &x.uf), (8.0 / 15.0, &t.uc, &x.uc), (0.4, &t.dc, &x.dc)].into_iter().enumerate()
+            {
+                for m in 1..5 {
+                    let scale = (lin[m] + c * inv[m]) / (8.0 * PI);
+                    let err = (tk[m] - xk[m]).abs() / scale;
+                    if err > worst.0 {
+                        worst = (err, r, 4 * i + m);
+                    }
+                }
+            }
+        }
+        println!(
+            "ξ = {xi}: table [2, {hi:.2}], worst error {:.2e} at r = {:.3} (function {})",
+            worst.0, worst.1, worst.2
+        );
+        assert!(worst.0 <= 1e-13, "ξ = {xi}: table error {:.3e} at r = {} (function {})", worst.0, worst.1, worst.2);
+    }
+}

@@ -54,54 +54,10 @@ impl FarFieldMobility {
         Self::periodic_with(positions, &ewald)
     }
 
-    /// Doubly periodic mobility with a precomputed Ewald decomposition.
+    /// Doubly periodic mobility with a precomputed Ewald decomposition
+    /// ([`QuasiTwoDEwald::mobility_matrix`]).
     pub fn periodic_with(positions: &[[f64; 2]], ewald: &QuasiTwoDEwald) -> Self {
-        let n = positions.len();
-        let lattice = ewald.lattice();
-        let rc = ewald.parameters().real_cutoff;
-        let self_real = {
-            let mut s = self_block();
-            let w = pair_block([0.0, 0.0], ewald.self_wave_derivatives());
-            for q in 0..DOF {
-                for p in 0..DOF {
-                    s[q][p] -= w[q][p];
-                }
-            }
-            s
-        };
-        let rows: Vec<Vec<[[f64; DOF]; DOF]>> = (0..n)
-            .into_par_iter()
-            .map(|a| {
-                (0..n)
-                    .map(|b| {
-                        let d = [positions[a][0] - positions[b][0], positions[a][1] - positions[b][1]];
-                        let mut blk = ewald.wave_sum(d);
-                        for shift in lattice.images_within(d, rc) {
-                            let x = [d[0] + shift[0], d[1] + shift[1]];
-                            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-                            let add = if r < 1e-9 { self_real } else { pair_block(x, &ewald.real_derivatives(r)) };
-                            for q in 0..DOF {
-                                for p in 0..DOF {
-                                    blk[q][p] += add[q][p];
-                                }
-                            }
-                        }
-                        blk
-                    })
-                    .collect()
-            })
-            .collect();
-        let mut matrix = Mat::<f64>::zeros(DOF * n, DOF * n);
-        fill(&mut matrix, &rows);
-        // symmetrise away round-off so that Cholesky sees an exactly symmetric matrix
-        for i in 0..DOF * n {
-            for j in 0..i {
-                let v = 0.5 * (matrix[(i, j)] + matrix[(j, i)]);
-                matrix[(i, j)] = v;
-                matrix[(j, i)] = v;
-            }
-        }
-        Self { matrix }
+        Self { matrix: ewald.mobility_matrix(positions).0 }
     }
 
     /// The explicit matrix (`6N × 6N`, units `a = μ = 1`).

@@ -5,24 +5,26 @@
 //!
 //! * **mobility** (`(U − u∞, Ω − Ω∞, −E∞) = M∞ (F, T, S)`): the stresslets follow from the SPD
 //!   block `M_SS S = −E∞ − M_SF (F, T)`, then the velocities from the rigid rows;
-//! * **resistance** (`R = M∞⁻¹ + R_nf`, Durlofsky, Brady & Bossis 1987): the explicit inverse plus
-//!   an optional near-field matrix `R_nf` (added by [`DenseSolver::with_near_field`]), then
-//!   `R_UU v = F + R_UE E∞`, `S = R_SU v − R_SE E∞` with `v = (U − u∞, Ω − Ω∞)`.
+//! * **resistance** (`R = M∞⁻¹ + R_nf`, Durlofsky, Brady & Bossis 1987) with an optional
+//!   near-field matrix `R_nf` (added by [`DenseSolver::with_near_field`]):
+//!   `R_UU v = F + R_UE E∞`, `S = R_SU v − R_SE E∞` with `v = (U − u∞, Ω − Ω∞)`, solved without
+//!   forming `M∞⁻¹`, as the one mixed system `M∞ (F, S) = (I + M∞ R_nf)(v, −E∞)` for `(v, S)`
+//!   (one LU of `6N × 6N`, a third of the flops of the explicit inverse).
 //!
 //! Internally units are `a = μ = 1`: generalised forces `(F/μa², T/μa³, S/μa³)` and velocities
 //! `(U/a, Ω, E)` (both 1/time), positions in radii.
 
 use super::{physical_solution_in, reduced, HydrodynamicSolver, PreparedProblem, Solution};
 use crate::error::SolveError;
-use crate::farfield::ewald::EwaldParameters;
+use crate::farfield::ewald::{EwaldParameters, QuasiTwoDEwald};
 use crate::farfield::FarFieldMobility;
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
 use crate::sector::{DOF, RIGID_DOF};
 use crate::system::Domain;
 use crate::system::{HydrodynamicLevel, Suspension};
-use faer::linalg::solvers::DenseSolveCore;
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
+use std::time::Instant;
 
 /// Which equivalent linear system the dense reference solves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -200,19 +202,71 @@ impl DenseSolver {
 
     /// The far-field mobility of `s` in reduced units.
     pub fn far_field_matrix(&self, s: &Suspension) -> Mat<f64> {
+        self.far_field_matrix_timed(s, &mut DensePhaseTimes::default())
+    }
+
+    fn far_field_matrix_timed(&self, s: &Suspension, times: &mut DensePhaseTimes) -> Mat<f64> {
         let a = s.radius();
         let pos: Vec<[f64; 2]> = s.positions().iter().map(|p| [p[0] / a, p[1] / a]).collect();
         match s.domain() {
-            Domain::Unbounded => FarFieldMobility::unbounded(&pos).into_matrix(),
+            Domain::Unbounded => {
+                let t = Instant::now();
+                let m = FarFieldMobility::unbounded(&pos).into_matrix();
+                times.real_space = t.elapsed().as_secs_f64();
+                m
+            }
             Domain::Periodic(l) => {
                 let l = l.scaled(1.0 / a);
                 let params = match self.ewald_xi {
                     Some(xi) => EwaldParameters::with_xi(xi),
                     None => EwaldParameters::for_lattice(&l),
                 };
-                FarFieldMobility::periodic(&pos, &l, params).into_matrix()
+                let t = Instant::now();
+                let ewald = QuasiTwoDEwald::new(l, params);
+                times.ewald_setup = t.elapsed().as_secs_f64();
+                let (m, at) = ewald.mobility_matrix(&pos);
+                times.wave_space = at.wave_seconds;
+                times.real_space = at.real_seconds;
+                times.mirror = at.mirror_seconds;
+                m
             }
         }
+    }
+
+    /// [`HydrodynamicSolver::prepare`] with the wall-clock times of its phases.
+    pub fn prepare_timed<'s>(
+        &'s self,
+        s: &'s Suspension,
+    ) -> Result<(Box<dyn PreparedProblem + 's>, DensePhaseTimes), SolveError> {
+        let mut times = DensePhaseTimes::default();
+        let p = self.prepare_into(s, &mut times)?;
+        Ok((p, times))
+    }
+}
+
+/// Wall-clock seconds of the phases of one dense prepare ([`DenseSolver::prepare_timed`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DensePhaseTimes {
+    /// Ewald set-up: radial quadrature, real-space table, reciprocal-space blocks (periodic only).
+    pub ewald_setup: f64,
+    /// Wave-space sum of `M∞` over all pairs (periodic only).
+    pub wave_space: f64,
+    /// Real-space sum of `M∞` over all pair images (free space: all pair blocks).
+    pub real_space: f64,
+    /// Filling the lower triangle of `M∞` from the upper one (periodic only).
+    pub mirror: f64,
+    /// The Cholesky factor of `M_SS` (mobility formulation).
+    pub inversion: f64,
+    /// Building the near-field matrix `R_nf` (resistance formulation).
+    pub near_field: f64,
+    /// Resistance formulation: forming `[M∞_{·S} | −(I + M∞ R_nf)_{·U}]` and its LU.
+    pub factorisation: f64,
+}
+
+impl DensePhaseTimes {
+    /// The far-field assembly: set-up, wave space, real space and mirror.
+    pub fn assembly(&self) -> f64 {
+        self.ewald_setup + self.wave_space + self.real_space + self.mirror
     }
 }
 
@@ -230,8 +284,88 @@ enum DenseFactors {
     MobilityFt { m_uu: Mat<f64> },
     /// No near field, FTS: `M_SS s = −E∞ − M_SF f` (Cholesky of `M_SS`), `v = M_UF f + M_US s`.
     MobilityFts { m: Mat<f64>, llt: faer::linalg::solvers::Llt<f64> },
-    /// Resistance `R = M∞⁻¹ + R_nf`: `R_UU v = f + R_UE E∞` (LU of `R_UU`), `s = R_SU v − R_SE E∞`.
-    Resistance { r: Mat<f64>, lu: faer::linalg::solvers::PartialPivLu<f64>, fts: bool },
+    /// Resistance `R = M∞⁻¹ + R_nf`, solved without the explicit inverse (see [`MixedSystem`]).
+    Resistance(MixedSystem),
+}
+
+/// The resistance problem `(f, s) = (M∞⁻¹ + R_nf)(v, −E∞)` (known rigid loads `f` and strain,
+/// unknown velocities `v` and stresslets `s`) multiplied through by `M∞`:
+/// `M∞ (f, s) = (I + M∞ R_nf)(v, −E∞)`, i.e. with `P = M∞ R_nf`, `e′ = −E∞`,
+///
+/// ```text
+/// [M∞_{·S} | −(I + P)_{·U}] (s, v) = e′ + M∞ (R_nf,{·S} e′ − f),
+/// ```
+///
+/// one LU of a `6N × 6N` matrix (`2/3 (6N)³` flops) instead of the explicit inverse of `M∞`
+/// (`2 (6N)³`) and an LU of `R_UU`. `R_nf` is block-sparse (one 6×6 block a pair within the
+/// cut-off), so `P` costs `O(N² · neighbours)`. Mathematically the same as the inverse route
+/// (Durlofsky, Brady & Bossis 1987); agrees with it to round-off times the condition number.
+/// Indices are within the `D` unknowns (`6N` at FTS, `3N` at FT, where `S` is empty).
+struct MixedSystem {
+    /// `M∞` restricted to the `D` unknowns' rows and columns.
+    m: Mat<f64>,
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+    /// Velocity unknowns (rigid indices) and stresslet unknowns (strain indices) within `D`.
+    u: Vec<usize>,
+    s: Vec<usize>,
+    /// The non-zeros of the `S` columns of `R_nf`: `(row, value)` for each column of `s`.
+    nf_s: Vec<Vec<(usize, f64)>>,
+}
+
+impl MixedSystem {
+    fn new(m: Mat<f64>, nf: Option<&Mat<f64>>, u: Vec<usize>, s: Vec<usize>) -> Result<Self, SolveError> {
+        use rayon::prelude::*;
+        let d = m.nrows();
+        let nonzeros = |j: usize| -> Vec<(usize, f64)> {
+            nf.map(|nf| (0..d).filter_map(|i| (nf[(i, j)] != 0.0).then(|| (i, nf[(i, j)]))).collect())
+                .unwrap_or_default()
+        };
+        let nf_s: Vec<Vec<(usize, f64)>> = s.par_iter().map(|&j| nonzeros(j)).collect();
+        let mut is_u = vec![false; d];
+        for &j in &u {
+            is_u[j] = true;
+        }
+        let mut a = m.clone();
+        a.par_col_chunks_mut(1).enumerate().for_each(|(j, mut col)| {
+            if !is_u[j] {
+                return;
+            }
+            let mut acc = vec![0.0; d];
+            acc[j] = 1.0;
+            for (i, v) in nonzeros(j) {
+                for (x, y) in acc.iter_mut().zip(m.col_as_slice(i)) {
+                    *x += v * y;
+                }
+            }
+            for (r, x) in acc.into_iter().enumerate() {
+                col[(r, 0)] = -x;
+            }
+        });
+        let lu = a.partial_piv_lu();
+        drop(a);
+        Ok(Self { m, lu, u, s, nf_s })
+    }
+
+    /// Velocities (in the order of `u`) and stresslets (order of `s`) for rigid loads `f` (order
+    /// of `u`) and `e′ = −E∞` (order of `s`).
+    fn solve(&self, f: &[f64], e_prime: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        let d = self.m.nrows();
+        let mut z = Mat::<f64>::zeros(d, 1);
+        for (k, &j) in self.u.iter().enumerate() {
+            z[(j, 0)] = -f[k];
+        }
+        for (k, col) in self.nf_s.iter().enumerate() {
+            for &(i, v) in col {
+                z[(i, 0)] += v * e_prime[k];
+            }
+        }
+        let mut rhs = &self.m * &z;
+        for (k, &j) in self.s.iter().enumerate() {
+            rhs[(j, 0)] += e_prime[k];
+        }
+        let x = self.lu.solve(&rhs);
+        (self.u.iter().map(|&j| x[(j, 0)]).collect(), self.s.iter().map(|&j| x[(j, 0)]).collect())
+    }
 }
 
 /// A configuration prepared by [`DenseSolver`]: `M∞` built and factorised once.
@@ -267,14 +401,12 @@ impl PreparedProblem for DenseProblem<'_> {
                 let v = sub(m, &rigid, &rigid) * &f + sub(m, &rigid, &strain) * &sv;
                 (v, Some(sv))
             }
-            DenseFactors::Resistance { r, lu, fts } => {
-                let mut rhs = f.clone();
-                let (ri, si) = if *fts { (rigid, strain) } else { ((0..r.nrows()).collect(), Vec::new()) };
-                if *fts {
-                    rhs += sub(r, &ri, &si) * &einf;
-                }
-                let v = lu.solve(&rhs);
-                let sv = if *fts { Some(sub(r, &si, &ri) * &v - sub(r, &si, &si) * &einf) } else { None };
+            DenseFactors::Resistance(sys) => {
+                let fv: Vec<f64> = (0..f.nrows()).map(|i| f[(i, 0)]).collect();
+                let ev: Vec<f64> = (0..sys.s.len()).map(|i| -einf[(i, 0)]).collect();
+                let (v, sv) = sys.solve(&fv, &ev);
+                let v = Mat::from_fn(v.len(), 1, |i, _| v[i]);
+                let sv = (!sys.s.is_empty()).then(|| Mat::from_fn(sv.len(), 1, |i, _| sv[i]));
                 (v, sv)
             }
         };
@@ -290,6 +422,16 @@ impl HydrodynamicSolver for DenseSolver {
     }
 
     fn prepare<'s>(&'s self, s: &'s Suspension) -> Result<Box<dyn PreparedProblem + 's>, SolveError> {
+        self.prepare_into(s, &mut DensePhaseTimes::default())
+    }
+}
+
+impl DenseSolver {
+    fn prepare_into<'s>(
+        &'s self,
+        s: &'s Suspension,
+        times: &mut DensePhaseTimes,
+    ) -> Result<Box<dyn PreparedProblem + 's>, SolveError> {
         let n = s.len();
         if n > Self::MAX_PARTICLES {
             return Err(SolveError::TooLarge(format!(
@@ -300,7 +442,8 @@ impl HydrodynamicSolver for DenseSolver {
         if let Domain::Periodic(l) = s.domain() {
             EwaldCost::check_for(&l.scaled(1.0 / s.radius()), n, self.ewald_xi)?;
         }
-        let m = self.far_field_matrix(s);
+        let m = self.far_field_matrix_timed(s, times);
+        let t = Instant::now();
         let rigid = indices(n, 0..RIGID_DOF);
         let strain = indices(n, RIGID_DOF..DOF);
         let fts = s.level() == HydrodynamicLevel::FTS;
@@ -313,23 +456,26 @@ impl HydrodynamicSolver for DenseSolver {
                 let llt = mss
                     .llt(Side::Lower)
                     .map_err(|_| SolveError::NotPositiveDefinite("the far-field stresslet mobility M_SS"))?;
+                times.inversion = t.elapsed().as_secs_f64();
                 DenseFactors::MobilityFts { m, llt }
             }
             _ => {
                 let (mm, rows) =
                     if fts { (m, (0..DOF * n).collect::<Vec<_>>()) } else { (sub(&m, &rigid, &rigid), rigid.clone()) };
+                let nf = match &self.near_field {
+                    Some(nf) if fts => Some(nf(s)?),
+                    Some(nf) => Some(sub(&nf(s)?, &rows, &rows)),
+                    None => None,
+                };
+                times.near_field = t.elapsed().as_secs_f64();
+                let t = Instant::now();
                 // LU, not Cholesky: in a periodic cell the k = 0 convention (farfield::ewald) makes
                 // the net-force mode of M∞ finite and of either sign, so M∞ need not be positive
                 // definite on that one unphysical mode.
-                let mut r = mm.partial_piv_lu().inverse();
-                if let Some(nf) = &self.near_field {
-                    let nf = nf(s)?;
-                    let nf = sub(&nf, &rows, &rows);
-                    r += &nf;
-                }
-                let ri: Vec<usize> = if fts { rigid.clone() } else { (0..rows.len()).collect() };
-                let lu = sub(&r, &ri, &ri).partial_piv_lu();
-                DenseFactors::Resistance { r, lu, fts }
+                let (u, sv) = if fts { (rigid, strain) } else { ((0..rows.len()).collect(), Vec::new()) };
+                let sys = MixedSystem::new(mm, nf.as_ref(), u, sv)?;
+                times.factorisation = t.elapsed().as_secs_f64();
+                DenseFactors::Resistance(sys)
             }
         };
         Ok(Box::new(DenseProblem { suspension: s, factors }))
