@@ -10,13 +10,11 @@ use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::rheology::{flow_response, particle_stress};
 use monolayer_sd::system::Domain;
-use monolayer_sd::twobody::asymptotic::{near_contact, G};
-use monolayer_sd::twobody::recurrence::{series_data, NFUN};
 use monolayer_sd::twobody::relative_motion::pair_functions_from;
 use monolayer_sd::twobody::relative_motion::{
     pair_functions, pair_functions_exact, pair_trajectory_in_shear, TrajectoryOptions,
 };
-use monolayer_sd::twobody::{resistance_scalars, ResistanceScalars};
+use monolayer_sd::twobody::{near_contact_scalars, resistance_scalars};
 
 // ---------------------------------------------------------------- Batchelor–Green functions
 
@@ -50,14 +48,7 @@ fn batchelor_green_near_contact() {
     // B approaches its contact value only like 1/ln(1/ξ) (the transverse functions are
     // logarithmic): evaluate the near-contact forms at ln(1/ξ) = L₁, L₂ ≫ 1 (s = 2 in the
     // prefactor) and extrapolate linearly in 1/L.
-    let b_at = |xi: f64| {
-        let data = series_data();
-        let mut v = [0.0; NFUN];
-        for (k, o) in v.iter_mut().enumerate() {
-            *o = near_contact(&G[k], data.contact_constant[k], xi);
-        }
-        pair_functions_from(&ResistanceScalars::from_array(v), 2.0).b
-    };
+    let b_at = |xi: f64| pair_functions_from(&near_contact_scalars(xi), 2.0).b;
     let (l1, l2) = (200.0f64, 600.0f64);
     let (b1, b2) = (b_at((-l1).exp()), b_at((-l2).exp()));
     let b_contact = (l2 * b2 - l1 * b1) / (l2 - l1);

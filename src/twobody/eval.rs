@@ -3,7 +3,7 @@
 //! near-contact asymptotic forms.
 
 use super::asymptotic::{basis_closed, near_contact, G};
-use super::recurrence::{is_even, plain_series, series_data, tail_model, NFUN};
+use super::recurrence::{is_even, plain_series, series_data, tail_model, SeriesData, NFUN};
 
 /// Centre separation s = r/a at and beyond which the plain power series in
 /// u = 2/s is summed (u ≤ 2/3: 400 terms converge to rounding).
@@ -18,7 +18,11 @@ pub const XI_ASYMPTOTIC: f64 = 1e-7;
 /// ("lubrication") series, valid for every s > 2 (J&O 1984 eqs 3.20–3.23
 /// form): X = Σ_k g_k B_k(ξ) + Σ_m d_m u^m + tail.
 pub fn lubrication_series(s: f64) -> [f64; NFUN] {
-    let data = series_data();
+    lubrication_series_with(series_data(), s)
+}
+
+/// [`lubrication_series`] with given series data.
+pub fn lubrication_series_with(data: &SeriesData, s: f64) -> [f64; NFUN] {
     let xi = s - 2.0;
     let u = 2.0 / s;
     let kappa = (s / 2.0).ln();
@@ -41,7 +45,11 @@ pub fn lubrication_series(s: f64) -> [f64; NFUN] {
 
 /// Evaluate all 22 functions by the plain series Σ c_m u^m (s ≥ 2.5).
 pub fn far_series(s: f64) -> [f64; NFUN] {
-    let data = series_data();
+    far_series_with(series_data(), s)
+}
+
+/// [`far_series`] with given series data.
+pub fn far_series_with(data: &SeriesData, s: f64) -> [f64; NFUN] {
     let u = 2.0 / s;
     let mut out = [0.0; NFUN];
     for (i, o) in out.iter_mut().enumerate() {

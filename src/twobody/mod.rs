@@ -10,16 +10,19 @@
 //! s = r/a (r centre-to-centre distance, a radius; contact at s = 2, gap
 //! ξ = s − 2).
 //!
-//! * [`recurrence`]: the twin-multipole recurrences, summed exactly over the
+//! * `recurrence`: the twin-multipole recurrences, summed exactly over the
 //!   λ-power index at λ = 1, give the power-series coefficients in u = 2/s
-//!   to order [`recurrence::N_TERMS`] = 400.
-//! * [`asymptotic`]: lubrication coefficients (g1, g2, g3) and the singular
+//!   to order `N_TERMS` = 400.
+//! * `asymptotic`: lubrication coefficients (g1, g2, g3) and the singular
 //!   basis functions; the O(1) contact constants are computed from the
 //!   series (Σ of singularity-subtracted coefficients, J&O eq 3.22 form).
-//! * [`eval`]: direct evaluation — plain series for s ≥ 3, the
+//! * `eval`: direct evaluation — plain series for s ≥ 3, the
 //!   singularity-subtracted series for 2 + 1e-7 ≤ s < 3, the pure
 //!   asymptotic form g1/ξ + g2 ln(1/ξ) + C + g3 ξ ln(1/ξ) below.
-//! * [`table`]: cubic-Hermite table in ln ξ on 1e-6 ≤ ξ ≤ 8, built once.
+//! * `table`: cubic-Hermite table in ln ξ on 1e-6 ≤ ξ ≤ 8.
+//! * `data`: the series coefficients and the table, computed once and embedded in the library
+//!   (`twobody_tables.bin`, with its hash and a test that recomputes it), so that a process does
+//!   not pay the 0.3–0.6 s of the recurrences.
 //!
 //! # Resistance relation and sign conventions
 //!
@@ -82,12 +85,26 @@
 //! X^C_12 = −1/s³ + …, Y^C_12 = +1/(2s³) + …, X^G_12 = −15/(4s²) + …,
 //! Y^H_12 = +5/(4s³) + ….
 
-pub mod asymptotic;
-pub mod eval;
-pub mod functions;
-pub mod recurrence;
+// The series, asymptotic forms, direct evaluation and table are crate-private: the library's
+// API is the scalars (`resistance_scalars`, `_exact`, `near_contact_scalars`) and
+// `relative_motion` (Batchelor–Green functions and pair trajectories, used by tests/contact.rs
+// and tests/rough.rs as physics results). Their validation lives in the unit tests (`tests.rs`).
+// The recurrences, and the table's and the data file's construction, run only in the unit tests
+// that recompute and check the embedded data (and regenerate it): dead code in the library.
+pub(crate) mod asymptotic;
+#[cfg_attr(not(test), allow(dead_code))]
+mod data;
+pub(crate) mod eval;
+mod functions;
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) mod recurrence;
 pub mod relative_motion;
-pub mod table;
+#[cfg_attr(not(test), allow(dead_code))]
+pub(crate) mod table;
+#[cfg(test)]
+mod tests;
+
+pub use functions::{NAMES, NFUN};
 
 /// Default minimum gap ξ = s − 2 of the table; for smaller gaps
 /// [`resistance_scalars`] returns the value at this gap.
@@ -156,8 +173,8 @@ pub struct ResistanceScalars {
 }
 
 impl ResistanceScalars {
-    /// Build from the storage-order array ([`recurrence::NAMES`]).
-    pub fn from_array(v: [f64; recurrence::NFUN]) -> Self {
+    /// Build from the storage-order array ([`NAMES`]).
+    pub fn from_array(v: [f64; NFUN]) -> Self {
         ResistanceScalars {
             xa11: v[0],
             xa12: v[1],
@@ -184,8 +201,8 @@ impl ResistanceScalars {
         }
     }
 
-    /// The 22 values in storage order ([`recurrence::NAMES`]).
-    pub fn to_array(&self) -> [f64; recurrence::NFUN] {
+    /// The 22 values in storage order ([`NAMES`]).
+    pub fn to_array(&self) -> [f64; NFUN] {
         [
             self.xa11, self.xa12, self.ya11, self.ya12, self.yb11, self.yb12, self.xc11, self.xc12, self.yc11,
             self.yc12, self.xg11, self.xg12, self.yg11, self.yg12, self.yh11, self.yh12, self.xm11, self.xm12,
@@ -213,4 +230,16 @@ pub fn resistance_scalars(s: f64) -> ResistanceScalars {
 /// asymptotic form with series-computed constants below.
 pub fn resistance_scalars_exact(s: f64) -> ResistanceScalars {
     ResistanceScalars::from_array(eval::exact(s))
+}
+
+/// The pure near-contact forms at gap ξ = s − 2 > 0 (any ξ, also below the resolution of
+/// `2 + ξ` in f64): X = g1/ξ + g2 ln(1/ξ) + C + g3 ξ ln(1/ξ) for each of the 22 functions, with
+/// (g1, g2, g3) from lubrication theory (Jeffrey & Onishi 1984, Jeffrey 1992, Townsend 2018) and
+/// the O(1) contact constants C summed from the series (J&O 1984 eq 3.22 form). Agrees with
+/// [`resistance_scalars_exact`] to 1e-7 below ξ = 1e-7 (tested).
+pub fn near_contact_scalars(xi: f64) -> ResistanceScalars {
+    let data = recurrence::series_data();
+    ResistanceScalars::from_array(std::array::from_fn(|k| {
+        asymptotic::near_contact(&asymptotic::G[k], data.contact_constant[k], xi)
+    }))
 }

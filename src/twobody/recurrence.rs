@@ -40,7 +40,7 @@
 #![allow(clippy::needless_range_loop)]
 
 // The function list lives in `functions` (shared with `asymptotic`); re-exported for callers.
-pub use super::functions::{is_even, NAMES, NFUN};
+pub use super::functions::{is_even, NFUN};
 
 /// Number of terms (highest power of u = 2/s) kept in every series.
 ///
@@ -398,10 +398,15 @@ pub struct SeriesData {
 }
 
 impl SeriesData {
-    /// Build the series data with `n` terms (`n` ≥ 250).
+    /// Build the series data with `n` terms (`n` ≥ 250) from the recurrences.
     pub fn new(n: usize) -> Self {
+        Self::from_coefficients(series_coefficients(n))
+    }
+
+    /// The series data from given power-series coefficients `c[i][m]` ([`series_coefficients`]).
+    pub fn from_coefficients(c: Vec<Vec<f64>>) -> Self {
         use super::asymptotic::{basis_coefficient, basis_contact_offsets, G};
-        let c = series_coefficients(n);
+        let n = c[0].len() - 1;
         let mut d = vec![vec![0.0; n + 1]; NFUN];
         let mut k_tail = vec![0.0; NFUN];
         let mut cc = vec![0.0; NFUN];
@@ -444,8 +449,10 @@ pub fn tail_model(k: f64, n: usize, kappa: f64) -> f64 {
     k / (2.0 * nf * nf) * (-kappa * nf).exp() / (kappa * nf + 2.0)
 }
 
-/// The shared series data with [`N_TERMS`] terms (built on first use).
+/// The shared series data with [`N_TERMS`] terms, from the coefficients embedded in the library
+/// ([`super::data`], equal bit for bit to [`series_coefficients`]`(N_TERMS)`, tested), derived on
+/// first use.
 pub fn series_data() -> &'static SeriesData {
     static DATA: std::sync::OnceLock<SeriesData> = std::sync::OnceLock::new();
-    DATA.get_or_init(|| SeriesData::new(N_TERMS))
+    DATA.get_or_init(|| SeriesData::from_coefficients(super::data::embedded().coefficients.clone()))
 }

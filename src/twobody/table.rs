@@ -1,6 +1,7 @@
 //! Tabulation of the 22 functions on a log-spaced gap grid with cubic
 //! Hermite interpolation in t = ln ξ (values and exact-to-rounding
-//! derivatives dX/dt), built once on first use.
+//! derivatives dX/dt); the shared table is the one embedded in the library
+//! ([`super::data`], equal to [`Table::build`] to 1e-15, tested).
 //!
 //! In the variable t = ln ξ every function is smooth (1/ξ = e^{−t},
 //! ln(1/ξ) = −t), so a uniform t grid gives uniform relative accuracy. The
@@ -8,9 +9,8 @@
 //! [`N_NODES`] nodes between ξ = 1e-6 and ξ = 8 (s = 10) it is below 1e-8
 //! relative (tested against direct evaluation on a dense set).
 
-use super::eval::{far_series, lubrication_series, S_PLAIN};
-use super::recurrence::NFUN;
-use std::sync::OnceLock;
+use super::eval::{far_series_with, lubrication_series_with, S_PLAIN};
+use super::recurrence::{SeriesData, NFUN, N_TERMS};
 
 /// Smallest tabulated gap ξ = s − 2 (see [`super::DEFAULT_MIN_GAP`]).
 pub const XI_MIN: f64 = 1e-6;
@@ -29,19 +29,24 @@ pub struct Table {
 
 /// Smooth direct evaluation used for building the table (no regime switch
 /// near contact: the singularity-subtracted series is valid for all ξ > 0).
-fn smooth_exact(xi: f64) -> [f64; NFUN] {
+fn smooth_exact(data: &SeriesData, xi: f64) -> [f64; NFUN] {
     let s = 2.0 + xi;
     if s < S_PLAIN {
-        lubrication_series(s)
+        lubrication_series_with(data, s)
     } else {
-        far_series(s)
+        far_series_with(data, s)
     }
 }
 
 impl Table {
-    /// Build the table: values at the nodes and dX/dt by a 4th-order central
-    /// difference with step 1e-3 in t (truncation ~1e-14, rounding ~1e-13).
+    /// Build the table from the recurrences (fresh series data, not the embedded one).
     pub fn build() -> Self {
+        Self::build_from(&SeriesData::new(N_TERMS))
+    }
+
+    /// Build the table from `data`: values at the nodes and dX/dt by a 4th-order central
+    /// difference with step 1e-3 in t (truncation ~1e-14, rounding ~1e-13).
+    pub fn build_from(data: &SeriesData) -> Self {
         let t0 = XI_MIN.ln();
         let t1 = XI_MAX.ln();
         let h = (t1 - t0) / (N_NODES - 1) as f64;
@@ -50,16 +55,33 @@ impl Table {
         let mut der = Vec::with_capacity(N_NODES);
         for j in 0..N_NODES {
             let t = t0 + h * j as f64;
-            let f = |k: f64| smooth_exact((t + k * dt).exp());
+            let f = |k: f64| smooth_exact(data, (t + k * dt).exp());
             let (p1, m1, p2, m2) = (f(1.0), f(-1.0), f(2.0), f(-2.0));
             let mut d = [0.0; NFUN];
             for i in 0..NFUN {
                 d[i] = (8.0 * (p1[i] - m1[i]) - (p2[i] - m2[i])) / (12.0 * dt);
             }
-            val.push(smooth_exact(t.exp()));
+            val.push(smooth_exact(data, t.exp()));
             der.push(d);
         }
         Table { t0, h, val, der }
+    }
+
+    /// The table from node values and t-derivatives (as [`Self::nodes`] returns them).
+    pub(crate) fn from_nodes(val: Vec<[f64; NFUN]>, der: Vec<[f64; NFUN]>) -> Self {
+        let t0 = XI_MIN.ln();
+        let h = (XI_MAX.ln() - t0) / (N_NODES - 1) as f64;
+        Table { t0, h, val, der }
+    }
+
+    /// Node values and t-derivatives.
+    pub(crate) fn nodes(&self) -> (&[[f64; NFUN]], &[[f64; NFUN]]) {
+        (&self.val, &self.der)
+    }
+
+    /// The node spacing in t = ln ξ.
+    pub(crate) fn step(&self) -> f64 {
+        self.h
     }
 
     /// Cubic Hermite interpolation at gap ξ (clamped to the table range).
@@ -83,8 +105,7 @@ impl Table {
     }
 }
 
-/// The shared table (built on first use, thread-safe).
+/// The shared table: the one embedded in the library ([`super::data`]), decoded on first use.
 pub fn table() -> &'static Table {
-    static TABLE: OnceLock<Table> = OnceLock::new();
-    TABLE.get_or_init(Table::build)
+    &super::data::embedded().table
 }

@@ -1,5 +1,5 @@
 //! Validation of the equal-sphere two-body resistance functions
-//! (`monolayer_sd::twobody`) against independent truth: exact bispherical /
+//! (`crate::twobody`, unit tests: they use its crate-private parts) against independent truth: exact bispherical /
 //! image solutions, published contact constants, far-field reflection
 //! results, the lubrication coefficients recovered from the series itself,
 //! and the table interpolation against direct evaluation.
@@ -7,11 +7,11 @@
 // The 22 functions are addressed by their storage index throughout.
 #![allow(clippy::needless_range_loop)]
 
-use monolayer_sd::twobody::{
+use super::{
     asymptotic::G,
     eval,
-    recurrence::{is_even, series_data, SeriesData, NAMES, NFUN, N_TERMS},
-    resistance_scalars, resistance_scalars_exact, table, DEFAULT_MIN_GAP,
+    recurrence::{is_even, series_data, SeriesData, NFUN, N_TERMS},
+    resistance_scalars, resistance_scalars_exact, table, DEFAULT_MIN_GAP, NAMES,
 };
 
 /// Stimson & Jeffery (1926) exact bispherical solution for two equal spheres
@@ -260,4 +260,15 @@ fn held_below_min_gap_and_symmetric_use() {
     // exact vs table at the minimum gap (asymptotically dominant 1/ξ terms)
     let e = resistance_scalars_exact(2.0 + DEFAULT_MIN_GAP);
     assert!((a.xa11 - e.xa11).abs() < 1e-6 * e.xa11);
+}
+
+#[test]
+fn near_contact_scalars_join_the_series() {
+    // the public near-contact forms against the singularity-subtracted series at the join
+    let xi = eval::XI_ASYMPTOTIC;
+    let a = super::near_contact_scalars(xi).to_array();
+    let b = eval::lubrication_series(2.0 + xi);
+    for i in 0..NFUN {
+        assert!((a[i] - b[i]).abs() <= 1e-7 * b[i].abs().max(1e-3), "{}: {} vs {}", NAMES[i], a[i], b[i]);
+    }
 }
