@@ -229,13 +229,16 @@ impl<'a> Run<'a> {
     }
 
     /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz`, the
-    /// PNG plots, and `summary.json` last (its presence marks a finished run), with
-    /// checkpoints in `checkpoint.json` stamped with `scene_digest`.
+    /// PNG plots, the microstructure (`microstructure.json`, `pair_distribution.csv`/`.png`,
+    /// contacts at the simulation's roughness height), and `summary.json` last (its presence
+    /// marks a finished run), with checkpoints in `checkpoint.json` stamped with `scene_digest`.
     pub fn add_standard_outputs(&mut self, dir: &Path, scene_digest: &str) {
+        use crate::output::microstructure::Microstructure;
         use crate::output::{plots::RunPlots, summary::Summary, timeseries::TimeSeries, trajectory::Trajectory};
         self.add_output(Box::new(TimeSeries::new(&dir.join("timeseries.csv"))));
         self.add_output(Box::new(Trajectory::new(&dir.join("trajectory.xyz"))));
         self.add_output(Box::new(RunPlots::new(dir)));
+        self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness())));
         self.add_output(Box::new(Summary::new(&dir.join("summary.json"))));
         self.checkpoint_to(&dir.join("checkpoint.json"), scene_digest);
     }
@@ -267,7 +270,7 @@ impl<'a> Run<'a> {
         lattice: Option<&Lattice>,
         state: &State,
         min_gap: f64,
-    ) -> Sample {
+    ) -> anyhow::Result<Sample> {
         let a = self.radius;
         let g = self.sim.rate();
         let n = state.positions.len();
@@ -290,7 +293,15 @@ impl<'a> Run<'a> {
             }
             None => (None, None, None),
         };
-        Sample {
+        // global ψ₆, lengths in radii (not computed in free space)
+        let psi6 = match lattice {
+            Some(l) => {
+                let pos: Vec<[f64; 2]> = state.positions.iter().map(|p| [p[0] / a, p[1] / a]).collect();
+                crate::structure::bond_order(&l.scaled(1.0 / a), &pos)?.global
+            }
+            None => 0.0,
+        };
+        Ok(Sample {
             step: state.steps,
             time: state.time,
             strain: state.time * g,
@@ -300,7 +311,8 @@ impl<'a> Run<'a> {
             overlaps: state.overlaps,
             contact,
             contacts_per_particle: if rough { contacts_per_particle(&contacts.lambda, n, 0.0) } else { 0.0 },
-        }
+            psi6,
+        })
     }
 
     fn record(&mut self, sample: Sample, positions: &[[f64; 2]], lattice: Option<&Lattice>) -> anyhow::Result<()> {
@@ -487,7 +499,7 @@ impl<'a> Run<'a> {
                 let ev = self.sim.evaluation_now()?;
                 let lat = self.sim.lattice_now();
                 let gap = self.sim.smallest_gap_now();
-                let sample = self.sample(&ev.solution, &ev.contacts, lat.as_ref(), &state_now, gap);
+                let sample = self.sample(&ev.solution, &ev.contacts, lat.as_ref(), &state_now, gap)?;
                 self.record(sample, &state_now.positions, lat.as_ref())?;
                 break;
             }
@@ -496,7 +508,8 @@ impl<'a> Run<'a> {
             while self.sim.state.time < t_next * (1.0 - 1e-12) - 1e-300 {
                 let rep = self.sim.step(t_next - self.sim.state.time)?;
                 if first {
-                    let sample = self.sample(&rep.start, &rep.contacts, rep.lattice.as_ref(), &state_now, rep.min_gap);
+                    let sample =
+                        self.sample(&rep.start, &rep.contacts, rep.lattice.as_ref(), &state_now, rep.min_gap)?;
                     self.record(sample, &state_now.positions, rep.lattice.as_ref())?;
                     first = false;
                 }

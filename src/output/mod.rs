@@ -10,8 +10,12 @@
 //! * [`trajectory::Trajectory`] — `trajectory.xyz`, extended XYZ frames (OVITO);
 //! * [`summary::Summary`] — `summary.json`, averages over the steady window;
 //! * [`plots::RunPlots`] — `viscosity.png`, `normal_stress.png`, `snapshot.png`;
+//! * [`microstructure::Microstructure`] — `microstructure.json`, `pair_distribution.csv`,
+//!   `pair_distribution.png` over the steady window (per-sample counts in the sidecar
+//!   `microstructure.samples`);
 //! * [`solve::SolveOutput`] — the JSON of one `solve`.
 
+pub mod microstructure;
 pub mod plots;
 pub mod solve;
 pub mod summary;
@@ -50,6 +54,12 @@ pub struct Sample {
     /// Mean number of load-bearing contacts per particle `2N_c/N` (0 for smooth spheres).
     #[serde(default)]
     pub contacts_per_particle: f64,
+    /// Global six-fold bond-orientational order `|⟨ψ₆⟩| = |(1/N) Σⱼ ψ₆ⱼ|` of the configuration
+    /// ([`crate::structure::bond_order`], neighbours within `1.3 d_hex`): 1 for a hexagonal
+    /// crystal, `O(N^{-1/2})` without orientational order; 0 in free space (not computed: no
+    /// area fraction for the neighbour cutoff).
+    #[serde(default)]
+    pub psi6: f64,
 }
 
 /// The contact part of a sample: `Σᶜ = −(1/A) Σ_pairs sym(r ⊗ F)` and its flow response (the

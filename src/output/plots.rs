@@ -10,23 +10,23 @@ use std::sync::Once;
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn ensure_font() {
+pub(crate) fn ensure_font() {
     REGISTER.call_once(|| {
         // the font is compiled in, so registration cannot meet a missing file
         let _ = register_font("sans-serif", FontStyle::Normal, FONT);
     });
 }
 
-fn tmp_png(path: &Path) -> std::path::PathBuf {
+pub(crate) fn tmp_png(path: &Path) -> std::path::PathBuf {
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp.png"))
 }
 
-type PlotResult = Result<(), Box<dyn std::error::Error>>;
+pub(crate) type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
 /// Renames the drawn temporary `tmp` over `path`, or removes it when drawing or renaming failed;
 /// errors name the plot's path.
-fn finish_png(tmp: &Path, path: &Path, drawn: PlotResult) -> PlotResult {
+pub(crate) fn finish_png(tmp: &Path, path: &Path, drawn: PlotResult) -> PlotResult {
     let r = match drawn {
         // a link is written through; a directory or a device is refused, never replaced
         Ok(()) => super::output_target(path)

@@ -2,9 +2,21 @@
 //! block-averaged standard errors, the transient fit, the step counters, the wall time.
 
 use super::{write_atomically, Frame, Output, RunRecord, Sample};
-use crate::rheology::{block_average, fit_transient, steady_window};
+use crate::rheology::{block_average, fit_transient, steady_window, SteadyWindow};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// The window a run's averages are taken over, shared by `summary.json` and
+/// `microstructure.json` ([`super::microstructure`]) so both describe the same samples: the
+/// steady window detected by MSER-5 on the viscosity ratio ([`steady_window`]) where every
+/// sample has one, else the second half (pure rotation, free space). Returns the detection (if
+/// made) and the first sample of the window.
+pub fn averaging_window(rows: &[Sample]) -> (Option<SteadyWindow>, usize) {
+    let ratio: Vec<f64> = rows.iter().filter_map(|r| r.response.map(|x| x.viscosity_ratio)).collect();
+    let window = (ratio.len() == rows.len() && !rows.is_empty()).then(|| steady_window(&ratio));
+    let start = window.as_ref().map(|w| w.start).unwrap_or(rows.len() / 2);
+    (window, start)
+}
 
 /// Writes `summary.json` at the end of a run (atomically, last of all outputs: its presence
 /// marks a finished run).
@@ -33,11 +45,7 @@ impl Summary {
     /// The summary of a run, as pretty JSON.
     pub fn render(run: &RunRecord) -> anyhow::Result<String> {
         let rows = run.samples;
-        // the window: detected by MSER-5 on the viscosity ratio where there is one, else the
-        // second half (pure rotation, free space)
-        let ratio: Vec<f64> = rows.iter().filter_map(|r| r.response.map(|x| x.viscosity_ratio)).collect();
-        let window = (ratio.len() == rows.len() && !rows.is_empty()).then(|| steady_window(&ratio));
-        let start = window.as_ref().map(|w| w.start).unwrap_or(rows.len() / 2);
+        let (window, start) = averaging_window(rows);
         let tail = &rows[start..];
         let avg = |get: &dyn Fn(&Sample) -> Option<f64>| {
             let v: Vec<f64> = tail.iter().filter_map(get).filter(|v| v.is_finite()).collect();

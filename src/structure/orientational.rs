@@ -1,9 +1,5 @@
-//! Structure analysis of a monolayer: six-fold bond-orientational order (Nelson & Halperin
-//! 1979, PRB 19, 2457; Steinhardt, Nelson & Ronchetti 1983, PRB 28, 784), the measure that tells
-//! an amorphous packing from a crystal (ψ₆ = 1 for a hexagonal lattice, 0 for a square one).
-//!
-//! Disks of radius 1 (lengths in radii) in a periodic cell; neighbours are all centres (every
-//! periodic image) within a cutoff, found with the shared cell list of [`crate::geometry`].
+//! Six-fold bond-orientational order ψ₆ (Nelson & Halperin 1979, PRB 19, 2457; Steinhardt,
+//! Nelson & Ronchetti 1983, PRB 28, 784): local and global, with distance-based neighbours.
 
 use crate::error::InputError;
 use crate::geometry::pairs::{check_positions, check_radius};
