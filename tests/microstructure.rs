@@ -131,6 +131,12 @@ fn pair_counts_match_the_infinite_lattice_in_any_basis_and_under_shear() {
     let counts = FrameCounts::of(&bins, &sheared, &spos).unwrap();
     assert_eq!(counts.counts, lattice_histogram(&bins, d, &f, n));
     assert!(counts.counts != base.counts);
+    // cells smaller than r_max: every image counts, a sphere's own images included
+    for (nx, ny) in [(2, 2), (1, 2), (3, 4)] {
+        let (lat, pos) = hexagonal(nx, ny, 0.6).unwrap();
+        let small = FrameCounts::of(&bins, &lat, &pos).unwrap();
+        assert_eq!(small.counts, lattice_histogram(&bins, d, &|p| p, pos.len() as u32), "{nx} × {ny} cell");
+    }
 }
 
 #[test]
@@ -144,6 +150,9 @@ fn contact_numbers_count_pairs_within_the_gap() {
     let (lat, pos) = hexagonal(6, 6, c).unwrap();
     assert!(contact_numbers(Some(&lat), &pos, 0.021).unwrap().iter().all(|&k| k == 6));
     assert!(contact_numbers(Some(&lat), &pos, 0.019).unwrap().iter().all(|&k| k == 0));
+    // a cell one sphere wide: the neighbours at 0° and 180° are the sphere's own images
+    let (lat, pos) = hexagonal(1, 2, monolayer_sd::seeding::HEXAGONAL_CLOSE_PACKING).unwrap();
+    assert_eq!(contact_numbers(Some(&lat), &pos, 1e-2).unwrap(), vec![6, 6]);
     // free space: a touching pair and a loner
     let k = contact_numbers(None, &[[0.0, 0.0], [2.005, 0.0], [10.0, 0.0]], 1e-2).unwrap();
     assert_eq!(k, vec![1, 1, 0]);

@@ -149,12 +149,12 @@ impl Microstructure {
         (at == payload.len()).then_some(Record { frame, contacts })
     }
 
-    /// Reads the sidecar back (every record, in order).
-    fn read_records(&self) -> anyhow::Result<Vec<Record>> {
-        let path = self.file.path();
-        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    /// Checks the sidecar's header: the bins and contact gap of this output.
+    fn check_header(&self, file: &mut impl std::io::Read) -> anyhow::Result<()> {
         let head = self.header();
-        if !bytes.starts_with(&head) {
+        let mut have = vec![0u8; head.len()];
+        let path = self.file.path();
+        if file.read_exact(&mut have).is_err() || have != head {
             bail!(
                 "{}: its header is not that of this run's microstructure (bins {}×{} over [{}, {}), contact gap {:e}); refusing to continue",
                 path.display(),
@@ -165,42 +165,52 @@ impl Microstructure {
                 self.contact_gap()
             );
         }
-        let mut at = head.len();
-        let mut out = Vec::new();
-        while at < bytes.len() {
-            let bad = || anyhow::anyhow!("{}: record {} at byte {at} is corrupt", path.display(), out.len());
-            let len = u32::from_le_bytes(bytes.get(at..at + 4).ok_or_else(bad)?.try_into()?) as usize;
-            let payload = bytes.get(at + 4..at + 4 + len).ok_or_else(bad)?;
-            out.push(self.decode(payload).ok_or_else(bad)?);
-            at += 4 + len;
+        Ok(())
+    }
+
+    /// Streams the sidecar's records to `f`, decoding only those from index `from` on
+    /// (memory of one record, not of the run); returns the number of records.
+    fn for_each_record(&self, from: usize, mut f: impl FnMut(Record) -> anyhow::Result<()>) -> anyhow::Result<usize> {
+        use std::io::Read;
+        let path = self.file.path();
+        let file = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut r = std::io::BufReader::new(file);
+        self.check_header(&mut r)?;
+        let (mut index, mut payload) = (0usize, Vec::new());
+        loop {
+            let mut len = [0u8; 4];
+            // a clean end lies between records; anything else is a torn or corrupt record
+            match r.read(&mut len[..1]).with_context(|| format!("reading {}", path.display()))? {
+                0 => return Ok(index),
+                _ => r
+                    .read_exact(&mut len[1..])
+                    .with_context(|| format!("{}: record {index} is torn", path.display()))?,
+            }
+            payload.resize(u32::from_le_bytes(len) as usize, 0);
+            r.read_exact(&mut payload).with_context(|| format!("{}: record {index} is torn", path.display()))?;
+            if index >= from {
+                let rec = self
+                    .decode(&payload)
+                    .ok_or_else(|| anyhow::anyhow!("{}: record {index} is corrupt", path.display()))?;
+                f(rec)?;
+            }
+            index += 1;
         }
-        Ok(out)
     }
 
     /// Renders the finished files from the sidecar and the samples: the JSON text, the CSV text
     /// (`None` in free space) and the summed distribution.
     fn render(&self, run: &RunRecord) -> anyhow::Result<(String, Option<(String, PairDistribution)>)> {
         let rows = run.samples;
-        let records = self.read_records()?;
-        if records.len() != rows.len() {
-            bail!(
-                "{} holds {} samples but the run has {}; refusing to write a microstructure that would not match the time series",
-                self.file.path().display(),
-                records.len(),
-                rows.len()
-            );
-        }
         let (_, start) = averaging_window(rows);
-        let tail = &records[start..];
-        let periodic = run.last.lattice.is_some() && tail.iter().all(|r| r.frame.is_some());
         let mut g = PairDistribution::new(self.bins);
+        let mut periodic = run.last.lattice.is_some();
         let mut contacts: Vec<u64> = Vec::new();
         let mut particles = 0u64;
-        for r in tail {
-            if periodic {
-                if let Some(f) = &r.frame {
-                    g.add(f)?;
-                }
+        let records = self.for_each_record(start, |r| {
+            match &r.frame {
+                Some(f) => g.add(f)?,
+                None => periodic = false,
             }
             if contacts.len() < r.contacts.len() {
                 contacts.resize(r.contacts.len(), 0);
@@ -209,6 +219,14 @@ impl Microstructure {
                 *c += k;
             }
             particles += r.contacts.iter().sum::<u64>();
+            Ok(())
+        })?;
+        if records != rows.len() {
+            bail!(
+                "{} holds {records} samples but the run has {}; refusing to write a microstructure that would not match the time series",
+                self.file.path().display(),
+                rows.len()
+            );
         }
         let p: Vec<f64> = contacts.iter().map(|&c| c as f64 / particles as f64).collect();
         let mean_contacts: f64 = p.iter().enumerate().map(|(k, p)| k as f64 * p).sum();
@@ -295,15 +313,9 @@ impl Output for Microstructure {
     }
     fn resume(&mut self, mark: u64) -> anyhow::Result<()> {
         self.file.reopen_at(mark)?;
-        let path = self.file.path().to_path_buf();
-        let have = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        if !have.starts_with(&self.header()) {
-            bail!(
-                "{}: its header is not that of this run's microstructure (other bins or contact gap); refusing to resume",
-                path.display()
-            );
-        }
-        Ok(())
+        let path = self.file.path();
+        let mut f = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        self.check_header(&mut f)
     }
     fn write(&mut self, _sample: &Sample, frame: &Frame) -> anyhow::Result<()> {
         // lengths in radii

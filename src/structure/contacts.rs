@@ -22,7 +22,7 @@ pub const CONTACT_GAP_TOLERANCE: f64 = 1e-3;
 pub const NEAR_CONTACT_GAP: f64 = 1e-2;
 
 /// The number of contacts of every particle: pairs (every periodic image of the other centre
-/// counted separately) with surface gap `r − 2 ≤ max_gap` (radii), positions in radii in the
+/// counted separately, a sphere's own images too) with surface gap `r − 2 ≤ max_gap` (radii), positions in radii in the
 /// cell `lattice` (`None`: free space). Fails, naming it, for no or non-finite positions or a
 /// `max_gap` that is not finite and positive.
 pub fn contact_numbers(
@@ -38,7 +38,15 @@ pub fn contact_numbers(
         Some(l) => pairs_within(l, positions, reach)?.into_iter().map(|(i, j, _)| (i, j)).collect(),
         None => free_space_pairs(positions, reach).into_iter().map(|(i, j, _)| (i, j)).collect(),
     };
-    let mut k = vec![0u32; positions.len()];
+    // a sphere touching its own images (a cell less than a diameter and the gap across): each
+    // lattice vector n ≠ 0 with |n| ≤ 2 + max_gap is one contact of every sphere
+    let own = match lattice {
+        Some(l) if l.shortest_vector() < reach => {
+            l.images_within([0.0, 0.0], reach).iter().filter(|n| n[0] != 0.0 || n[1] != 0.0).count() as u32
+        }
+        _ => 0,
+    };
+    let mut k = vec![own; positions.len()];
     for (i, j) in pairs {
         k[i] += 1;
         k[j] += 1;
