@@ -265,3 +265,35 @@ fn a_run_writes_its_microstructure_and_a_resume_reproduces_it_byte_for_byte() {
         assert!(std::fs::read(out.join(name)).unwrap() == *bytes, "{name} differs after the resume");
     }
 }
+
+/// The analysis cost of one output at N = 10⁴ (c = 0.45): pair counts within 8a, contact
+/// numbers, ψ₆. Timing only, not a test of speed:
+/// `cargo test --release --test microstructure -- --ignored --nocapture cost`
+#[test]
+#[ignore]
+fn cost_of_one_output_at_ten_thousand_spheres() {
+    let (lat, pos) = seed(&SeedOptions::new(10_000, 0.45, 1)).unwrap();
+    let bins = monolayer_sd::structure::pair_distribution::STANDARD_BINS;
+    let reps = 10;
+    let t = std::time::Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(FrameCounts::of(&bins, &lat, &pos).unwrap());
+    }
+    let pairs = t.elapsed().as_secs_f64() / reps as f64;
+    let t = std::time::Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(contact_numbers(Some(&lat), &pos, 1e-2).unwrap());
+    }
+    let contacts = t.elapsed().as_secs_f64() / reps as f64;
+    let t = std::time::Instant::now();
+    for _ in 0..reps {
+        std::hint::black_box(monolayer_sd::structure::bond_order(&lat, &pos).unwrap());
+    }
+    let psi = t.elapsed().as_secs_f64() / reps as f64;
+    println!(
+        "N = 10^4: pair counts {:.1} ms, contact numbers {:.1} ms, psi6 {:.1} ms",
+        1e3 * pairs,
+        1e3 * contacts,
+        1e3 * psi
+    );
+}
