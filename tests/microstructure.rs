@@ -264,6 +264,24 @@ fn a_run_writes_its_microstructure_and_a_resume_reproduces_it_byte_for_byte() {
     for (name, bytes) in files.iter().zip(&first) {
         assert!(std::fs::read(out.join(name)).unwrap() == *bytes, "{name} differs after the resume");
     }
+    // the checkpoint vouches for the sidecar: a changed count before its mark is refused
+    let side = out.join("microstructure.samples");
+    let mut b = std::fs::read(&side).unwrap();
+    b[60] ^= 1;
+    std::fs::write(&side, b).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_monolayer-sd"))
+        .arg("run")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .arg("--resume")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("microstructure.samples") && err.contains("changed after the checkpoint"),
+        "{err}"
+    );
 }
 
 /// The analysis cost of one output at N = 10⁴ (c = 0.45): pair counts within 8a, contact
