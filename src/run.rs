@@ -314,6 +314,8 @@ impl<'a> Run<'a> {
 
     fn write_checkpoint(&mut self) -> anyhow::Result<()> {
         let Some((path, digest)) = self.checkpoint.clone() else { return Ok(()) };
+        // a resumed run starts from the state alone: so does this one from here
+        self.sim.reset_plan();
         let marks = self.outputs.iter_mut().map(|o| o.mark()).collect::<anyhow::Result<Vec<u64>>>()?;
         self.hashed.resize(self.outputs.len(), (0, Fnv64::default()));
         let mut files = Vec::with_capacity(marks.len());

@@ -7,7 +7,7 @@ mod common;
 
 use common::Rng;
 use monolayer_sd::farfield::ewald::{q2d_block, EwaldParameters};
-use monolayer_sd::farfield::fast::{FastFarField, FastParameters};
+use monolayer_sd::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
 use monolayer_sd::farfield::kernel::pair_block;
 use monolayer_sd::farfield::FarFieldMobility;
 use monolayer_sd::lattice::Lattice;
@@ -257,6 +257,52 @@ fn position_updates_match_a_fresh_operator() {
     assert_eq!(ff.neighbour_list_builds(), 2);
 }
 
+/// The neighbour list follows a cell sheared with the particles (Lees–Edwards: every image moves
+/// with the flow) and particles wrapped back into the cell, without a rebuild, and the operator
+/// equals a fresh one; a shear beyond what the skin covers rebuilds it.
+#[test]
+fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles() {
+    let n = 200;
+    let l0 = cell_with_area("square", n as f64 * std::f64::consts::PI / 0.4);
+    let (b1, b2) = l0.basis();
+    // built from positions half a cell off the fundamental one: wrapping moves most of them
+    let pos0: Vec<[f64; 2]> =
+        positions_in(&l0, n, 41).iter().map(|q| [q[0] + 0.5 * (b1[0] + b2[0]), q[1] + 0.5 * (b1[1] + b2[1])]).collect();
+    let p = FastParameters::from_tolerance(1e-6);
+    let mut ff = FastFarField::new(&pos0, &l0, p.clone());
+    let x = random_vector(6 * n, 5);
+    let mut rng = Rng(3);
+    let mut wrapped = 0;
+    for gamma in [0.01, 0.02, 0.04, 0.5] {
+        // simple shear x += γy of the cell and the particles, a small jitter, then every particle
+        // wrapped into the sheared cell
+        let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
+        let pos: Vec<[f64; 2]> = pos0
+            .iter()
+            .map(|q| {
+                let y = [q[0] + gamma * q[1] + 0.02 * (rng.next_f64() - 0.5), q[1] + 0.02 * (rng.next_f64() - 0.5)];
+                let s = l.fractional(y);
+                let w = l.cartesian([s[0] - s[0].floor(), s[1] - s[1].floor()]);
+                if (w[0] - y[0]).abs() + (w[1] - y[1]).abs() > 1e-9 {
+                    wrapped += 1;
+                }
+                w
+            })
+            .collect();
+        ff.update_positions(&pos, &l);
+        let fresh = FastFarField::new(&pos, &l, p.clone());
+        assert_eq!(ff.neighbour_count(), fresh.neighbour_count(), "γ = {gamma}: the same pair images");
+        let (mut y1, mut y2) = (vec![0.0; 6 * n], vec![0.0; 6 * n]);
+        ff.apply(&x, &mut y1);
+        fresh.apply(&x, &mut y2);
+        let e = rel_err(&y1, &y2);
+        assert!(e < 1e-13, "γ = {gamma}: {e:e}");
+        let expected = if gamma < 0.1 { 1 } else { 2 };
+        assert_eq!(ff.neighbour_list_builds(), expected, "γ = {gamma}");
+    }
+    assert!(wrapped > n, "the test wraps particles ({wrapped})");
+}
+
 #[test]
 #[ignore]
 fn tolerance_sweep_against_dense() {
@@ -286,13 +332,14 @@ fn tolerance_sweep_against_dense() {
 }
 
 fn time_apply(ff: &FastFarField, x: &[f64], reps: usize) -> f64 {
-    // best of `reps` (the machine is shared)
+    // best of `reps` (the machine is shared), in reused buffers
     let mut y = vec![0.0; x.len()];
-    ff.apply(x, &mut y);
+    let mut scratch = FarFieldScratch::default();
+    ff.apply_with(x, &mut y, &mut scratch);
     (0..reps)
         .map(|_| {
             let t0 = Instant::now();
-            ff.apply(x, &mut y);
+            ff.apply_with(x, &mut y, &mut scratch);
             t0.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min)
@@ -322,8 +369,7 @@ fn large_systems_timing_and_error() {
             let ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
             let t = time_apply(&ff, &x, 5);
             let mut y = vec![0.0; 6 * n];
-            ff.apply(&x, &mut y);
-            let tm = ff.last_timing();
+            let tm = ff.apply_with(&x, &mut y, &mut FarFieldScratch::default());
             let e = rel_err(&y, &reference);
             let rp = ff.resolved();
             println!(
@@ -367,9 +413,9 @@ fn xi_and_oversampling_balance() {
                 let mut y = vec![0.0; 6 * n];
                 let mut best = f64::INFINITY;
                 let mut split = (0.0, 0.0);
+                let mut scratch = FarFieldScratch::default();
                 for _ in 0..4 {
-                    ff.apply(&x, &mut y);
-                    let t = ff.last_timing();
+                    let t = ff.apply_with(&x, &mut y, &mut scratch);
                     if t.total < best {
                         best = t.total;
                         split = (t.real, t.mesh.fft);
@@ -466,15 +512,14 @@ fn perf_report() {
     ff.update_positions(&pos, &l);
     let upd = t0.elapsed().as_secs_f64();
     let mut y = vec![0.0; 6 * n];
-    ff.apply(&x, &mut y);
+    let mut scratch = FarFieldScratch::default();
     let mut tot = Vec::new();
     // per-component minima over the repetitions (robust on a shared machine)
-    let mut best = ff.last_timing();
+    let mut best = ff.apply_with(&x, &mut y, &mut scratch);
     for _ in 0..reps {
         let t0 = Instant::now();
-        ff.apply(&x, &mut y);
+        let tm = ff.apply_with(&x, &mut y, &mut scratch);
         let t = t0.elapsed().as_secs_f64();
-        let tm = ff.last_timing();
         best.real = best.real.min(tm.real);
         best.mesh.spread = best.mesh.spread.min(tm.mesh.spread);
         best.mesh.fft = best.mesh.fft.min(tm.mesh.fft);

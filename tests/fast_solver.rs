@@ -110,3 +110,44 @@ fn fast_ft_solve_matches_dense() {
     assert!(eu < 1e-4, "{eu:e}");
     assert!(fast.stresslets.iter().all(|t| t.xx == 0.0 && t.xy == 0.0 && t.yy == 0.0 && t.zz == 0.0));
 }
+
+/// A plan updated along a sheared trajectory (cell and particles moving together, warm starts
+/// from the earlier configurations) stays within the tolerance of dense SD, and after a reset
+/// the same sequence of configurations gives the same bits (what `--resume` relies on).
+#[test]
+fn a_plan_along_a_trajectory_matches_dense_and_repeats_bit_for_bit_after_reset() {
+    use monolayer_sd::solver::{Solution, SolverPlan};
+    let tol = 1e-4;
+    let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
+    let (b1, b2) = lat.basis();
+    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
+    let configs: Vec<(f64, Suspension)> = (0..5)
+        .map(|k| {
+            let gamma = 0.004 * k as f64;
+            let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
+            let pos = pos0.iter().map(|q| [q[0] + gamma * q[1], q[1]]).collect();
+            let s = Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(l), flow, HydrodynamicLevel::FTS)
+                .unwrap();
+            (gamma, s)
+        })
+        .collect();
+    let params = LubricationParameters::default();
+    let solver = FastSolver::new(tol).unwrap().with_lubrication(params);
+    let mut plan = solver.plan();
+    let along = |plan: &mut dyn SolverPlan| -> Vec<Solution> {
+        configs.iter().map(|(t, s)| plan.update(s, *t).unwrap().solve(s.forces(), s.torques(), true).unwrap()).collect()
+    };
+    let first = along(plan.as_mut());
+    let t = plan.timings();
+    assert_eq!((t.updates, t.solves), (5, 5));
+    assert_eq!(t.neighbour_list_builds, 1, "the list follows the shear");
+    plan.reset();
+    let again = along(plan.as_mut());
+    assert_eq!(first, again, "after a reset the plan repeats itself bit for bit");
+    assert_eq!(plan.timings().neighbour_list_builds, 2);
+    let (_, last) = &configs[4];
+    let dense = dense_solver_with(params).solve(last).unwrap();
+    let (eu, es) = relative_errors(&first[4], &dense, last);
+    println!("plan after 4 updates against dense: velocity error {eu:.2e}, stresslet error {es:.2e}");
+    assert!(eu < tol && es < tol, "{eu:e} {es:e}");
+}

@@ -127,3 +127,50 @@ fn dilute_particle_stress_is_the_einstein_monolayer_value() {
         assert!((r.viscosity_ratio - 1.0).abs() < 5.0 * c, "{}", r.viscosity_ratio);
     }
 }
+
+/// A fast run whose solver plan is reused between evaluations (far field updated, neighbour list
+/// within its skin, GMRES warm starts) resumes bit for bit from a checkpoint in the middle of the
+/// run: the plan's history is dropped at every checkpoint, in the uninterrupted run as in the
+/// resumed one.
+#[test]
+fn fast_run_reusing_its_plan_resumes_bit_for_bit() {
+    use monolayer_sd::dynamics::{Cell, Simulation};
+    use monolayer_sd::run::{digest, Run};
+    use monolayer_sd::scene::Scene;
+    let d = dir("plan");
+    let scene = d.join("scene.toml");
+    let text = SCENE
+        .replace("n = 20, area_fraction = 0.3, seed = 4", "n = 60, area_fraction = 0.4, seed = 8")
+        .replace("lambda = 0.5", "lambda = 0.0")
+        .replace("tolerance = 1e-5", "tolerance = 1e-4")
+        .replace("strain = 0.6", "strain = 0.3")
+        .replace("checkpoint_every = 5", "checkpoint_every = 4");
+    std::fs::write(&scene, &text).unwrap();
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let go = |resume: bool| {
+        let sc = Scene::from_path(&scene).unwrap();
+        let solver = sc.hydrodynamics.build();
+        let settings = sc.run.unwrap();
+        let sim = Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(sc.cell.unwrap()), settings.step)
+            .unwrap();
+        let mut run = Run::from_simulation(sim, settings);
+        run.add_standard_outputs(&out, &digest(&text));
+        if resume {
+            run.resume().unwrap();
+        } else {
+            run.start().unwrap();
+        }
+        run.run_to_end().unwrap();
+        let t = run.simulation().plan_timings();
+        let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+        (read("timeseries.csv"), read("trajectory.xyz"), run.simulation().state.evaluations, t)
+    };
+    let (series, traj, evaluations, t) = go(false);
+    assert!(series.lines().count() == 1 + 7, "header + outputs at strain 0, 0.05, …, 0.3");
+    assert!(t.updates > 20 && t.neighbour_list_builds < t.updates / 4, "the plan was reused: {t:?}");
+    let (series2, traj2, evaluations2, _) = go(true);
+    assert_eq!(series2, series, "resumed time series differs from the uninterrupted run");
+    assert_eq!(traj2, traj, "resumed trajectory differs");
+    assert_eq!(evaluations2, evaluations, "the same evaluations");
+}

@@ -8,19 +8,22 @@
 //! velocities `(U − u∞, Ω − Ω∞)` and stresslets.
 
 use anyhow::Context;
+use monolayer_sd::contact::resolve::LcpMethod;
+use monolayer_sd::dynamics::{Cell, Simulation};
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::lubrication::LubricationParameters;
 use monolayer_sd::output::plots;
+use monolayer_sd::scene::Scene;
 use monolayer_sd::seeding::{seed, squeeze_close_pairs, Rng, SeedOptions};
 use monolayer_sd::solver::dense::dense_solver_with;
-use monolayer_sd::solver::fast::{FastReport, FastSolver};
+use monolayer_sd::solver::fast::{FastReport, FastSolver, WarmStart};
 use monolayer_sd::solver::schur::Preconditioning;
-use monolayer_sd::solver::{relative_errors, HydrodynamicSolver, Solution};
+use monolayer_sd::solver::{relative_errors, HydrodynamicSolver, Method, Solution};
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
 use std::fmt::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Options of `monolayer-sd bench`.
@@ -260,5 +263,109 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             .map_err(e)?;
         }
     }
+    Ok(out)
+}
+
+/// One row of `bench --run`: a variant of the fast solver's plan.
+struct RunVariant {
+    name: &'static str,
+    reuse: bool,
+    warm: WarmStart,
+}
+
+/// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
+/// contact model and step control; no outputs) over the first `strain` (default: the scene's
+/// `run.strain`), timed by phase per evaluation. A fast scene is run four times side by side in
+/// this process: the far field built afresh for every evaluation with cold GMRES starts (the
+/// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
+/// its skin) with cold starts, with the previous configuration's far-field forces, and with
+/// their linear extrapolation (the default). Strain per hour is measured over the stretch run
+/// and extrapolated to strain 10 at that rate.
+pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
+    let sc = Scene::from_path(scene)?;
+    let Some(settings) = sc.run else {
+        anyhow::bail!("{}: the scene has no [run] table", scene.display());
+    };
+    let strain = strain.unwrap_or(settings.strain);
+    anyhow::ensure!(strain.is_finite() && strain > 0.0, "--strain must be positive and finite, got {strain}");
+    let cell = match (&sc.cell, sc.suspension.domain()) {
+        (Some(r), _) => Cell::Reproducing(r.clone()),
+        (None, Domain::Unbounded) => Cell::Unbounded,
+        (None, Domain::Periodic(_)) => anyhow::bail!("{}: a run needs domain.kind = \"reproducing\"", scene.display()),
+    };
+    let hydro = sc.hydrodynamics.clone();
+    hydro.check_cost(&sc.suspension).map_err(|e| e.under("hydrodynamics"))?;
+    let mut out = String::new();
+    // the two-body table is built once a process: not in the first variant's times
+    let _ = monolayer_sd::twobody::resistance_scalars(2.5);
+    writeln!(
+        out,
+        "## Run: {} — N = {}, {}, to strain {strain}\n",
+        scene.display(),
+        sc.suspension.len(),
+        hydro.describe()
+    )?;
+    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let one = |solver: &dyn HydrodynamicSolver, name: &str, out: &mut String| -> anyhow::Result<()> {
+        let lcp = match hydro.method {
+            Method::Dense => LcpMethod::Dense,
+            Method::Fast => LcpMethod::Iterative(hydro.fast.tolerance / 3.0),
+        };
+        let mut sim = Simulation::new(solver, sc.suspension.clone(), cell.clone(), settings.step)?
+            .with_contact(sc.contact, lcp)?;
+        let g = sim.rate();
+        let t_end = strain / g;
+        let t0 = Instant::now();
+        while sim.state.time < t_end * (1.0 - 1e-12) {
+            sim.step(t_end - sim.state.time)?;
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let t = sim.plan_timings();
+        let ev = sim.state.evaluations.max(1) as f64;
+        let per = |x: f64| 1e3 * x / ev;
+        let hydro_total = t.far_field_setup + t.near_field_setup + t.factorisation + t.iterations + t.solve_other;
+        let rate = strain / wall * 3600.0;
+        writeln!(
+            out,
+            "| {name} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
+            sim.state.evaluations,
+            sim.state.steps,
+            t.krylov_iterations as f64 / t.solves.max(1) as f64,
+            t.neighbour_list_builds,
+            per(t.far_field_setup),
+            per(t.near_field_setup),
+            per(t.factorisation),
+            per(t.iterations),
+            per(t.solve_other),
+            per(wall - hydro_total),
+            per(wall),
+            rate,
+            10.0 / rate
+        )?;
+        Ok(())
+    };
+    match hydro.method {
+        Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", &mut out)?,
+        Method::Fast => {
+            for v in [
+                RunVariant { name: "afresh each evaluation, cold start", reuse: false, warm: WarmStart::Cold },
+                RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold },
+                RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous },
+                RunVariant { name: "reused, extrapolated λ (default)", reuse: true, warm: WarmStart::Linear },
+            ] {
+                let mut f = FastSolver::from_settings(hydro.fast).with_warm_start(v.warm).with_reuse(v.reuse);
+                if let Some(p) = hydro.lubrication {
+                    f = f.with_lubrication(p);
+                }
+                one(&f, v.name, &mut out)?;
+            }
+        }
+    }
+    writeln!(
+        out,
+        "\nPer evaluation: the solver plan's phases (set-ups, factorisation, GMRES iterations, the rest of the solves), \
+         the rest of the step (suspension checks, pair searches of the integrator, contact); wall time over the \
+         evaluations of the stretch. Strain 10 extrapolated at the measured strain per hour."
+    )?;
     Ok(out)
 }

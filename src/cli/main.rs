@@ -13,7 +13,7 @@ mod lattice_report;
 mod run;
 
 use anyhow::Context;
-use bench::{bench, BenchOptions};
+use bench::{bench, bench_run, BenchOptions};
 use clap::{Parser, Subcommand};
 use lattice_report::try_lattice_report;
 use monolayer_sd::flow::LinearFlow;
@@ -87,6 +87,13 @@ enum Command {
         /// Write scaling.png, error_vs_time.png and error_vs_tolerance.png into this directory.
         #[arg(long)]
         plots: Option<PathBuf>,
+        /// Instead: time this scene's run (time stepping, no outputs) by phase per evaluation,
+        /// the fast solver's plan reused and not (the other tables are skipped).
+        #[arg(long, value_name = "SCENE")]
+        run: Option<PathBuf>,
+        /// With --run: the strain to run to (default: the scene's run.strain).
+        #[arg(long, requires = "run")]
+        strain: Option<f64>,
     },
     /// Print the reproducing periodic cell of a flow: basis, period, map, worst image spacing.
     Lattice {
@@ -139,7 +146,8 @@ fn run() -> anyhow::Result<()> {
             print_stdout(&summary)?;
             note!("wrote {} (timeseries.csv, trajectory.xyz, summary.json, PNG plots, checkpoint.json)", out.display());
         }
-        Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots } => {
+        Command::Bench { run: Some(scene), strain, .. } => print_stdout(&bench_run(&scene, strain)?)?,
+        Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots, run: None, strain: _ } => {
             let o = BenchOptions {
                 sizes,
                 area_fraction,

@@ -63,7 +63,7 @@ use crate::contact::ContactModel;
 use crate::error::{InputError, SolveError};
 use crate::lattice::reproducing::{flow_rate_scale, ReproducingLattice};
 use crate::lattice::Lattice;
-use crate::solver::{HydrodynamicSolver, Solution};
+use crate::solver::{HydrodynamicSolver, PlanTimings, Solution, SolverPlan};
 use crate::system::Domain;
 use crate::system::{close_pairs, Suspension};
 
@@ -288,6 +288,9 @@ pub struct Simulation<'a> {
     lcp: LcpMethod,
     band: f64,
     fsal: Option<Fsal>,
+    /// The solver's plan, updated to every evaluated configuration (reused tables, neighbour
+    /// lists, warm starts); its history is forgotten by [`Simulation::reset_plan`].
+    plan: std::cell::RefCell<Box<dyn SolverPlan + 'a>>,
     /// Current state.
     pub state: State,
 }
@@ -376,6 +379,7 @@ impl<'a> Simulation<'a> {
             lcp: LcpMethod::Dense,
             band: FLOOR_BAND,
             fsal: None,
+            plan: std::cell::RefCell::new(solver.plan()),
             state,
         })
     }
@@ -407,6 +411,20 @@ impl<'a> Simulation<'a> {
         self.lcp = lcp;
         self.fsal = None;
         Ok(self)
+    }
+
+    /// Forgets everything carried between evaluations — the solver plan's history (neighbour
+    /// lists, warm starts) and the kept first stage of the next step — so that what follows is
+    /// exactly what a simulation restarted from [`Self::state`] computes. A run calls it at every
+    /// checkpoint, which keeps `--resume` bit-identical (costs one evaluation).
+    pub fn reset_plan(&mut self) {
+        self.plan.get_mut().reset();
+        self.fsal = None;
+    }
+
+    /// Time spent by the solver plan so far, by phase, and its counts.
+    pub fn plan_timings(&self) -> PlanTimings {
+        self.plan.borrow().timings()
     }
 
     /// The contact model.
@@ -481,11 +499,12 @@ impl<'a> Simulation<'a> {
             *s.flow(),
             s.level(),
         )?;
+        let mut plan = self.plan.borrow_mut();
+        let problem = plan.update(&susp, t)?;
         if matches!(self.contact, ContactModel::None) {
-            let solution = self.solver.solve(&susp)?;
+            let solution = problem.solve(susp.forces(), susp.torques(), true)?;
             return Ok(Evaluation { solution, lattice, contacts: ContactForces::default() });
         }
-        let problem = self.solver.prepare(&susp)?;
         let (solution, contacts) = solve_with_contact(&self.contact, problem.as_ref(), &susp, self.band, self.lcp)?;
         Ok(Evaluation { solution, lattice, contacts })
     }

@@ -38,12 +38,12 @@ use crate::chebyshev::ChebTable;
 use crate::geometry::{CellList, Insertion, Torus};
 use crate::lattice::Lattice;
 use crate::mesh::q2d::Q2dKernel;
-use crate::mesh::spectral::{next_smooth_even, MeshTiming, SpectralMesh};
+pub use crate::mesh::spectral::MeshTiming;
+use crate::mesh::spectral::{next_smooth_even, MeshWorkspace, SpectralMesh};
 use crate::mesh::window::EsWindow;
 use crate::sector::DOF;
 use rayon::prelude::*;
 use std::f64::consts::PI;
-use std::sync::Mutex;
 use std::time::Instant;
 
 /// Accuracy knob and optional overrides for [`FastFarField`]. Lengths in units of `a`.
@@ -68,8 +68,10 @@ pub struct FastParameters {
     pub window_beta: Option<f64>,
     /// Mesh size `[M₁, M₂]` along the reduced basis vectors (even numbers).
     pub mesh: Option<[usize; 2]>,
-    /// Verlet skin: the neighbour list holds pairs within `r_c + skin` and is rebuilt only when
-    /// a particle moved more than `skin/2` or the cell changed. Default `1.0`.
+    /// Verlet skin: the neighbour list holds the pair images within `r_c + skin` and is kept
+    /// while it provably still holds every image within `r_c` (see
+    /// [`FastFarField::update_positions`]: the cell's deformation and each particle's motion
+    /// relative to it, wrapping into the cell allowed). Default `1.0`.
     pub skin: f64,
 }
 
@@ -168,7 +170,7 @@ fn mesh_for(lattice: &Lattice, kmax: f64, sigma: f64, w: usize) -> [usize; 2] {
     [m(b1), m(b2)]
 }
 
-/// Wall-clock split of the last [`FastFarField::apply`], in seconds.
+/// Wall-clock split of one [`FastFarField::apply_with`], in seconds.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct FastTiming {
     /// Self term, `k = 0` part and real-space pairs.
@@ -183,8 +185,74 @@ pub struct FastTiming {
 struct Candidate {
     a: u32,
     b: u32,
-    /// `x = x_a − x_b + B_red · shift` with the positions as given.
-    shift: [i32; 2],
+    /// The lattice vector `v` of the image: `x = x_a − x_b + v` with the positions and the cell
+    /// of the list's build.
+    v: [f64; 2],
+}
+
+/// Reusable buffers of [`FastFarField::apply_with`] (the per-thread accumulators of the
+/// real-space sum and the mesh fields), owned by the caller: repeated applies reuse them without
+/// a lock, and the result never depends on what they held. Empty when made.
+#[derive(Default)]
+pub struct FarFieldScratch {
+    pairs: Vec<Vec<f64>>,
+    mesh: MeshWorkspace,
+}
+
+/// 2×2 matrix `M` with `M v = [m[0][0] v₀ + m[0][1] v₁, …]`.
+type Mat2 = [[f64; 2]; 2];
+
+/// `m v`.
+#[inline(always)]
+fn mat_vec(m: &Mat2, v: [f64; 2]) -> [f64; 2] {
+    [m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1]]
+}
+
+/// The linear map `F = B' B⁻¹` taking the basis `b` (columns `b₁`, `b₂`) to `b'`; it maps the
+/// lattice of `b` onto that of `b'` exactly. `None` for a degenerate `b`.
+fn deformation(b: ([f64; 2], [f64; 2]), bp: ([f64; 2], [f64; 2])) -> Option<Mat2> {
+    let det = b.0[0] * b.1[1] - b.1[0] * b.0[1];
+    if det == 0.0 || !det.is_finite() {
+        return None;
+    }
+    // B⁻¹ = [[b2y, −b2x], [−b1y, b1x]] / det; F_ij = b'1_i (B⁻¹)_0j + b'2_i (B⁻¹)_1j
+    let inv = [[b.1[1] / det, -b.1[0] / det], [-b.0[1] / det, b.0[0] / det]];
+    let row = |i: usize| [bp.0[i] * inv[0][0] + bp.1[i] * inv[1][0], bp.0[i] * inv[0][1] + bp.1[i] * inv[1][1]];
+    Some([row(0), row(1)])
+}
+
+/// Smallest singular value of `f`: `|det F| / σ_max`, `σ_max² = (T + √(T² − 4 det²))/2` with
+/// `T = ‖F‖²_F` (no cancellation near `F = I`).
+fn smallest_singular_value(f: &Mat2) -> f64 {
+    let t = f[0][0] * f[0][0] + f[0][1] * f[0][1] + f[1][0] * f[1][0] + f[1][1] * f[1][1];
+    let det = f[0][0] * f[1][1] - f[0][1] * f[1][0];
+    let smax = (0.5 * (t + (t * t - 4.0 * det * det).max(0.0).sqrt())).sqrt();
+    if smax > 0.0 {
+        det.abs() / smax
+    } else {
+        0.0
+    }
+}
+
+/// The shortest vector `d − u`, `u` a vector of the (reduced) lattice `red`.
+fn shortest_image(red: &Lattice, d: [f64; 2]) -> [f64; 2] {
+    let s = red.fractional(d);
+    let c = red.cartesian([s[0].round(), s[1].round()]);
+    let base = [d[0] - c[0], d[1] - c[1]];
+    let mut best = base;
+    let mut best2 = base[0] * base[0] + base[1] * base[1];
+    for n1 in -1..=1 {
+        for n2 in -1..=1 {
+            let v = red.vector(n1, n2);
+            let t = [base[0] + v[0], base[1] + v[1]];
+            let t2 = t[0] * t[0] + t[1] * t[1];
+            if t2 < best2 {
+                best = t;
+                best2 = t2;
+            }
+        }
+    }
+    best
 }
 
 /// The matrix-free far-field mobility `M∞` of a doubly periodic monolayer (see the module docs).
@@ -199,16 +267,15 @@ pub struct FastFarField {
     self_real: [[f64; DOF]; DOF],
     k0: f64,
     positions: Vec<[f64; 2]>,
+    /// Positions and cell basis (as given) at the last build of the neighbour list.
     reference_positions: Vec<[f64; 2]>,
+    reference_basis: ([f64; 2], [f64; 2]),
     candidates: Vec<Candidate>,
     /// The 12 slot bases of [`PairFrameBasis`] (the block of `x = r x̂` per unit radial slot).
     frame_basis: PairFrameBasis,
     pairs: Vec<PairEntry>,
     rebuilds: usize,
     setup_time: f64,
-    timing: Mutex<FastTiming>,
-    /// Reusable per-thread accumulators of the real-space sum (all threads but the first).
-    scratch: Mutex<Vec<Vec<f64>>>,
 }
 
 impl FastFarField {
@@ -246,25 +313,34 @@ impl FastFarField {
             k0,
             positions: Vec::new(),
             reference_positions: Vec::new(),
+            reference_basis: lattice.basis(),
             candidates: Vec::new(),
             frame_basis: PairFrameBasis::new(),
             pairs: Vec::new(),
             rebuilds: 0,
             setup_time: 0.0,
-            timing: Mutex::new(FastTiming::default()),
-            scratch: Mutex::new(Vec::new()),
         };
         me.update_positions(positions, lattice);
         me.setup_time = t0.elapsed().as_secs_f64();
         me
     }
 
-    /// New positions and/or cell. The Verlet list is rebuilt only when the cell changed or some
-    /// particle moved more than `skin/2`; the mode table only when the cell changed (and the mesh
-    /// only when the cell needs a different size); the pair blocks and window weights always.
+    /// New positions and/or cell (same particles, same cell area: ξ, `r_c`, `k_max` and the
+    /// window stay). The mode table is recomputed when the cell changed (and the mesh remade only
+    /// when the cell needs another size); the pair blocks and window weights always.
+    ///
+    /// The neighbour list (pair images within `r_c + skin` at its build) is kept while it
+    /// provably still holds every pair image within `r_c`: with `F = B'B⁻¹` the map of the
+    /// build's cell basis `B` to the current one `B'` (it maps the old lattice onto the new
+    /// one, so a deforming cell — shear, strain — moves every image with it) and
+    /// `δ_a = x'_a − F x_a` reduced to its shortest image (a particle wrapped into the cell is
+    /// followed), a pair image at `x` then is at `F x + δ_a − δ_b` now, so every image now
+    /// within `r_c` was within `(r_c + 2 max|δ|)/σ_min(F)` then; the list is kept while that
+    /// is at most `r_c + skin`, and rebuilt otherwise. The pairs found are exactly those a
+    /// fresh list would give; their order (and so the last bits of the real-space sum) depends
+    /// on when the list was built.
     pub fn update_positions(&mut self, positions: &[[f64; 2]], lattice: &Lattice) {
         let n = positions.len();
-        let lattice_changed = *lattice != self.lattice || self.positions.is_empty();
         if *lattice != self.lattice {
             assert!(
                 (lattice.area() - self.lattice.area()).abs() < 1e-9 * self.lattice.area(),
@@ -283,28 +359,35 @@ impl FastFarField {
             }
             self.k0 = k0_finite_part(self.resolved.xi) / lattice.area();
         }
+        let rc = self.resolved.real_cutoff;
         let skin = self.params.skin.max(0.0);
-        let moved = self.reference_positions.len() != n
-            || positions.iter().zip(&self.reference_positions).any(|(p, q)| {
-                let d = [p[0] - q[0], p[1] - q[1]];
-                d[0] * d[0] + d[1] * d[1] > 0.25 * skin * skin
-            });
-        if lattice_changed || moved {
-            self.candidates = candidate_pairs(positions, lattice, self.resolved.real_cutoff + skin);
-            self.reference_positions = positions.to_vec();
-            self.rebuilds += 1;
-        }
+        let followed =
+            if self.reference_positions.len() == n && n > 0 { self.follow(positions, lattice, rc, skin) } else { None };
+        let (map, carried) = match followed {
+            Some((f, u)) => (Some(f), u),
+            None => {
+                self.candidates = candidate_pairs(positions, lattice, rc + skin);
+                self.reference_positions = positions.to_vec();
+                self.reference_basis = lattice.basis();
+                self.rebuilds += 1;
+                (None, Vec::new())
+            }
+        };
         self.positions = positions.to_vec();
         self.mesh.set_positions(positions);
-        let red = lattice.reduced();
-        let rc = self.resolved.real_cutoff;
+        // the list's build: positions as given, images as found; later: carried positions, the
+        // images mapped by F
+        let pos: &[[f64; 2]] = if map.is_some() { &carried } else { positions };
         let basis = &self.frame_basis;
         self.pairs = self
             .candidates
             .par_iter()
             .filter_map(|c| {
-                let (pa, pb) = (positions[c.a as usize], positions[c.b as usize]);
-                let v = red.vector(c.shift[0] as i64, c.shift[1] as i64);
+                let (pa, pb) = (pos[c.a as usize], pos[c.b as usize]);
+                let v = match &map {
+                    Some(f) => mat_vec(f, c.v),
+                    None => c.v,
+                };
                 let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
                 let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
                 if r >= rc {
@@ -314,6 +397,28 @@ impl FastFarField {
                 Some(PairEntry { a: c.a, b: c.b, c: x[0] / r, s: x[1] / r, m: basis.frame_block(r, &d) })
             })
             .collect();
+    }
+
+    /// The map `F` from the list's cell to `lattice` and every particle carried back into the
+    /// list's frame (`F x_a + δ_a`, see [`Self::update_positions`]), when the list still holds
+    /// every image within `rc`; `None` when it must be rebuilt.
+    fn follow(&self, positions: &[[f64; 2]], lattice: &Lattice, rc: f64, skin: f64) -> Option<(Mat2, Vec<[f64; 2]>)> {
+        let f = deformation(self.reference_basis, lattice.basis())?;
+        let smin = smallest_singular_value(&f);
+        let red = lattice.reduced();
+        let carried: Vec<([f64; 2], f64)> = positions
+            .par_iter()
+            .zip(self.reference_positions.par_iter())
+            .map(|(p, q)| {
+                let fq = mat_vec(&f, *q);
+                let delta = shortest_image(&red, [p[0] - fq[0], p[1] - fq[1]]);
+                ([fq[0] + delta[0], fq[1] + delta[1]], (delta[0] * delta[0] + delta[1] * delta[1]).sqrt())
+            })
+            .collect();
+        let worst = carried.iter().map(|c| c.1).fold(0.0, f64::max);
+        // a margin far above round-off in F and in the carried positions
+        (smin * (rc + skin) - 2.0 * worst >= rc + 1e-9 * (rc + skin))
+            .then(|| (f, carried.into_iter().map(|c| c.0).collect()))
     }
 
     /// Radial derivatives of the real-space generating functions at `2 ≤ r ≤ r_c`, interpolated.
@@ -331,8 +436,14 @@ impl FastFarField {
         self.ewald.real_derivatives(r)
     }
 
-    /// `y = M∞ x` (`x`, `y` of length 6N, units `a = μ = 1`).
+    /// `y = M∞ x` (`x`, `y` of length 6N, units `a = μ = 1`), in fresh buffers (one-off use;
+    /// repeated applies: [`Self::apply_with`]).
     pub fn apply(&self, x: &[f64], y: &mut [f64]) {
+        self.apply_with(x, y, &mut FarFieldScratch::default());
+    }
+
+    /// `y = M∞ x` in the caller's buffers `scratch`; returns the wall-clock split of this apply.
+    pub fn apply_with(&self, x: &[f64], y: &mut [f64], scratch: &mut FarFieldScratch) -> FastTiming {
         let n = self.positions.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n, "apply: vectors must have length 6N");
         let t0 = Instant::now();
@@ -346,17 +457,12 @@ impl FastFarField {
             yp[1] += self.k0 * fy;
         });
         // real-space pairs, split in one contiguous range per thread; the first range adds into
-        // `y`, the others into reusable accumulators, summed at the end
+        // `y`, the others into the reusable accumulators, summed at the end
         let threads = rayon::current_num_threads().max(1);
         if threads == 1 || self.pairs.len() < 1000 {
             pair_apply(&self.pairs, x, y);
         } else {
-            let mut guard = self.scratch.try_lock().ok();
-            let mut local = Vec::new();
-            let bufs: &mut Vec<Vec<f64>> = match guard.as_deref_mut() {
-                Some(b) => b,
-                None => &mut local,
-            };
+            let bufs = &mut scratch.pairs;
             let chunk = self.pairs.len().div_ceil(threads);
             let used = self.pairs.len().div_ceil(chunk) - 1;
             bufs.resize_with(used.max(bufs.len()), Vec::new);
@@ -378,16 +484,8 @@ impl FastFarField {
             });
         }
         let real = t0.elapsed().as_secs_f64();
-        let mesh = self.mesh.apply_add(x, y);
-        let total = t0.elapsed().as_secs_f64();
-        if let Ok(mut t) = self.timing.lock() {
-            *t = FastTiming { real, mesh, total };
-        }
-    }
-
-    /// Timing of the last apply.
-    pub fn last_timing(&self) -> FastTiming {
-        self.timing.lock().map(|t| *t).unwrap_or_default()
+        let mesh = self.mesh.apply_add(x, y, &mut scratch.mesh);
+        FastTiming { real, mesh, total: t0.elapsed().as_secs_f64() }
     }
 
     /// Seconds spent in [`Self::new`] (tables, mode table, first neighbour list and blocks).
@@ -403,6 +501,11 @@ impl FastFarField {
     /// The requested parameters.
     pub fn parameters(&self) -> &FastParameters {
         &self.params
+    }
+
+    /// The cell (radii) of the latest update.
+    pub fn lattice(&self) -> &Lattice {
+        &self.lattice
     }
 
     /// Mesh size `[M₁, M₂]`.
@@ -648,8 +751,8 @@ fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Ve
                 let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
                 let x = red.cartesian(ds);
                 if x[0] * x[0] + x[1] * x[1] < r2 {
-                    let shift = [(ob[0] - oa[0] - q[0]) as i32, (ob[1] - oa[1] - q[1]) as i32];
-                    out.push(Candidate { a: a as u32, b: bu as u32, shift });
+                    let v = red.vector(ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]);
+                    out.push(Candidate { a: a as u32, b: bu as u32, v });
                 }
                 false
             });

@@ -11,6 +11,10 @@
 //!
 //! Units: sphere radius `a = 1`, viscosity `μ = 1`, as everywhere inside the library.
 
+//! Only [`q2d`] is public (the quasi-2D kernel is checked against direct quadrature from the
+//! outside, tests/fast_farfield.rs); the window and the spread–FFT–interpolate machinery are
+//! crate-private and reached through [`crate::farfield::fast::FastFarField`].
+
 pub mod q2d;
-pub mod spectral;
-pub mod window;
+pub(crate) mod spectral;
+pub(crate) mod window;

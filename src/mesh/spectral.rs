@@ -38,7 +38,7 @@ use rayon::prelude::*;
 use realfft::num_complex::Complex;
 use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
 use rustfft::{Fft, FftPlanner};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Hermitian-packed block coefficients of one retained mode (21 of the 36 `c[q][p]`): by
@@ -103,9 +103,11 @@ fn mode_multiply(c: &[f64; 21], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] 
     o
 }
 
-/// Buffers of one apply, kept between applies (no page faults, no zeroing of fresh memory).
+/// Buffers of one wave-space evaluation ([`SpectralMesh::apply_add`]), owned by the caller and
+/// handed in explicitly so that repeated applies reuse them (no page faults, no zeroing of fresh
+/// memory) without any lock. Empty when made; sized on first use.
 #[derive(Default)]
-struct Workspace {
+pub struct MeshWorkspace {
     fields: Vec<Vec<f64>>,
     spectra: Vec<Vec<Complex<f64>>>,
     rows: Vec<Vec<Complex<f64>>>,
@@ -172,7 +174,6 @@ pub struct SpectralMesh {
     weights: Vec<f64>,
     lattice: Lattice,
     kmax: f64,
-    workspace: Mutex<Workspace>,
 }
 
 impl SpectralMesh {
@@ -201,7 +202,6 @@ impl SpectralMesh {
             weights: Vec::new(),
             lattice: lattice.reduced(),
             kmax,
-            workspace: Mutex::new(Workspace::default()),
         };
         me.set_lattice(lattice, kernel);
         me
@@ -257,11 +257,6 @@ impl SpectralMesh {
         self.modes.len()
     }
 
-    /// The window.
-    pub fn window(&self) -> &EsWindow {
-        &self.window
-    }
-
     /// Computes the window weights of every particle (call after the positions change).
     pub fn set_positions(&mut self, positions: &[[f64; 2]]) {
         let w = self.window.width();
@@ -302,26 +297,20 @@ impl SpectralMesh {
         self.weights = weights;
     }
 
-    /// `y += M_wave x` for 6N-vectors `x`, `y` (sources and targets are the positions last set);
-    /// returns the time split.
-    pub fn apply_add(&self, x: &[f64], y: &mut [f64]) -> MeshTiming {
+    /// `y += M_wave x` for 6N-vectors `x`, `y` (sources and targets are the positions last set),
+    /// in the buffers `ws`; returns the time split. The result does not depend on what `ws` held.
+    pub fn apply_add(&self, x: &[f64], y: &mut [f64], ws: &mut MeshWorkspace) -> MeshTiming {
         let n = self.starts.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n);
         let [m1, m2] = self.m;
         let (h1, used1) = (self.h1, self.used1);
         let w = self.window.width();
         let mut timing = MeshTiming::default();
-        let mut guard = self.workspace.try_lock().ok();
-        let mut local = Workspace::default();
-        let ws: &mut Workspace = match guard.as_deref_mut() {
-            Some(ws) => ws,
-            None => &mut local,
-        };
         let zero = Complex::new(0.0, 0.0);
         ws.fields.resize_with(DOF, Vec::new);
         ws.spectra.resize_with(DOF, Vec::new);
         ws.rows.resize_with(DOF, Vec::new);
-        let Workspace { fields, spectra, rows, values } = ws;
+        let MeshWorkspace { fields, spectra, rows, values } = ws;
 
         // 1. spread, one field per task, particles in mesh order (sources gathered into that
         //    order first, so the six passes read them sequentially)

@@ -52,11 +52,6 @@ impl EsWindow {
         self.width
     }
 
-    /// Shape parameter `β`.
-    pub fn beta(&self) -> f64 {
-        self.beta
-    }
-
     /// `φ(t)` in grid units.
     #[inline]
     pub fn value(&self, t: f64) -> f64 {

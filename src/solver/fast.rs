@@ -9,17 +9,25 @@
 //! accuracy of the *solution*: the far field is built for `tol/3` and GMRES run to `tol/3`
 //! ([`FAR_FIELD_SHARE`]); measured against dense SD the error is then 0.1–0.5 `tol`.
 //! FTS and FT levels (FT: forces and torques only, no stresslets, no imposed strain).
+//!
+//! Over a sequence of configurations (time stepping) a [`FastPlan`] keeps the far field — its
+//! tables, mesh and FFT plans, neighbour list (within a skin, following the deforming cell) and
+//! buffers — and starts each configuration's first GMRES solve from the far-field forces of the
+//! earlier ones ([`WarmStart`]); the near-field matrix and its factorisation are rebuilt for
+//! every configuration (their neighbour search is a few per cent of their cost).
 
 use super::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{Preconditioning, SchurSolver};
-use super::{physical_solution_in, reduced, HydrodynamicSolver, PreparedProblem, Solution};
+use super::{physical_solution_in, reduced, HydrodynamicSolver, PlanTimings, PreparedProblem, Solution, SolverPlan};
 use crate::error::{InputError, SolveError};
-use crate::farfield::fast::{FastFarField, FastParameters};
+use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters, FastTiming};
+use crate::lattice::Lattice;
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
 use crate::sector::{DOF, RIGID_DOF};
 use crate::system::Domain;
 use crate::system::{HydrodynamicLevel, Suspension};
+use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
 /// Shares of the tolerance: the far field is built for `FAR_FIELD_SHARE · tol` and GMRES run to `KRYLOV_SHARE · tol`.
@@ -31,15 +39,20 @@ pub const FAR_FIELD_SHARE: f64 = 1.0 / 3.0;
 /// See [`FAR_FIELD_SHARE`].
 pub const KRYLOV_SHARE: f64 = 1.0 / 3.0;
 
-/// Adapter: the fast far field as a Krylov operator (`6N`, reduced units).
-struct FarFieldOperator<'a>(&'a FastFarField);
+/// Adapter: the fast far field as a Krylov operator (`6N`, reduced units), applied in the
+/// buffers `scratch`; the split of the latest apply goes to `timing`.
+struct FarFieldOperator<'a> {
+    ff: &'a FastFarField,
+    scratch: &'a RefCell<FarFieldScratch>,
+    timing: &'a Cell<FastTiming>,
+}
 
 impl LinearOperator for FarFieldOperator<'_> {
     fn dim(&self) -> usize {
-        6 * self.0.len()
+        6 * self.ff.len()
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        self.0.apply(x, y)
+        self.timing.set(self.ff.apply_with(x, y, &mut self.scratch.borrow_mut()));
     }
 }
 
@@ -47,23 +60,78 @@ impl LinearOperator for FarFieldOperator<'_> {
 /// no stresslets), applied through the FTS operator with the stresslet slots zero: the FT
 /// level's `M∞` is exactly the rigid–rigid block of the FTS one.
 struct FtFarFieldOperator<'a> {
-    ff: &'a FastFarField,
-    x6: std::cell::RefCell<Vec<f64>>,
-    y6: std::cell::RefCell<Vec<f64>>,
+    fts: FarFieldOperator<'a>,
+    x6: RefCell<Vec<f64>>,
+    y6: RefCell<Vec<f64>>,
 }
 
 impl LinearOperator for FtFarFieldOperator<'_> {
     fn dim(&self) -> usize {
-        RIGID_DOF * self.ff.len()
+        RIGID_DOF * self.fts.ff.len()
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         let (mut x6, mut y6) = (self.x6.borrow_mut(), self.y6.borrow_mut());
-        for p in 0..self.ff.len() {
+        let n = self.fts.ff.len();
+        for p in 0..n {
             x6[DOF * p..DOF * p + RIGID_DOF].copy_from_slice(&x[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
         }
-        self.ff.apply(&x6, &mut y6);
-        for p in 0..self.ff.len() {
+        self.fts.apply(&x6, &mut y6);
+        for p in 0..n {
             y[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&y6[DOF * p..DOF * p + RIGID_DOF]);
+        }
+    }
+}
+
+/// How a [`FastPlan`] starts the first solve (imposed flow on) of a configuration from the
+/// far-field forces `λ` of the earlier configurations. Later solves of one configuration (the
+/// contact problem's) always start from that configuration's own earlier solves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum WarmStart {
+    /// From `λ = 0`.
+    Cold,
+    /// From the latest configuration's `λ`.
+    Previous,
+    /// Linear extrapolation in time from the two latest configurations (the latest alone when
+    /// their times coincide or the extrapolation would reach beyond twice their spacing).
+    #[default]
+    Linear,
+}
+
+/// The far-field forces of the latest configurations of a plan, with their times (oldest
+/// first, at most two).
+#[derive(Default)]
+struct WarmHistory {
+    points: Vec<(f64, Vec<f64>)>,
+}
+
+impl WarmHistory {
+    /// The initial `λ` (`len` entries) for a configuration at `time`.
+    fn guess(&self, time: f64, mode: WarmStart, len: usize) -> Option<Vec<f64>> {
+        let (t1, l1) = self.points.last()?;
+        if mode == WarmStart::Cold || l1.len() != len {
+            return None;
+        }
+        if let (WarmStart::Linear, [(t0, l0), _]) = (mode, self.points.as_slice()) {
+            let w = (time - t1) / (t1 - t0);
+            if l0.len() == len && w.is_finite() && w.abs() <= 2.0 {
+                return Some(l1.iter().zip(l0).map(|(b, a)| b + w * (b - a)).collect());
+            }
+        }
+        Some(l1.clone())
+    }
+
+    /// Keeps `lam` as the configuration at `time` (replacing one at the same time).
+    fn record(&mut self, time: f64, lam: &[f64]) {
+        if let Some(last) = self.points.last_mut() {
+            if last.0.to_bits() == time.to_bits() {
+                last.1.clear();
+                last.1.extend_from_slice(lam);
+                return;
+            }
+        }
+        self.points.push((time, lam.to_vec()));
+        if self.points.len() > 2 {
+            self.points.remove(0);
         }
     }
 }
@@ -163,12 +231,14 @@ pub struct FastSolver {
     settings: FastSettings,
     lubrication: Option<LubricationParameters>,
     preconditioning: Preconditioning,
+    warm_start: WarmStart,
+    reuse: bool,
 }
 
 /// Where the time of one fast solve went, and how the Krylov solve went.
 #[derive(Clone, Debug)]
 pub struct FastReport {
-    /// Building the mesh far field (s).
+    /// Building (or, in a plan, updating) the mesh far field (s).
     pub far_field_setup: f64,
     /// Building the lubrication matrix (s).
     pub near_field_setup: f64,
@@ -202,12 +272,32 @@ impl FastSolver {
 
     /// A fast solver with validated settings, far field only.
     pub fn from_settings(settings: FastSettings) -> Self {
-        Self { settings, lubrication: None, preconditioning: Preconditioning::SparseCholesky }
+        Self {
+            settings,
+            lubrication: None,
+            preconditioning: Preconditioning::SparseCholesky,
+            warm_start: WarmStart::default(),
+            reuse: true,
+        }
     }
 
     /// Chooses the force-form preconditioner (default: sparse Cholesky of the Schur block `S`).
     pub fn with_preconditioning(mut self, p: Preconditioning) -> Self {
         self.preconditioning = p;
+        self
+    }
+
+    /// Chooses how a [`FastPlan`] warm-starts each configuration (default [`WarmStart::Linear`]).
+    pub fn with_warm_start(mut self, w: WarmStart) -> Self {
+        self.warm_start = w;
+        self
+    }
+
+    /// With `false`, a [`FastPlan`] builds the far field afresh at every update (tables, mesh,
+    /// neighbour list: the work of a one-off [`HydrodynamicSolver::prepare`]); for comparisons
+    /// (`monolayer-sd bench --run`). Default `true`.
+    pub fn with_reuse(mut self, reuse: bool) -> Self {
+        self.reuse = reuse;
         self
     }
 
@@ -218,11 +308,38 @@ impl FastSolver {
     }
 }
 
+/// A value owned by a prepared problem (one-off [`HydrodynamicSolver::prepare`]) or borrowed
+/// from the [`FastPlan`] that prepared it.
+enum Held<'p, T> {
+    Own(T),
+    Lent(&'p T),
+}
+
+impl<T> std::ops::Deref for Held<'_, T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        match self {
+            Held::Own(t) => t,
+            Held::Lent(t) => t,
+        }
+    }
+}
+
+/// What a problem prepared by a [`FastPlan`] hands back to it.
+struct Carry<'p> {
+    history: &'p RefCell<WarmHistory>,
+    mode: WarmStart,
+    time: f64,
+    timings: &'p Cell<PlanTimings>,
+}
+
 /// A configuration prepared by [`FastSolver`]: the mesh far field, the near-field matrix and the
 /// factorised preconditioner, reused by every load case.
 pub struct FastProblem<'s> {
     suspension: &'s Suspension,
-    far_field: FastFarField,
+    far_field: Held<'s, FastFarField>,
+    scratch: Held<'s, RefCell<FarFieldScratch>>,
+    timing: Cell<FastTiming>,
     near_field: Option<LubricationMatrix>,
     plan: ForceFormPlan,
     tolerance: f64,
@@ -232,16 +349,19 @@ pub struct FastProblem<'s> {
     /// warm start of the next solve (linearity: a solve with the flow and loads `F + f` starts
     /// from their sum). Filled only by this configuration's own solves, in their order, so the
     /// answers stay a function of the configuration and the sequence of load cases.
-    warm: std::cell::RefCell<[Option<Vec<f64>>; 2]>,
+    warm: RefCell<[Option<Vec<f64>>; 2]>,
+    carry: Option<Carry<'s>>,
 }
 
 impl FastProblem<'_> {
-    /// The initial far-field forces of the next solve (see `warm`).
-    fn initial_guess(&self, with_flow: bool) -> Option<Vec<f64>> {
+    /// The initial far-field forces of the next solve (see `warm`; the first solve with the flow
+    /// from the plan's earlier configurations).
+    fn initial_guess(&self, with_flow: bool, len: usize) -> Option<Vec<f64>> {
         let w = self.warm.borrow();
         match (with_flow, &w[0], &w[1]) {
             (true, Some(a), Some(b)) => Some(a.iter().zip(b).map(|(x, y)| x + y).collect()),
             (true, Some(a), None) => Some(a.clone()),
+            (true, None, None) => self.carry.as_ref().and_then(|c| c.history.borrow().guess(c.time, c.mode, len)),
             (false, _, Some(b)) => Some(b.clone()),
             _ => None,
         }
@@ -258,23 +378,34 @@ impl FastProblem<'_> {
         let loads = reduced(s, forces, torques)?;
         let near = self.near_field.as_ref().map(|r| r as &dyn NearFieldBlocks);
         let fts = s.level() == HydrodynamicLevel::FTS;
+        let d = if fts { DOF } else { RIGID_DOF };
         let t0 = Instant::now();
+        let first_with_flow = with_flow && self.warm.borrow()[0].is_none();
+        let guess = self.initial_guess(with_flow, d * s.len());
+        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
         let sol = if fts {
             let e = if with_flow { s.flow().strain_rate().components() } else { [0.0; 3] };
-            let guess = self.initial_guess(with_flow);
-            self.plan.solve(&FarFieldOperator(&self.far_field), near, &loads, e, guess.as_deref())?
+            self.plan.solve(&op, near, &loads, e, guess.as_deref())?
         } else {
             // FT: no stresslets, and the imposed strain does not enter (as in the dense FT solve)
             let n = s.len();
-            let op = FtFarFieldOperator {
-                ff: &self.far_field,
-                x6: std::cell::RefCell::new(vec![0.0; DOF * n]),
-                y6: std::cell::RefCell::new(vec![0.0; DOF * n]),
+            let ft = FtFarFieldOperator {
+                fts: op,
+                x6: RefCell::new(vec![0.0; DOF * n]),
+                y6: RefCell::new(vec![0.0; DOF * n]),
             };
-            let guess = self.initial_guess(with_flow);
-            self.plan.solve(&op, near, &loads, [0.0; 3], guess.as_deref())?
+            self.plan.solve(&ft, near, &loads, [0.0; 3], guess.as_deref())?
         };
-        let krylov_seconds = t0.elapsed().as_secs_f64() + self.plan.factorisation_seconds;
+        let solve_seconds = t0.elapsed().as_secs_f64();
+        let krylov_seconds = solve_seconds + self.plan.factorisation_seconds;
+        if let Some(c) = &self.carry {
+            let mut t = c.timings.get();
+            t.solves += 1;
+            t.iterations += sol.iteration_seconds;
+            t.solve_other += solve_seconds - sol.iteration_seconds;
+            t.krylov_iterations += sol.krylov.iterations as u64;
+            c.timings.set(t);
+        }
         if !sol.krylov.converged {
             return Err(SolveError::NotConverged(format!(
                 "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
@@ -283,13 +414,17 @@ impl FastProblem<'_> {
                 KRYLOV_SHARE * self.tolerance
             )));
         }
+        if let (Some(c), true) = (&self.carry, first_with_flow) {
+            c.history.borrow_mut().record(c.time, &sol.far_field_forces);
+        }
         self.warm.borrow_mut()[usize::from(!with_flow)] = Some(sol.far_field_forces.clone());
+        let timing = self.timing.get();
         let report = FastReport {
             far_field_setup: self.far_field_setup,
             near_field_setup: self.near_field_setup,
             krylov_seconds,
-            apply_seconds: self.far_field.last_timing().total,
-            apply_fft_seconds: self.far_field.last_timing().mesh.fft,
+            apply_seconds: timing.total,
+            apply_fft_seconds: timing.mesh.fft,
             mesh: self.far_field.mesh_size(),
             factorisation_seconds: sol.factorisation_seconds,
             iteration_seconds: sol.iteration_seconds,
@@ -315,34 +450,61 @@ impl HydrodynamicSolver for FastSolver {
     }
 
     fn prepare<'s>(&'s self, s: &'s Suspension) -> Result<Box<dyn PreparedProblem + 's>, SolveError> {
-        Ok(Box::new(self.plan(s)?))
+        Ok(Box::new(self.prepare_fast(s)?))
+    }
+
+    fn plan(&self) -> Box<dyn SolverPlan + '_> {
+        Box::new(self.fast_plan())
     }
 }
 
+/// The positions (radii) and the cell (radii) of `s`, or the error of a free-space suspension.
+fn reduced_configuration(s: &Suspension) -> Result<(Vec<[f64; 2]>, Lattice), SolveError> {
+    let lattice = match s.domain() {
+        Domain::Periodic(l) => l.scaled(1.0 / s.radius()),
+        Domain::Unbounded => {
+            return Err(InputError::new(
+                "hydrodynamics.method",
+                "= \"fast\" needs a periodic domain (its far field is a particle-mesh Ewald sum); use \"dense\" in free space",
+            )
+            .into())
+        }
+    };
+    let a = s.radius();
+    Ok((s.positions().iter().map(|p| [p[0] / a, p[1] / a]).collect(), lattice))
+}
+
 impl FastSolver {
-    /// Prepares the configuration of `s` ([`HydrodynamicSolver::prepare`] with the concrete type).
-    pub fn plan<'s>(&self, s: &'s Suspension) -> Result<FastProblem<'s>, SolveError> {
-        let lattice = match s.domain() {
-            Domain::Periodic(l) => l.scaled(1.0 / s.radius()),
-            Domain::Unbounded => {
-                return Err(InputError::new(
-                    "hydrodynamics.method",
-                    "= \"fast\" needs a periodic domain (its far field is a particle-mesh Ewald sum); use \"dense\" in free space",
-                )
-                .into())
-            }
-        };
-        let a = s.radius();
-        let pos: Vec<[f64; 2]> = s.positions().iter().map(|p| [p[0] / a, p[1] / a]).collect();
-        let t0 = Instant::now();
+    /// A plan for a sequence of configurations ([`HydrodynamicSolver::plan`] with the concrete
+    /// type).
+    pub fn fast_plan(&self) -> FastPlan<'_> {
+        FastPlan {
+            solver: self,
+            far_field: None,
+            scratch: RefCell::new(FarFieldScratch::default()),
+            history: RefCell::new(WarmHistory::default()),
+            timings: Cell::new(PlanTimings::default()),
+        }
+    }
+
+    /// A new far field for `pos` in `lattice` (radii), its cost checked first.
+    fn far_field(&self, pos: &[[f64; 2]], lattice: &Lattice) -> Result<FastFarField, SolveError> {
         let mut params = FastParameters::from_tolerance(FAR_FIELD_SHARE * self.settings.tolerance);
         params.xi = self.settings.ewald_xi;
-        MeshCost::estimate(&lattice, s.len(), &params).check()?;
-        let far_field = FastFarField::new(&pos, &lattice, params);
-        let far_field_setup = t0.elapsed().as_secs_f64();
+        MeshCost::estimate(lattice, pos.len(), &params).check()?;
+        Ok(FastFarField::new(pos, lattice, params))
+    }
+
+    /// The near field of `pos` (radii) with its build time, and the factorised force-form plan.
+    fn near_field(
+        &self,
+        s: &Suspension,
+        pos: &[[f64; 2]],
+        lattice: &Lattice,
+    ) -> Result<(Option<LubricationMatrix>, f64, ForceFormPlan), SolveError> {
         let t0 = Instant::now();
         let near_field = match &self.lubrication {
-            Some(p) => Some(LubricationMatrix::new(&pos, &Domain::Periodic(lattice), p)?),
+            Some(p) => Some(LubricationMatrix::new(pos, &Domain::Periodic(*lattice), p)?),
             None => None,
         };
         let near_field_setup = t0.elapsed().as_secs_f64();
@@ -353,20 +515,111 @@ impl FastSolver {
         };
         let d = if s.level() == HydrodynamicLevel::FTS { DOF } else { RIGID_DOF };
         let plan = ForceFormPlan::new(s.len(), d, near_field.as_ref().map(|r| r as &dyn NearFieldBlocks), &options)?;
+        Ok((near_field, near_field_setup, plan))
+    }
+
+    /// Prepares the configuration of `s` on its own ([`HydrodynamicSolver::prepare`] with the
+    /// concrete type: everything built afresh, cold start).
+    pub fn prepare_fast<'s>(&self, s: &'s Suspension) -> Result<FastProblem<'s>, SolveError> {
+        let (pos, lattice) = reduced_configuration(s)?;
+        let t0 = Instant::now();
+        let far_field = self.far_field(&pos, &lattice)?;
+        let far_field_setup = t0.elapsed().as_secs_f64();
+        let (near_field, near_field_setup, plan) = self.near_field(s, &pos, &lattice)?;
         Ok(FastProblem {
             suspension: s,
-            far_field,
+            far_field: Held::Own(far_field),
+            scratch: Held::Own(RefCell::new(FarFieldScratch::default())),
+            timing: Cell::new(FastTiming::default()),
             near_field,
             plan,
             tolerance: self.settings.tolerance,
             far_field_setup,
             near_field_setup,
-            warm: std::cell::RefCell::new([None, None]),
+            warm: RefCell::new([None, None]),
+            carry: None,
         })
     }
 
     /// [`HydrodynamicSolver::solve`] with timings and the Krylov report.
     pub fn solve_with_report(&self, s: &Suspension) -> Result<(Solution, FastReport), SolveError> {
-        self.plan(s)?.solve_with_report(s.forces(), s.torques(), true)
+        self.prepare_fast(s)?.solve_with_report(s.forces(), s.torques(), true)
+    }
+}
+
+/// The fast solver's plan over a sequence of configurations of one suspension
+/// ([`SolverPlan`]): the far field is made at the first update and then only updated
+/// ([`FastFarField::update_positions`]: tables, mesh and FFT plans kept, the neighbour list kept
+/// within its skin), its buffers are reused, and the first solve of each configuration starts
+/// from the earlier configurations' far-field forces ([`WarmStart`]). The near field and its
+/// factorisation are built afresh each time. Everything is deterministic: the same sequence of
+/// updates and solves after [`SolverPlan::reset`] (or from a new plan) gives the same bits.
+pub struct FastPlan<'a> {
+    solver: &'a FastSolver,
+    far_field: Option<FastFarField>,
+    scratch: RefCell<FarFieldScratch>,
+    history: RefCell<WarmHistory>,
+    timings: Cell<PlanTimings>,
+}
+
+impl FastPlan<'_> {
+    /// The configuration `s` at `time` prepared ([`SolverPlan::update`] with the concrete type).
+    pub fn problem<'p>(&'p mut self, s: &'p Suspension, time: f64) -> Result<FastProblem<'p>, SolveError> {
+        let (pos, lattice) = reduced_configuration(s)?;
+        let t0 = Instant::now();
+        let mut timings = self.timings.get();
+        let reuse = self.solver.reuse;
+        let same = |ff: &FastFarField| {
+            reuse && ff.len() == pos.len() && (ff.lattice().area() - lattice.area()).abs() <= 1e-9 * lattice.area()
+        };
+        let builds_before = match self.far_field.as_mut().filter(|ff| same(ff)) {
+            Some(ff) => {
+                let b = ff.neighbour_list_builds();
+                ff.update_positions(&pos, &lattice);
+                b
+            }
+            None => {
+                self.far_field = Some(self.solver.far_field(&pos, &lattice)?);
+                self.history.borrow_mut().points.clear();
+                0
+            }
+        };
+        let far_field = self.far_field.as_ref().expect("made above");
+        timings.neighbour_list_builds += (far_field.neighbour_list_builds() - builds_before) as u64;
+        let far_field_setup = t0.elapsed().as_secs_f64();
+        let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice)?;
+        timings.updates += 1;
+        timings.far_field_setup += far_field_setup;
+        timings.near_field_setup += near_field_setup;
+        timings.factorisation += plan.factorisation_seconds;
+        self.timings.set(timings);
+        Ok(FastProblem {
+            suspension: s,
+            far_field: Held::Lent(far_field),
+            scratch: Held::Lent(&self.scratch),
+            timing: Cell::new(FastTiming::default()),
+            near_field,
+            plan,
+            tolerance: self.solver.settings.tolerance,
+            far_field_setup,
+            near_field_setup,
+            warm: RefCell::new([None, None]),
+            carry: Some(Carry { history: &self.history, mode: self.solver.warm_start, time, timings: &self.timings }),
+        })
+    }
+}
+
+impl SolverPlan for FastPlan<'_> {
+    fn update<'p>(&'p mut self, s: &'p Suspension, time: f64) -> Result<Box<dyn PreparedProblem + 'p>, SolveError> {
+        Ok(Box::new(self.problem(s, time)?))
+    }
+
+    fn reset(&mut self) {
+        self.far_field = None;
+        self.history.borrow_mut().points.clear();
+    }
+
+    fn timings(&self) -> PlanTimings {
+        self.timings.get()
     }
 }

@@ -209,6 +209,9 @@ struct PreconditionedForceForm<'a> {
     /// Scratch vectors on the rigid slots (`3N`), reused by every application.
     scratch: RefCell<[Vec<f64>; 2]>,
     near_seconds: Cell<f64>,
+    /// The input `λ` and output `M∞ λ` of the latest far-field application: GMRES ends on the
+    /// true residual at the solution, so `ε = M∞ λ` is already there.
+    last: RefCell<(Vec<f64>, Vec<f64>)>,
 }
 
 impl PreconditionedForceForm<'_> {
@@ -216,7 +219,18 @@ impl PreconditionedForceForm<'_> {
     fn apply_a(&self, lam: &[f64], y: &mut [f64]) {
         let (n, d) = (self.n, self.dof);
         let t0 = Instant::now();
-        self.m_inf.apply(lam, y); // y = M λ
+        if lam.iter().all(|v| *v == 0.0) {
+            y.fill(0.0); // M 0 = 0: a cold start's first residual costs no far-field apply
+        } else {
+            self.m_inf.apply(lam, y); // y = M λ
+        }
+        {
+            let mut last = self.last.borrow_mut();
+            last.0.clear();
+            last.0.extend_from_slice(lam);
+            last.1.clear();
+            last.1.extend_from_slice(y);
+        }
         self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
         if let Some(r) = self.r_rr {
@@ -408,6 +422,7 @@ impl ForceFormPlan {
             far_seconds: Cell::new(0.0),
             scratch: RefCell::new([vec![0.0; RIGID_DOF * n], vec![0.0; RIGID_DOF * n]]),
             near_seconds: Cell::new(0.0),
+            last: RefCell::new((Vec::new(), Vec::new())),
         };
         let mut rhs = b.clone();
         op.precondition(&mut rhs);
@@ -430,9 +445,17 @@ impl ForceFormPlan {
         let t0 = Instant::now();
         let krylov = gmres(&op, &IdentityPreconditioner::new(d * n), &rhs, &mut lam, &self.options.krylov)?;
         let iteration_seconds = t0.elapsed().as_secs_f64();
-        // ε = M∞ λ: v is its rigid part
+        // ε = M∞ λ: v is its rigid part (the latest apply when it was at this λ, as after GMRES's
+        // closing true residual: the same numbers without another apply)
         let mut eps = vec![0.0; d * n];
-        m_inf.apply(&lam, &mut eps);
+        {
+            let last = op.last.borrow();
+            if last.0.len() == lam.len() && last.0.iter().zip(&lam).all(|(a, b)| a.to_bits() == b.to_bits()) {
+                eps.copy_from_slice(&last.1);
+            } else {
+                m_inf.apply(&lam, &mut eps);
+            }
+        }
         let mut velocities: Vec<f64> =
             (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| eps[d * p + q]).collect();
         if let (Some(schur), Some(r)) = (self.schur.as_ref(), self.r_rr.as_ref()) {

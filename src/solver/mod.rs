@@ -9,6 +9,13 @@
 //! ([`PreparedProblem::solve`]) — the imposed flow with external loads, and the responses to
 //! contact forces that a complementarity solve asks for.
 //!
+//! A sequence of configurations of one suspension (the stages and steps of a time integration)
+//! goes through a [`SolverPlan`] (FINUFFT's and rustfft's shape: plan → update → solve): made once
+//! by [`HydrodynamicSolver::plan`], [`SolverPlan::update`]d to each configuration, reusing what
+//! is still valid (tables, mesh and FFT plans, neighbour lists within a skin, warm starts), and
+//! [`SolverPlan::reset`] to forget its history (a run does so at every checkpoint, which keeps
+//! `--resume` bit-identical).
+//!
 //! [`HydrodynamicSettings`] is every hydrodynamic setting of a scene, resolved (defaults filled,
 //! validated once) and turned into a solver by [`HydrodynamicSettings::build`].
 
@@ -56,8 +63,20 @@ impl Solution {
     }
 }
 
+/// Any solver as a trait object (lets [`HydrodynamicSolver::plan`] have a default).
+pub trait AsDynSolver {
+    /// `self` as `&dyn HydrodynamicSolver`.
+    fn as_dyn(&self) -> &dyn HydrodynamicSolver;
+}
+
+impl<T: HydrodynamicSolver> AsDynSolver for T {
+    fn as_dyn(&self) -> &dyn HydrodynamicSolver {
+        self
+    }
+}
+
 /// A method that solves the SD problem for a suspension.
-pub trait HydrodynamicSolver {
+pub trait HydrodynamicSolver: AsDynSolver {
     /// Short name reported in output (`"dense"`, `"fast"`).
     fn name(&self) -> &'static str;
     /// Builds everything that depends on the configuration of `suspension` (positions, cell,
@@ -68,6 +87,97 @@ pub trait HydrodynamicSolver {
     /// external loads and imposed flow (one [`Self::prepare`], one solve).
     fn solve(&self, suspension: &Suspension) -> Result<Solution, SolveError> {
         self.prepare(suspension)?.solve(suspension.forces(), suspension.torques(), true)
+    }
+    /// A plan for a sequence of configurations of one suspension (same particles, radius,
+    /// level and cell area). Default: every [`SolverPlan::update`] is a fresh
+    /// [`Self::prepare`] (nothing carried over); the fast solver reuses its far field, buffers
+    /// and warm starts.
+    fn plan(&self) -> Box<dyn SolverPlan + '_> {
+        Box::new(FreshPlan { solver: self.as_dyn(), timings: std::cell::Cell::new(PlanTimings::default()) })
+    }
+}
+
+/// Wall-clock seconds and counts accumulated by a [`SolverPlan`] over its updates and solves
+/// (never reset by [`SolverPlan::reset`]; `monolayer-sd bench --run` divides them by the
+/// updates).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlanTimings {
+    /// Configurations prepared ([`SolverPlan::update`]).
+    pub updates: u64,
+    /// Load cases solved.
+    pub solves: u64,
+    /// Building or updating the far field (s); for a plan without reuse, the whole preparation.
+    pub far_field_setup: f64,
+    /// Building the near-field (lubrication) matrix (s).
+    pub near_field_setup: f64,
+    /// Assembling and factorising the preconditioner's Schur block (s).
+    pub factorisation: f64,
+    /// Krylov (GMRES) iterations (s), far-field applications included.
+    pub iterations: f64,
+    /// The rest of the solves (s): right-hand sides, velocity recovery, stresslets; for a plan
+    /// without reuse, the whole solves.
+    pub solve_other: f64,
+    /// Krylov iterations over all solves.
+    pub krylov_iterations: u64,
+    /// Times the far field's neighbour list was built.
+    pub neighbour_list_builds: u64,
+}
+
+/// A solver's state over a sequence of configurations of one suspension (plan → update →
+/// solve). The answer of every solve is a deterministic function of the sequence of
+/// configurations and load cases since the plan was made or last [`reset`](Self::reset) (warm
+/// starts and reused neighbour lists change it at the tolerance level and in the last bits, and
+/// never depend on timing or threads' scheduling).
+pub trait SolverPlan {
+    /// Prepares the configuration `s` at time `time` (any unit; used only to extrapolate the
+    /// warm start of the first solve from earlier configurations), reusing what earlier
+    /// configurations built where it is still valid; a suspension of another size, level or
+    /// cell area starts afresh.
+    fn update<'p>(&'p mut self, s: &'p Suspension, time: f64) -> Result<Box<dyn PreparedProblem + 'p>, SolveError>;
+    /// Forgets everything carried between configurations: the next update is exactly that of a
+    /// new plan.
+    fn reset(&mut self);
+    /// Timings and counts so far.
+    fn timings(&self) -> PlanTimings;
+}
+
+/// The default plan: a fresh [`HydrodynamicSolver::prepare`] for every configuration, timed.
+struct FreshPlan<'a> {
+    solver: &'a dyn HydrodynamicSolver,
+    timings: std::cell::Cell<PlanTimings>,
+}
+
+/// A prepared problem whose solves are added to a plan's timings.
+struct TimedProblem<'p> {
+    inner: Box<dyn PreparedProblem + 'p>,
+    timings: &'p std::cell::Cell<PlanTimings>,
+}
+
+impl PreparedProblem for TimedProblem<'_> {
+    fn solve(&self, forces: &[[f64; 2]], torques: &[f64], with_flow: bool) -> Result<Solution, SolveError> {
+        let t0 = std::time::Instant::now();
+        let sol = self.inner.solve(forces, torques, with_flow);
+        let mut t = self.timings.get();
+        t.solves += 1;
+        t.solve_other += t0.elapsed().as_secs_f64();
+        self.timings.set(t);
+        sol
+    }
+}
+
+impl SolverPlan for FreshPlan<'_> {
+    fn update<'p>(&'p mut self, s: &'p Suspension, _time: f64) -> Result<Box<dyn PreparedProblem + 'p>, SolveError> {
+        let t0 = std::time::Instant::now();
+        let inner = self.solver.prepare(s)?;
+        let mut t = self.timings.get();
+        t.updates += 1;
+        t.far_field_setup += t0.elapsed().as_secs_f64();
+        self.timings.set(t);
+        Ok(Box::new(TimedProblem { inner, timings: &self.timings }))
+    }
+    fn reset(&mut self) {}
+    fn timings(&self) -> PlanTimings {
+        self.timings.get()
     }
 }
 
