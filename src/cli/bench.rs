@@ -275,11 +275,11 @@ struct RunVariant {
 
 /// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
-/// `run.strain`), timed by phase per evaluation. A fast scene is run four times side by side in
+/// `run.strain`), timed by phase per evaluation. A fast scene is run five times side by side in
 /// this process: the far field built afresh for every evaluation with cold GMRES starts (the
 /// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
 /// its skin) with cold starts, with the previous configuration's far-field forces, and with
-/// their linear extrapolation (the default). Strain per hour is measured over the stretch run
+/// their linear (the default) and quadratic extrapolation. Strain per hour is measured over the stretch run
 /// and extrapolated to strain 10 at that rate.
 pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     let sc = Scene::from_path(scene)?;
@@ -351,7 +351,8 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
                 RunVariant { name: "afresh each evaluation, cold start", reuse: false, warm: WarmStart::Cold },
                 RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold },
                 RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous },
-                RunVariant { name: "reused, extrapolated λ (default)", reuse: true, warm: WarmStart::Linear },
+                RunVariant { name: "reused, linearly extrapolated λ (default)", reuse: true, warm: WarmStart::Linear },
+                RunVariant { name: "reused, quadratically extrapolated λ", reuse: true, warm: WarmStart::Quadratic },
             ] {
                 let mut f = FastSolver::from_settings(hydro.fast).with_warm_start(v.warm).with_reuse(v.reuse);
                 if let Some(p) = hydro.lubrication {

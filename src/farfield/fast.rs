@@ -262,6 +262,9 @@ pub struct FastFarField {
     lattice: Lattice,
     ewald: QuasiTwoDEwald,
     real_table: ChebTable<12>,
+    /// The 12 pair-frame entries `M₀(r)` on `[2a, r_c]` (the real-space table composed with
+    /// [`PairFrameBasis`], refitted on the same panels): one interpolation a pair at update.
+    frame_table: ChebTable<12>,
     kernel: Q2dKernel,
     mesh: SpectralMesh,
     self_real: [[f64; DOF]; DOF],
@@ -290,6 +293,8 @@ impl FastFarField {
         // the wave-vector list of the direct Ewald sum is not needed: wave_cutoff = 0
         let ewald = QuasiTwoDEwald::new(*lattice, EwaldParameters { xi, real_cutoff: rc, wave_cutoff: 0.0 });
         let real_table = real_space_table(&ewald, rc);
+        let frame_basis = PairFrameBasis::new();
+        let frame_table = frame_space_table(&real_table, &frame_basis);
         let kernel = Q2dKernel::new(xi, resolved.wave_cutoff * 1.001);
         let window = EsWindow::new(resolved.window_width, resolved.window_beta);
         let mesh = SpectralMesh::new(lattice, resolved.mesh, window, &kernel, resolved.wave_cutoff);
@@ -307,6 +312,7 @@ impl FastFarField {
             lattice: *lattice,
             ewald,
             real_table,
+            frame_table,
             kernel,
             mesh,
             self_real,
@@ -315,7 +321,7 @@ impl FastFarField {
             reference_positions: Vec::new(),
             reference_basis: lattice.basis(),
             candidates: Vec::new(),
-            frame_basis: PairFrameBasis::new(),
+            frame_basis,
             pairs: Vec::new(),
             rebuilds: 0,
             setup_time: 0.0,
@@ -393,8 +399,12 @@ impl FastFarField {
                 if r >= rc {
                     return None;
                 }
-                let d = if r >= 2.0 { self.real_table.eval(r) } else { slots_of(&self.ewald.real_derivatives(r)) };
-                Some(PairEntry { a: c.a, b: c.b, c: x[0] / r, s: x[1] / r, m: basis.frame_block(r, &d) })
+                let m = if r >= 2.0 {
+                    self.frame_table.eval(r)
+                } else {
+                    basis.frame_block(r, &slots_of(&self.ewald.real_derivatives(r)))
+                };
+                Some(PairEntry { a: c.a, b: c.b, c: x[0] / r, s: x[1] / r, m })
             })
             .collect();
     }
@@ -707,12 +717,25 @@ fn pair_apply(pairs: &[PairEntry], x: &[f64], y: &mut [f64]) {
     }
 }
 
+/// Upper end and panel count of the real-space tables on `[2, r_c]` (panels of width ≤ 0.25).
+fn real_space_panels(rc: f64) -> (f64, usize) {
+    let hi = rc.max(2.5);
+    (hi, (((hi - 2.0) / 0.25).ceil() as usize).max(1))
+}
+
+/// The pair-frame entries `M₀(r)` tabulated on the panels of `real` (16 nodes each) from its
+/// interpolated derivatives (a fit of a smooth function, error as the derivative table's: the
+/// test `frame_table_matches_the_exact_pair_frame_block`).
+fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis) -> ChebTable<12> {
+    let (hi, panels) = real_space_panels(real.hi());
+    ChebTable::new(2.0, hi, panels, 16, |r| basis.frame_block(r, &real.eval(r)))
+}
+
 /// Chebyshev table of the 12 real-space radial derivatives on `[2, r_c]`: panels of width ≤ 0.25,
 /// 16 nodes each (interpolation error ≲ 1e-14 relative to the block scale, see the tests).
 fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {
-    let hi = rc.max(2.5);
-    let panels = ((hi - 2.0) / 0.25).ceil() as usize;
-    ChebTable::new(2.0, hi, panels.max(1), 16, |r| {
+    let (hi, panels) = real_space_panels(rc);
+    ChebTable::new(2.0, hi, panels, 16, |r| {
         let d = ewald.real_derivatives(r);
         [d.uf[1], d.uf[2], d.uf[3], d.uf[4], d.uc[1], d.uc[2], d.uc[3], d.uc[4], d.dc[1], d.dc[2], d.dc[3], d.dc[4]]
     })
@@ -779,6 +802,29 @@ mod tests {
         r[4][4] = c2;
         r[5][5] = 1.0;
         r
+    }
+
+    #[test]
+    fn frame_table_matches_the_exact_pair_frame_block() {
+        let l = Lattice::square(40.0).unwrap();
+        let pos: Vec<[f64; 2]> = (0..20).map(|i| [8.0 * (i % 5) as f64, 8.0 * (i / 5) as f64]).collect();
+        for (tol, xi) in [(1e-4, None), (1e-8, None), (1e-11, None), (1e-8, Some(0.45)), (1e-11, Some(1.0))] {
+            let mut p = FastParameters::from_tolerance(tol);
+            p.xi = xi;
+            let ff = FastFarField::new(&pos, &l, p);
+            let rc = ff.real_cutoff();
+            let exact = |r: f64| ff.frame_basis.frame_block(r, &slots_of(&ff.ewald.real_derivatives(r)));
+            let scale = exact(2.0).iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let mut worst: f64 = 0.0;
+            for i in 0..=400 {
+                let r = 2.0 + (rc - 2.0) * i as f64 / 400.0;
+                for (a, b) in ff.frame_table.eval(r).iter().zip(exact(r)) {
+                    worst = worst.max((a - b).abs() / scale);
+                }
+            }
+            println!("tol {tol:.0e}: frame table error (max |ΔM₀| / max|M₀(2a)|) {worst:.2e}");
+            assert!(worst < 1e-12, "tol {tol:e}: frame table error {worst:e}");
+        }
     }
 
     #[test]

@@ -95,10 +95,13 @@ pub enum WarmStart {
     /// their times coincide or the extrapolation would reach beyond twice their spacing).
     #[default]
     Linear,
+    /// Quadratic (Lagrange) extrapolation from the three latest, linear when the weights of the
+    /// three exceed 10 in sum of magnitudes (close or distant times).
+    Quadratic,
 }
 
 /// The far-field forces of the latest configurations of a plan, with their times (oldest
-/// first, at most two).
+/// first, at most three).
 #[derive(Default)]
 struct WarmHistory {
     points: Vec<(f64, Vec<f64>)>,
@@ -108,12 +111,22 @@ impl WarmHistory {
     /// The initial `λ` (`len` entries) for a configuration at `time`.
     fn guess(&self, time: f64, mode: WarmStart, len: usize) -> Option<Vec<f64>> {
         let (t1, l1) = self.points.last()?;
-        if mode == WarmStart::Cold || l1.len() != len {
+        if mode == WarmStart::Cold || l1.len() != len || self.points.iter().any(|p| p.1.len() != len) {
             return None;
         }
-        if let (WarmStart::Linear, [(t0, l0), _]) = (mode, self.points.as_slice()) {
+        if let (WarmStart::Quadratic, [.., (ta, la), (tb, lb), (tc, lc)]) = (mode, self.points.as_slice()) {
+            let w = [
+                (time - tb) * (time - tc) / ((ta - tb) * (ta - tc)),
+                (time - ta) * (time - tc) / ((tb - ta) * (tb - tc)),
+                (time - ta) * (time - tb) / ((tc - ta) * (tc - tb)),
+            ];
+            if w.iter().all(|v| v.is_finite()) && w.iter().map(|v| v.abs()).sum::<f64>() <= 10.0 {
+                return Some((0..len).map(|i| w[0] * la[i] + w[1] * lb[i] + w[2] * lc[i]).collect());
+            }
+        }
+        if let (WarmStart::Linear | WarmStart::Quadratic, [.., (t0, l0), _]) = (mode, self.points.as_slice()) {
             let w = (time - t1) / (t1 - t0);
-            if l0.len() == len && w.is_finite() && w.abs() <= 2.0 {
+            if w.is_finite() && w.abs() <= 2.0 {
                 return Some(l1.iter().zip(l0).map(|(b, a)| b + w * (b - a)).collect());
             }
         }
@@ -130,7 +143,7 @@ impl WarmHistory {
             }
         }
         self.points.push((time, lam.to_vec()));
-        if self.points.len() > 2 {
+        if self.points.len() > 3 {
             self.points.remove(0);
         }
     }
