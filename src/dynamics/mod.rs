@@ -478,7 +478,9 @@ impl<'a> Simulation<'a> {
     }
 
     /// The one evaluation entry point: builds the suspension of `positions` (length) at time `t`
-    /// (the cell deformed to `t`) and solves it. `stage_dt` (time) is the step the stage belongs
+    /// (the cell deformed to `t`) and solves it through the solver plan (which it updates: what
+    /// the plan carries to the next evaluation — neighbour lists, warm starts — depends on the
+    /// sequence of evaluations since [`Self::reset_plan`]). `stage_dt` (time) is the step the stage belongs
     /// to (0 for the state itself); unused by smooth spheres, it is where contact forces solved
     /// per evaluation (complementarity over the step) will enter.
     pub fn evaluate(&self, positions: &[[f64; 2]], t: f64, stage_dt: f64) -> Result<Evaluation, SolveError> {
