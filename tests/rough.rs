@@ -83,6 +83,23 @@ fn colliding_rough_pairs_leave_on_one_trajectory_that_matches_the_pair_equations
     let spread =
         exits.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v)) - exits.iter().fold(f64::INFINITY, |m, v| m.min(*v));
     assert!(spread < 1e-3, "exit offsets {exits:?}");
+    // Friction turns a lone rough pair but does not move its exit: for two equal spheres the
+    // tangential contact load (force pair ±f t with equal torques −(r/2) f) drives only
+    // transverse motion and rotation — by the point symmetry of the pair it has no component
+    // along the line of centres (W_nt = 0). So the normal force, the contact arc r = 2a + δ and
+    // the release at θ = π/2 are those of frictionless contact, and so is the exit offset;
+    // friction changes how the doublet turns and spins (rolling instead of slipping).
+    let (y, smallest, overlaps, projections) =
+        pass(ContactModel::Hard(HardContact::with_friction(delta, 1.0).unwrap()), x0, 0.3);
+    println!(
+        "with friction μ = 1: y0 = 0.3: exit offset {y:.6} (frictionless {:.6}, Δ = {:.1e}), smallest gap {smallest:.6e}, projections {projections}",
+        exits[1],
+        y - exits[1]
+    );
+    assert_eq!(overlaps, 0);
+    assert!(smallest >= delta * (1.0 - 1e-6));
+    // within the step convergence of the collision (the_rough_collision_is_converged_in_the_step_tolerance)
+    assert!((y - exits[1]).abs() < 1e-3, "exit {y} vs frictionless {}", exits[1]);
     // smooth spheres on the same start return to their offset (fore-aft symmetry)
     let (y_out, _, _, _) = pass(ContactModel::None, x0, 0.3);
     println!("smooth: y0 = 0.3 → {y_out:.6}");
@@ -505,28 +522,6 @@ fn fast_against_dense_with_friction(mu: f64, both_states: bool) {
         }
     }
     assert!(eu < 10.0 * tol && es < 10.0 * tol && dl / nl < 100.0 * tol, "{eu} {es} {}", dl / nl);
-}
-
-#[test]
-fn friction_turns_a_lone_rough_pair_but_does_not_move_its_exit() {
-    // For two equal spheres the tangential contact load (force pair ±f t with equal torques
-    // −(r/2) f) drives only transverse motion and rotation: by the point symmetry of the pair
-    // it has no component along the line of centres (W_nt = 0). So the normal force, the
-    // contact arc r = 2a + δ and the release at θ = π/2 are those of frictionless contact, and
-    // the exit offset is the same; friction changes how fast the pair turns and how the spheres
-    // spin (rolling instead of slipping), and adds its tangential force to the contact stress.
-    let delta = 1e-2;
-    let (y_free, _, _, _) = pass(ContactModel::Hard(HardContact::new(delta).unwrap()), 8.0, 0.3);
-    let (y, smallest, overlaps, projections) =
-        pass(ContactModel::Hard(HardContact::with_friction(delta, 1.0).unwrap()), 8.0, 0.3);
-    println!(
-        "rough collision y0 = 0.3: μ = 0 exit {y_free:.6}; μ = 1 exit {y:.6} (Δ = {:.1e}), smallest gap {smallest:.6e}, projections {projections}",
-        y - y_free
-    );
-    assert_eq!(overlaps, 0);
-    assert!(smallest >= delta * (1.0 - 1e-6));
-    // within the step convergence of the collision (the_rough_collision_is_converged_in_the_step_tolerance)
-    assert!((y - y_free).abs() < 1e-3, "exit {y} vs frictionless {y_free}");
 }
 
 /// The exit offset of the rough collision (δ = 0.01, start (−8, 0.3)) against μ, for
