@@ -13,6 +13,11 @@
 //!   reproduces it bit for bit). The answer is a function of the configuration only, not of the
 //!   step, so the stages of an embedded Runge–Kutta step and its FSAL reuse see one right-hand
 //!   side. Drift below `δ` over a step is removed by the stepping's projection (counted).
+//!   With friction `μ > 0` the same pairs get tangential forces too, `|f| ≤ μλ` with stick
+//!   (`v = 0`) or slip (`f v ≤ 0`): the frictional problem of [`super::friction`] with the slip
+//!   rates `v⁰` of the solve without contact forces, `W` now `2m × 2m` through solves with forces
+//!   and torques; dense: Lemke + polish ([`friction::solve_dense`]); fast: staggered projections
+//!   ([`friction::solve_staggered`]) from zero. At `μ = 0` none of this runs.
 //! * **Compressible asperities**: the force law of every pair below `δ` added to the loads; one
 //!   solve. With friction `μ > 0` the law's force `λ` bounds a tangential Coulomb force
 //!   `|f| ≤ μλ` (stick/slip, [`super::friction::solve_tangential_dense`]), solved after that
@@ -27,7 +32,7 @@ use crate::error::SolveError;
 use crate::solver::{PreparedProblem, Solution};
 use crate::system::Suspension;
 
-/// The contact pairs of one evaluation and their normal forces.
+/// The contact pairs of one evaluation and their normal (and tangential) forces.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ContactForces {
     /// Pairs within reach of contact (minimum image).
