@@ -1,7 +1,7 @@
 //! Phase times of the dense periodic reference with lubrication on random monolayers in shear
 //! (c = 0.4, the `monolayer-sd bench` scenes): Ewald set-up (with the real-space table), the
-//! wave- and real-space sums of `M∞`, its explicit inverse, the near field, the LU of `R_UU` and
-//! one solve.
+//! wave- and real-space sums of `M∞`, the mirror of its triangle, the near field, forming and
+//! factorising the mixed resistance system (one LU of `6N × 6N`) and one solve.
 //!
 //!     cargo run --release --example dense_phases -- 500 1000 2000
 
@@ -14,8 +14,8 @@ use std::time::Instant;
 
 fn main() -> anyhow::Result<()> {
     let sizes: Vec<usize> = std::env::args().skip(1).map(|a| a.parse()).collect::<Result<_, _>>()?;
-    println!("| N | Ewald set-up (s) | wave space (s) | real space (s) | mirror (s) | inverse of M∞ (s) | near field (s) | LU of R_UU (s) | solve (s) | total (s) |");
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("| N | Ewald set-up (s) | wave space (s) | real space (s) | mirror (s) | near field (s) | mixed system + LU (s) | solve (s) | total (s) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for n in sizes {
         let (lat, pos) = seed(&SeedOptions::new(n, 0.4, 1))?;
         let s = Suspension::new(
@@ -35,12 +35,11 @@ fn main() -> anyhow::Result<()> {
         let _ = p.solve(&vec![[0.0; 2]; n], &vec![0.0; n], true)?;
         let solve = t1.elapsed().as_secs_f64();
         println!(
-            "| {n} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
+            "| {n} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} |",
             t.ewald_setup,
             t.wave_space,
             t.real_space,
             t.mirror,
-            t.inversion,
             t.near_field,
             t.factorisation,
             solve,

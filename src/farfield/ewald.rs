@@ -108,21 +108,17 @@ pub fn real_table_panel_width(xi: f64) -> f64 {
 
 fn pack(d: &KernelDerivatives) -> [f64; N_TABULATED] {
     let mut out = [0.0; N_TABULATED];
-    for m in 1..5 {
-        out[m - 1] = d.uf[m];
-        out[3 + m] = d.uc[m];
-        out[7 + m] = d.dc[m];
-    }
+    out[0..4].copy_from_slice(&d.uf[1..5]);
+    out[4..8].copy_from_slice(&d.uc[1..5]);
+    out[8..12].copy_from_slice(&d.dc[1..5]);
     out
 }
 
 fn unpack(v: &[f64; N_TABULATED]) -> KernelDerivatives {
     let mut d = KernelDerivatives::default();
-    for m in 1..5 {
-        d.uf[m] = v[m - 1];
-        d.uc[m] = v[3 + m];
-        d.dc[m] = v[7 + m];
-    }
+    d.uf[1..5].copy_from_slice(&v[0..4]);
+    d.uc[1..5].copy_from_slice(&v[4..8]);
+    d.dc[1..5].copy_from_slice(&v[8..12]);
     d
 }
 

@@ -111,9 +111,13 @@ impl EwaldCost {
         Self { xi: params.xi, images_per_pair, wave_vectors, terms, bytes, area }
     }
 
-    /// Estimated set-up seconds on two cores (measured on 16 spheres, A = 256a²: about 55 µs a
-    /// real-space pair image, 0.15–0.35 ms a reciprocal vector's `k_z` integral, 0.2 µs a
-    /// pair's term of the wave sum).
+    /// Estimated set-up seconds on two cores (measured on 16 spheres, A = 256a², with the exact
+    /// real-space quadrature: about 55 µs a real-space pair image, 0.15–0.35 ms a reciprocal
+    /// vector's `k_z` integral, 0.2 µs a pair's term of the wave sum). Since the real-space
+    /// functions are tabulated and the wave sum runs on per-particle phases (round 2 of the
+    /// performance issue, docs/performance.md) a pair image costs about 1 µs and a wave term
+    /// about 15 ns: the estimate is now a conservative upper bound, kept so that the limits on
+    /// `ewald_xi` stay where they were.
     pub fn seconds(&self) -> f64 {
         let pairs = self.terms / (self.images_per_pair + self.wave_vectors);
         5.5e-5 * pairs * self.images_per_pair + 2.5e-4 * self.wave_vectors + 2e-7 * pairs * self.wave_vectors
@@ -317,8 +321,7 @@ impl MixedSystem {
         use rayon::prelude::*;
         let d = m.nrows();
         let nonzeros = |j: usize| -> Vec<(usize, f64)> {
-            nf.map(|nf| (0..d).filter_map(|i| (nf[(i, j)] != 0.0).then(|| (i, nf[(i, j)]))).collect())
-                .unwrap_or_default()
+            nf.map(|nf| (0..d).filter(|&i| nf[(i, j)] != 0.0).map(|i| (i, nf[(i, j)])).collect()).unwrap_or_default()
         };
         let nf_s: Vec<Vec<(usize, f64)>> = s.par_iter().map(|&j| nonzeros(j)).collect();
         let mut is_u = vec![false; d];
