@@ -2,7 +2,8 @@
 //!
 //! The one Chebyshev table of the crate, below every physics module. Used to tabulate, once per
 //! splitting parameter ξ, the radial functions of the Ewald split: the real-space
-//! generating-function derivatives `ψ_m(r)` on `[2a, r_c]` (`farfield::fast`) and the quasi-2D
+//! generating-function derivatives `ψ_m(r)` on `[2a, r_c]` (`farfield::fast`; their wave part for the
+//! dense Ewald sum, `farfield::ewald`) and the quasi-2D
 //! wave-space radial functions `k·A0(k)`, `k³·A1(k)` (`mesh::q2d`, theory.md §3); and, once a
 //! process, the pair-frame far-field resistance `R2B∞(r)` of the lubrication
 //! (`lubrication::pair`). The interval is cut into equal panels;
