@@ -47,6 +47,7 @@ pub mod seeding;
 pub mod solver;
 pub(crate) mod special;
 pub mod structure;
+pub mod study;
 pub mod system;
 pub mod twobody;
 pub mod vec2;

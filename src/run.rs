@@ -24,7 +24,29 @@ use crate::system::Suspension;
 use anyhow::{bail, Context};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::Instant;
+
+/// How a call of [`Run::run`] ended.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Outcome {
+    /// The run reached its target strain and every output is finished (`summary.json` written).
+    Finished {
+        /// Wall time of this call (s).
+        wall_seconds: f64,
+    },
+    /// A stop was requested ([`Run::stop_when`]): the run went on to the next output time,
+    /// wrote a checkpoint there and returned; [`Run::resume`] continues it bit for bit.
+    Interrupted {
+        /// Outputs written (the checkpoint's `outputs_done`).
+        outputs_done: u64,
+        /// The strain reached (at that output).
+        strain: f64,
+        /// Wall time of this call (s).
+        wall_seconds: f64,
+    },
+}
 
 /// When a run writes (strain units: the flow's rate scale times time).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -171,6 +193,8 @@ pub struct Run<'a> {
     allow_change: bool,
     /// Per output: the bytes hashed so far and their running hash.
     hashed: Vec<(u64, Fnv64)>,
+    stop: Option<Arc<AtomicBool>>,
+    provenance: Option<serde_json::Value>,
 }
 
 impl<'a> Run<'a> {
@@ -207,7 +231,28 @@ impl<'a> Run<'a> {
             solvers: vec![SolverSegment { from_output: 0, method: method.to_string(), settings: method.to_string() }],
             allow_change: false,
             hashed: Vec::new(),
+            stop: None,
+            provenance: None,
         }
+    }
+
+    /// A stop request: when `flag` is set (e.g. by a signal handler), [`Self::run`] finishes
+    /// the current output interval (the steps are cut to land on the next output time anyway),
+    /// writes that output and a checkpoint, and returns [`Outcome::Interrupted`]. Checked
+    /// between steps. The checkpoint sits at an output time like every other, so a resume
+    /// reproduces the uninterrupted run bit for bit; the delay is at most one output interval.
+    pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
+        self.stop = Some(flag);
+    }
+
+    /// Provenance handed to the outputs' [`Output::finish`] (`RunRecord::provenance`; the
+    /// summary writes it under `provenance`): e.g. version, git commit, the scene and its hash.
+    pub fn set_provenance(&mut self, provenance: serde_json::Value) {
+        self.provenance = Some(provenance);
+    }
+
+    fn stop_requested(&self) -> bool {
+        self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst))
     }
 
     /// Describes the solver settings that change the numbers (method, tolerance, ξ,
@@ -458,8 +503,20 @@ impl<'a> Run<'a> {
     }
 
     /// Runs to the target strain (from where [`Self::start`] or [`Self::resume`] left it) and
-    /// finishes every output. Returns the wall time of this call (s).
+    /// finishes every output. Returns the wall time of this call (s). A stop request
+    /// ([`Self::stop_when`]) is an error here; use [`Self::run`] to tell it apart.
     pub fn run_to_end(&mut self) -> anyhow::Result<f64> {
+        match self.run()? {
+            Outcome::Finished { wall_seconds } => Ok(wall_seconds),
+            Outcome::Interrupted { strain, .. } => {
+                bail!("the run was stopped at strain {strain} (a checkpoint was written; resume to continue)")
+            }
+        }
+    }
+
+    /// Runs to the target strain, or until a stop is requested ([`Self::stop_when`]): then
+    /// the run is checkpointed at the next output time and [`Outcome::Interrupted`] returned.
+    pub fn run(&mut self) -> anyhow::Result<Outcome> {
         let g = self.sim.rate();
         let every = self.settings.cadence.output_every / g;
         let t_end = self.settings.strain / g;
@@ -478,8 +535,21 @@ impl<'a> Run<'a> {
         });
         let t_wall = Instant::now();
         while self.outputs_done <= n_out {
-            if self.outputs_done % ck_every == 0 {
+            // a stop request is honoured at an output time (before the final one), where a
+            // checkpoint holds everything a resume needs: the state there, the samples before
+            let stop = self.outputs_done < n_out && self.stop_requested();
+            if self.outputs_done % ck_every == 0 || stop {
                 self.write_checkpoint()?;
+            }
+            if stop {
+                if let Some(b) = bar {
+                    b.finish_and_clear();
+                }
+                return Ok(Outcome::Interrupted {
+                    outputs_done: self.outputs_done,
+                    strain: self.sim.state.time * g,
+                    wall_seconds: t_wall.elapsed().as_secs_f64(),
+                });
             }
             // the state is at an output time: the next step's start evaluation is that output
             let state_now = self.sim.state.clone();
@@ -527,10 +597,11 @@ impl<'a> Run<'a> {
             method: self.method,
             solvers: &self.solvers,
             gap_floor: self.sim.control().min_gap,
+            provenance: self.provenance.as_ref(),
         };
         for o in &mut self.outputs {
             o.finish(&record)?;
         }
-        Ok(wall)
+        Ok(Outcome::Finished { wall_seconds: wall })
     }
 }

@@ -10,7 +10,9 @@ macro_rules! note {
 
 mod bench;
 mod lattice_report;
+mod report;
 mod run;
+mod sweep;
 
 use anyhow::Context;
 use bench::{bench, BenchOptions};
@@ -21,6 +23,8 @@ use monolayer_sd::output::{write_atomically, SolveOutput};
 use monolayer_sd::scene::Scene;
 use monolayer_sd::solver::Method;
 use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Instant;
 
 #[derive(Parser)]
@@ -62,6 +66,54 @@ enum Command {
         /// the checkpoint's (otherwise refused); summary.json records every change.
         #[arg(long, requires = "resume")]
         allow_change: bool,
+        /// Threads (default: RAYON_NUM_THREADS, else SLURM_CPUS_PER_TASK, else one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Run a sweep: one run per point of a sweep file (a base scene and axes of values). Writes
+    /// DIR/manifest.json and DIR/points/NAME/{scene.toml, params.json, run outputs}; completed
+    /// points (summary.json present) are skipped, interrupted ones resumed. SIGTERM/SIGINT: the
+    /// running points checkpoint, exit code 75.
+    Sweep {
+        /// The sweep file (TOML; docs/studies.md).
+        sweep: PathBuf,
+        /// The sweep directory.
+        #[arg(long, required_unless_present = "dry_run")]
+        out: Option<PathBuf>,
+        /// Points run at once (each gets threads/jobs threads); with --emit slurm the array
+        /// throttle %K.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Threads in all (default: RAYON_NUM_THREADS, else SLURM_CPUS_PER_TASK, else the
+        /// cores); with --emit, the CPUs of one task.
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Validate every point, print the point count and a cost estimate; write nothing.
+        #[arg(long)]
+        dry_run: bool,
+        /// With --dry-run: no timed solve (no estimate).
+        #[arg(long)]
+        no_estimate: bool,
+        /// Write cluster files instead of running: `slurm` (sweep.slurm, an array job) or `row`
+        /// (workflow.toml for glotzerlab's row); both with run_point.sh.
+        #[arg(long, value_enum)]
+        emit: Option<sweep::Emit>,
+        /// Start at most this many points in this invocation (the rest stay for the next).
+        #[arg(long)]
+        max_points: Option<usize>,
+        /// With --emit: wall-time limit of one task (Slurm format, e.g. 24:00:00); overrides
+        /// the sweep file's [slurm] time.
+        #[arg(long)]
+        time: Option<String>,
+    },
+    /// Gather a sweep directory's finished points into report.csv, report.md and plots
+    /// (averaged over the seed axis, with standard errors); prints the Markdown table.
+    Report {
+        /// The sweep directory.
+        dir: PathBuf,
+        /// Where to write (default DIR/report).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Time full resistance solves (fast vs dense) on random monolayers and print a table.
     Bench {
@@ -105,7 +157,36 @@ enum Command {
     },
 }
 
-fn run() -> anyhow::Result<()> {
+/// A flag set by SIGTERM, SIGINT or SIGUSR1 (Slurm's warning before the time limit); a second
+/// such signal ends the process at once (exit 1).
+fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGTERM, SIGINT, SIGUSR1] {
+        signal_hook::flag::register_conditional_shutdown(sig, 1, flag.clone()).context("installing signal handlers")?;
+        signal_hook::flag::register(sig, flag.clone()).context("installing signal handlers")?;
+    }
+    Ok(flag)
+}
+
+/// Sets rayon's global pool: `--threads`, else (when RAYON_NUM_THREADS is unset, which rayon
+/// reads itself) SLURM_CPUS_PER_TASK.
+fn configure_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    let n = match threads {
+        Some(0) => anyhow::bail!("--threads must be at least 1"),
+        Some(n) => Some(n),
+        None if std::env::var_os("RAYON_NUM_THREADS").is_none() => {
+            std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.trim().parse::<usize>().ok()).filter(|&n| n > 0)
+        }
+        None => None,
+    };
+    if let Some(n) = n {
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting the threads")?;
+    }
+    Ok(())
+}
+
+fn run() -> anyhow::Result<i32> {
     let cli = Cli::parse();
     match cli.command {
         Command::Solve { scene, method, output } => {
@@ -131,13 +212,48 @@ fn run() -> anyhow::Result<()> {
                 None => print_stdout(&json)?,
             }
         }
-        Command::Run { scene, out, resume, method, allow_change } => {
-            let summary = run::run(
-                &scene,
-                &run::RunOptions { out_dir: out.clone(), resume, progress: true, method, allow_change },
-            )?;
-            print_stdout(&summary)?;
-            note!("wrote {} (timeseries.csv, trajectory.xyz, summary.json, PNG plots, checkpoint.json)", out.display());
+        Command::Run { scene, out, resume, method, allow_change, threads } => {
+            configure_threads(threads)?;
+            let stop = stop_flag()?;
+            let opts =
+                run::RunOptions { out_dir: out.clone(), resume, progress: true, method, allow_change, stop: Some(stop) };
+            match run::run(&scene, &opts)? {
+                run::RunEnd::Finished(summary) => {
+                    print_stdout(&summary)?;
+                    note!(
+                        "wrote {} (timeseries.csv, trajectory.xyz, summary.json, PNG plots, checkpoint.json)",
+                        out.display()
+                    );
+                }
+                run::RunEnd::Interrupted { strain } => {
+                    note!(
+                        "stopped by a signal at strain {strain}: checkpoint written to {}; continue with --resume (exit code {})",
+                        out.join("checkpoint.json").display(),
+                        run::EXIT_INTERRUPTED
+                    );
+                    return Ok(run::EXIT_INTERRUPTED);
+                }
+            }
+        }
+        Command::Sweep { sweep, out, jobs, threads, dry_run, no_estimate, emit, max_points, time } => {
+            let o = sweep::SweepOptions {
+                file: sweep,
+                out,
+                jobs,
+                threads,
+                dry_run,
+                no_estimate,
+                emit,
+                max_points,
+                time,
+                command_line: std::env::args().collect(),
+                stop: stop_flag()?,
+            };
+            return sweep::sweep(&o);
+        }
+        Command::Report { dir, out } => {
+            let out = out.unwrap_or_else(|| dir.join("report"));
+            print_stdout(&report::report(&dir, &out)?)?;
         }
         Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots } => {
             let o = BenchOptions {
@@ -161,7 +277,7 @@ fn run() -> anyhow::Result<()> {
             print_stdout(&try_lattice_report(&flow, area)?)?;
         }
     }
-    Ok(())
+    Ok(0)
 }
 
 /// Prints `text` and a newline to standard output; a closed pipe or a full disk is an error with
@@ -190,10 +306,17 @@ fn warn_gap_floor(s: &monolayer_sd::system::Suspension, min_gap: f64) {
     }
 }
 
+/// Exit codes: 0 done; 2 an error (bad input, a failed run: the message says which); 75
+/// (`EX_TEMPFAIL`) stopped by a signal after a checkpoint (`run --resume` / `sweep` again
+/// continues); 1 a second signal before the checkpoint.
 fn main() {
-    if let Err(e) = run() {
-        // never panic on a closed or full stderr either
-        let _ = std::io::Write::write_fmt(&mut std::io::stderr(), format_args!("error: {e:#}\n"));
-        std::process::exit(2);
+    match run() {
+        Ok(0) => {}
+        Ok(code) => std::process::exit(code),
+        Err(e) => {
+            // never panic on a closed or full stderr either
+            let _ = std::io::Write::write_fmt(&mut std::io::stderr(), format_args!("error: {e:#}\n"));
+            std::process::exit(2);
+        }
     }
 }

@@ -4,12 +4,30 @@ use anyhow::{bail, Context};
 use monolayer_sd::contact::resolve::LcpMethod;
 use monolayer_sd::dynamics::{Cell, Simulation};
 use monolayer_sd::error::InputError;
-use monolayer_sd::run::{digest, Run};
+use monolayer_sd::run::{digest, Outcome, Run};
 use monolayer_sd::scene::Scene;
 use monolayer_sd::solver::Method;
 use monolayer_sd::system::Domain;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Exit code of `monolayer-sd run` (and `sweep`) when a signal (SIGTERM, SIGINT, SIGUSR1)
+/// stopped it after writing a checkpoint: 75, `EX_TEMPFAIL` of sysexits.h ("try again
+/// later"); `--resume` continues the run bit for bit.
+pub const EXIT_INTERRUPTED: i32 = 75;
+
+/// How `monolayer-sd run` ended.
+pub enum RunEnd {
+    /// Finished: the summary's JSON text.
+    Finished(String),
+    /// Stopped by a request after a checkpoint at this strain.
+    Interrupted {
+        /// Strain of the checkpoint.
+        strain: f64,
+    },
+}
 
 /// Options of `monolayer-sd run`.
 pub struct RunOptions {
@@ -23,12 +41,14 @@ pub struct RunOptions {
     pub method: Option<Method>,
     /// Let a resume continue with other solver settings than the checkpoint's.
     pub allow_change: bool,
+    /// Set to stop the run at the next output time, with a checkpoint.
+    pub stop: Option<Arc<AtomicBool>>,
 }
 
 /// Runs a scene's `[run]` and writes `timeseries.csv`, `trajectory.xyz`, PNG plots,
 /// `checkpoint.json` and, last, `summary.json` into the output directory. Returns the
-/// summary's JSON text.
-pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
+/// summary's JSON text (or that the run was stopped, after a checkpoint).
+pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
     let text = std::fs::read_to_string(scene_path).with_context(|| format!("reading {}", scene_path.display()))?;
     let sc = Scene::from_path(scene_path)?;
     let Some(settings) = sc.run else {
@@ -66,13 +86,19 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
     let dir = &opts.out_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     run.add_standard_outputs(dir, &digest(&text));
+    run.set_provenance(provenance(scene_path, &text, &hydro.describe(), &settings, &sc.contact, opts.resume));
     run.show_progress(opts.progress);
+    if let Some(flag) = &opts.stop {
+        run.stop_when(flag.clone());
+    }
     if opts.resume {
         run.resume()?;
     } else {
         run.start()?;
     }
-    run.run_to_end()?;
+    if let Outcome::Interrupted { strain, .. } = run.run()? {
+        return Ok(RunEnd::Interrupted { strain });
+    }
     let path = dir.join("summary.json");
     let summary = std::fs::read_to_string(&path).with_context(|| format!("reading back {}", path.display()))?;
     if let Ok(v) = serde_json::from_str::<serde_json::Value>(&summary) {
@@ -88,5 +114,36 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<String> {
             );
         }
     }
-    Ok(summary)
+    Ok(RunEnd::Finished(summary))
+}
+
+/// The provenance block of `summary.json`: version and git commit of this binary, the scene
+/// file (its path, FNV-1a hash of its text — the fingerprint checkpoints carry — and its tables
+/// as JSON), the resolved settings every default filled (solver, run, contact) and whether this
+/// process resumed a checkpoint. The summary adds the threads and the wall time.
+fn provenance(
+    path: &Path,
+    text: &str,
+    solver: &str,
+    settings: &monolayer_sd::run::RunSettings,
+    contact: &monolayer_sd::contact::ContactModel,
+    resumed: bool,
+) -> serde_json::Value {
+    let scene = toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| serde_json::to_value(t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    serde_json::json!({
+        "version": monolayer_sd::output::summary::VERSION,
+        "git_commit": monolayer_sd::output::summary::GIT_COMMIT,
+        "scene_file": path.display().to_string(),
+        "scene_fnv1a64": digest(text),
+        "scene": scene,
+        "resolved": {
+            "solver": solver,
+            "run": format!("{settings:?}"),
+            "contact": format!("{contact:?}"),
+        },
+        "resumed": resumed,
+    })
 }

@@ -100,6 +100,10 @@ pub struct RunRecord<'a> {
     pub solvers: &'a [SolverSegment],
     /// The gap (radii) below which pairs are held or separated (`StepControl::min_gap`).
     pub gap_floor: f64,
+    /// Where the run came from (version, git commit, the scene and its hash, …), as the
+    /// driver was told it ([`crate::run::Run::set_provenance`]); the summary adds the threads
+    /// and the wall time.
+    pub provenance: Option<&'a serde_json::Value>,
 }
 
 /// A writer of run outputs.

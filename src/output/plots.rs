@@ -95,6 +95,75 @@ pub fn line_plot(
     finish_png(&tmp, path, r)
 }
 
+/// Points with vertical error bars `(x, y, σ_y)`, joined per named series: the report plots of
+/// a sweep (`crate::study::report`). Series are drawn in the order given.
+pub fn errorbar_plot(
+    path: &Path,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[(String, Vec<(f64, f64, f64)>)],
+) -> PlotResult {
+    ensure_font();
+    let tmp = tmp_png(path);
+    let r = (|| -> PlotResult {
+        let root = BitMapBackend::new(&tmp, (900, 600)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+        for p in series.iter().flat_map(|(_, v)| v.iter()) {
+            let e = if p.2.is_finite() { p.2 } else { 0.0 };
+            if p.0.is_finite() && p.1.is_finite() {
+                x0 = x0.min(p.0);
+                x1 = x1.max(p.0);
+                y0 = y0.min(p.1 - e);
+                y1 = y1.max(p.1 + e);
+            }
+        }
+        if !x0.is_finite() {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        let xpad = if x1 > x0 { 0.05 * (x1 - x0) } else { 0.5 * x0.abs().max(1.0) };
+        let ypad = if y1 > y0 { 0.08 * (y1 - y0) } else { 0.5 * y0.abs().max(1.0) };
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 22))
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad)..(y1 + ypad))?;
+        chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 15)).draw()?;
+        let colors = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN, RGBColor(255, 140, 0), RGBColor(128, 0, 128)];
+        for (i, (name, v)) in series.iter().enumerate() {
+            let c = colors[i % colors.len()];
+            let pts: Vec<(f64, f64, f64)> = v.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite()).collect();
+            chart
+                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), c.stroke_width(2)))?
+                .label(name.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+            // error bars: a vertical segment y ± σ with caps a hundredth of the x range wide
+            let cap = 0.01 * (x1 - x0 + 2.0 * xpad);
+            for p in &pts {
+                let e = if p.2.is_finite() { p.2 } else { 0.0 };
+                let (lo, hi) = (p.1 - e, p.1 + e);
+                chart.draw_series([
+                    PathElement::new(vec![(p.0, lo), (p.0, hi)], c.stroke_width(1)),
+                    PathElement::new(vec![(p.0 - cap, lo), (p.0 + cap, lo)], c.stroke_width(1)),
+                    PathElement::new(vec![(p.0 - cap, hi), (p.0 + cap, hi)], c.stroke_width(1)),
+                ])?;
+                chart.draw_series([Circle::new((p.0, p.1), 3, c.filled())])?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .label_font(("sans-serif", 13))
+            .draw()?;
+        root.present()?;
+        Ok(())
+    })();
+    finish_png(&tmp, path, r)
+}
+
 /// A snapshot of the particles (disks of radius `radius`) with axes in the scene's length unit
 /// and, when periodic, the (sheared) cell outlined in black, its eight neighbouring images
 /// outlined in grey and their particles drawn paler, so that pairs across the boundary show.

@@ -108,10 +108,38 @@ impl Summary {
                 "applied": floor_applied,
                 "meaning": "gaps (radii) below the floor are not resolved: lubrication is held at its value there and overlapping pairs are separated to it; applied = some output saw a gap below it",
             },
+            "provenance": provenance(run),
             "normalisation": "viscosity = Σ:E/(2E:E) (μa units); ratio to (10/3)μac; normal stresses / (μ a γ̇ c), γ̇ = √(2E:E); see docs/theory.md",
         });
         Ok(serde_json::to_string_pretty(&summary)?)
     }
+}
+
+/// The version of this crate (`CARGO_PKG_VERSION`).
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The git commit this binary was built from (`git rev-parse HEAD` at build time, by
+/// `build.rs`), or `"unknown"` when it was not built from a git checkout.
+pub const GIT_COMMIT: &str = env!("MONOLAYER_SD_GIT_COMMIT");
+
+/// The summary's `provenance` block: what the driver was given (e.g. the scene and its hash),
+/// completed with the version and git commit (when not given), the rayon threads of this
+/// process and the wall time of its part of the run.
+fn provenance(run: &RunRecord) -> serde_json::Value {
+    let mut p = match run.provenance {
+        Some(serde_json::Value::Object(m)) => m.clone(),
+        Some(other) => {
+            let mut m = serde_json::Map::new();
+            m.insert("given".into(), other.clone());
+            m
+        }
+        None => serde_json::Map::new(),
+    };
+    p.entry("version").or_insert_with(|| VERSION.into());
+    p.entry("git_commit").or_insert_with(|| GIT_COMMIT.into());
+    p.insert("threads".into(), rayon::current_num_threads().into());
+    p.insert("wall_seconds".into(), run.wall_seconds.into());
+    serde_json::Value::Object(p)
 }
 
 impl Output for Summary {

@@ -1,0 +1,419 @@
+//! `monolayer-sd sweep`: prepare a sweep directory (one directory per point, a manifest), then
+//! run its points here as child processes of this binary (`--jobs K`), or write what a cluster
+//! needs to run them (`--emit slurm`: an array job script; `--emit row`: a `workflow.toml`).
+//! Nothing here schedules cluster jobs; `docs/studies.md` has the usage.
+
+use crate::run::EXIT_INTERRUPTED;
+use anyhow::{bail, Context};
+use monolayer_sd::output::summary::{GIT_COMMIT, VERSION};
+use monolayer_sd::output::write_atomically;
+use monolayer_sd::study::sweep::{self, point_dir, point_state, Invocation, PointState, Sweep};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// What `--emit` writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Emit {
+    /// `sweep.slurm`: a Slurm array job, one task per point (and `run_point.sh`).
+    Slurm,
+    /// `workflow.toml` for glotzerlab's row (and `run_point.sh`).
+    Row,
+}
+
+/// Options of `monolayer-sd sweep`.
+pub struct SweepOptions {
+    /// The sweep file.
+    pub file: PathBuf,
+    /// The sweep directory (`None` only with `dry_run`).
+    pub out: Option<PathBuf>,
+    /// Points run at once.
+    pub jobs: usize,
+    /// Threads in all (`--threads`, else `RAYON_NUM_THREADS`, `SLURM_CPUS_PER_TASK`, the cores).
+    pub threads: Option<usize>,
+    /// Validate and estimate only.
+    pub dry_run: bool,
+    /// Skip the timed solve of the estimate.
+    pub no_estimate: bool,
+    /// Write cluster files instead of running.
+    pub emit: Option<Emit>,
+    /// Start at most this many points in this invocation.
+    pub max_points: Option<usize>,
+    /// Wall-time limit of one cluster task (overrides `[slurm] time`).
+    pub time: Option<String>,
+    /// The whole command line (for the manifest).
+    pub command_line: Vec<String>,
+    /// Set by a signal: stop starting points and ask the running ones to checkpoint.
+    pub stop: Arc<AtomicBool>,
+}
+
+/// Solves per unit strain of an error-controlled run, measured: `configs/run_shear.toml`
+/// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). Denser or
+/// rough suspensions take more; the estimate is a rough guide.
+const SOLVES_PER_STRAIN: f64 = 450.0;
+
+/// The number of threads available to this sweep in all.
+pub fn total_threads(explicit: Option<usize>) -> usize {
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<usize>().ok()).filter(|&n| n > 0);
+    explicit
+        .or_else(|| env("RAYON_NUM_THREADS"))
+        .or_else(|| env("SLURM_CPUS_PER_TASK"))
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+}
+
+/// Runs `monolayer-sd sweep`; returns the process's exit code.
+pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
+    if o.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    let sw = sweep::load(&o.file)?;
+    let total_strain: f64 = sw.strains.iter().sum();
+    let mut err = std::io::stderr();
+    if o.dry_run {
+        let mut text = format!(
+            "sweep `{}`: {} points, every scene valid ({} axes: {}; seed axis {}); total strain {total_strain}\n",
+            sw.name,
+            sw.points.len(),
+            sw.axes.len(),
+            sw.axes.iter().map(|a| format!("{} ×{}", a.key, a.values.len())).collect::<Vec<_>>().join(", "),
+            sw.seed_axis.as_deref().unwrap_or("none"),
+        );
+        if !o.no_estimate {
+            text += &estimate(&sw)?;
+        }
+        crate::print_stdout(text.trim_end())?;
+        return Ok(0);
+    }
+    let Some(dir) = &o.out else { bail!("--out DIR is required (except with --dry-run)") };
+    let inv = Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
+    sweep::prepare(&sw, dir, &o.file.display().to_string(), inv)?;
+    match o.emit {
+        Some(e) => {
+            let written = emit(&sw, dir, e, o)?;
+            let _ = writeln!(err, "wrote {} ({} points)", written.join(", "), sw.points.len());
+            Ok(0)
+        }
+        None => run_local(&sw, dir, o),
+    }
+}
+
+/// A rough cost: one solve of the largest point timed here, times the measured solves per unit
+/// strain, times every point's strain.
+fn estimate(sw: &Sweep) -> anyhow::Result<String> {
+    use monolayer_sd::scene::Scene;
+    let (i, _) = sw.sizes.iter().enumerate().rev().max_by_key(|(_, n)| **n).unwrap_or((0, &0));
+    let p = &sw.points[i];
+    let sc = Scene::from_toml_str(&p.scene_text, Path::new("."))?;
+    let solver = sc.hydrodynamics.build();
+    let _ = solver.solve(&sc.suspension)?; // warm-up (tables, plans)
+    let t0 = Instant::now();
+    let _ = solver.solve(&sc.suspension)?;
+    let t = t0.elapsed().as_secs_f64();
+    let threads = rayon::current_num_threads();
+    let secs: f64 = sw
+        .strains
+        .iter()
+        .zip(&sw.sizes)
+        .map(|(s, n)| t * (*n as f64 / sw.sizes[i] as f64) * SOLVES_PER_STRAIN * s)
+        .sum();
+    Ok(format!(
+        "estimate: one solve of {} (N = {}) takes {t:.3} s on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.1} core-hours); dense or rough points take more steps\n",
+        p.name,
+        sw.sizes[i],
+        secs / 3600.0,
+        secs * threads as f64 / 3600.0
+    ))
+}
+
+/// Sends SIGTERM to a child (it checkpoints and exits 75).
+fn terminate(child: &Child) {
+    // SAFETY: kill(2) with a pid we spawned and have not yet reaped; no memory is involved
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+    }
+}
+
+fn tail(path: &Path) -> String {
+    let t = std::fs::read_to_string(path).unwrap_or_default();
+    t.lines().rev().find(|l| l.starts_with("error:")).unwrap_or_else(|| t.lines().last().unwrap_or("")).to_string()
+}
+
+/// Runs the sweep's unfinished points as child processes (`monolayer-sd run`, `--resume` when
+/// a checkpoint is there), `jobs` at a time, each with its share of the threads.
+fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
+    let exe = std::env::current_exe().context("finding this program (to run the points)")?;
+    let share = (total_threads(o.threads) / o.jobs).max(1);
+    let todo: Vec<&sweep::Point> =
+        sw.points.iter().filter(|p| point_state(&point_dir(dir, &p.name)) != PointState::Complete).collect();
+    let complete_before = sw.points.len() - todo.len();
+    let limit = o.max_points.unwrap_or(usize::MAX);
+    let bar = (std::io::IsTerminal::is_terminal(&std::io::stderr()) && std::env::var_os("CI").is_none()).then(|| {
+        let b = indicatif::ProgressBar::new(sw.points.len() as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points done  {msg}  {elapsed}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_position(complete_before as u64);
+        b
+    });
+    let mut queue = todo.iter();
+    let mut running: Vec<(Child, &sweep::Point)> = Vec::new();
+    let (mut started, mut ran, mut failed, mut interrupted) = (0usize, Vec::new(), Vec::new(), 0usize);
+    let mut forwarded = false;
+    let mut resumed = Vec::new();
+    loop {
+        let stopping = o.stop.load(Ordering::SeqCst);
+        while !stopping && running.len() < o.jobs && started < limit {
+            let Some(p) = queue.next() else { break };
+            let pd = point_dir(dir, &p.name);
+            let _ = std::fs::remove_file(pd.join("failed.json"));
+            let log = std::fs::OpenOptions::new()
+                .create(true)
+                .append(true)
+                .open(pd.join("run.log"))
+                .with_context(|| format!("opening {}", pd.join("run.log").display()))?;
+            let mut cmd = Command::new(&exe);
+            cmd.arg("run").arg(pd.join("scene.toml")).arg("--out").arg(&pd);
+            if pd.join("checkpoint.json").is_file() {
+                cmd.arg("--resume");
+                resumed.push(p.name.clone());
+            }
+            cmd.env("RAYON_NUM_THREADS", share.to_string())
+                .stdin(Stdio::null())
+                .stdout(log.try_clone()?)
+                .stderr(log);
+            // its own process group: a Ctrl-C reaches this process only, which forwards one SIGTERM
+            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            let child = cmd.spawn().with_context(|| format!("starting {} for point {}", exe.display(), p.name))?;
+            running.push((child, p));
+            started += 1;
+        }
+        if running.is_empty() {
+            break;
+        }
+        if stopping && !forwarded {
+            running.iter().for_each(|(c, _)| terminate(c));
+            forwarded = true;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+        let mut k = 0;
+        while k < running.len() {
+            let Some(status) = running[k].0.try_wait()? else {
+                k += 1;
+                continue;
+            };
+            let (_, p) = running.swap_remove(k);
+            let pd = point_dir(dir, &p.name);
+            match status.code() {
+                Some(0) => ran.push(p.name.clone()),
+                Some(EXIT_INTERRUPTED) => interrupted += 1,
+                code => {
+                    let message = tail(&pd.join("run.log"));
+                    let j = serde_json::json!({ "exit_code": code, "message": message, "log": "run.log" });
+                    write_atomically(&pd.join("failed.json"), serde_json::to_string_pretty(&j)?.as_bytes())?;
+                    failed.push(format!("{} ({message})", p.name));
+                }
+            }
+        }
+        if let Some(b) = &bar {
+            b.set_position((complete_before + ran.len()) as u64);
+            b.set_message(format!("running {}, failed {}", running.len(), failed.len()));
+        }
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    let not_started = todo.len() - started;
+    let _ = writeln!(
+        std::io::stderr(),
+        "sweep `{}`: {} points: {} ran, {complete_before} already complete, {} failed, {interrupted} interrupted, {not_started} not started{}{}",
+        sw.name,
+        sw.points.len(),
+        ran.len(),
+        failed.len(),
+        if ran.is_empty() { String::new() } else { format!(" (ran: {})", ran.join(" ")) },
+        if resumed.is_empty() { String::new() } else { format!(" (resumed from checkpoints: {})", resumed.join(" ")) }
+    );
+    if !failed.is_empty() {
+        bail!("{} points failed: {} (each point's run.log has the whole message)", failed.len(), failed.join("; "));
+    }
+    if o.stop.load(Ordering::SeqCst) {
+        return Ok(EXIT_INTERRUPTED);
+    }
+    Ok(0)
+}
+
+/// Quotes a string for the shell (single quotes).
+fn sh_quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// `run_point.sh DIR`: runs one point — nothing when `DIR/summary.json` is there, `--resume`
+/// when a checkpoint is — with the threads the scheduler granted, forwarding SIGUSR1/SIGTERM to
+/// the run as SIGTERM (it checkpoints and exits 75), and exits with the run's code.
+fn run_point_script(exe: &Path) -> String {
+    format!(
+        r#"#!/bin/bash
+# Runs one point of a monolayer-sd sweep (written by `monolayer-sd sweep --emit`; docs/studies.md).
+#   run_point.sh points/NAME
+# Complete (summary.json present): nothing to do. A checkpoint present: resume it.
+# SIGUSR1 or SIGTERM: the run finishes its output interval, checkpoints and exits 75.
+set -u
+dir=$1
+bin=${{MONOLAYER_SD:-{exe}}}
+if [ -f "$dir/summary.json" ]; then
+    echo "$dir: complete"
+    exit 0
+fi
+threads=${{ACTION_THREADS_PER_PROCESS:-${{SLURM_CPUS_PER_TASK:-}}}}
+if [ -n "$threads" ] && [ -z "${{RAYON_NUM_THREADS:-}}" ]; then
+    export RAYON_NUM_THREADS=$threads
+fi
+args=(run "$dir/scene.toml" --out "$dir")
+if [ -f "$dir/checkpoint.json" ]; then
+    args+=(--resume)
+fi
+"$bin" "${{args[@]}}" >>"$dir/run.log" 2>&1 &
+pid=$!
+trap 'kill -TERM "$pid" 2>/dev/null' USR1 TERM INT
+wait "$pid"
+rc=$?
+# a trapped signal interrupts wait (status > 128): wait again for the run's own status
+while [ "$rc" -gt 128 ] && kill -0 "$pid" 2>/dev/null; do
+    wait "$pid"
+    rc=$?
+done
+echo "$dir: exit $rc"
+exit "$rc"
+"#,
+        exe = sh_quote(&exe.display().to_string())
+    )
+}
+
+/// Writes the cluster files of `e` into `dir`; returns their names.
+fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec<String>> {
+    use std::os::unix::fs::PermissionsExt;
+    let exe = std::env::current_exe().context("finding this program")?;
+    let exe = std::fs::canonicalize(&exe).unwrap_or(exe);
+    let script = dir.join("run_point.sh");
+    write_atomically(&script, run_point_script(&exe).as_bytes())?;
+    std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755))
+        .with_context(|| format!("making {} executable", script.display()))?;
+    let s = &sw.slurm;
+    let time = o.time.clone().or_else(|| s.time.clone()).unwrap_or_else(|| "24:00:00".into());
+    check_time(&time)?;
+    let cpus = o.threads.or(s.cpus_per_task).unwrap_or(1);
+    let dir_abs = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
+    match e {
+        Emit::Slurm => {
+            let n = sw.points.len();
+            let throttle = match (o.jobs, s.max_running) {
+                (1, None) => String::new(),
+                (1, Some(k)) | (k, _) => format!("%{k}"),
+            };
+            let lead = s.signal_lead_seconds.unwrap_or(300);
+            let mut t = String::from("#!/bin/bash\n");
+            t += &format!("#SBATCH --job-name={}\n", sw.name);
+            t += &format!("#SBATCH --array=0-{}{throttle}\n", n - 1);
+            t += "#SBATCH --ntasks=1\n";
+            t += &format!("#SBATCH --cpus-per-task={cpus}\n");
+            t += &format!("#SBATCH --time={time}\n");
+            t += &format!("#SBATCH --signal=B:USR1@{lead}\n");
+            t += "#SBATCH --requeue\n#SBATCH --open-mode=append\n";
+            t += &format!("#SBATCH --output={}/points/slurm-%A_%a.out\n", dir_abs.display());
+            if let Some(p) = &s.partition {
+                t += &format!("#SBATCH --partition={p}\n");
+            }
+            if let Some(a) = &s.account {
+                t += &format!("#SBATCH --account={a}\n");
+            }
+            for x in s.extra.iter().flatten() {
+                t += &format!("#SBATCH {x}\n");
+            }
+            t += &format!(
+                r#"# Sweep `{name}` ({n} points), written by `monolayer-sd sweep --emit slurm` (docs/studies.md).
+# Submit: sbatch {script}
+# Task i runs point i (run_point.sh: skipped when complete, resumed from its checkpoint if any).
+# {lead} s before the time limit Slurm sends SIGUSR1: the run checkpoints at its next output and
+# exits 75; the task then requeues itself and the requeued task resumes (bit for bit).
+set -u
+cd {dir} || exit 1
+points=({names})
+point=${{points[$SLURM_ARRAY_TASK_ID]}}
+./run_point.sh "points/$point" &
+pid=$!
+trap 'kill -USR1 "$pid" 2>/dev/null' USR1 TERM
+wait "$pid"
+rc=$?
+while [ "$rc" -gt 128 ] && kill -0 "$pid" 2>/dev/null; do
+    wait "$pid"
+    rc=$?
+done
+if [ "$rc" -eq {code} ] && command -v scontrol >/dev/null 2>&1; then
+    scontrol requeue "${{SLURM_ARRAY_JOB_ID:-$SLURM_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
+fi
+exit "$rc"
+"#,
+                name = sw.name,
+                script = sh_quote(&dir_abs.join("sweep.slurm").display().to_string()),
+                dir = sh_quote(&dir_abs.display().to_string()),
+                names = sw.points.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(" "),
+                code = EXIT_INTERRUPTED,
+            );
+            write_atomically(&dir.join("sweep.slurm"), t.as_bytes())?;
+            Ok(vec!["run_point.sh".into(), "sweep.slurm".into()])
+        }
+        Emit::Row => {
+            let t = row_workflow(&sw.name, &time, cpus);
+            write_atomically(&dir.join("workflow.toml"), t.as_bytes())?;
+            Ok(vec!["run_point.sh".into(), "workflow.toml".into()])
+        }
+    }
+}
+
+/// The `workflow.toml` of glotzerlab's row for a sweep directory: the workspace is `points/`
+/// (each point's `params.json` its value), one action `run` per directory whose product is
+/// `summary.json` (written atomically, last), with the threads and the wall time per directory.
+pub fn row_workflow(name: &str, time: &str, threads: usize) -> String {
+    format!(
+        r#"# row workflow for sweep `{name}`, written by `monolayer-sd sweep --emit row` (docs/studies.md).
+#   row show status        # completed / submitted / eligible points
+#   row submit             # submit the eligible points to the cluster's scheduler
+# A point is complete when its summary.json exists (written last, atomically); run_point.sh
+# skips complete points and resumes interrupted ones from their checkpoints.
+[workspace]
+path = "points"
+value_file = "params.json"
+
+[[action]]
+name = "run"
+command = "./run_point.sh points/{{directory}}"
+products = ["summary.json"]
+
+[action.group]
+maximum_size = 1
+
+[action.resources]
+processes.per_submission = 1
+threads_per_process = {threads}
+walltime.per_directory = "{time}"
+"#
+    )
+}
+
+/// Checks a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`, digits only.
+fn check_time(t: &str) -> anyhow::Result<()> {
+    let (d, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let parts: Vec<&str> = rest.split(':').collect();
+    let digits = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
+    if d.is_some_and(|d| !digits(d)) || parts.len() > 3 || !parts.iter().all(|p| digits(p)) {
+        bail!("--time / [slurm] time = {t:?} is not a Slurm time limit (e.g. 24:00:00 or 1-12:00:00)");
+    }
+    Ok(())
+}

@@ -1,0 +1,408 @@
+//! The report of a sweep directory: every finished point's steady-state averages gathered into
+//! tables and plots, averaged over the seed axis.
+//!
+//! Points that differ only in the seed axis form a group. For each measure (the viscosity
+//! ratio `η/((10/3)μac)`, the normal stress differences `N_in` and `N_out` — the summary's
+//! `normal_in_plane` and `normal_out_of_plane`, over `μaγ̇c` — the contacts per particle and,
+//! when `microstructure.json` is there, the bond order `ψ6`) a group reports the mean over its
+//! finished seeds and its standard error: across seeds (`s/√n`, `s` the sample standard
+//! deviation) when there are at least two, else the run's own block-averaged error over its
+//! steady window. Points that never became steady (the summary's `steady_state.warning`),
+//! failed, were interrupted or never ran are flagged.
+//!
+//! The output is deterministic — the manifest's order, fixed float formats, no wall times — so
+//! an interrupted and resumed sweep reports byte for byte what an uninterrupted one does.
+
+use super::sweep::{point_dir, point_state, Manifest, PointState};
+use crate::output::plots::errorbar_plot;
+use crate::output::write_atomically;
+use anyhow::Context;
+use serde_json::Value;
+use std::path::Path;
+
+/// A mean and its standard error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Mean.
+    pub mean: f64,
+    /// Standard error of the mean.
+    pub standard_error: f64,
+    /// Runs (seeds) it is made of.
+    pub runs: usize,
+}
+
+/// What one finished point reports.
+#[derive(Clone, Debug, PartialEq)]
+struct PointResult {
+    window: (f64, f64),
+    steady_warning: Option<String>,
+    measures: Vec<Option<(f64, f64)>>,
+}
+
+/// The measures of a report: column name, and where the value sits (`summary.json` path, or
+/// `microstructure.json` for ψ6).
+const MEASURES: [(&str, &str); 5] = [
+    ("viscosity_ratio", "terminal.viscosity_ratio"),
+    ("N_in", "terminal.normal_in_plane"),
+    ("N_out", "terminal.normal_out_of_plane"),
+    ("contacts_per_particle", "contact.contacts_per_particle"),
+    ("psi6", "microstructure"),
+];
+
+/// One row of the report: the parameters other than the seed, and the measures over the seeds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Group {
+    /// `(key, value)` of the non-seed parameters, shown as inline TOML.
+    pub params: Vec<(String, String)>,
+    /// The same as numbers where they are numbers (for plots).
+    pub numbers: Vec<Option<f64>>,
+    /// Points in the group, in order.
+    pub members: Vec<String>,
+    /// Finished members (seeds averaged).
+    pub finished: usize,
+    /// Mean start and end strain of the steady windows averaged over.
+    pub window: Option<(f64, f64)>,
+    /// One per [`MEASURES`] entry.
+    pub measures: Vec<Option<Estimate>>,
+    /// What to look at: unsteady, failed, interrupted or missing members.
+    pub flags: Vec<String>,
+}
+
+/// A gathered report.
+#[derive(Clone, Debug)]
+pub struct Report {
+    /// The sweep's name.
+    pub name: String,
+    /// Non-seed parameter keys.
+    pub keys: Vec<String>,
+    /// The seed axis.
+    pub seed_axis: Option<String>,
+    /// The groups, in the manifest's order of their first point.
+    pub groups: Vec<Group>,
+    /// Points in the manifest.
+    pub points: usize,
+    /// Finished points.
+    pub finished: usize,
+}
+
+fn get<'a>(v: &'a Value, path: &str) -> &'a Value {
+    path.split('.').fold(v, |v, k| &v[k])
+}
+
+fn mean_se(v: &Value) -> Option<(f64, f64)> {
+    Some((v["mean"].as_f64()?, v["standard_error"].as_f64()?))
+}
+
+fn read_point(pd: &Path) -> anyhow::Result<PointResult> {
+    let p = pd.join("summary.json");
+    let s: Value = serde_json::from_str(&std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?)
+        .with_context(|| format!("{} is not JSON", p.display()))?;
+    let w = &s["averaged_over_strain"];
+    let window = (w[0].as_f64().unwrap_or(f64::NAN), w[1].as_f64().unwrap_or(f64::NAN));
+    let steady_warning = s["steady_state"]["warning"].as_str().map(str::to_string);
+    let micro = std::fs::read_to_string(pd.join("microstructure.json")).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
+    let measures = MEASURES
+        .iter()
+        .map(|(_, path)| {
+            if *path == "microstructure" {
+                let m = micro.as_ref()?;
+                Some((m["psi6_mean"].as_f64()?, m["psi6_stderr"].as_f64().unwrap_or(f64::NAN)))
+            } else {
+                mean_se(get(&s, path))
+            }
+        })
+        .collect();
+    Ok(PointResult { window, steady_warning, measures })
+}
+
+/// Gathers the report of the sweep directory `dir` (its `manifest.json` and point directories).
+pub fn gather(dir: &Path) -> anyhow::Result<Report> {
+    let m = Manifest::read(dir)?;
+    let seed = m.seed_axis.clone();
+    let keys: Vec<String> = m.keys.iter().filter(|k| Some(*k) != seed.as_ref()).cloned().collect();
+    let mut groups: Vec<Group> = Vec::new();
+    let mut results: Vec<Vec<PointResult>> = Vec::new();
+    let mut finished = 0;
+    for p in &m.points {
+        let params: Vec<(String, String)> = keys
+            .iter()
+            .map(|k| {
+                let v = p.params.iter().find(|(pk, _)| pk == k).map(|(_, v)| v.clone()).unwrap_or(Value::Null);
+                (k.clone(), show(&v))
+            })
+            .collect();
+        let gi = match groups.iter().position(|g| g.params == params) {
+            Some(i) => i,
+            None => {
+                let numbers = keys
+                    .iter()
+                    .map(|k| p.params.iter().find(|(pk, _)| pk == k).and_then(|(_, v)| v.as_f64()))
+                    .collect();
+                groups.push(Group {
+                    params,
+                    numbers,
+                    members: Vec::new(),
+                    finished: 0,
+                    window: None,
+                    measures: Vec::new(),
+                    flags: Vec::new(),
+                });
+                results.push(Vec::new());
+                groups.len() - 1
+            }
+        };
+        let g = &mut groups[gi];
+        g.members.push(p.name.clone());
+        let pd = point_dir(dir, &p.name);
+        match point_state(&pd) {
+            PointState::Complete => {
+                let r = read_point(&pd)?;
+                if let Some(w) = &r.steady_warning {
+                    g.flags.push(format!("{}: not steady ({w})", p.name));
+                }
+                results[gi].push(r);
+                g.finished += 1;
+                finished += 1;
+            }
+            PointState::Interrupted => g.flags.push(format!("{}: interrupted (checkpoint, no summary)", p.name)),
+            PointState::Failed(msg) => g.flags.push(format!("{}: failed ({})", p.name, one_line(&msg))),
+            PointState::Pending => g.flags.push(format!("{}: missing (never ran)", p.name)),
+        }
+    }
+    for (g, rs) in groups.iter_mut().zip(&results) {
+        if !rs.is_empty() {
+            let n = rs.len() as f64;
+            g.window = Some((rs.iter().map(|r| r.window.0).sum::<f64>() / n, rs.iter().map(|r| r.window.1).sum::<f64>() / n));
+        }
+        g.measures = (0..MEASURES.len())
+            .map(|k| {
+                let v: Vec<(f64, f64)> = rs.iter().filter_map(|r| r.measures[k]).filter(|(m, _)| m.is_finite()).collect();
+                combine(&v)
+            })
+            .collect();
+    }
+    Ok(Report { name: m.name, keys, seed_axis: seed, groups, points: m.points.len(), finished })
+}
+
+/// The mean over runs of their means, with the standard error across runs (`s/√n`) when there
+/// are two or more, else the single run's own standard error.
+pub fn combine(runs: &[(f64, f64)]) -> Option<Estimate> {
+    match runs {
+        [] => None,
+        [(m, e)] => Some(Estimate { mean: *m, standard_error: *e, runs: 1 }),
+        _ => {
+            let n = runs.len() as f64;
+            let mean = runs.iter().map(|r| r.0).sum::<f64>() / n;
+            let var = runs.iter().map(|r| (r.0 - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            Some(Estimate { mean, standard_error: (var / n).sqrt(), runs: runs.len() })
+        }
+    }
+}
+
+/// A parameter as text: strings bare, numbers as their shortest round-trip form, tables inline.
+fn show(v: &Value) -> String {
+    match v {
+        Value::String(s) => s.clone(),
+        Value::Null => String::new(),
+        Value::Number(n) => match (n.as_i64(), n.as_f64()) {
+            (Some(i), _) => i.to_string(),
+            (None, Some(f)) => format!("{f:?}"),
+            _ => n.to_string(),
+        },
+        Value::Object(o) => {
+            let parts: Vec<String> = o.iter().map(|(k, v)| format!("{k} = {}", show(v))).collect();
+            format!("{{ {} }}", parts.join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
+fn one_line(s: &str) -> String {
+    let l = s.lines().rev().find(|l| !l.trim().is_empty()).unwrap_or("").trim();
+    if l.len() > 160 {
+        format!("{}…", &l[..l.char_indices().nth(160).map(|(i, _)| i).unwrap_or(l.len())])
+    } else {
+        l.to_string()
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn e6(x: f64) -> String {
+    format!("{x:.6e}")
+}
+
+impl Report {
+    /// The table as CSV: parameters, seeds (finished/total), window, each measure with its
+    /// standard error and number of runs, flags. Floats as `{:.6e}`.
+    pub fn csv(&self) -> String {
+        let mut h: Vec<String> = self.keys.clone();
+        h.extend(["seeds".into(), "finished".into(), "window_start".into(), "window_end".into()]);
+        for (name, _) in MEASURES {
+            h.extend([name.to_string(), format!("{name}_se"), format!("{name}_runs")]);
+        }
+        h.push("flags".into());
+        let mut out = h.iter().map(|s| csv_field(s)).collect::<Vec<_>>().join(",") + "\n";
+        for g in &self.groups {
+            let mut row: Vec<String> = g.params.iter().map(|(_, v)| csv_field(v)).collect();
+            row.push(g.members.len().to_string());
+            row.push(g.finished.to_string());
+            match g.window {
+                Some((a, b)) => row.extend([e6(a), e6(b)]),
+                None => row.extend([String::new(), String::new()]),
+            }
+            for m in &g.measures {
+                match m {
+                    Some(e) => row.extend([e6(e.mean), e6(e.standard_error), e.runs.to_string()]),
+                    None => row.extend([String::new(), String::new(), "0".into()]),
+                }
+            }
+            row.push(csv_field(&g.flags.join("; ")));
+            out += &(row.join(",") + "\n");
+        }
+        out
+    }
+
+    /// The table as Markdown (mean ± standard error, 4 decimals / 2 significant digits), then
+    /// the flagged points.
+    pub fn markdown(&self) -> String {
+        let present: Vec<usize> =
+            (0..MEASURES.len()).filter(|&k| self.groups.iter().any(|g| g.measures[k].is_some())).collect();
+        let mut s = format!(
+            "# Sweep `{}`: {} of {} points finished\n\nAveraged over the steady window of each run; ± is the standard error across seeds ({}) when a row has ≥ 2 finished seeds, else the run's own block-averaged error. N_in, N_out: the summary's `normal_in_plane`, `normal_out_of_plane` over μaγ̇c.\n\n",
+            self.name,
+            self.finished,
+            self.points,
+            self.seed_axis.as_deref().unwrap_or("no seed axis")
+        );
+        let mut head: Vec<String> = self.keys.iter().map(|k| format!("`{k}`")).collect();
+        head.extend(["seeds".into(), "window (strain)".into()]);
+        head.extend(present.iter().map(|&k| MEASURES[k].0.to_string()));
+        s += &format!("| {} |\n|{}\n", head.join(" | "), "---|".repeat(head.len()));
+        for g in &self.groups {
+            let mut row: Vec<String> = g.params.iter().map(|(_, v)| v.clone()).collect();
+            row.push(format!("{}/{}", g.finished, g.members.len()));
+            row.push(g.window.map(|(a, b)| format!("{a:.2}–{b:.2}")).unwrap_or_else(|| "—".into()));
+            for &k in &present {
+                row.push(match g.measures[k] {
+                    Some(e) => format!("{:.4} ± {:.2e}", e.mean, e.standard_error),
+                    None => "—".into(),
+                });
+            }
+            s += &format!("| {} |\n", row.join(" | "));
+        }
+        let flags: Vec<&String> = self.groups.iter().flat_map(|g| &g.flags).collect();
+        if flags.is_empty() {
+            s += "\nNo flags: every point finished and became steady.\n";
+        } else {
+            s += "\n## Flags\n\n";
+            for f in flags {
+                s += &format!("- {f}\n");
+            }
+        }
+        s
+    }
+
+    /// Error-bar plots of measure `k` against the parameter `x`, one series per combination of
+    /// the other parameters; `None` when the sweep has no numeric axis `x`.
+    fn series(&self, x: &str, k: usize) -> Option<Vec<(String, Vec<(f64, f64, f64)>)>> {
+        let xi = self.keys.iter().position(|key| key == x)?;
+        let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+        for g in &self.groups {
+            let (Some(xv), Some(e)) = (g.numbers[xi], g.measures[k]) else { continue };
+            let label = g
+                .params
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != xi)
+                .map(|(_, (key, v))| format!("{}={v}", short(key)))
+                .collect::<Vec<_>>()
+                .join(", ");
+            match out.iter_mut().find(|(l, _)| *l == label) {
+                Some((_, pts)) => pts.push((xv, e.mean, e.standard_error)),
+                None => out.push((label, vec![(xv, e.mean, e.standard_error)])),
+            }
+        }
+        for (_, pts) in &mut out {
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+        }
+        (!out.is_empty()).then_some(out)
+    }
+
+    /// Writes `report.csv`, `report.md` and the plots into `out` (atomically each): viscosity
+    /// ratio against the area fraction (one series per λ and further parameters), against λ
+    /// (one per area fraction), and N_in, N_out against the area fraction. A plot is skipped
+    /// when the sweep lacks its axis. Returns the files written.
+    pub fn write(&self, out: &Path) -> anyhow::Result<Vec<String>> {
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        write_atomically(&out.join("report.csv"), self.csv().as_bytes())?;
+        write_atomically(&out.join("report.md"), self.markdown().as_bytes())?;
+        let mut files = vec!["report.csv".to_string(), "report.md".to_string()];
+        const C: &str = "particles.random.area_fraction";
+        const L: &str = "flow.four_roll.lambda";
+        let plots: [(&str, &str, &str, &[usize], &str); 3] = [
+            ("viscosity_vs_c.png", C, "area fraction c", &[0], "viscosity ratio η/((10/3)μac)"),
+            ("viscosity_vs_lambda.png", L, "λ (four-roll flow)", &[0], "viscosity ratio η/((10/3)μac)"),
+            ("normal_stress_vs_c.png", C, "area fraction c", &[1, 2], "N / (μaγ̇c)"),
+        ];
+        for (file, x, xlabel, ks, ylabel) in plots {
+            let mut all = Vec::new();
+            for &k in ks {
+                if let Some(series) = self.series(x, k) {
+                    for (label, pts) in series {
+                        let name = if ks.len() > 1 {
+                            if label.is_empty() {
+                                MEASURES[k].0.to_string()
+                            } else {
+                                format!("{} {label}", MEASURES[k].0)
+                            }
+                        } else {
+                            label
+                        };
+                        all.push((name, pts));
+                    }
+                }
+            }
+            if all.is_empty() {
+                continue;
+            }
+            let title = format!("{}: {} (± standard error)", self.name, file.trim_end_matches(".png").replace('_', " "));
+            errorbar_plot(&out.join(file), &title, xlabel, ylabel, &all)
+                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", out.join(file).display()))?;
+            files.push(file.to_string());
+        }
+        Ok(files)
+    }
+}
+
+/// The last part of a dotted key, with the usual symbols (`lambda` → λ, `area_fraction` → c).
+fn short(key: &str) -> String {
+    match key {
+        "flow.four_roll.lambda" => "λ".into(),
+        "particles.random.area_fraction" => "c".into(),
+        "contact.roughness" => "δ".into(),
+        k => k.rsplit('.').next().unwrap_or(k).to_string(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_combine_with_the_standard_error_across_them_or_the_run_s_own() {
+        assert_eq!(combine(&[]), None);
+        assert_eq!(combine(&[(2.0, 0.1)]), Some(Estimate { mean: 2.0, standard_error: 0.1, runs: 1 }));
+        // 1, 2, 3: mean 2, s = 1, s/√3
+        let e = combine(&[(1.0, 9.0), (2.0, 9.0), (3.0, 9.0)]).unwrap();
+        assert_eq!(e.mean, 2.0);
+        assert!((e.standard_error - 1.0 / 3f64.sqrt()).abs() < 1e-15);
+        assert_eq!(e.runs, 3);
+    }
+}
