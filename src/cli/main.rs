@@ -215,8 +215,14 @@ fn run() -> anyhow::Result<i32> {
         Command::Run { scene, out, resume, method, allow_change, threads } => {
             configure_threads(threads)?;
             let stop = stop_flag()?;
-            let opts =
-                run::RunOptions { out_dir: out.clone(), resume, progress: true, method, allow_change, stop: Some(stop) };
+            let opts = run::RunOptions {
+                out_dir: out.clone(),
+                resume,
+                progress: true,
+                method,
+                allow_change,
+                stop: Some(stop),
+            };
             match run::run(&scene, &opts)? {
                 run::RunEnd::Finished(summary) => {
                     print_stdout(&summary)?;

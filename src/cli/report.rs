@@ -9,12 +9,6 @@ use std::path::Path;
 pub fn report(dir: &Path, out: &Path) -> anyhow::Result<String> {
     let r = gather(dir)?;
     let files = r.write(out)?;
-    note!(
-        "wrote {} ({}) — {} of {} points finished",
-        out.display(),
-        files.join(", "),
-        r.finished,
-        r.points
-    );
+    note!("wrote {} ({}) — {} of {} points finished", out.display(), files.join(", "), r.finished, r.points);
     Ok(r.markdown())
 }

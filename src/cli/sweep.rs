@@ -88,7 +88,8 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
         return Ok(0);
     }
     let Some(dir) = &o.out else { bail!("--out DIR is required (except with --dry-run)") };
-    let inv = Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
+    let inv =
+        Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
     sweep::prepare(&sw, dir, &o.file.display().to_string(), inv)?;
     match o.emit {
         Some(e) => {
@@ -100,29 +101,33 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
     }
 }
 
-/// A rough cost: one solve of the largest point timed here, times the measured solves per unit
-/// strain, times every point's strain.
+/// A rough cost: one solve of the first and of the last point timed here (the ends of the
+/// axes: e.g. the most dilute and the densest), their mean times the measured solves per unit
+/// strain, scaled by each point's N and strain.
 fn estimate(sw: &Sweep) -> anyhow::Result<String> {
     use monolayer_sd::scene::Scene;
-    let (i, _) = sw.sizes.iter().enumerate().rev().max_by_key(|(_, n)| **n).unwrap_or((0, &0));
-    let p = &sw.points[i];
-    let sc = Scene::from_toml_str(&p.scene_text, Path::new("."))?;
-    let solver = sc.hydrodynamics.build();
-    let _ = solver.solve(&sc.suspension)?; // warm-up (tables, plans)
-    let t0 = Instant::now();
-    let _ = solver.solve(&sc.suspension)?;
-    let t = t0.elapsed().as_secs_f64();
+    let mut timed = Vec::new();
+    for i in [0, sw.points.len() - 1] {
+        if timed.iter().any(|(j, _)| *j == i) {
+            continue;
+        }
+        let sc = Scene::from_toml_str(&sw.points[i].scene_text, Path::new("."))?;
+        let solver = sc.hydrodynamics.build();
+        let _ = solver.solve(&sc.suspension)?; // warm-up (tables, plans)
+        let t0 = Instant::now();
+        let _ = solver.solve(&sc.suspension)?;
+        timed.push((i, t0.elapsed().as_secs_f64() / sw.sizes[i] as f64));
+    }
+    let per_sphere = timed.iter().map(|t| t.1).sum::<f64>() / timed.len() as f64;
     let threads = rayon::current_num_threads();
-    let secs: f64 = sw
-        .strains
+    let secs: f64 = sw.strains.iter().zip(&sw.sizes).map(|(s, n)| per_sphere * *n as f64 * SOLVES_PER_STRAIN * s).sum();
+    let shown = timed
         .iter()
-        .zip(&sw.sizes)
-        .map(|(s, n)| t * (*n as f64 / sw.sizes[i] as f64) * SOLVES_PER_STRAIN * s)
-        .sum();
+        .map(|(i, t)| format!("{} (N = {}) {:.3} s", sw.points[*i].name, sw.sizes[*i], t * sw.sizes[*i] as f64))
+        .collect::<Vec<_>>()
+        .join(", ");
     Ok(format!(
-        "estimate: one solve of {} (N = {}) takes {t:.3} s on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.1} core-hours); dense or rough points take more steps\n",
-        p.name,
-        sw.sizes[i],
+        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours); dense, rough or rotation-dominated points take more steps\n",
         secs / 3600.0,
         secs * threads as f64 / 3600.0
     ))
@@ -181,10 +186,7 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
                 cmd.arg("--resume");
                 resumed.push(p.name.clone());
             }
-            cmd.env("RAYON_NUM_THREADS", share.to_string())
-                .stdin(Stdio::null())
-                .stdout(log.try_clone()?)
-                .stderr(log);
+            cmd.env("RAYON_NUM_THREADS", share.to_string()).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
             // its own process group: a Ctrl-C reaches this process only, which forwards one SIGTERM
             std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
             let child = cmd.spawn().with_context(|| format!("starting {} for point {}", exe.display(), p.name))?;
@@ -210,6 +212,8 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
             match status.code() {
                 Some(0) => ran.push(p.name.clone()),
                 Some(EXIT_INTERRUPTED) => interrupted += 1,
+                // a child stopped by the signal before its handlers were installed
+                None if forwarded => interrupted += 1,
                 code => {
                     let message = tail(&pd.join("run.log"));
                     let j = serde_json::json!({ "exit_code": code, "message": message, "log": "run.log" });

@@ -95,12 +95,15 @@ fn mean_se(v: &Value) -> Option<(f64, f64)> {
 
 fn read_point(pd: &Path) -> anyhow::Result<PointResult> {
     let p = pd.join("summary.json");
-    let s: Value = serde_json::from_str(&std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?)
-        .with_context(|| format!("{} is not JSON", p.display()))?;
+    let s: Value =
+        serde_json::from_str(&std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?)
+            .with_context(|| format!("{} is not JSON", p.display()))?;
     let w = &s["averaged_over_strain"];
     let window = (w[0].as_f64().unwrap_or(f64::NAN), w[1].as_f64().unwrap_or(f64::NAN));
     let steady_warning = s["steady_state"]["warning"].as_str().map(str::to_string);
-    let micro = std::fs::read_to_string(pd.join("microstructure.json")).ok().and_then(|t| serde_json::from_str::<Value>(&t).ok());
+    let micro = std::fs::read_to_string(pd.join("microstructure.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<Value>(&t).ok());
     let measures = MEASURES
         .iter()
         .map(|(_, path)| {
@@ -172,11 +175,13 @@ pub fn gather(dir: &Path) -> anyhow::Result<Report> {
     for (g, rs) in groups.iter_mut().zip(&results) {
         if !rs.is_empty() {
             let n = rs.len() as f64;
-            g.window = Some((rs.iter().map(|r| r.window.0).sum::<f64>() / n, rs.iter().map(|r| r.window.1).sum::<f64>() / n));
+            g.window =
+                Some((rs.iter().map(|r| r.window.0).sum::<f64>() / n, rs.iter().map(|r| r.window.1).sum::<f64>() / n));
         }
         g.measures = (0..MEASURES.len())
             .map(|k| {
-                let v: Vec<(f64, f64)> = rs.iter().filter_map(|r| r.measures[k]).filter(|(m, _)| m.is_finite()).collect();
+                let v: Vec<(f64, f64)> =
+                    rs.iter().filter_map(|r| r.measures[k]).filter(|(m, _)| m.is_finite()).collect();
                 combine(&v)
             })
             .collect();
@@ -372,7 +377,8 @@ impl Report {
             if all.is_empty() {
                 continue;
             }
-            let title = format!("{}: {} (± standard error)", self.name, file.trim_end_matches(".png").replace('_', " "));
+            let title =
+                format!("{}: {} (± standard error)", self.name, file.trim_end_matches(".png").replace('_', " "));
             errorbar_plot(&out.join(file), &title, xlabel, ylabel, &all)
                 .map_err(|e| anyhow::anyhow!("drawing {}: {e}", out.join(file).display()))?;
             files.push(file.to_string());

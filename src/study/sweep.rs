@@ -167,12 +167,9 @@ pub fn set_key(tree: &mut Table, key: &str, value: &Value) -> Result<(), String>
             }
             Ok(())
         }
-        (Some(old), new) if kind(old) != kind(new) => Err(format!(
-            "the value {} is {} but the base scene's `{key}` is {}",
-            inline(new),
-            kind(new),
-            kind(old)
-        )),
+        (Some(old), new) if kind(old) != kind(new) => {
+            Err(format!("the value {} is {} but the base scene's `{key}` is {}", inline(new), kind(new), kind(old)))
+        }
         (_, new) => {
             t.insert(last.to_string(), new.clone());
             Ok(())
@@ -213,12 +210,14 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
             let p = dir.join(b);
             let t = std::fs::read_to_string(&p)
                 .map_err(|e| err("base", format!("the base scene {} cannot be read: {e}", p.display())))?;
-            let tree: Table = toml::from_str(&t)
-                .map_err(|e| err("base", format!("{}: {}", p.display(), e.to_string().trim())))?;
+            let tree: Table =
+                toml::from_str(&t).map_err(|e| err("base", format!("{}: {}", p.display(), e.to_string().trim())))?;
             (tree, p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(".")))
         }
         (None, Some(s)) => (s.clone(), dir.to_path_buf()),
-        (Some(_), Some(_)) => return Err(err("base", "give either `base = \"scene.toml\"` or a [scene] table, not both")),
+        (Some(_), Some(_)) => {
+            return Err(err("base", "give either `base = \"scene.toml\"` or a [scene] table, not both"))
+        }
         (None, None) => return Err(err("base", "is missing: give `base = \"scene.toml\"` or a [scene] table")),
     };
     // a point's scene lives in another directory: a relative positions file is made absolute
@@ -271,7 +270,9 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
                 l
             })
             .collect(),
-        None if axes.is_empty() => return Err(err("axes", "the sweep has no [axes] and no [[points]]: nothing to vary")),
+        None if axes.is_empty() => {
+            return Err(err("axes", "the sweep has no [axes] and no [[points]]: nothing to vary"))
+        }
         None => vec![Vec::new()],
     };
     for (i, l) in list.iter().enumerate() {
@@ -329,8 +330,8 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
             for (k, v) in &params {
                 set_key(&mut tree, k, v).map_err(|e| err(what(&format!("axis `{k}`")), e))?;
             }
-            let scene_text = toml::to_string(&tree)
-                .map_err(|e| err(what("scene"), format!("cannot be written as TOML: {e}")))?;
+            let scene_text =
+                toml::to_string(&tree).map_err(|e| err(what("scene"), format!("cannot be written as TOML: {e}")))?;
             let scene = Scene::from_toml_str(&scene_text, &base_dir).map_err(|e| err(what(&e.what), e.why))?;
             let Some(run) = scene.run else {
                 return Err(err(what("run"), "the scene has no [run] table: every point of a sweep is a run"));
@@ -539,7 +540,8 @@ mod tests {
 
     #[test]
     fn set_key_refuses_a_missing_table_and_a_type_change_but_adds_a_leaf() {
-        let mut t: Table = toml::from_str("[run]\nstrain = 1.0\n[flow]\nfour_roll = { lambda = 0.5, rate = 1.0 }").unwrap();
+        let mut t: Table =
+            toml::from_str("[run]\nstrain = 1.0\n[flow]\nfour_roll = { lambda = 0.5, rate = 1.0 }").unwrap();
         assert!(set_key(&mut t, "run.max_step", &Value::Float(0.1)).is_ok());
         assert!(set_key(&mut t, "flow.four_roll.lambda", &Value::Integer(1)).is_ok());
         let e = set_key(&mut t, "contact.roughness", &Value::Float(0.01)).unwrap_err();
