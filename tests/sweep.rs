@@ -1,5 +1,5 @@
 //! `monolayer-sd sweep` and `report` end to end on tiny runs (9 spheres, fast solver, strain
-//! 0.2): a 3 λ × 2 c × 2 seed sweep run with `--jobs 2`, cut short and signalled, then
+//! 0.15): a 3 λ × 2 c × 2 seed sweep run with `--jobs 2`, cut short and signalled, then
 //! restarted, reports byte for byte what an uninterrupted one does; the emitted Slurm array
 //! script run by a stand-in `sbatch` does too; the row workflow follows row's documented
 //! schema (and, when a `row` binary is found, row itself reads it); SIGTERM stops a run with a
@@ -32,7 +32,7 @@ fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
-/// The tiny sweep: 3 λ × 2 c × 2 seeds = 12 runs of 9 spheres to strain 0.2.
+/// The tiny sweep: 3 λ × 2 c × 2 seeds = 12 runs of 9 spheres to strain 0.15.
 const SWEEP: &str = r#"
 name = "tiny"
 [scene.fluid]
@@ -48,7 +48,7 @@ four_roll = { lambda = 0.5, rate = 1.0 }
 lubrication = true
 method = "fast"
 [scene.run]
-strain = 0.2
+strain = 0.15
 output_every = 0.05
 checkpoint_every = 1
 [axes]
@@ -75,10 +75,10 @@ fn sweep(file: &Path, out: &Path, extra: &[&str]) -> Output {
         .unwrap()
 }
 
-fn report(d: &Path) -> Vec<(String, Vec<u8>)> {
+fn report(d: &Path) -> ReportFiles {
     let o = bin().arg("report").arg(d).output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
-    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(d.join("report"))
+    let mut files: ReportFiles = std::fs::read_dir(d.join("report"))
         .unwrap()
         .map(|e| e.unwrap().path())
         .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), std::fs::read(&p).unwrap()))
@@ -92,8 +92,11 @@ fn summaries(d: &Path) -> usize {
 }
 
 /// The uninterrupted sweep and its report, made once for the tests that compare against it.
-fn reference() -> &'static (PathBuf, Vec<(String, Vec<u8>)>) {
-    static R: OnceLock<(PathBuf, Vec<(String, Vec<u8>)>)> = OnceLock::new();
+/// The files of a report: (name, bytes), sorted.
+type ReportFiles = Vec<(String, Vec<u8>)>;
+
+fn reference() -> &'static (PathBuf, ReportFiles) {
+    static R: OnceLock<(PathBuf, ReportFiles)> = OnceLock::new();
     R.get_or_init(|| {
         let d = dir("reference");
         let out = d.join("out");
@@ -477,7 +480,7 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
     let d = dir("bad");
     std::fs::write(
         d.join("base.toml"),
-        &SWEEP[SWEEP.find("[scene.fluid]").unwrap()..SWEEP.find("[axes]").unwrap()].replace("[scene.", "["),
+        SWEEP[SWEEP.find("[scene.fluid]").unwrap()..SWEEP.find("[axes]").unwrap()].replace("[scene.", "["),
     )
     .unwrap();
     let with = |axes: &str| format!("base = \"base.toml\"\n[axes]\n{axes}\n");

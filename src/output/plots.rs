@@ -95,15 +95,12 @@ pub fn line_plot(
     finish_png(&tmp, path, r)
 }
 
+/// A named series of points `(x, y, σ_y)` with vertical error bars.
+pub type ErrorSeries = (String, Vec<(f64, f64, f64)>);
+
 /// Points with vertical error bars `(x, y, σ_y)`, joined per named series: the report plots of
 /// a sweep (`crate::study::report`). Series are drawn in the order given.
-pub fn errorbar_plot(
-    path: &Path,
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
-    series: &[(String, Vec<(f64, f64, f64)>)],
-) -> PlotResult {
+pub fn errorbar_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, series: &[ErrorSeries]) -> PlotResult {
     ensure_font();
     let tmp = tmp_png(path);
     let r = (|| -> PlotResult {

@@ -14,7 +14,7 @@
 //! an interrupted and resumed sweep reports byte for byte what an uninterrupted one does.
 
 use super::sweep::{point_dir, point_state, Manifest, PointState};
-use crate::output::plots::errorbar_plot;
+use crate::output::plots::{errorbar_plot, ErrorSeries};
 use crate::output::write_atomically;
 use anyhow::Context;
 use serde_json::Value;
@@ -316,9 +316,9 @@ impl Report {
 
     /// Error-bar plots of measure `k` against the parameter `x`, one series per combination of
     /// the other parameters; `None` when the sweep has no numeric axis `x`.
-    fn series(&self, x: &str, k: usize) -> Option<Vec<(String, Vec<(f64, f64, f64)>)>> {
+    fn series(&self, x: &str, k: usize) -> Option<Vec<ErrorSeries>> {
         let xi = self.keys.iter().position(|key| key == x)?;
-        let mut out: Vec<(String, Vec<(f64, f64, f64)>)> = Vec::new();
+        let mut out: Vec<ErrorSeries> = Vec::new();
         for g in &self.groups {
             let (Some(xv), Some(e)) = (g.numbers[xi], g.measures[k]) else { continue };
             let label = g
