@@ -244,12 +244,20 @@ fn e6(x: f64) -> String {
 }
 
 impl Report {
-    /// The table as CSV: parameters, seeds (finished/total), window, each measure with its
-    /// standard error and number of runs, flags. Floats as `{:.6e}`.
+    /// The measures some group has (the viscosity ratio and the normal stress differences
+    /// always; the contacts per particle and ψ6 only when some point reports them).
+    fn present(&self) -> Vec<usize> {
+        (0..MEASURES.len()).filter(|&k| k < 3 || self.groups.iter().any(|g| g.measures[k].is_some())).collect()
+    }
+
+    /// The table as CSV: parameters, seeds (points in the group), finished, window, each
+    /// measure with its standard error and number of runs, flags. Floats as `{:.6e}`.
     pub fn csv(&self) -> String {
+        let present = self.present();
         let mut h: Vec<String> = self.keys.clone();
         h.extend(["seeds".into(), "finished".into(), "window_start".into(), "window_end".into()]);
-        for (name, _) in MEASURES {
+        for &k in &present {
+            let name = MEASURES[k].0;
             h.extend([name.to_string(), format!("{name}_se"), format!("{name}_runs")]);
         }
         h.push("flags".into());
@@ -262,8 +270,8 @@ impl Report {
                 Some((a, b)) => row.extend([e6(a), e6(b)]),
                 None => row.extend([String::new(), String::new()]),
             }
-            for m in &g.measures {
-                match m {
+            for &k in &present {
+                match g.measures[k] {
                     Some(e) => row.extend([e6(e.mean), e6(e.standard_error), e.runs.to_string()]),
                     None => row.extend([String::new(), String::new(), "0".into()]),
                 }
@@ -277,8 +285,7 @@ impl Report {
     /// The table as Markdown (mean ± standard error, 4 decimals / 2 significant digits), then
     /// the flagged points.
     pub fn markdown(&self) -> String {
-        let present: Vec<usize> =
-            (0..MEASURES.len()).filter(|&k| self.groups.iter().any(|g| g.measures[k].is_some())).collect();
+        let present = self.present();
         let mut s = format!(
             "# Sweep `{}`: {} of {} points finished\n\nAveraged over the steady window of each run; ± is the standard error across seeds ({}) when a row has ≥ 2 finished seeds, else the run's own block-averaged error. N_in, N_out: the summary's `normal_in_plane`, `normal_out_of_plane` over μaγ̇c.\n\n",
             self.name,
