@@ -500,6 +500,14 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
     let with = |axes: &str| format!("base = \"base.toml\"\n[axes]\n{axes}\n");
     let (ok, out) = dry(&d, &with("\"flow.four_roll.lambda\" = [1, 0.5]"));
     assert!(ok && out.contains("2 points, every scene valid"), "{out}");
+    // the estimate times one solve of the first and of the last point
+    let o = bin().arg("sweep").arg(d.join("s.toml")).arg("--dry-run").output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("estimate: one solve of p000 (N = 9)") && text(&o).contains("p001 (N = 9)"),
+        "{}",
+        text(&o)
+    );
     let cases: [(&str, &[&str]); 8] = [
         // an unknown key in an existing table: the scene's deny_unknown_fields names it
         ("\"run.max_stpe\" = [0.1]", &["point p000 (run.max_stpe = 0.1)", "unknown field `max_stpe`"]),
