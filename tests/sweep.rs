@@ -225,6 +225,7 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
     let scene = std::fs::read_to_string(out.join("points/p007/scene.toml")).unwrap();
     assert_eq!(p["scene_fnv1a64"], monolayer_sd::run::digest(&scene));
     assert!(p["wall_seconds"].as_f64().unwrap() > 0.0);
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// A stand-in for Slurm's `sbatch`: runs every array task of the script, one after another,
@@ -278,6 +279,7 @@ fn the_slurm_array_script_run_by_a_stand_in_sbatch_reports_what_jobs_does() {
     // a requeued task of a complete point does nothing
     let o = Command::new("bash").arg(out.join("sweep.slurm")).env("SLURM_ARRAY_TASK_ID", "3").output().unwrap();
     assert!(o.status.success() && text(&o).contains("points/p003: complete"), "{}", text(&o));
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// row's documented `workflow.toml` schema (row 1.x docs: workflow/workspace, workflow/action,
@@ -479,6 +481,7 @@ fn sigterm_checkpoints_exits_75_and_resume_reproduces_the_uninterrupted_run() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(cut.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["provenance"]["resumed"], true);
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 /// Runs `sweep --dry-run` on a sweep text next to a base scene; returns (success, output).
@@ -550,6 +553,7 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
     // a non-empty directory that is not a sweep is refused
     let o = bin().arg("sweep").arg(&f).arg("--out").arg(&d).output().unwrap();
     assert!(text(&o).contains("holds no sweep"), "{}", text(&o));
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
