@@ -585,6 +585,10 @@ impl<'a> Run<'a> {
             // a stop request is honoured at an output time (before the final one), where a
             // checkpoint holds everything a resume needs: the state there, the samples before
             let stop = self.outputs_done < n_out && self.stop_requested();
+            // a stop (signal) may checkpoint at any output time, and a resumed run starts from
+            // the state alone: so every run starts its solver plan afresh at every output time
+            // (its warm starts and neighbour lists then never depend on where it was resumed)
+            self.sim.reset_plan();
             if self.outputs_done % ck_every == 0 || stop {
                 self.write_checkpoint()?;
             }

@@ -194,8 +194,11 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
         );
     }
     assert_eq!(&report(&out), ref_report, "the report differs from the uninterrupted sweep's");
-    assert!(!String::from_utf8_lossy(&ref_report[1].1).contains("psi6"), "no microstructure.json, no ψ6 column");
-    // ψ6 is picked up from microstructure.json where a point has one (another tool writes it)
+    assert!(
+        String::from_utf8_lossy(&ref_report[1].1).contains("psi6"),
+        "every run writes microstructure.json: a ψ6 column"
+    );
+    // ψ6 is picked up from each point's microstructure.json (here two overwritten by hand)
     for (name, psi) in [("p000", 0.25), ("p001", 0.75)] {
         let m = format!(
             r#"{{"psi6_mean": {psi}, "psi6_stderr": 0.01, "contact_number_distribution": [1.0], "window": {{}}}}"#
@@ -207,7 +210,11 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
     let col = csv.lines().next().unwrap().split(',').position(|h| h == "psi6").expect("a psi6 column");
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!((rows[0][col], rows[0][col + 1], rows[0][col + 2]), ("5.000000e-1", "2.500000e-1", "2"));
-    assert_eq!((rows[1][col], rows[1][col + 2]), ("", "0"));
+    assert!(
+        !rows[1][col].is_empty() && rows[1][col + 2] == "2",
+        "the next group keeps its runs' own ψ6: {:?}",
+        rows[1]
+    );
     // the manifest records every command line
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
