@@ -122,6 +122,19 @@ pub(crate) fn embedded() -> &'static TwoBodyData {
     })
 }
 
+/// The shared series data with [`N_TERMS`] terms, from the coefficients embedded in the library
+/// (equal bit for bit to [`series_coefficients`]`(N_TERMS)`, tested), derived on
+/// first use.
+pub(crate) fn series_data() -> &'static SeriesData {
+    static DATA: std::sync::OnceLock<SeriesData> = std::sync::OnceLock::new();
+    DATA.get_or_init(|| SeriesData::from_coefficients(embedded().coefficients.clone()))
+}
+
+/// The shared table: the one embedded in the library , decoded on first use.
+pub(crate) fn table() -> &'static Table {
+    &embedded().table
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -95,6 +95,7 @@ pub(crate) mod asymptotic;
 #[cfg_attr(not(test), allow(dead_code))]
 mod data;
 pub(crate) mod eval;
+pub(crate) mod exact;
 mod functions;
 #[cfg_attr(not(test), allow(dead_code))]
 pub(crate) mod recurrence;
@@ -220,7 +221,7 @@ impl ResistanceScalars {
 /// minimum gap is returned (held).
 pub fn resistance_scalars(s: f64) -> ResistanceScalars {
     let xi = s - 2.0;
-    let v = if xi > table::XI_MAX { eval::far_series(s) } else { table::table().interpolate(xi.max(DEFAULT_MIN_GAP)) };
+    let v = if xi > table::XI_MAX { exact::far_series(s) } else { data::table().interpolate(xi.max(DEFAULT_MIN_GAP)) };
     ResistanceScalars::from_array(v)
 }
 
@@ -229,7 +230,7 @@ pub fn resistance_scalars(s: f64) -> ResistanceScalars {
 /// singularity-subtracted series for 2 + 1e-7 ≤ s < 3, near-contact
 /// asymptotic form with series-computed constants below.
 pub fn resistance_scalars_exact(s: f64) -> ResistanceScalars {
-    ResistanceScalars::from_array(eval::exact(s))
+    ResistanceScalars::from_array(exact::exact(s))
 }
 
 /// The pure near-contact forms at gap ξ = s − 2 > 0 (any ξ, also below the resolution of
@@ -238,7 +239,7 @@ pub fn resistance_scalars_exact(s: f64) -> ResistanceScalars {
 /// the O(1) contact constants C summed from the series (J&O 1984 eq 3.22 form). Agrees with
 /// [`resistance_scalars_exact`] to 1e-7 below ξ = 1e-7 (tested).
 pub fn near_contact_scalars(xi: f64) -> ResistanceScalars {
-    let data = recurrence::series_data();
+    let data = data::series_data();
     ResistanceScalars::from_array(std::array::from_fn(|k| {
         asymptotic::near_contact(&asymptotic::G[k], data.contact_constant[k], xi)
     }))

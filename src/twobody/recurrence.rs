@@ -448,11 +448,3 @@ pub fn tail_model(k: f64, n: usize, kappa: f64) -> f64 {
     let nf = n as f64;
     k / (2.0 * nf * nf) * (-kappa * nf).exp() / (kappa * nf + 2.0)
 }
-
-/// The shared series data with [`N_TERMS`] terms, from the coefficients embedded in the library
-/// ([`super::data`], equal bit for bit to [`series_coefficients`]`(N_TERMS)`, tested), derived on
-/// first use.
-pub fn series_data() -> &'static SeriesData {
-    static DATA: std::sync::OnceLock<SeriesData> = std::sync::OnceLock::new();
-    DATA.get_or_init(|| SeriesData::from_coefficients(super::data::embedded().coefficients.clone()))
-}

@@ -104,8 +104,3 @@ impl Table {
         out
     }
 }
-
-/// The shared table: the one embedded in the library ([`super::data`]), decoded on first use.
-pub fn table() -> &'static Table {
-    &super::data::embedded().table
-}

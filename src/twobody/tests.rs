@@ -9,8 +9,9 @@
 
 use super::{
     asymptotic::G,
-    eval,
-    recurrence::{is_even, series_data, SeriesData, NFUN, N_TERMS},
+    data::series_data,
+    eval, exact,
+    recurrence::{is_even, SeriesData, NFUN, N_TERMS},
     resistance_scalars, resistance_scalars_exact, table, DEFAULT_MIN_GAP, NAMES,
 };
 
@@ -207,14 +208,14 @@ fn joins_are_continuous() {
     };
     // series / asymptotic join
     let s = 2.0 + eval::XI_ASYMPTOTIC;
-    let j = rel(&eval::asymptotic_forms(s), &eval::lubrication_series(s));
+    let j = rel(&exact::asymptotic_forms(s), &exact::lubrication_series(s));
     assert!(j < 1e-7, "asymptotic join jump {j}");
     // at the table's minimum gap the two still agree to 1e-6
     let s = 2.0 + DEFAULT_MIN_GAP;
-    let j = rel(&eval::asymptotic_forms(s), &eval::lubrication_series(s));
+    let j = rel(&exact::asymptotic_forms(s), &exact::lubrication_series(s));
     assert!(j < 1e-6, "asymptotic vs series at min gap {j}");
     // singularity-subtracted / plain series join
-    let j = rel(&eval::far_series(eval::S_PLAIN), &eval::lubrication_series(eval::S_PLAIN));
+    let j = rel(&exact::far_series(eval::S_PLAIN), &exact::lubrication_series(eval::S_PLAIN));
     assert!(j < 1e-12, "series join jump {j}");
     // table / direct far series at s = 10
     let a = resistance_scalars(2.0 + table::XI_MAX).to_array();
@@ -238,7 +239,7 @@ fn table_interpolation_error() {
         let t = l0 + (l1 - l0) * (k as f64 + 0.37) / n as f64;
         let s = 2.0 + t.exp();
         let a = resistance_scalars(s).to_array();
-        let b = if s < eval::S_PLAIN { eval::lubrication_series(s) } else { eval::far_series(s) };
+        let b = if s < eval::S_PLAIN { exact::lubrication_series(s) } else { exact::far_series(s) };
         for i in 0..NFUN {
             let e = (a[i] - b[i]).abs() / b[i].abs().max(1e-2);
             if e > worst.0 {
@@ -267,7 +268,7 @@ fn near_contact_scalars_join_the_series() {
     // the public near-contact forms against the singularity-subtracted series at the join
     let xi = eval::XI_ASYMPTOTIC;
     let a = super::near_contact_scalars(xi).to_array();
-    let b = eval::lubrication_series(2.0 + xi);
+    let b = exact::lubrication_series(2.0 + xi);
     for i in 0..NFUN {
         assert!((a[i] - b[i]).abs() <= 1e-7 * b[i].abs().max(1e-3), "{}: {} vs {}", NAMES[i], a[i], b[i]);
     }
