@@ -107,10 +107,10 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
     if let Some(dir) = &o.plot_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    // the two-body resistance table is built once a process, on first use: time it apart
+    // the two-body resistance table is decoded from the embedded data once a process, on first use: time it apart
     let t0 = Instant::now();
     let _ = monolayer_sd::twobody::resistance_scalars(2.5);
-    writeln!(out, "two-body resistance table, built once a process: {:.2} s\n", t0.elapsed().as_secs_f64())?;
+    writeln!(out, "two-body resistance table, decoded once a process from the embedded data: {:.4} s\n", t0.elapsed().as_secs_f64())?;
     // ---- scaling
     let mut fast_points = Vec::new();
     let mut dense_points = Vec::new();
@@ -296,7 +296,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     let hydro = sc.hydrodynamics.clone();
     hydro.check_cost(&sc.suspension).map_err(|e| e.under("hydrodynamics"))?;
     let mut out = String::new();
-    // the two-body table is built once a process: not in the first variant's times
+    // the two-body table is decoded once a process: not in the first variant's times
     let _ = monolayer_sd::twobody::resistance_scalars(2.5);
     writeln!(
         out,

@@ -48,8 +48,9 @@ enum Command {
         output: Option<PathBuf>,
     },
     /// Run a scene's [run] table: time stepping with rheology. Writes into OUT: timeseries.csv,
-    /// trajectory.xyz, viscosity.png, normal_stress.png, snapshot.png, checkpoint.json, and
-    /// summary.json last (its presence marks a finished run).
+    /// trajectory.xyz, viscosity.png, normal_stress.png, snapshot.png, microstructure.json,
+    /// pair_distribution.csv/.png (with the per-sample microstructure.samples), checkpoint.json,
+    /// and summary.json last (its presence marks a finished run).
     Run {
         /// The scene file (TOML) with a [run] table.
         scene: PathBuf,
@@ -234,7 +235,7 @@ fn run() -> anyhow::Result<i32> {
                 run::RunEnd::Finished(summary) => {
                     print_stdout(&summary)?;
                     note!(
-                        "wrote {} (timeseries.csv, trajectory.xyz, summary.json, PNG plots, checkpoint.json)",
+                        "wrote {} (timeseries.csv, trajectory.xyz, microstructure.json, pair_distribution.csv, summary.json, PNG plots, checkpoint.json)",
                         out.display()
                     );
                 }
