@@ -110,7 +110,11 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
     // the two-body resistance table is decoded from the embedded data once a process, on first use: time it apart
     let t0 = Instant::now();
     let _ = monolayer_sd::twobody::resistance_scalars(2.5);
-    writeln!(out, "two-body resistance table, decoded once a process from the embedded data: {:.4} s\n", t0.elapsed().as_secs_f64())?;
+    writeln!(
+        out,
+        "two-body resistance table, decoded once a process from the embedded data: {:.4} s\n",
+        t0.elapsed().as_secs_f64()
+    )?;
     // ---- scaling
     let mut fast_points = Vec::new();
     let mut dense_points = Vec::new();
