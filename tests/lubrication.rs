@@ -897,12 +897,12 @@ fn overlapping_pairs_are_an_error_that_names_the_pair() {
     let err = LubricationMatrix::new(&pos, &Domain::Unbounded, &LubricationParameters::default()).unwrap_err();
     let msg = err.to_string();
     println!("overlap error: {msg}");
-    assert!(msg.contains("particles.positions[1] and [2]") && msg.contains("overlap"), "{msg}");
+    assert!(msg.contains("positions[1] and [2]") && msg.contains("overlap"), "{msg}");
     // periodic: overlap across the boundary (minimum image)
     let l = Lattice::square(20.0).unwrap();
     let pos = vec![[0.5, 5.0], [19.0, 5.2], [10.0, 10.0]];
     let err = LubricationMatrix::new(&pos, &Domain::Periodic(l), &LubricationParameters::default()).unwrap_err();
-    assert!(err.to_string().contains("particles.positions[0] and [1]"), "{err}");
+    assert!(err.to_string().contains("positions[0] and [1]"), "{err}");
     // the list for a dynamics code, and the documented hold option
     let ov = overlapping_pairs(&pos, &Domain::Periodic(l), 1.0);
     assert_eq!(ov.len(), 1);

@@ -173,9 +173,9 @@ pub fn overlapping_pairs(positions: &[[f64; 2]], domain: &Domain, radius: f64) -
 
 fn overlap_error(o: &Overlap) -> SolveError {
     let what = if o.i == o.j {
-        format!("particles.positions[{}] and its own periodic image", o.i)
+        format!("positions[{}] and its own periodic image", o.i)
     } else {
-        format!("particles.positions[{}] and [{}]", o.i, o.j)
+        format!("positions[{}] and [{}]", o.i, o.j)
     };
     SolveError::Input(InputError::new(
         what,
