@@ -565,7 +565,9 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
 
 #[test]
 fn the_project_s_study_files_validate_with_their_point_counts() {
-    for (file, points) in [("smooth_beta_c.toml", 14 * 7 * 3), ("rough_beta_c.toml", 4 * 6 * 2 * 2 * 2)] {
+    for (file, points) in
+        [("smooth_beta_c.toml", 14 * 7 * 3), ("rough_beta_c.toml", 4 * 6 * 2 * 2 * 2), ("rough_beta_pilot.toml", 4)]
+    {
         let o = bin()
             .arg("sweep")
             .arg(root().join("configs/studies").join(file))
