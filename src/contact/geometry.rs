@@ -188,26 +188,7 @@ impl ContactMap {
         &self,
         mut mobility: impl FnMut(&[[f64; 2]], &mut [[f64; 2]]) -> Result<(), E>,
     ) -> Result<Vec<f64>, E> {
-        let m = self.pairs.len();
-        let mut w = vec![0.0; m * m];
-        let mut e = vec![0.0; m];
-        let mut col = vec![0.0; m];
-        for k in 0..m {
-            e.iter_mut().for_each(|v| *v = 0.0);
-            e[k] = 1.0;
-            self.apply_delassus(&mut mobility, &e, &mut col)?;
-            for r in 0..m {
-                w[r * m + k] = col[r];
-            }
-        }
-        for r in 0..m {
-            for c in r + 1..m {
-                let s = 0.5 * (w[r * m + c] + w[c * m + r]);
-                w[r * m + c] = s;
-                w[c * m + r] = s;
-            }
-        }
-        Ok(w)
+        dense_symmetric(self.pairs.len(), |e, col| self.apply_delassus(&mut mobility, e, col))
     }
 }
 
@@ -301,27 +282,36 @@ impl ContactMap {
         &self,
         mut mobility: impl FnMut(&[[f64; 2]], &[f64], &mut [[f64; 2]], &mut [f64]) -> Result<(), E>,
     ) -> Result<Vec<f64>, E> {
-        let n = 2 * self.pairs.len();
-        let mut w = vec![0.0; n * n];
-        let mut e = vec![0.0; n];
-        let mut col = vec![0.0; n];
-        for k in 0..n {
-            e.iter_mut().for_each(|v| *v = 0.0);
-            e[k] = 1.0;
-            self.apply_delassus_friction(&mut mobility, &e, &mut col)?;
-            for r in 0..n {
-                w[r * n + k] = col[r];
-            }
-        }
-        for r in 0..n {
-            for c in r + 1..n {
-                let s = 0.5 * (w[r * n + c] + w[c * n + r]);
-                w[r * n + c] = s;
-                w[c * n + r] = s;
-            }
-        }
-        Ok(w)
+        dense_symmetric(2 * self.pairs.len(), |e, col| self.apply_delassus_friction(&mut mobility, e, col))
     }
+}
+
+/// The dense symmetric matrix (row-major, `n × n`) of a linear map known only through `apply`
+/// (one application per column, then symmetrised `(W + Wᵀ)/2` against round-off): the dense
+/// Delassus operators of the reference solvers are formed this way.
+pub(crate) fn dense_symmetric<E>(
+    n: usize,
+    mut apply: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
+) -> Result<Vec<f64>, E> {
+    let mut w = vec![0.0; n * n];
+    let mut e = vec![0.0; n];
+    let mut col = vec![0.0; n];
+    for k in 0..n {
+        e.iter_mut().for_each(|v| *v = 0.0);
+        e[k] = 1.0;
+        apply(&e, &mut col)?;
+        for r in 0..n {
+            w[r * n + k] = col[r];
+        }
+    }
+    for r in 0..n {
+        for c in r + 1..n {
+            let s = 0.5 * (w[r * n + c] + w[c * n + r]);
+            w[r * n + c] = s;
+            w[c * n + r] = s;
+        }
+    }
+    Ok(w)
 }
 
 #[cfg(test)]

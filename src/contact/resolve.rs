@@ -309,24 +309,7 @@ fn asperity_friction(
     };
     let (tangential, iterations, residual) = match method {
         LcpMethod::Dense => {
-            let mut wtt = vec![0.0; m * m];
-            let mut e = vec![0.0; m];
-            let mut col = vec![0.0; m];
-            for k in 0..m {
-                e.iter_mut().for_each(|v| *v = 0.0);
-                e[k] = 1.0;
-                apply(&e, &mut col)?;
-                for r in 0..m {
-                    wtt[r * m + k] = col[r];
-                }
-            }
-            for r in 0..m {
-                for c in r + 1..m {
-                    let v = 0.5 * (wtt[r * m + c] + wtt[c * m + r]);
-                    wtt[r * m + c] = v;
-                    wtt[c * m + r] = v;
-                }
-            }
+            let wtt = super::geometry::dense_symmetric(m, &mut apply)?;
             let t = friction::solve_tangential_dense(&wtt, &v0, &bound)?;
             (t.tangential, t.iterations, t.residual)
         }
