@@ -116,11 +116,11 @@ fn crowded(n: usize, c: f64, delta: f64) -> (Lattice, Vec<[f64; 2]>) {
     (lat, pos)
 }
 
-#[test]
-fn fast_contact_solve_agrees_with_the_dense_reference() {
-    let delta = 1e-2;
+/// The crowded check scene: 200 spheres at c = 0.6 in the four-roll flow λ = 0.5, many pairs in
+/// the contact band (see [`crowded`]).
+fn crowded_scene(delta: f64) -> Suspension {
     let (lat, pos) = crowded(200, 0.6, delta);
-    let s = Suspension::new(
+    Suspension::new(
         1.0,
         1.0,
         pos,
@@ -130,7 +130,13 @@ fn fast_contact_solve_agrees_with_the_dense_reference() {
         LinearFlow::four_roll(0.5, 1.0).unwrap(),
         HydrodynamicLevel::FTS,
     )
-    .unwrap();
+    .unwrap()
+}
+
+#[test]
+fn fast_contact_solve_agrees_with_the_dense_reference() {
+    let delta = 1e-2;
+    let s = crowded_scene(delta);
     let model = ContactModel::Hard(HardContact::new(delta).unwrap());
     let dense = dense_solver_with(LubricationParameters::default());
     let p = dense.prepare(&s).unwrap();
@@ -457,18 +463,7 @@ fn fast_frictional_contact_solve_at_large_friction() {
 
 fn fast_against_dense_with_friction(mu: f64, both_states: bool) {
     let delta = 1e-2;
-    let (lat, pos) = crowded(200, 0.6, delta);
-    let s = Suspension::new(
-        1.0,
-        1.0,
-        pos,
-        vec![],
-        vec![],
-        Domain::Periodic(lat),
-        LinearFlow::four_roll(0.5, 1.0).unwrap(),
-        HydrodynamicLevel::FTS,
-    )
-    .unwrap();
+    let s = crowded_scene(delta);
     let model = ContactModel::Hard(HardContact::with_friction(delta, mu).unwrap());
     let dense = dense_solver_with(LubricationParameters::default());
     let p = dense.prepare(&s).unwrap();
