@@ -18,6 +18,8 @@
 //! * out-of-plane normal stress difference `N_out = Σzz − (Σxx + Σyy)/2`;
 //! * `N_in` and `N_out` are reported divided by `μ a γ̇ c` (dimensionless).
 
+pub mod dilute;
+
 use crate::sector::InPlaneTensor;
 
 /// `Σᵖ = (1/A)[Σ S − Σ x F]` (force/length). `positions` and `forces` may be empty (no force
