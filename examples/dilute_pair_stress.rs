@@ -1,9 +1,14 @@
 //! The O(c²) stress of a dilute monolayer in simple shear from pair theory
 //! (`rheology::dilute`): smooth spheres and frictionless hard contact at δ = 1e-2 and 1e-3.
 //!
-//!     cargo run --release --example dilute_pair_stress
+//!     cargo run --release --example dilute_pair_stress [PNG]
+//!
+//! prints the table of docs/rheology.md "Dilute pairs" and, with a path, draws the pair
+//! distribution of δ = 1e-2 there (docs/img/dilute_pair_distribution.png).
 
-use monolayer_sd::rheology::dilute::{dilute_shear_stress, DiluteShearSettings};
+use monolayer_sd::output::microstructure::polar_map_of;
+use monolayer_sd::rheology::dilute::{dilute_shear_stress, DilutePairDistribution, DiluteShearSettings};
+use monolayer_sd::structure::PairBins;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     println!("| roughness δ | k_η | contact part of k_η | k_in (N1) | contact part of k_in | k_out | contacts per particle k_z | exit offset y_c | contact flux Q | critical gap | tail |");
@@ -27,6 +32,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.tail_fraction,
         );
         eprintln!("{:.2} s", t0.elapsed().as_secs_f64());
+    }
+    if let Some(path) = std::env::args().nth(1) {
+        let g = DilutePairDistribution::new(Some(1e-2), 1e4)?;
+        let bins = PairBins::new(2.0, 8.0, 120, 180)?;
+        polar_map_of(
+            std::path::Path::new(&path),
+            "dilute pair theory, shear, hard contact δ = 0.01 a",
+            &bins,
+            |ir, it| {
+                let (r, t) = (bins.r_centre(ir), bins.theta_centre(it));
+                g.g([r * t.cos(), r * t.sin()])
+            },
+        )?;
+        eprintln!("wrote {path}");
     }
     Ok(())
 }

@@ -381,17 +381,24 @@ fn viridis(t: f64) -> plotters::style::RGBColor {
 /// separation `(x, y)/a` (flow direction to the right), coloured from 0 to `g_top =
 /// clamp(max g, 1.5, 4)` (saturated above), with the contact circle `r = 2a` and a colour bar.
 pub fn polar_map(path: &Path, title: &str, g: &PairDistribution) -> PlotResult {
+    polar_map_of(path, title, g.bins(), |ir, it| g.g(ir, it))
+}
+
+/// The polar map of [`polar_map`] for any function on the bins `b`, `g(ir, it)` the value of
+/// radial bin `ir` and angular bin `it` (a measured `g(r, θ)` or a theory's, e.g.
+/// `rheology::dilute`).
+pub fn polar_map_of(path: &Path, title: &str, b: &PairBins, g: impl Fn(usize, usize) -> f64) -> PlotResult {
     use plotters::prelude::*;
     ensure_font();
     let tmp = tmp_png(path);
-    let b = *g.bins();
+    let b = *b;
     let r = (|| -> PlotResult {
         let root = BitMapBackend::new(&tmp, (860, 720)).into_drawing_area();
         root.fill(&WHITE)?;
         let (left, right) = root.split_horizontally(720);
         let top = (0..b.nr())
             .flat_map(|ir| (0..b.ntheta()).map(move |it| (ir, it)))
-            .map(|(ir, it)| g.g(ir, it))
+            .map(|(ir, it)| g(ir, it))
             .filter(|v| v.is_finite())
             .fold(0.0f64, f64::max)
             .clamp(1.5, 4.0);
@@ -417,7 +424,7 @@ pub fn polar_map(path: &Path, title: &str, g: &PairDistribution) -> PlotResult {
                 let t = t0 + dt * k as f64 / arcs as f64;
                 pts.push((r1 * t.cos(), r1 * t.sin()));
             }
-            Polygon::new(pts, viridis(g.g(ir, it) / top).filled())
+            Polygon::new(pts, viridis(g(ir, it) / top).filled())
         }))?;
         let contact: Vec<(f64, f64)> = (0..=120)
             .map(|k| {

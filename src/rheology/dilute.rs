@@ -133,7 +133,8 @@ pub struct DiluteShearStress {
     pub exit_offset: Option<f64>,
     /// Flux of pairs through contact `Q = ψ_c − K∞` (per unit pair density and shear rate).
     pub contact_flux: Option<f64>,
-    /// Size of the extrapolated far tail of the bulk (`|tail|/|Σ₂|`, `xy` component).
+    /// Size of the extrapolated tails of the bulk (`xy` component, relative to `Σ₂,xy`): beyond
+    /// `far_gap`, and for smooth spheres below the gap floor of the two-body table (1e-6 a).
     pub tail_fraction: f64,
 }
 
@@ -192,6 +193,7 @@ fn excess_stresslet(p: &[f64; 9], theta: f64) -> InPlaneTensor {
 
 /// The radial functions of the pair distribution on a fine grid in `u = ln(r − 2)`:
 /// `g_BG`, `α`, `β`, `F̃ = F − (r² − r_lo²)/4` (with `F(r_lo) = 0`) and `K∞` (same origin).
+#[derive(Clone, Debug)]
 struct RadialFunctions {
     u0: f64,
     du: f64,
@@ -240,6 +242,11 @@ impl RadialFunctions {
         Self { u0, du, r_lo, g, alpha, beta, f, k_inf }
     }
 
+    /// The largest tabulated gap.
+    fn far_gap(&self) -> f64 {
+        (self.u0 + self.du * (self.g.len() - 1) as f64).exp()
+    }
+
     /// Linear interpolation of one of the tables at `r`.
     fn at(&self, table: &[f64], r: f64) -> f64 {
         let x = ((r - 2.0).ln() - self.u0) / self.du;
@@ -256,56 +263,126 @@ impl RadialFunctions {
     }
 }
 
+/// Smallest gap (radii) at which smooth pairs are integrated: the two-body table's floor; below
+/// it `g_BG ~ ξ^{−p}` is integrated analytically.
+const SMOOTH_GAP_FLOOR: f64 = 1e-6;
+
+/// The steady pair distribution `g(r)` of a dilute monolayer in simple shear `u∞ = (γ̇y, 0)`
+/// (module documentation): `g_BG` where the trajectory through the point comes from upstream
+/// untouched, 0 in the wake of hard contact and on the emptied closed orbits (rough), `g_BG`
+/// everywhere off contact (smooth, closed orbits filled by convention). The contact ring and the
+/// exit line carry singular densities not included in [`Self::g`].
+#[derive(Clone, Debug)]
+pub struct DilutePairDistribution {
+    radial: RadialFunctions,
+    rc: f64,
+    psi_c: f64,
+    rough: bool,
+    critical_gap: f64,
+}
+
+impl DilutePairDistribution {
+    /// The distribution for `roughness` δ (radii; `None`: smooth), its radial functions tabulated
+    /// to the gap `far_gap`. Errors: a roughness outside (0, 1), or at or below the critical
+    /// gap (closed orbits outside contact would survive and the flow would not set `g`).
+    pub fn new(roughness: Option<f64>, far_gap: f64) -> Result<Self, SolveError> {
+        if let Some(d) = roughness {
+            if !(d.is_finite() && d > 0.0 && d < 1.0) {
+                return Err(InputError::new("roughness", format!("must be a gap in (0, 1) radii, got {d}")).into());
+            }
+        }
+        if !(far_gap.is_finite() && far_gap >= 100.0) {
+            return Err(InputError::new("far_gap", format!("must be at least 100 radii, got {far_gap}")).into());
+        }
+        let gap_lo = roughness.unwrap_or(SMOOTH_GAP_FLOOR).min(1e-5);
+        let radial = RadialFunctions::new(gap_lo, far_gap, 40_001);
+        // critical gap: F + G = K∞ on the y axis (F + G grows with r)
+        let on_axis = |r: f64| {
+            let (f, g) = radial.stream(r);
+            f + g - radial.k_inf
+        };
+        let (mut lo, mut hi) = (2.0 + gap_lo, 2.5);
+        let critical_gap = if on_axis(lo) >= 0.0 {
+            0.0
+        } else {
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if on_axis(mid) < 0.0 {
+                    lo = mid
+                } else {
+                    hi = mid
+                }
+            }
+            0.5 * (lo + hi) - 2.0
+        };
+        let rc = 2.0 + roughness.unwrap_or(0.0);
+        if roughness.is_some() && rc - 2.0 <= critical_gap {
+            return Err(InputError::new(
+                "roughness",
+                format!(
+                    "{} is at or below the critical gap {critical_gap:.3e} of the limiting open trajectory: closed \
+                     orbits outside contact survive and the pair distribution is not set by the flow",
+                    rc - 2.0
+                ),
+            )
+            .into());
+        }
+        let (f_c, g_c) = radial.stream(rc);
+        Ok(Self { radial, rc, psi_c: f_c + g_c, rough: roughness.is_some(), critical_gap })
+    }
+
+    /// Smallest gap of the limiting open trajectory in the plane of shear (radii).
+    pub fn critical_gap(&self) -> f64 {
+        self.critical_gap
+    }
+
+    /// The populated interval `(θ_a, θ_b)` of the upper half plane at centre distance `r > r_c`.
+    fn populated(&self, r: f64) -> (f64, f64) {
+        if !self.rough {
+            return (0.0, PI);
+        }
+        let (f, g) = self.radial.stream(r);
+        let c1 = (f - self.psi_c) / g;
+        let c2 = (f - self.radial.k_inf) / g;
+        let half_acos = |c: f64| if c >= 1.0 { 0.0 } else { 0.5 * c.max(-1.0).acos() };
+        (half_acos(c1), PI - half_acos(c2))
+    }
+
+    /// `g` at the relative position `x = x² − x¹` (radii): 0 inside contact (`|x| ≤ 2 + δ`, or 2
+    /// smooth) and beyond the tabulated range, else as described on the type. The lower half
+    /// plane is the point image of the upper.
+    pub fn g(&self, x: [f64; 2]) -> f64 {
+        let r = x[0].hypot(x[1]);
+        if !(r > self.rc.max(2.0 + SMOOTH_GAP_FLOOR)) || r - 2.0 > self.radial.far_gap() {
+            return 0.0;
+        }
+        let mut th = x[1].atan2(x[0]);
+        if th < 0.0 {
+            th += PI;
+        }
+        let (a, b) = self.populated(r);
+        if th >= a && th <= b {
+            self.radial.at(&self.radial.g, r)
+        } else {
+            0.0
+        }
+    }
+}
+
 /// The O(c²) stress of a dilute monolayer in simple shear (module documentation): smooth
 /// spheres, or frictionless hard contact at `settings.roughness`. Errors: a roughness that is
 /// not a positive finite gap, or one below the critical gap (closed orbits would survive and
 /// the pair distribution would not be set by the flow), or a failed pair solve.
 pub fn dilute_shear_stress(settings: &DiluteShearSettings) -> Result<DiluteShearStress, SolveError> {
-    if let Some(d) = settings.roughness {
-        if !(d.is_finite() && d > 0.0 && d < 1.0) {
-            return Err(InputError::new("roughness", format!("must be a gap in (0, 1) radii, got {d}")).into());
-        }
-    }
     if !(settings.far_gap.is_finite() && settings.far_gap >= 100.0) || settings.radial_nodes < 101 {
         return Err(InputError::new("far_gap", "the integrals need far_gap ≥ 100 radii and ≥ 101 radial nodes").into());
     }
+    let pairs = DilutePairDistribution::new(settings.roughness, settings.far_gap)?;
+    let (radial, rc, psi_c, critical_gap) = (&pairs.radial, pairs.rc, pairs.psi_c, pairs.critical_gap);
     let lub = LubricationParameters::new(MAX_CUTOFF, crate::lubrication::DEFAULT_MIN_GAP)?;
     let solver = dense::dense_solver_with(lub);
-    let gap_lo = settings.roughness.unwrap_or(1e-6).min(1e-5);
-    let radial = RadialFunctions::new(gap_lo, settings.far_gap, 40_001);
-    // critical gap: F + G = K∞ on the y axis (F + G grows with r)
-    let on_axis = |r: f64| {
-        let (f, g) = radial.stream(r);
-        f + g - radial.k_inf
-    };
-    let (mut lo, mut hi) = (2.0 + gap_lo, 2.5);
-    let critical_gap = if on_axis(lo) >= 0.0 {
-        0.0
-    } else {
-        for _ in 0..200 {
-            let mid = 0.5 * (lo + hi);
-            if on_axis(mid) < 0.0 {
-                lo = mid
-            } else {
-                hi = mid
-            }
-        }
-        0.5 * (lo + hi) - 2.0
-    };
-    let rc = 2.0 + settings.roughness.unwrap_or(0.0);
-    if settings.roughness.is_some() && rc - 2.0 <= critical_gap {
-        return Err(InputError::new(
-            "roughness",
-            format!(
-                "{} is at or below the critical gap {critical_gap:.3e} of the limiting open trajectory: closed orbits \
-                 outside contact survive and the pair distribution is not set by the flow",
-                rc - 2.0
-            ),
-        )
-        .into());
-    }
-    // pair-frame responses tabulated in ln(r − 2)
-    let lo_u = (rc - 2.0).max(1e-6).ln();
+    // pair-frame responses tabulated in ln(r − 2), from contact (smooth: the table's gap floor)
+    let lo_u = (rc - 2.0).max(SMOOTH_GAP_FLOOR).ln();
     let hi_u = settings.far_gap.ln();
     let table = {
         let solver = &solver;
@@ -333,19 +410,8 @@ pub fn dilute_shear_stress(settings: &DiluteShearSettings) -> Result<DiluteShear
         t
     };
     let (f_c, g_c) = radial.stream(rc);
-    let psi_c = f_c + g_c;
-    let rough = settings.roughness.is_some();
-    // the populated interval of θ in the upper half plane at r
-    let populated = |r: f64| -> (f64, f64) {
-        if !rough {
-            return (0.0, PI);
-        }
-        let (f, g) = radial.stream(r);
-        let c1 = (f - psi_c) / g;
-        let c2 = (f - radial.k_inf) / g;
-        let half_acos = |c: f64| if c >= 1.0 { 0.0 } else { 0.5 * c.max(-1.0).acos() };
-        (half_acos(c1), PI - half_acos(c2))
-    };
+    let rough = pairs.rough;
+    let populated = |r: f64| pairs.populated(r);
     // bulk: Simpson in u = ln(r − 2) from r_c (the smooth case from the table's gap floor)
     let n = settings.radial_nodes | 1;
     let du = (hi_u - lo_u) / (n - 1) as f64;
@@ -371,6 +437,16 @@ pub fn dilute_shear_stress(settings: &DiluteShearSettings) -> Result<DiluteShear
     let big_r = 2.0 + settings.far_gap;
     let tail = last.scaled(big_r * big_r);
     add(&mut bulk, &tail, 1.0);
+    // smooth: the gaps below the table's floor ξ₀, where g ~ ξ^{−p}: ∫_0^{ξ₀} T r dξ = T(ξ₀) r ξ₀/(1 − p)
+    let mut near_tail = InPlaneTensor::default();
+    if !rough {
+        let (x0, x1) = (SMOOTH_GAP_FLOOR, 2.0 * SMOOTH_GAP_FLOOR);
+        let p = -(radial.at(&radial.g, 2.0 + x1) / radial.at(&radial.g, 2.0 + x0)).ln() / 2f64.ln();
+        let r0 = 2.0 + x0;
+        let (a, b) = populated(r0);
+        near_tail = integrate_angle(&response(r0), a, b).scaled(radial.at(&radial.g, r0) * r0 * x0 / (1.0 - p));
+        add(&mut bulk, &near_tail, 1.0);
+    }
     let mut ring = InPlaneTensor::default();
     let mut contact = InPlaneTensor::default();
     let mut contact_induced = InPlaneTensor::default();
@@ -439,7 +515,7 @@ pub fn dilute_shear_stress(settings: &DiluteShearSettings) -> Result<DiluteShear
         contact_viscosity_coefficient: 3.0 * contact.xy / (10.0 * pi2),
         // partners in contact per particle: n · (both half rings) = (c/π) · 2 ∫ σ r_c dθ
         contact_number_coefficient: 2.0 * ring_population / PI,
-        tail_fraction: (tail.xy / sigma2.xy).abs(),
+        tail_fraction: (tail.xy.abs() + near_tail.xy.abs()) / sigma2.xy.abs(),
         sigma2,
         bulk,
         ring,
