@@ -353,7 +353,8 @@ impl DilutePairDistribution {
     /// plane is the point image of the upper.
     pub fn g(&self, x: [f64; 2]) -> f64 {
         let r = x[0].hypot(x[1]);
-        if !(r > self.rc.max(2.0 + SMOOTH_GAP_FLOOR)) || r - 2.0 > self.radial.far_gap() {
+        // (NaN positions fall through to 0 as well)
+        if r.is_nan() || r <= self.rc.max(2.0 + SMOOTH_GAP_FLOOR) || r - 2.0 > self.radial.far_gap() {
             return 0.0;
         }
         let mut th = x[1].atan2(x[0]);
