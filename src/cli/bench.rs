@@ -125,7 +125,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a\n",
             o.area_fraction, o.tolerance
         )?;
-        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
@@ -275,15 +275,21 @@ struct RunVariant {
     name: &'static str,
     reuse: bool,
     warm: WarmStart,
+    near_reuse: bool,
 }
 
 /// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
-/// `run.strain`), timed by phase per evaluation. A fast scene is run five times side by side in
+/// `run.strain`), timed by phase per evaluation. With the environment variable
+/// `MONOLAYER_BENCH_RUN_SHORT` set, only the two linearly extrapolated variants are run (the
+/// near field rebuilt every evaluation, as in round 2, and kept within a skin, the default).
+/// A fast scene is otherwise run six times side by side in
 /// this process: the far field built afresh for every evaluation with cold GMRES starts (the
 /// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
-/// its skin) with cold starts, with the previous configuration's far-field forces, and with
-/// their linear (the default) and quadratic extrapolation. Strain per hour is measured over the stretch run
+/// its skin) with cold starts, with the previous configuration's far-field forces, with their
+/// linear extrapolation and the near field rebuilt every evaluation (round 2), with linear
+/// extrapolation and the near field's pair list and symbolic factorisation kept (the default),
+/// and with quadratic extrapolation. Strain per hour is measured over the stretch run
 /// and extrapolated to strain 10 at that rate.
 pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     let sc = Scene::from_path(scene)?;
@@ -309,7 +315,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         sc.suspension.len(),
         hydro.describe()
     )?;
-    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds (far / near) | symbolic factorisations | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let one = |solver: &dyn HydrodynamicSolver, name: &str, out: &mut String| -> anyhow::Result<()> {
         let lcp = match hydro.method {
             Method::Dense => LcpMethod::Dense,
@@ -331,11 +337,13 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let rate = strain / wall * 3600.0;
         writeln!(
             out,
-            "| {name} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
+            "| {name} | {} | {} | {:.1} | {} / {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
             sim.state.evaluations,
             sim.state.steps,
             t.krylov_iterations as f64 / t.solves.max(1) as f64,
             t.neighbour_list_builds,
+            t.near_list_builds,
+            t.schur_symbolic_builds,
             per(t.far_field_setup),
             per(t.near_field_setup),
             per(t.factorisation),
@@ -351,14 +359,42 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     match hydro.method {
         Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", &mut out)?,
         Method::Fast => {
+            let only_default = std::env::var_os("MONOLAYER_BENCH_RUN_SHORT").is_some();
             for v in [
-                RunVariant { name: "afresh each evaluation, cold start", reuse: false, warm: WarmStart::Cold },
-                RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold },
-                RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous },
-                RunVariant { name: "reused, linearly extrapolated λ (default)", reuse: true, warm: WarmStart::Linear },
-                RunVariant { name: "reused, quadratically extrapolated λ", reuse: true, warm: WarmStart::Quadratic },
-            ] {
-                let mut f = FastSolver::from_settings(hydro.fast).with_warm_start(v.warm).with_reuse(v.reuse);
+                RunVariant {
+                    name: "afresh each evaluation, cold start",
+                    reuse: false,
+                    warm: WarmStart::Cold,
+                    near_reuse: false,
+                },
+                RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold, near_reuse: true },
+                RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous, near_reuse: true },
+                RunVariant {
+                    name: "reused far field, linearly extrapolated λ, near field rebuilt (round 2)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: false,
+                },
+                RunVariant {
+                    name: "reused, linearly extrapolated λ, near field within a skin (default)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                },
+                RunVariant {
+                    name: "reused, quadratically extrapolated λ",
+                    reuse: true,
+                    warm: WarmStart::Quadratic,
+                    near_reuse: true,
+                },
+            ]
+            .into_iter()
+            .filter(|v| !only_default || v.warm == WarmStart::Linear)
+            {
+                let mut f = FastSolver::from_settings(hydro.fast)
+                    .with_warm_start(v.warm)
+                    .with_reuse(v.reuse)
+                    .with_near_field_reuse(v.near_reuse);
                 if let Some(p) = hydro.lubrication {
                     f = f.with_lubrication(p);
                 }

@@ -52,6 +52,7 @@
 
 pub mod pair;
 pub mod search;
+pub mod skin;
 
 use crate::error::{InputError, SolveError};
 use crate::sector::DOF;
@@ -63,6 +64,7 @@ use faer::Mat;
 use pair::{near_field_pair_exact, pair_frame, parity_conjugate, PairMatrix};
 use rayon::prelude::*;
 pub use search::{near_pairs, NearPair};
+pub use skin::{NearPairList, DEFAULT_NEAR_SKIN};
 
 /// A 6×6 block (target particle row, source particle column).
 pub type Block = [[f64; DOF]; DOF];
@@ -207,15 +209,22 @@ impl LubricationMatrix {
     /// `a`). Fails on invalid parameters and, with [`OverlapPolicy::Error`], on the first
     /// overlapping pair (named in the error).
     pub fn new(positions: &[[f64; 2]], domain: &Domain, params: &LubricationParameters) -> Result<Self, SolveError> {
-        let n = positions.len();
         let pairs = near_pairs(positions, domain, params.cutoff);
+        Self::from_pairs(positions.len(), &pairs, params)
+    }
+
+    /// Builds `R_nf` for `n` particles from their pair images closer than the cutoff (as
+    /// [`near_pairs`] gives them: sorted by `(i, j)`; e.g. from a [`NearPairList`] kept within
+    /// a skin), units of `a`. Fails, with [`OverlapPolicy::Error`], on the first overlapping
+    /// pair (named in the error).
+    pub fn from_pairs(n: usize, pairs: &[NearPair], params: &LubricationParameters) -> Result<Self, SolveError> {
         if params.overlap == OverlapPolicy::Error {
             if let Some(p) = pairs.iter().find(|p| p.distance() < 2.0) {
                 return Err(overlap_error(&Overlap { i: p.i, j: p.j, distance: p.distance() }));
             }
         }
         let min_gap = params.min_gap;
-        Ok(Self::assemble(n, &pairs, |p| pair_frame(p.x, min_gap).rotated()))
+        Ok(Self::assemble(n, pairs, |p| pair_frame(p.x, min_gap).rotated()))
     }
 
     /// Reference construction (slow; for tests and timing comparisons): the same matrix as

@@ -18,12 +18,12 @@
 
 use super::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
-use super::schur::{Preconditioning, SchurSolver};
+use super::schur::{Preconditioning, SchurCache, SchurSolver};
 use super::{physical_solution_in, reduced, HydrodynamicSolver, PlanTimings, PreparedProblem, Solution, SolverPlan};
 use crate::error::{InputError, SolveError};
 use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters, FastTiming};
 use crate::lattice::Lattice;
-use crate::lubrication::{LubricationMatrix, LubricationParameters};
+use crate::lubrication::{LubricationMatrix, LubricationParameters, NearPairList, DEFAULT_NEAR_SKIN};
 use crate::sector::{DOF, RIGID_DOF};
 use crate::system::Domain;
 use crate::system::{HydrodynamicLevel, Suspension};
@@ -246,6 +246,7 @@ pub struct FastSolver {
     preconditioning: Preconditioning,
     warm_start: WarmStart,
     reuse: bool,
+    near_reuse: bool,
 }
 
 /// Where the time of one fast solve went, and how the Krylov solve went.
@@ -291,6 +292,7 @@ impl FastSolver {
             preconditioning: Preconditioning::SparseCholesky,
             warm_start: WarmStart::default(),
             reuse: true,
+            near_reuse: true,
         }
     }
 
@@ -311,6 +313,17 @@ impl FastSolver {
     /// (`monolayer-sd bench --run`). Default `true`.
     pub fn with_reuse(mut self, reuse: bool) -> Self {
         self.reuse = reuse;
+        self
+    }
+
+    /// With `false`, a [`FastPlan`] that reuses its far field still builds the near field's
+    /// pair list and the symbolic factorisation of its Schur block afresh at every update (the
+    /// plan of round 2 before session 3); for comparisons (`monolayer-sd bench --run`). Default
+    /// `true`: the lubrication pair list is kept within a skin ([`NearPairList`]) and the
+    /// symbolic factorisation while its pattern holds every block of `S`
+    /// ([`super::force_form::ForceFormPlan::with_cache`]).
+    pub fn with_near_field_reuse(mut self, reuse: bool) -> Self {
+        self.near_reuse = reuse;
         self
     }
 
@@ -496,6 +509,9 @@ impl FastSolver {
             far_field: None,
             scratch: RefCell::new(FarFieldScratch::default()),
             history: RefCell::new(WarmHistory::default()),
+            schur_cache: SchurCache::default(),
+            near_list: None,
+            near_list_builds: 0,
             timings: Cell::new(PlanTimings::default()),
         }
     }
@@ -514,11 +530,21 @@ impl FastSolver {
         s: &Suspension,
         pos: &[[f64; 2]],
         lattice: &Lattice,
+        cache: Option<(&mut SchurCache, &mut Option<NearPairList>)>,
     ) -> Result<(Option<LubricationMatrix>, f64, ForceFormPlan), SolveError> {
         let t0 = Instant::now();
-        let near_field = match &self.lubrication {
-            Some(p) => Some(LubricationMatrix::new(pos, &Domain::Periodic(*lattice), p)?),
-            None => None,
+        let (cache, list) = match cache {
+            Some((c, l)) => (Some(c), Some(l)),
+            None => (None, None),
+        };
+        let near_field = match (&self.lubrication, list) {
+            (Some(p), Some(list)) => {
+                let list = list.get_or_insert_with(|| NearPairList::new(p.cutoff(), DEFAULT_NEAR_SKIN));
+                let pairs = list.pairs(pos, lattice);
+                Some(LubricationMatrix::from_pairs(pos.len(), &pairs, p)?)
+            }
+            (Some(p), None) => Some(LubricationMatrix::new(pos, &Domain::Periodic(*lattice), p)?),
+            (None, _) => None,
         };
         let near_field_setup = t0.elapsed().as_secs_f64();
         let options = ForceFormOptions {
@@ -527,7 +553,13 @@ impl FastSolver {
             ..ForceFormOptions::default()
         };
         let d = if s.level() == HydrodynamicLevel::FTS { DOF } else { RIGID_DOF };
-        let plan = ForceFormPlan::new(s.len(), d, near_field.as_ref().map(|r| r as &dyn NearFieldBlocks), &options)?;
+        let plan = ForceFormPlan::with_cache(
+            s.len(),
+            d,
+            near_field.as_ref().map(|r| r as &dyn NearFieldBlocks),
+            &options,
+            cache,
+        )?;
         Ok((near_field, near_field_setup, plan))
     }
 
@@ -538,7 +570,7 @@ impl FastSolver {
         let t0 = Instant::now();
         let far_field = self.far_field(&pos, &lattice)?;
         let far_field_setup = t0.elapsed().as_secs_f64();
-        let (near_field, near_field_setup, plan) = self.near_field(s, &pos, &lattice)?;
+        let (near_field, near_field_setup, plan) = self.near_field(s, &pos, &lattice, None)?;
         Ok(FastProblem {
             suspension: s,
             far_field: Held::Own(far_field),
@@ -572,6 +604,10 @@ pub struct FastPlan<'a> {
     far_field: Option<FastFarField>,
     scratch: RefCell<FarFieldScratch>,
     history: RefCell<WarmHistory>,
+    schur_cache: SchurCache,
+    near_list: Option<NearPairList>,
+    /// Builds of the lubrication pair lists dropped by resets.
+    near_list_builds: u64,
     timings: Cell<PlanTimings>,
 }
 
@@ -600,7 +636,11 @@ impl FastPlan<'_> {
         let far_field = self.far_field.as_ref().expect("made above");
         timings.neighbour_list_builds += (far_field.neighbour_list_builds() - builds_before) as u64;
         let far_field_setup = t0.elapsed().as_secs_f64();
-        let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice)?;
+        let cache =
+            if reuse && self.solver.near_reuse { Some((&mut self.schur_cache, &mut self.near_list)) } else { None };
+        let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice, cache)?;
+        timings.schur_symbolic_builds = self.schur_cache.symbolic_builds;
+        timings.near_list_builds = self.near_list_builds + self.near_list.as_ref().map_or(0, |l| l.builds());
         timings.updates += 1;
         timings.far_field_setup += far_field_setup;
         timings.near_field_setup += near_field_setup;
@@ -630,6 +670,8 @@ impl SolverPlan for FastPlan<'_> {
     fn reset(&mut self) {
         self.far_field = None;
         self.history.borrow_mut().points.clear();
+        self.schur_cache.clear();
+        self.near_list_builds += self.near_list.take().map_or(0, |l| l.builds());
     }
 
     fn timings(&self) -> PlanTimings {

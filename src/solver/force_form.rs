@@ -58,7 +58,7 @@
 
 use super::check_krylov_input;
 use super::krylov::{gmres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator};
-use super::schur::{NearFieldSchur, Preconditioning, SchurSolver};
+use super::schur::{NearFieldSchur, Preconditioning, SchurBlocks, SchurCache, SchurSolver};
 use crate::error::{InputError, SolveError};
 use crate::lubrication::LubricationMatrix;
 use crate::sector::{DOF, RIGID_DOF};
@@ -102,6 +102,13 @@ impl Default for ForceFormOptions {
         }
     }
 }
+
+/// A cached pattern of the Schur block `S` ([`ForceFormPlan::with_cache`]) holds the blocks of
+/// `R_rr` whose norm is at least this fraction of the threshold
+/// ([`ForceFormOptions::schur_coupling`]) when it is made: a pair's coupling grows like the inverse
+/// gap as it closes, so the pattern still holds it when it crosses the threshold, until the
+/// pair has closed to about half the gap at which it was held.
+pub const PATTERN_MARGIN: f64 = 0.5;
 
 /// The answer of [`solve_force_form`] (reduced units, as [`super::saddle::SaddleSolution`]).
 #[derive(Clone, Debug, PartialEq)]
@@ -313,6 +320,23 @@ impl ForceFormPlan {
         r_nf: Option<&dyn NearFieldBlocks>,
         options: &ForceFormOptions,
     ) -> Result<Self, SolveError> {
+        Self::with_cache(n, dof, r_nf, options, None)
+    }
+
+    /// As [`ForceFormPlan::new`]; with sparse Cholesky and a `cache`, the Schur block `S` is
+    /// assembled directly in compressed columns and factorised reusing the symbolic
+    /// factorisation kept in `cache` while its pattern holds every block of `S`
+    /// ([`NearFieldSchur::with_cache`]; the pattern made holds the blocks of norm at least
+    /// [`PATTERN_MARGIN`] times the threshold of [`ForceFormOptions::schur_coupling`], as
+    /// explicit zeros while below it). `S` has the same values either way; the factor differs
+    /// in round-off when the elimination order of a larger pattern differs.
+    pub fn with_cache(
+        n: usize,
+        dof: usize,
+        r_nf: Option<&dyn NearFieldBlocks>,
+        options: &ForceFormOptions,
+        cache: Option<&mut SchurCache>,
+    ) -> Result<Self, SolveError> {
         if !(options.schur_coupling.is_finite() && options.schur_coupling >= 0.0) {
             return Err(InputError::new(
                 "force-form schur_coupling",
@@ -341,23 +365,48 @@ impl ForceFormPlan {
         // off-diagonal blocks weaker than `schur_coupling · 6π` are left out of S (S stays SPD:
         // see `ForceFormOptions::schur_coupling`)
         let keep = options.schur_coupling * 6.0 * std::f64::consts::PI;
-        let entries = r_rr.iter().flat_map(move |r| {
-            (0..n).flat_map(move |i| {
-                (r.row_ptr[i]..r.row_ptr[i + 1])
-                    .filter(move |&k| {
-                        let j = r.col[k];
-                        j == i || r.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt() >= keep
-                    })
-                    .flat_map(move |k| {
-                        let j = r.col[k];
-                        (0..3).flat_map(move |q| (0..3).map(move |s| (3 * i + q, 3 * j + s, r.blocks[k][q][s])))
-                    })
-            })
-        });
         let t0 = Instant::now();
-        let (schur, used) = match options.preconditioning {
-            Preconditioning::None => (None, SchurSolver::Identity),
-            p => {
+        let (schur, used) = match (options.preconditioning, &r_rr, cache) {
+            (Preconditioning::None, _, _) => (None, SchurSolver::Identity),
+            (Preconditioning::SparseCholesky, Some(r), Some(cache)) => {
+                // which blocks enter S, decided on block (i, j), i < j, for both triangles
+                let norms: Vec<f64> =
+                    r.blocks.iter().map(|b| b.iter().flatten().map(|v| v * v).sum::<f64>().sqrt()).collect();
+                let mut keep_mask = vec![false; norms.len()];
+                let mut pattern_mask = vec![false; norms.len()];
+                for i in 0..n {
+                    for k in r.row_ptr[i]..r.row_ptr[i + 1] {
+                        let j = r.col[k];
+                        if j >= i {
+                            keep_mask[k] = j == i || norms[k] >= keep;
+                            pattern_mask[k] = j == i || norms[k] >= PATTERN_MARGIN * keep;
+                        }
+                    }
+                }
+                let blocks = SchurBlocks {
+                    row_ptr: &r.row_ptr,
+                    col: &r.col,
+                    blocks: &r.blocks,
+                    keep: &keep_mask,
+                    pattern: &pattern_mask,
+                };
+                let (schur, used) = NearFieldSchur::with_cache(&blocks, &self_rigid, cache);
+                (Some(schur), used)
+            }
+            (p, _, _) => {
+                let entries = r_rr.iter().flat_map(move |r| {
+                    (0..n).flat_map(move |i| {
+                        (r.row_ptr[i]..r.row_ptr[i + 1])
+                            .filter(move |&k| {
+                                let j = r.col[k];
+                                j == i || r.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt() >= keep
+                            })
+                            .flat_map(move |k| {
+                                let j = r.col[k];
+                                (0..3).flat_map(move |q| (0..3).map(move |s| (3 * i + q, 3 * j + s, r.blocks[k][q][s])))
+                            })
+                    })
+                });
                 let (schur, used) = NearFieldSchur::new(n, entries, &self_rigid, p == Preconditioning::SparseCholesky);
                 (Some(schur), used)
             }

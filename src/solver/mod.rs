@@ -121,6 +121,10 @@ pub struct PlanTimings {
     pub krylov_iterations: u64,
     /// Times the far field's neighbour list was built.
     pub neighbour_list_builds: u64,
+    /// Symbolic factorisations of the near-field Schur block made (the others reused one).
+    pub schur_symbolic_builds: u64,
+    /// Times the lubrication pair list was built (the others reused it within its skin).
+    pub near_list_builds: u64,
 }
 
 /// A solver's state over a sequence of configurations of one suspension (plan → update →

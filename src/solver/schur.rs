@@ -9,9 +9,10 @@
 //! [`SchurSolver`] says so.
 
 use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::Llt;
-use faer::sparse::{SparseColMat, Triplet};
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
 use faer::{ColMut, Side};
+use std::time::Instant;
 
 /// Which preconditioner a near-field Krylov solve uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -143,6 +144,78 @@ impl NearFieldSchur {
         }
     }
 
+    /// Builds `S` from its rigid near-field blocks by block rows ([`SchurBlocks`]: the blocks
+    /// of `R_rr` kept in `S`, both triangles) and factorises it by sparse Cholesky, reusing the
+    /// symbolic factorisation (pattern and AMD ordering) in `cache` when every kept block lies
+    /// in its pattern; otherwise the pattern is made anew from the blocks `blocks.pattern`
+    /// marks (a superset of the kept ones, held as explicit zeros while not kept) and kept in
+    /// `cache`. `S` is assembled directly in compressed columns (lower triangle, the only one
+    /// the factorisation reads), with the same values as [`NearFieldSchur::new`]; the factor
+    /// differs from that of [`NearFieldSchur::new`] only in round-off (the explicit zeros of
+    /// the pattern change the elimination order). Falls back to block Jacobi, as
+    /// [`NearFieldSchur::new`], if the factorisation fails (and forgets the pattern).
+    pub fn with_cache(blocks: &SchurBlocks<'_>, self_rigid: &[f64; 3], cache: &mut SchurCache) -> (Self, SchurSolver) {
+        let n = blocks.row_ptr.len() - 1;
+        let t0 = Instant::now();
+        let reusable = cache.pattern.as_ref().is_some_and(|p| p.n == n && p.covers(blocks));
+        if !reusable {
+            match BlockPattern::new(blocks) {
+                Ok(p) => {
+                    cache.pattern = Some(p);
+                    cache.symbolic_builds += 1;
+                }
+                Err(reason) => {
+                    cache.pattern = None;
+                    return Self::block_jacobi_from(blocks, self_rigid, Some(reason));
+                }
+            }
+        } else {
+            cache.reuses += 1;
+        }
+        cache.symbolic_seconds += if reusable { 0.0 } else { t0.elapsed().as_secs_f64() };
+        let p = cache.pattern.as_ref().expect("made above");
+        let values = p.values(blocks, self_rigid);
+        let nnz = values.len();
+        let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
+        match Llt::try_new_with_symbolic(p.symbolic.clone(), mat, Side::Lower) {
+            Ok(llt) => (Self { factor: Factor::Cholesky(llt) }, SchurSolver::SparseCholesky { nnz: 2 * nnz - 3 * n }),
+            Err(e) => {
+                cache.pattern = None;
+                Self::block_jacobi_from(blocks, self_rigid, Some(format!("sparse Cholesky of S failed: {e}")))
+            }
+        }
+    }
+
+    /// Block Jacobi from the diagonal blocks of `blocks`.
+    fn block_jacobi_from(
+        blocks: &SchurBlocks<'_>,
+        self_rigid: &[f64; 3],
+        reason: Option<String>,
+    ) -> (Self, SchurSolver) {
+        let n = blocks.row_ptr.len() - 1;
+        let inv = (0..n)
+            .map(|i| {
+                let mut b = [[0.0; 3]; 3];
+                for k in blocks.row_ptr[i]..blocks.row_ptr[i + 1] {
+                    if blocks.col[k] == i {
+                        b = blocks.blocks[k];
+                    }
+                }
+                for (q, row) in b.iter_mut().enumerate() {
+                    row[q] += 1.0 / self_rigid[q];
+                }
+                invert_spd3(&b).unwrap_or_else(|| {
+                    let mut d = [[0.0; 3]; 3];
+                    for (q, row) in d.iter_mut().enumerate() {
+                        row[q] = self_rigid[q];
+                    }
+                    d
+                })
+            })
+            .collect();
+        (Self { factor: Factor::BlockJacobi(inv) }, SchurSolver::BlockJacobi { fallback_reason: reason })
+    }
+
     /// `x ← S⁻¹ x` (`3N`).
     pub fn solve_in_place(&self, x: &mut [f64]) {
         match &self.factor {
@@ -156,5 +229,139 @@ impl NearFieldSchur {
                 }
             }
         }
+    }
+}
+
+/// The rigid–rigid near-field blocks `R_rr` of one configuration by block rows (`3×3`, reduced
+/// units, symmetric: block `(j, i)` is the transpose of `(i, j)`), with per stored block whether
+/// it enters `S` (`keep`) and whether it belongs to a new pattern (`pattern`, a superset of
+/// `keep` by construction of the caller: blocks that may enter `S` in the configurations
+/// to come). Column indices ascending in every row; every row holds its diagonal block.
+pub struct SchurBlocks<'a> {
+    /// Row starts (`N + 1`).
+    pub row_ptr: &'a [usize],
+    /// Block column of every stored block.
+    pub col: &'a [usize],
+    /// The blocks.
+    pub blocks: &'a [[[f64; 3]; 3]],
+    /// Whether the block enters `S` now (off-diagonal blocks; the diagonal always does).
+    pub keep: &'a [bool],
+    /// Whether a pattern made now holds the block.
+    pub pattern: &'a [bool],
+}
+
+/// The symbolic Cholesky factorisation of `S` kept between configurations by
+/// [`NearFieldSchur::with_cache`] (with counters).
+#[derive(Default)]
+pub struct SchurCache {
+    pattern: Option<BlockPattern>,
+    /// Symbolic factorisations made.
+    pub symbolic_builds: u64,
+    /// Factorisations that reused the symbolic one.
+    pub reuses: u64,
+    /// Seconds spent making patterns and symbolic factorisations.
+    pub symbolic_seconds: f64,
+}
+
+impl SchurCache {
+    /// Forgets the pattern (the next factorisation makes one).
+    pub fn clear(&mut self) {
+        self.pattern = None;
+    }
+}
+
+/// The block pattern of the lower triangle of `S` (for block column `j`, the block rows
+/// `i > j`, ascending), its compressed-column form (`3N`) and symbolic factorisation.
+struct BlockPattern {
+    n: usize,
+    ptr: Vec<usize>,
+    rows: Vec<usize>,
+    csc: SymbolicSparseColMat<usize>,
+    symbolic: SymbolicLlt<usize>,
+}
+
+impl BlockPattern {
+    fn new(b: &SchurBlocks<'_>) -> Result<Self, String> {
+        let n = b.row_ptr.len() - 1;
+        let mut ptr = Vec::with_capacity(n + 1);
+        let mut rows = Vec::new();
+        ptr.push(0);
+        for j in 0..n {
+            for k in b.row_ptr[j]..b.row_ptr[j + 1] {
+                if b.col[k] > j && (b.pattern[k] || b.keep[k]) {
+                    rows.push(b.col[k]);
+                }
+            }
+            ptr.push(rows.len());
+        }
+        let mut col_ptr = Vec::with_capacity(3 * n + 1);
+        let mut row_idx = Vec::with_capacity(3 * (3 * n + 3 * rows.len()));
+        col_ptr.push(0);
+        for j in 0..n {
+            for s in 0..3 {
+                for q in s..3 {
+                    row_idx.push(3 * j + q);
+                }
+                for &i in &rows[ptr[j]..ptr[j + 1]] {
+                    row_idx.extend([3 * i, 3 * i + 1, 3 * i + 2]);
+                }
+                col_ptr.push(row_idx.len());
+            }
+        }
+        let csc = SymbolicSparseColMat::new_checked(3 * n, 3 * n, col_ptr, None, row_idx);
+        let symbolic = SymbolicLlt::try_new(csc.as_ref(), Side::Lower)
+            .map_err(|e| format!("symbolic Cholesky of S failed: {e:?}"))?;
+        Ok(Self { n, ptr, rows, csc, symbolic })
+    }
+
+    /// Whether every kept off-diagonal block `(j, i)`, `i > j`, is in the pattern.
+    fn covers(&self, b: &SchurBlocks<'_>) -> bool {
+        (0..self.n).all(|j| {
+            let pat = &self.rows[self.ptr[j]..self.ptr[j + 1]];
+            let mut t = 0;
+            (b.row_ptr[j]..b.row_ptr[j + 1]).filter(|&k| b.col[k] > j && b.keep[k]).all(|k| {
+                while t < pat.len() && pat[t] < b.col[k] {
+                    t += 1;
+                }
+                t < pat.len() && pat[t] == b.col[k]
+            })
+        })
+    }
+
+    /// The values of the lower triangle of `S = D_r⁻¹ + R_rr` on this pattern (blocks not kept:
+    /// explicit zeros). Entry `(3i+q, 3j+s)`, `i > j`, is `(R_rr)_{ji}[s][q]` (row `j`).
+    fn values(&self, b: &SchurBlocks<'_>, self_rigid: &[f64; 3]) -> Vec<f64> {
+        let mut v = Vec::with_capacity(self.csc.compute_nnz());
+        let mut row_blocks: Vec<Option<&[[f64; 3]; 3]>> = Vec::new();
+        for j in 0..self.n {
+            let pat = &self.rows[self.ptr[j]..self.ptr[j + 1]];
+            row_blocks.clear();
+            row_blocks.resize(pat.len(), None);
+            let mut diag = [[0.0; 3]; 3];
+            let mut t = 0;
+            for k in b.row_ptr[j]..b.row_ptr[j + 1] {
+                let c = b.col[k];
+                if c == j {
+                    diag = b.blocks[k];
+                } else if c > j && b.keep[k] {
+                    while pat[t] < c {
+                        t += 1;
+                    }
+                    row_blocks[t] = Some(&b.blocks[k]);
+                }
+            }
+            for s in 0..3 {
+                for q in s..3 {
+                    v.push(if q == s { 1.0 / self_rigid[q] + diag[q][s] } else { diag[q][s] });
+                }
+                for blk in &row_blocks {
+                    match blk {
+                        Some(m) => v.extend([m[s][0], m[s][1], m[s][2]]),
+                        None => v.extend([0.0; 3]),
+                    }
+                }
+            }
+        }
+        v
     }
 }
