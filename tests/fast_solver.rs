@@ -141,13 +141,93 @@ fn a_plan_along_a_trajectory_matches_dense_and_repeats_bit_for_bit_after_reset()
     let t = plan.timings();
     assert_eq!((t.updates, t.solves), (5, 5));
     assert_eq!(t.neighbour_list_builds, 1, "the list follows the shear");
+    assert_eq!((t.near_list_builds, t.schur_symbolic_builds), (1, 1), "the near field's list and pattern are kept");
     plan.reset();
     let again = along(plan.as_mut());
     assert_eq!(first, again, "after a reset the plan repeats itself bit for bit");
     assert_eq!(plan.timings().neighbour_list_builds, 2);
+    assert_eq!((plan.timings().near_list_builds, plan.timings().schur_symbolic_builds), (2, 2));
     let (_, last) = &configs[4];
     let dense = dense_solver_with(params).solve(last).unwrap();
     let (eu, es) = relative_errors(&first[4], &dense, last);
     println!("plan after 4 updates against dense: velocity error {eu:.2e}, stresslet error {es:.2e}");
     assert!(eu < tol && es < tol, "{eu:e} {es:e}");
+}
+
+/// Keeping the near field's pair list (within a skin) and the symbolic factorisation of its
+/// Schur block (pattern with explicit zeros) changes the answers only in round-off against a
+/// plan that rebuilds both for every configuration, including when a pair closes so far that
+/// its coupling enters `S` outside the kept pattern (the pattern is then made anew; the move
+/// also exceeds half the list's skin, so the list is rebuilt).
+#[test]
+fn near_field_kept_within_a_skin_changes_the_answers_only_in_round_off() {
+    use monolayer_sd::solver::fast::WarmStart;
+    use monolayer_sd::solver::{Solution, SolverPlan};
+    let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
+    let (b1, b2) = lat.basis();
+    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
+    let configs: Vec<(f64, Suspension)> = (0..6)
+        .map(|k| {
+            let gamma = 0.003 * k as f64;
+            let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
+            let mut pos: Vec<[f64; 2]> = pos0.iter().map(|q| [q[0] + gamma * q[1], q[1]]).collect();
+            if k >= 4 {
+                // a pair at a gap of about 0.8 a (far too weak for S, so outside the pattern)
+                // closed to 0.01 a by moving its second particle along the line of centres, the
+                // first such move that leaves every other gap above 0.05 a
+                let gap = |p: &[[f64; 2]], i: usize, j: usize| {
+                    let d = l.minimum_image([p[j][0] - p[i][0], p[j][1] - p[i][1]]);
+                    (d, d[0].hypot(d[1]) - 2.0)
+                };
+                let mut pairs: Vec<(usize, usize, f64)> = (0..pos.len())
+                    .flat_map(|i| (i + 1..pos.len()).map(move |j| (i, j)))
+                    .map(|(i, j)| (i, j, gap(&pos, i, j).1))
+                    .filter(|p| p.2 > 0.6 && p.2 < 1.0)
+                    .collect();
+                pairs.sort_by(|a, b| (a.2 - 0.8).abs().total_cmp(&(b.2 - 0.8).abs()));
+                let moved = pairs
+                    .iter()
+                    .find_map(|&(i, j, g)| {
+                        let (d, _) = gap(&pos, i, j);
+                        let s = (g - 0.01) / (g + 2.0);
+                        let mut p = pos.clone();
+                        p[j] = [p[j][0] - s * d[0], p[j][1] - s * d[1]];
+                        (0..p.len()).all(|k| k == j || k == i || gap(&p, j, k).1 > 0.05).then_some(p)
+                    })
+                    .expect("a pair that can be closed");
+                pos = moved;
+            }
+            let s = Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(l), flow, HydrodynamicLevel::FTS)
+                .unwrap();
+            (gamma, s)
+        })
+        .collect();
+    let params = LubricationParameters::default();
+    let run = |near_reuse: bool| -> (Vec<Solution>, monolayer_sd::solver::PlanTimings) {
+        let solver = FastSolver::new(1e-6)
+            .unwrap()
+            .with_lubrication(params)
+            .with_warm_start(WarmStart::Cold)
+            .with_near_field_reuse(near_reuse);
+        let mut plan = solver.plan();
+        let sols = configs
+            .iter()
+            .map(|(t, s)| plan.update(s, *t).unwrap().solve(s.forces(), s.torques(), true).unwrap())
+            .collect();
+        (sols, plan.timings())
+    };
+    let (kept, tk) = run(true);
+    let (fresh, tf) = run(false);
+    println!(
+        "kept: {} list builds, {} symbolic factorisations; rebuilt: {} / {}",
+        tk.near_list_builds, tk.schur_symbolic_builds, tf.near_list_builds, tf.schur_symbolic_builds
+    );
+    assert_eq!(tk.near_list_builds, 2, "the list is kept under the shear and rebuilt after the move of 0.79 a");
+    assert_eq!(tk.schur_symbolic_builds, 2, "kept under the shear, made anew when the closed pair enters S");
+    assert_eq!((tf.near_list_builds, tf.schur_symbolic_builds), (0, 0));
+    for (k, ((a, b), (_, s))) in kept.iter().zip(&fresh).zip(&configs).enumerate() {
+        let (eu, es) = relative_errors(a, b, s);
+        println!("configuration {k}: velocities differ by {eu:.1e}, stresslets by {es:.1e} (relative)");
+        assert!(eu < 1e-9 && es < 1e-9, "configuration {k}: {eu:e} {es:e}");
+    }
 }

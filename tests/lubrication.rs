@@ -16,8 +16,8 @@ use monolayer_sd::lubrication::pair::{
     near_field_pair_exact, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
 };
 use monolayer_sd::lubrication::{
-    near_pairs, overlapping_pairs, LubricationMatrix, LubricationParameters, OverlapPolicy, DEFAULT_CUTOFF,
-    DEFAULT_MIN_GAP,
+    near_pairs, overlapping_pairs, LubricationMatrix, LubricationParameters, NearPairList, OverlapPolicy,
+    DEFAULT_CUTOFF, DEFAULT_MIN_GAP,
 };
 use monolayer_sd::sector::DOF;
 use monolayer_sd::solver::dense::{dense_solver_with, dense_solver_with_lubrication, near_field_provider};
@@ -787,6 +787,48 @@ fn cell_list_finds_every_pair_and_image() {
         }
     }
     assert_eq!(found.len(), count);
+}
+
+/// The pair list kept within a skin gives, along a sheared trajectory with random non-affine
+/// moves and particles wrapped back into the cell, exactly the pairs (and images) of a fresh
+/// search, with separations equal to round-off; it is kept while the moves stay within half
+/// the skin and rebuilt when one goes beyond.
+#[test]
+fn pair_list_within_a_skin_matches_a_fresh_search() {
+    // a large cell and a small one (several images of a pair, own images)
+    let cases =
+        [(Lattice::new([30.0, 0.0], [0.0, 26.0]).unwrap(), 70), (Lattice::new([7.0, 0.0], [0.5, 6.5]).unwrap(), 4)];
+    for (k, (lat0, n)) in cases.into_iter().enumerate() {
+        let pos0 = random_in_cell(&lat0, n, 2.05, 40 + k as u64);
+        let (b1, b2) = lat0.basis();
+        let mut list = NearPairList::new(4.0, 1.0);
+        let mut rng = Rng(7 + k as u64);
+        let mut jitter = vec![[0.0; 2]; n];
+        for step in 0..12 {
+            let gamma = 0.02 * step as f64;
+            let lat = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
+            for d in jitter.iter_mut() {
+                *d = [d[0] + 0.02 * (rng.next_f64() - 0.5), d[1] + 0.02 * (rng.next_f64() - 0.5)];
+            }
+            if step == 8 {
+                jitter[0][0] += 0.6; // beyond half the skin: the list must be rebuilt
+            }
+            let pos: Vec<[f64; 2]> =
+                pos0.iter().zip(&jitter).map(|(q, d)| lat.wrap([q[0] + gamma * q[1] + d[0], q[1] + d[1]])).collect();
+            let kept = list.pairs(&pos, &lat);
+            let fresh = near_pairs(&pos, &Domain::Periodic(lat), 4.0);
+            assert_eq!(kept.len(), fresh.len(), "case {k}, step {step}: pair counts");
+            for (a, b) in kept.iter().zip(&fresh) {
+                assert!(
+                    a.i == b.i && a.j == b.j && (a.x[0] - b.x[0]).abs() < 1e-10 && (a.x[1] - b.x[1]).abs() < 1e-10,
+                    "case {k}, step {step}: kept {a:?}, fresh {b:?}"
+                );
+            }
+            let expected_builds = if step < 8 { 1 } else { 2 };
+            assert_eq!(list.builds(), expected_builds, "case {k}, step {step}: list builds");
+        }
+        println!("case {k}: N = {n}, list built {} times over 12 sheared configurations", list.builds());
+    }
 }
 
 #[test]
