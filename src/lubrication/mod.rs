@@ -48,7 +48,8 @@
 //! block row gathered in parallel from the pairs it takes part in. At N = 10⁴, area fraction
 //! 0.4, cutoff 4a (27 600 pairs) ≈ 20 ms on 2 threads (the direct pair route with a sorted
 //! assembly, [`LubricationMatrix::new_direct`], ≈ 0.3 s); N = 10⁵ ≈ 0.37 s, bound by memory
-//! (the 190 MB of blocks).
+//! (the 190 MB of blocks). Over a sequence of configurations the pair search is skipped while a
+//! list of the pairs within `cutoff + skin` still holds them all ([`NearPairList`]).
 
 pub mod pair;
 pub mod search;

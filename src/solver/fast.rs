@@ -13,8 +13,10 @@
 //! Over a sequence of configurations (time stepping) a [`FastPlan`] keeps the far field — its
 //! tables, mesh and FFT plans, neighbour list (within a skin, following the deforming cell) and
 //! buffers — and starts each configuration's first GMRES solve from the far-field forces of the
-//! earlier ones ([`WarmStart`]); the near-field matrix and its factorisation are rebuilt for
-//! every configuration (their neighbour search is a few per cent of their cost).
+//! earlier ones ([`WarmStart`]); the near-field matrix is evaluated for every configuration (it is
+//! a function of the configuration) from a pair list kept within a skin
+//! ([`crate::lubrication::NearPairList`]), and its Schur block is factorised numerically every
+//! time but symbolically only when its pattern no longer holds it ([`SchurCache`]).
 
 use super::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
@@ -530,13 +532,10 @@ impl FastSolver {
         s: &Suspension,
         pos: &[[f64; 2]],
         lattice: &Lattice,
-        cache: Option<(&mut SchurCache, &mut Option<NearPairList>)>,
+        list: Option<&mut Option<NearPairList>>,
+        cache: Option<&mut SchurCache>,
     ) -> Result<(Option<LubricationMatrix>, f64, ForceFormPlan), SolveError> {
         let t0 = Instant::now();
-        let (cache, list) = match cache {
-            Some((c, l)) => (Some(c), Some(l)),
-            None => (None, None),
-        };
         let near_field = match (&self.lubrication, list) {
             (Some(p), Some(list)) => {
                 let list = list.get_or_insert_with(|| NearPairList::new(p.cutoff(), DEFAULT_NEAR_SKIN));
@@ -570,7 +569,8 @@ impl FastSolver {
         let t0 = Instant::now();
         let far_field = self.far_field(&pos, &lattice)?;
         let far_field_setup = t0.elapsed().as_secs_f64();
-        let (near_field, near_field_setup, plan) = self.near_field(s, &pos, &lattice, None)?;
+        let (near_field, near_field_setup, plan) =
+            self.near_field(s, &pos, &lattice, None, Some(&mut SchurCache::with_margin(1.0)))?;
         Ok(FastProblem {
             suspension: s,
             far_field: Held::Own(far_field),
@@ -596,8 +596,10 @@ impl FastSolver {
 /// ([`SolverPlan`]): the far field is made at the first update and then only updated
 /// ([`FastFarField::update_positions`]: tables, mesh and FFT plans kept, the neighbour list kept
 /// within its skin), its buffers are reused, and the first solve of each configuration starts
-/// from the earlier configurations' far-field forces ([`WarmStart`]). The near field and its
-/// factorisation are built afresh each time. Everything is deterministic: the same sequence of
+/// from the earlier configurations' far-field forces ([`WarmStart`]). The near field is evaluated
+/// afresh each time from a pair list kept within [`DEFAULT_NEAR_SKIN`], and its Schur block
+/// factorised reusing the symbolic factorisation while its pattern holds it ([`SchurCache`];
+/// round-off changes only, see [`FastSolver::with_near_field_reuse`]). Everything is deterministic: the same sequence of
 /// updates and solves after [`SolverPlan::reset`] (or from a new plan) gives the same bits.
 pub struct FastPlan<'a> {
     solver: &'a FastSolver,
@@ -636,9 +638,13 @@ impl FastPlan<'_> {
         let far_field = self.far_field.as_ref().expect("made above");
         timings.neighbour_list_builds += (far_field.neighbour_list_builds() - builds_before) as u64;
         let far_field_setup = t0.elapsed().as_secs_f64();
-        let cache =
-            if reuse && self.solver.near_reuse { Some((&mut self.schur_cache, &mut self.near_list)) } else { None };
-        let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice, cache)?;
+        let mut one_off = SchurCache::with_margin(1.0);
+        let (list, cache) = match (reuse, self.solver.near_reuse) {
+            (true, true) => (Some(&mut self.near_list), Some(&mut self.schur_cache)),
+            (false, _) => (None, Some(&mut one_off)), // as a one-off `prepare`
+            (true, false) => (None, None),            // round 2: triplets, a new symbolic factorisation
+        };
+        let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice, list, cache)?;
         timings.schur_symbolic_builds = self.schur_cache.symbolic_builds;
         timings.near_list_builds = self.near_list_builds + self.near_list.as_ref().map_or(0, |l| l.builds());
         timings.updates += 1;

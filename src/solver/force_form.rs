@@ -327,8 +327,8 @@ impl ForceFormPlan {
     /// assembled directly in compressed columns and factorised reusing the symbolic
     /// factorisation kept in `cache` while its pattern holds every block of `S`
     /// ([`NearFieldSchur::with_cache`]; the pattern made holds the blocks of norm at least
-    /// [`PATTERN_MARGIN`] times the threshold of [`ForceFormOptions::schur_coupling`], as
-    /// explicit zeros while below it). `S` has the same values either way; the factor differs
+    /// [`SchurCache::margin`] — by default [`PATTERN_MARGIN`] — times the threshold of
+    /// [`ForceFormOptions::schur_coupling`], as explicit zeros while below it). `S` has the same values either way; the factor differs
     /// in round-off when the elimination order of a larger pattern differs.
     pub fn with_cache(
         n: usize,
@@ -370,6 +370,7 @@ impl ForceFormPlan {
             (Preconditioning::None, _, _) => (None, SchurSolver::Identity),
             (Preconditioning::SparseCholesky, Some(r), Some(cache)) => {
                 // which blocks enter S, decided on block (i, j), i < j, for both triangles
+                let margin = cache.margin;
                 let norms: Vec<f64> =
                     r.blocks.iter().map(|b| b.iter().flatten().map(|v| v * v).sum::<f64>().sqrt()).collect();
                 let mut keep_mask = vec![false; norms.len()];
@@ -379,7 +380,7 @@ impl ForceFormPlan {
                         let j = r.col[k];
                         if j >= i {
                             keep_mask[k] = j == i || norms[k] >= keep;
-                            pattern_mask[k] = j == i || norms[k] >= PATTERN_MARGIN * keep;
+                            pattern_mask[k] = j == i || norms[k] >= margin * keep;
                         }
                     }
                 }

@@ -251,10 +251,12 @@ pub struct SchurBlocks<'a> {
 }
 
 /// The symbolic Cholesky factorisation of `S` kept between configurations by
-/// [`NearFieldSchur::with_cache`] (with counters).
-#[derive(Default)]
+/// [`NearFieldSchur::with_cache`] (with counters), and the margin its patterns are made with.
 pub struct SchurCache {
     pattern: Option<BlockPattern>,
+    /// A pattern made holds the blocks of `R_rr` of norm at least this fraction of the
+    /// threshold of `S` (in (0, 1]; 1: the kept blocks alone).
+    pub margin: f64,
     /// Symbolic factorisations made.
     pub symbolic_builds: u64,
     /// Factorisations that reused the symbolic one.
@@ -263,7 +265,22 @@ pub struct SchurCache {
     pub symbolic_seconds: f64,
 }
 
+impl Default for SchurCache {
+    /// An empty cache for a sequence of configurations: margin
+    /// [`super::force_form::PATTERN_MARGIN`].
+    fn default() -> Self {
+        Self::with_margin(super::force_form::PATTERN_MARGIN)
+    }
+}
+
 impl SchurCache {
+    /// An empty cache whose patterns hold the blocks of norm at least `margin` times the
+    /// threshold of `S` (clamped to (0, 1]); a one-off factorisation uses 1 (no explicit zeros).
+    pub fn with_margin(margin: f64) -> Self {
+        let margin = if margin > 0.0 { margin.min(1.0) } else { 1.0 };
+        Self { pattern: None, margin, symbolic_builds: 0, reuses: 0, symbolic_seconds: 0.0 }
+    }
+
     /// Forgets the pattern (the next factorisation makes one).
     pub fn clear(&mut self) {
         self.pattern = None;
