@@ -162,7 +162,7 @@ fn a_plan_along_a_trajectory_matches_dense_and_repeats_bit_for_bit_after_reset()
 #[test]
 fn near_field_kept_within_a_skin_changes_the_answers_only_in_round_off() {
     use monolayer_sd::solver::fast::WarmStart;
-    use monolayer_sd::solver::{Solution, SolverPlan};
+    use monolayer_sd::solver::Solution;
     let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
     let (b1, b2) = lat.basis();
     let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
