@@ -276,20 +276,26 @@ struct RunVariant {
     reuse: bool,
     warm: WarmStart,
     near_reuse: bool,
+    /// End steps at the output times of the scene (as `monolayer-sd run` does) and, with
+    /// `Some(true)`, reset the plan there (as it also does).
+    outputs: Option<bool>,
 }
 
 /// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
 /// `run.strain`), timed by phase per evaluation. With the environment variable
-/// `MONOLAYER_BENCH_RUN_SHORT` set, only the two linearly extrapolated variants are run (the
-/// near field rebuilt every evaluation, as in round 2, and kept within a skin, the default).
-/// A fast scene is otherwise run six times side by side in
+/// `MONOLAYER_BENCH_RUN_SHORT` set, only the linearly extrapolated variants are run (the
+/// near field rebuilt every evaluation, as in round 2; kept within a skin, the default; the
+/// default with its steps ending at the scene's output times, and also with the plan reset
+/// there, both as `monolayer-sd run` does). A fast scene is otherwise run eight times side by
+/// side in
 /// this process: the far field built afresh for every evaluation with cold GMRES starts (the
 /// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
 /// its skin) with cold starts, with the previous configuration's far-field forces, with their
 /// linear extrapolation and the near field rebuilt every evaluation (round 2), with linear
 /// extrapolation and the near field's pair list and symbolic factorisation kept (the default),
-/// and with quadratic extrapolation. Strain per hour is measured over the stretch run
+/// the default with steps ending at output times, and also reset there (the difference is what
+/// a run pays for `--resume`'s bit-identity), and with quadratic extrapolation. Strain per hour is measured over the stretch run
 /// and extrapolated to strain 10 at that rate.
 pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     let sc = Scene::from_path(scene)?;
@@ -316,7 +322,11 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         hydro.describe()
     )?;
     out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds (far / near) | symbolic factorisations | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    let one = |solver: &dyn HydrodynamicSolver, name: &str, out: &mut String| -> anyhow::Result<()> {
+    let one = |solver: &dyn HydrodynamicSolver,
+               name: &str,
+               outputs: Option<bool>,
+               out: &mut String|
+     -> anyhow::Result<()> {
         let lcp = match hydro.method {
             Method::Dense => LcpMethod::Dense,
             Method::Fast => LcpMethod::Iterative(hydro.fast.tolerance / 3.0),
@@ -326,8 +336,18 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let g = sim.rate();
         let t_end = strain / g;
         let t0 = Instant::now();
+        let every = settings.cadence.output_every / g;
+        let mut next_output = if outputs.is_some() { every } else { f64::INFINITY };
         while sim.state.time < t_end * (1.0 - 1e-12) {
-            sim.step(t_end - sim.state.time)?;
+            let bound = t_end.min(next_output);
+            sim.step(bound - sim.state.time)?;
+            if sim.state.time >= next_output * (1.0 - 1e-12) {
+                if outputs == Some(true) {
+                    // as `monolayer-sd run` at every output time: warm starts, lists, kept stage dropped
+                    sim.reset_plan();
+                }
+                next_output += every;
+            }
         }
         let wall = t0.elapsed().as_secs_f64();
         let t = sim.plan_timings();
@@ -357,7 +377,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         Ok(())
     };
     match hydro.method {
-        Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", &mut out)?,
+        Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", None, &mut out)?,
         Method::Fast => {
             let only_default = std::env::var_os("MONOLAYER_BENCH_RUN_SHORT").is_some();
             for v in [
@@ -366,26 +386,56 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
                     reuse: false,
                     warm: WarmStart::Cold,
                     near_reuse: false,
+                    outputs: None,
                 },
-                RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold, near_reuse: true },
-                RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous, near_reuse: true },
+                RunVariant {
+                    name: "reused, cold start",
+                    reuse: true,
+                    warm: WarmStart::Cold,
+                    near_reuse: true,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "reused, previous λ",
+                    reuse: true,
+                    warm: WarmStart::Previous,
+                    near_reuse: true,
+                    outputs: None,
+                },
                 RunVariant {
                     name: "reused far field, linearly extrapolated λ, near field rebuilt (round 2)",
                     reuse: true,
                     warm: WarmStart::Linear,
                     near_reuse: false,
+                    outputs: None,
                 },
                 RunVariant {
                     name: "reused, linearly extrapolated λ, near field within a skin (default)",
                     reuse: true,
                     warm: WarmStart::Linear,
                     near_reuse: true,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "default, steps ending at output times",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                    outputs: Some(false),
+                },
+                RunVariant {
+                    name: "default, plan reset at every output time (as `run` does)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                    outputs: Some(true),
                 },
                 RunVariant {
                     name: "reused, quadratically extrapolated λ",
                     reuse: true,
                     warm: WarmStart::Quadratic,
                     near_reuse: true,
+                    outputs: None,
                 },
             ]
             .into_iter()
@@ -398,7 +448,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
                 if let Some(p) = hydro.lubrication {
                     f = f.with_lubrication(p);
                 }
-                one(&f, v.name, &mut out)?;
+                one(&f, v.name, v.outputs, &mut out)?;
             }
         }
     }
