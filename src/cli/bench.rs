@@ -125,7 +125,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a\n",
             o.area_fraction, o.tolerance
         )?;
-        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
@@ -275,15 +275,27 @@ struct RunVariant {
     name: &'static str,
     reuse: bool,
     warm: WarmStart,
+    near_reuse: bool,
+    /// End steps at the output times of the scene (as `monolayer-sd run` does) and, with
+    /// `Some(true)`, reset the plan there (as it also does).
+    outputs: Option<bool>,
 }
 
 /// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
-/// `run.strain`), timed by phase per evaluation. A fast scene is run five times side by side in
+/// `run.strain`), timed by phase per evaluation. With the environment variable
+/// `MONOLAYER_BENCH_RUN_SHORT` set, only the linearly extrapolated variants are run (the
+/// near field rebuilt every evaluation, as in round 2; kept within a skin, the default; the
+/// default with its steps ending at the scene's output times, and also with the plan reset
+/// there, both as `monolayer-sd run` does). A fast scene is otherwise run eight times side by
+/// side in
 /// this process: the far field built afresh for every evaluation with cold GMRES starts (the
 /// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
-/// its skin) with cold starts, with the previous configuration's far-field forces, and with
-/// their linear (the default) and quadratic extrapolation. Strain per hour is measured over the stretch run
+/// its skin) with cold starts, with the previous configuration's far-field forces, with their
+/// linear extrapolation and the near field rebuilt every evaluation (round 2), with linear
+/// extrapolation and the near field's pair list and symbolic factorisation kept (the default),
+/// the default with steps ending at output times, and also reset there (the difference is what
+/// a run pays for `--resume`'s bit-identity), and with quadratic extrapolation. Strain per hour is measured over the stretch run
 /// and extrapolated to strain 10 at that rate.
 pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     let sc = Scene::from_path(scene)?;
@@ -309,8 +321,12 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         sc.suspension.len(),
         hydro.describe()
     )?;
-    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    let one = |solver: &dyn HydrodynamicSolver, name: &str, out: &mut String| -> anyhow::Result<()> {
+    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds (far / near) | symbolic factorisations | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let one = |solver: &dyn HydrodynamicSolver,
+               name: &str,
+               outputs: Option<bool>,
+               out: &mut String|
+     -> anyhow::Result<()> {
         let lcp = match hydro.method {
             Method::Dense => LcpMethod::Dense,
             Method::Fast => LcpMethod::Iterative(hydro.fast.tolerance / 3.0),
@@ -320,8 +336,18 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let g = sim.rate();
         let t_end = strain / g;
         let t0 = Instant::now();
+        let every = settings.cadence.output_every / g;
+        let mut next_output = if outputs.is_some() { every } else { f64::INFINITY };
         while sim.state.time < t_end * (1.0 - 1e-12) {
-            sim.step(t_end - sim.state.time)?;
+            let bound = t_end.min(next_output);
+            sim.step(bound - sim.state.time)?;
+            if sim.state.time >= next_output * (1.0 - 1e-12) {
+                if outputs == Some(true) {
+                    // as `monolayer-sd run` at every output time: warm starts, lists, kept stage dropped
+                    sim.reset_plan();
+                }
+                next_output += every;
+            }
         }
         let wall = t0.elapsed().as_secs_f64();
         let t = sim.plan_timings();
@@ -331,11 +357,13 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let rate = strain / wall * 3600.0;
         writeln!(
             out,
-            "| {name} | {} | {} | {:.1} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
+            "| {name} | {} | {} | {:.1} | {} / {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
             sim.state.evaluations,
             sim.state.steps,
             t.krylov_iterations as f64 / t.solves.max(1) as f64,
             t.neighbour_list_builds,
+            t.near_list_builds,
+            t.schur_symbolic_builds,
             per(t.far_field_setup),
             per(t.near_field_setup),
             per(t.factorisation),
@@ -349,20 +377,78 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         Ok(())
     };
     match hydro.method {
-        Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", &mut out)?,
+        Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", None, &mut out)?,
         Method::Fast => {
+            let only_default = std::env::var_os("MONOLAYER_BENCH_RUN_SHORT").is_some();
             for v in [
-                RunVariant { name: "afresh each evaluation, cold start", reuse: false, warm: WarmStart::Cold },
-                RunVariant { name: "reused, cold start", reuse: true, warm: WarmStart::Cold },
-                RunVariant { name: "reused, previous λ", reuse: true, warm: WarmStart::Previous },
-                RunVariant { name: "reused, linearly extrapolated λ (default)", reuse: true, warm: WarmStart::Linear },
-                RunVariant { name: "reused, quadratically extrapolated λ", reuse: true, warm: WarmStart::Quadratic },
-            ] {
-                let mut f = FastSolver::from_settings(hydro.fast).with_warm_start(v.warm).with_reuse(v.reuse);
+                RunVariant {
+                    name: "afresh each evaluation, cold start",
+                    reuse: false,
+                    warm: WarmStart::Cold,
+                    near_reuse: false,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "reused, cold start",
+                    reuse: true,
+                    warm: WarmStart::Cold,
+                    near_reuse: true,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "reused, previous λ",
+                    reuse: true,
+                    warm: WarmStart::Previous,
+                    near_reuse: true,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "reused far field, linearly extrapolated λ, near field rebuilt (round 2)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: false,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "reused, linearly extrapolated λ, near field within a skin (default)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                    outputs: None,
+                },
+                RunVariant {
+                    name: "default, steps ending at output times",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                    outputs: Some(false),
+                },
+                RunVariant {
+                    name: "default, plan reset at every output time (as `run` does)",
+                    reuse: true,
+                    warm: WarmStart::Linear,
+                    near_reuse: true,
+                    outputs: Some(true),
+                },
+                RunVariant {
+                    name: "reused, quadratically extrapolated λ",
+                    reuse: true,
+                    warm: WarmStart::Quadratic,
+                    near_reuse: true,
+                    outputs: None,
+                },
+            ]
+            .into_iter()
+            .filter(|v| !only_default || v.warm == WarmStart::Linear)
+            {
+                let mut f = FastSolver::from_settings(hydro.fast)
+                    .with_warm_start(v.warm)
+                    .with_reuse(v.reuse)
+                    .with_near_field_reuse(v.near_reuse);
                 if let Some(p) = hydro.lubrication {
                     f = f.with_lubrication(p);
                 }
-                one(&f, v.name, &mut out)?;
+                one(&f, v.name, v.outputs, &mut out)?;
             }
         }
     }
