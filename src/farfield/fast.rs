@@ -185,9 +185,10 @@ pub struct FastTiming {
 struct Candidate {
     a: u32,
     b: u32,
-    /// The lattice vector `v` of the image: `x = x_a − x_b + v` with the positions and the cell
-    /// of the list's build.
-    v: [f64; 2],
+    /// The image's lattice vector `v = n₁b₁ + n₂b₂` in the reduced basis of the list's build:
+    /// `x = x_a − x_b + v` with the positions and the cell of that build (16 bytes a candidate
+    /// instead of 24 with `v` stored).
+    n: [i32; 2],
 }
 
 /// Reusable buffers of [`FastFarField::apply_with`] (the per-thread accumulators of the
@@ -273,10 +274,15 @@ pub struct FastFarField {
     /// Positions and cell basis (as given) at the last build of the neighbour list.
     reference_positions: Vec<[f64; 2]>,
     reference_basis: ([f64; 2], [f64; 2]),
+    /// The reduced lattice of the list's build (the candidates' images are its vectors).
+    reference_reduced: Lattice,
     candidates: Vec<Candidate>,
     /// The 12 slot bases of [`PairFrameBasis`] (the block of `x = r x̂` per unit radial slot).
     frame_basis: PairFrameBasis,
-    pairs: Vec<PairEntry>,
+    /// The pair images within `r_c`, four to a [`PairBlock`] (in candidate order; each chunk of
+    /// the fill padded with empty lanes), and their number.
+    blocks: Vec<PairBlock>,
+    pair_count: usize,
     rebuilds: usize,
     setup_time: f64,
 }
@@ -320,9 +326,11 @@ impl FastFarField {
             positions: Vec::new(),
             reference_positions: Vec::new(),
             reference_basis: lattice.basis(),
+            reference_reduced: lattice.reduced(),
             candidates: Vec::new(),
             frame_basis,
-            pairs: Vec::new(),
+            blocks: Vec::new(),
+            pair_count: 0,
             rebuilds: 0,
             setup_time: 0.0,
         };
@@ -372,9 +380,12 @@ impl FastFarField {
         let (map, carried) = match followed {
             Some((f, u)) => (Some(f), u),
             None => {
+                // the old list is dropped first (peak memory at N = 10⁶)
+                self.candidates = Vec::new();
                 self.candidates = candidate_pairs(positions, lattice, rc + skin);
                 self.reference_positions = positions.to_vec();
                 self.reference_basis = lattice.basis();
+                self.reference_reduced = lattice.reduced();
                 self.rebuilds += 1;
                 (None, Vec::new())
             }
@@ -384,29 +395,59 @@ impl FastFarField {
         // the list's build: positions as given, images as found; later: carried positions, the
         // images mapped by F
         let pos: &[[f64; 2]] = if map.is_some() { &carried } else { positions };
-        let basis = &self.frame_basis;
-        self.pairs = self
-            .candidates
-            .par_iter()
-            .filter_map(|c| {
-                let (pa, pb) = (pos[c.a as usize], pos[c.b as usize]);
-                let v = match &map {
-                    Some(f) => mat_vec(f, c.v),
-                    None => c.v,
-                };
-                let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
-                let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-                if r >= rc {
-                    return None;
+        self.fill_pairs(pos, map.as_ref(), rc);
+    }
+
+    /// Evaluates the pair blocks of every candidate image within `rc` (positions `pos`, images
+    /// mapped by `map`) into the reused block buffer, in place: one counting pass per chunk of
+    /// candidates, then each chunk writes its own disjoint run of blocks (padded with empty
+    /// lanes to a whole block), so no second copy of the pair store is ever held.
+    fn fill_pairs(&mut self, pos: &[[f64; 2]], map: Option<&Mat2>, rc: f64) {
+        let red = &self.reference_reduced;
+        let image = |c: &Candidate| -> Option<([f64; 2], f64)> {
+            let (pa, pb) = (pos[c.a as usize], pos[c.b as usize]);
+            let v0 = red.vector(c.n[0] as i64, c.n[1] as i64);
+            let v = match map {
+                Some(f) => mat_vec(f, v0),
+                None => v0,
+            };
+            let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
+            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+            (r < rc).then_some((x, r))
+        };
+        let cands = &self.candidates;
+        let chunk = cands.len().div_ceil(16 * rayon::current_num_threads().max(1)).max(1024);
+        let counts: Vec<usize> =
+            cands.par_chunks(chunk).map(|ch| ch.iter().filter(|c| image(c).is_some()).count()).collect();
+        let total: usize = counts.iter().map(|c| c.div_ceil(LANES)).sum();
+        self.blocks.resize(total, EMPTY_BLOCK);
+        let mut pieces: Vec<&mut [PairBlock]> = Vec::with_capacity(counts.len());
+        let mut rest = self.blocks.as_mut_slice();
+        for c in &counts {
+            let (head, tail) = rest.split_at_mut(c.div_ceil(LANES));
+            pieces.push(head);
+            rest = tail;
+        }
+        let (basis, table, ewald) = (&self.frame_basis, &self.frame_table, &self.ewald);
+        cands.par_chunks(chunk).zip(pieces).for_each(|(ch, out)| {
+            let mut i = 0;
+            for c in ch {
+                if let Some((x, r)) = image(c) {
+                    let m = if r >= 2.0 {
+                        table.eval(r)
+                    } else {
+                        basis.frame_block(r, &slots_of(&ewald.real_derivatives(r)))
+                    };
+                    out[i / LANES].set_lane(i % LANES, c.a, c.b, x[0] / r, x[1] / r, &m);
+                    i += 1;
                 }
-                let m = if r >= 2.0 {
-                    self.frame_table.eval(r)
-                } else {
-                    basis.frame_block(r, &slots_of(&self.ewald.real_derivatives(r)))
-                };
-                Some(PairEntry { a: c.a, b: c.b, c: x[0] / r, s: x[1] / r, m })
-            })
-            .collect();
+            }
+            while i % LANES != 0 {
+                out[i / LANES].clear_lane(i % LANES);
+                i += 1;
+            }
+        });
+        self.pair_count = counts.iter().sum();
     }
 
     /// The map `F` from the list's cell to `lattice` and every particle carried back into the
@@ -469,12 +510,13 @@ impl FastFarField {
         // real-space pairs, split in one contiguous range per thread; the first range adds into
         // `y`, the others into the reusable accumulators, summed at the end
         let threads = rayon::current_num_threads().max(1);
-        if threads == 1 || self.pairs.len() < 1000 {
-            pair_apply(&self.pairs, x, y);
+        let blocks = &self.blocks;
+        if threads == 1 || self.pair_count < 1000 {
+            blocks_apply(blocks, x, y);
         } else {
             let bufs = &mut scratch.pairs;
-            let chunk = self.pairs.len().div_ceil(threads);
-            let used = self.pairs.len().div_ceil(chunk) - 1;
+            let chunk = blocks.len().div_ceil(threads);
+            let used = blocks.len().div_ceil(chunk) - 1;
             bufs.resize_with(used.max(bufs.len()), Vec::new);
             bufs[..used].par_iter_mut().for_each(|b| {
                 b.clear();
@@ -483,7 +525,7 @@ impl FastFarField {
             let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
             outs.push(&mut *y);
             outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
-            self.pairs.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| pair_apply(pc, x, acc));
+            blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| blocks_apply(pc, x, acc));
             let parts = &bufs[..used];
             y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
                 for p in parts {
@@ -540,7 +582,7 @@ impl FastFarField {
 
     /// Number of stored pair images (each unordered pair image within `r_c` once).
     pub fn neighbour_count(&self) -> usize {
-        self.pairs.len()
+        self.pair_count
     }
 
     /// How many times the Verlet list was (re)built.
@@ -559,17 +601,41 @@ impl FastFarField {
     }
 }
 
-/// One pair image within `r_c`: `x = x_a − x_b = r (c, s)` and the 12 independent entries of the
-/// block in the pair frame (see [`PairFrameBasis`]); 120 bytes instead of 36 doubles.
+/// Lanes of a [`PairBlock`] (the width of an AVX2 register of `f64`).
+const LANES: usize = 4;
+
+/// Four pair images within `r_c`, structure of arrays: for lane `l`, `x = x_a − x_b = r (c, s)`
+/// and the 12 independent entries of the block in the pair frame (see [`PairFrameBasis`]); 120
+/// bytes a pair instead of 36 doubles, laid out so that the arithmetic of the four pairs runs in
+/// vector lanes. An empty lane (padding) has zero entries, `a = b = 0`: it adds exact zeros.
 #[derive(Clone, Copy, Debug)]
-struct PairEntry {
-    a: u32,
-    b: u32,
-    c: f64,
-    s: f64,
-    m: [f64; 12],
+#[repr(C, align(32))]
+struct PairBlock {
+    m: [[f64; LANES]; 12],
+    c: [f64; LANES],
+    s: [f64; LANES],
+    a: [u32; LANES],
+    b: [u32; LANES],
 }
 
+const EMPTY_BLOCK: PairBlock =
+    PairBlock { m: [[0.0; LANES]; 12], c: [1.0; LANES], s: [0.0; LANES], a: [0; LANES], b: [0; LANES] };
+
+impl PairBlock {
+    fn set_lane(&mut self, l: usize, a: u32, b: u32, c: f64, s: f64, m: &[f64; 12]) {
+        self.a[l] = a;
+        self.b[l] = b;
+        self.c[l] = c;
+        self.s[l] = s;
+        for (row, v) in self.m.iter_mut().zip(m) {
+            row[l] = *v;
+        }
+    }
+
+    fn clear_lane(&mut self, l: usize) {
+        self.set_lane(l, 0, 0, 1.0, 0.0, &[0.0; 12]);
+    }
+}
 /// The radial slots `[ψ₁..ψ₄ of UF, UC, DC]` (the real-space table order) of `d`.
 fn slots_of(d: &KernelDerivatives) -> [f64; 12] {
     let mut out = [0.0; 12];
@@ -671,49 +737,113 @@ impl PairFrameBasis {
     }
 }
 
-/// `R(θ)ᵀ v` (into the pair frame).
-#[inline(always)]
-fn to_frame(c: f64, s: f64, c2: f64, s2: f64, v: &[f64]) -> [f64; DOF] {
-    [c * v[0] + s * v[1], c * v[1] - s * v[0], v[2], c2 * v[3] + s2 * v[4], c2 * v[4] - s2 * v[3], v[5]]
+/// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image of `blocks`, in order (the same
+/// arithmetic, pair by pair, whichever code path runs: no fused multiply-adds, so the AVX2 and
+/// the generic paths give the same bits).
+fn blocks_apply(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { blocks_apply_avx2(blocks, x, y) };
+            return;
+        }
+    }
+    blocks_apply_generic(blocks, x, y);
 }
 
-/// `y += R(θ) w` (back from the pair frame).
-#[inline(always)]
-fn add_from_frame(c: f64, s: f64, c2: f64, s2: f64, w: &[f64; DOF], y: &mut [f64]) {
-    y[0] += c * w[0] - s * w[1];
-    y[1] += s * w[0] + c * w[1];
-    y[2] += w[2];
-    y[3] += c2 * w[3] - s2 * w[4];
-    y[4] += s2 * w[3] + c2 * w[4];
-    y[5] += w[5];
+/// [`blocks_apply_generic`] compiled for AVX2 (four lanes of `f64` a register).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn blocks_apply_avx2(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+    blocks_apply_generic(blocks, x, y);
 }
 
-/// `w = M₀ u` (`sign = 1`) or `w = M₀ᵀ u` (`sign = −1`) from the 12 entries.
+/// The pair kernel on blocks of four: gather `x_a`, `x_b` of the four lanes, rotate into the
+/// pair frames (`R(θ)ᵀ`: `(F_x, F_y)` by `θ`, `(s1, s2)` by `2θ`), multiply by `M₀` and `M₀ᵀ`
+/// (reciprocity: the U–g parts change sign), rotate back and scatter-add lane by lane (so lanes
+/// sharing a particle are summed in order).
 #[inline(always)]
-fn frame_mul(m: &[f64; 12], u: &[f64; DOF], sign: f64) -> [f64; DOF] {
-    let (e4, e5, o4, o5) = (sign * m[4], sign * m[5], sign * m[10], sign * m[11]);
-    [
-        m[0] * u[0] + e4 * u[3] + e5 * u[5],
-        m[6] * u[1] + o4 * u[2] + o5 * u[4],
-        m[7] * u[2] + m[8] * u[4] - o4 * u[1],
-        m[1] * u[3] + m[2] * u[5] - e4 * u[0],
-        m[8] * u[2] + m[9] * u[4] - o5 * u[1],
-        m[2] * u[3] + m[3] * u[5] - e5 * u[0],
-    ]
-}
-
-/// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image.
-fn pair_apply(pairs: &[PairEntry], x: &[f64], y: &mut [f64]) {
-    for p in pairs {
-        let (a, b) = (p.a as usize * DOF, p.b as usize * DOF);
-        let (c, s) = (p.c, p.s);
-        let (c2, s2) = (c * c - s * s, 2.0 * c * s);
-        let ub = to_frame(c, s, c2, s2, &x[b..b + DOF]);
-        let ua = to_frame(c, s, c2, s2, &x[a..a + DOF]);
-        let wa = frame_mul(&p.m, &ub, 1.0);
-        let wb = frame_mul(&p.m, &ua, -1.0);
-        add_from_frame(c, s, c2, s2, &wa, &mut y[a..a + DOF]);
-        add_from_frame(c, s, c2, s2, &wb, &mut y[b..b + DOF]);
+fn blocks_apply_generic(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+    for p in blocks {
+        let mut xa = [[0.0; LANES]; DOF];
+        let mut xb = [[0.0; LANES]; DOF];
+        for l in 0..LANES {
+            let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
+            let (va, vb) = (&x[a..a + DOF], &x[b..b + DOF]);
+            for q in 0..DOF {
+                xa[q][l] = va[q];
+                xb[q][l] = vb[q];
+            }
+        }
+        let mut ya = [[0.0; LANES]; DOF];
+        let mut yb = [[0.0; LANES]; DOF];
+        let m = &p.m;
+        for l in 0..LANES {
+            let (c, s) = (p.c[l], p.s[l]);
+            let (c2, s2) = (c * c - s * s, 2.0 * c * s);
+            // into the pair frame
+            let ub = [
+                c * xb[0][l] + s * xb[1][l],
+                c * xb[1][l] - s * xb[0][l],
+                xb[2][l],
+                c2 * xb[3][l] + s2 * xb[4][l],
+                c2 * xb[4][l] - s2 * xb[3][l],
+                xb[5][l],
+            ];
+            let ua = [
+                c * xa[0][l] + s * xa[1][l],
+                c * xa[1][l] - s * xa[0][l],
+                xa[2][l],
+                c2 * xa[3][l] + s2 * xa[4][l],
+                c2 * xa[4][l] - s2 * xa[3][l],
+                xa[5][l],
+            ];
+            // w_a = M₀ u_b, w_b = M₀ᵀ u_a
+            let (e4, e5, o4, o5) = (m[4][l], m[5][l], m[10][l], m[11][l]);
+            let (ne4, ne5, no4, no5) = (-m[4][l], -m[5][l], -m[10][l], -m[11][l]);
+            let wa = [
+                m[0][l] * ub[0] + e4 * ub[3] + e5 * ub[5],
+                m[6][l] * ub[1] + o4 * ub[2] + o5 * ub[4],
+                m[7][l] * ub[2] + m[8][l] * ub[4] - o4 * ub[1],
+                m[1][l] * ub[3] + m[2][l] * ub[5] - e4 * ub[0],
+                m[8][l] * ub[2] + m[9][l] * ub[4] - o5 * ub[1],
+                m[2][l] * ub[3] + m[3][l] * ub[5] - e5 * ub[0],
+            ];
+            let wb = [
+                m[0][l] * ua[0] + ne4 * ua[3] + ne5 * ua[5],
+                m[6][l] * ua[1] + no4 * ua[2] + no5 * ua[4],
+                m[7][l] * ua[2] + m[8][l] * ua[4] - no4 * ua[1],
+                m[1][l] * ua[3] + m[2][l] * ua[5] - ne4 * ua[0],
+                m[8][l] * ua[2] + m[9][l] * ua[4] - no5 * ua[1],
+                m[2][l] * ua[3] + m[3][l] * ua[5] - ne5 * ua[0],
+            ];
+            // back from the pair frame
+            ya[0][l] = c * wa[0] - s * wa[1];
+            ya[1][l] = s * wa[0] + c * wa[1];
+            ya[2][l] = wa[2];
+            ya[3][l] = c2 * wa[3] - s2 * wa[4];
+            ya[4][l] = s2 * wa[3] + c2 * wa[4];
+            ya[5][l] = wa[5];
+            yb[0][l] = c * wb[0] - s * wb[1];
+            yb[1][l] = s * wb[0] + c * wb[1];
+            yb[2][l] = wb[2];
+            yb[3][l] = c2 * wb[3] - s2 * wb[4];
+            yb[4][l] = s2 * wb[3] + c2 * wb[4];
+            yb[5][l] = wb[5];
+        }
+        for l in 0..LANES {
+            let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
+            for q in 0..DOF {
+                y[a + q] += ya[q][l];
+            }
+            for q in 0..DOF {
+                y[b + q] += yb[q][l];
+            }
+        }
     }
 }
 
@@ -723,12 +853,18 @@ fn real_space_panels(rc: f64) -> (f64, usize) {
     (hi, (((hi - 2.0) / 0.25).ceil() as usize).max(1))
 }
 
-/// The pair-frame entries `M₀(r)` tabulated on the panels of `real` (16 nodes each) from its
-/// interpolated derivatives (a fit of a smooth function, error as the derivative table's: the
-/// test `frame_table_matches_the_exact_pair_frame_block`).
+/// The pair-frame entries `M₀(r)` tabulated on `[2, r_c]` from the interpolated derivatives of
+/// `real` (a fit of a smooth function, error as the derivative table's: the test
+/// `frame_table_matches_the_exact_pair_frame_block`). This table is evaluated once per pair image
+/// at every update (it was the largest single cost of the set-up), so it trades memory for
+/// work: panels of width ≤ 1/16 with 8 nodes (≈ 120 kB at `r_c` = 11.7) instead of width 1/4
+/// with 16 — half the Clenshaw steps. Chebyshev interpolation of degree `n − 1` on a panel of
+/// width `h` errs by ≈ `2 (h/4)ⁿ max|f⁽ⁿ⁾|/n!`; for the `1/rᵏ` parts at `r ≥ 2` that is
+/// ≲ `(h/8)ⁿ` ≈ 1e-17 and for the Gaussian parts (`ξ ≤ 1`) ≲ 1e-15 relative.
 fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis) -> ChebTable<12> {
-    let (hi, panels) = real_space_panels(real.hi());
-    ChebTable::new(2.0, hi, panels, 16, |r| basis.frame_block(r, &real.eval(r)))
+    let hi = real.hi();
+    let panels = (((hi - 2.0) * 16.0).ceil() as usize).max(1);
+    ChebTable::new(2.0, hi, panels, 8, |r| basis.frame_block(r, &real.eval(r)))
 }
 
 /// Chebyshev table of the 12 real-space radial derivatives on `[2, r_c]`: panels of width ≤ 0.25,
@@ -774,8 +910,9 @@ fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Ve
                 let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
                 let x = red.cartesian(ds);
                 if x[0] * x[0] + x[1] * x[1] < r2 {
-                    let v = red.vector(ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]);
-                    out.push(Candidate { a: a as u32, b: bu as u32, v });
+                    let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
+                        .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
+                    out.push(Candidate { a: a as u32, b: bu as u32, n });
                 }
                 false
             });
@@ -864,8 +1001,9 @@ mod tests {
             // the matrix-free pair kernel against the dense block and its transpose
             let xv: Vec<f64> = (0..2 * DOF).map(|_| rnd()).collect();
             let mut y = vec![0.0; 2 * DOF];
-            let e = PairEntry { a: 0, b: 1, c: x[0] / r, s: x[1] / r, m: basis.frame_block(r, &slots) };
-            pair_apply(&[e], &xv, &mut y);
+            let mut e = EMPTY_BLOCK;
+            e.set_lane(2, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
+            blocks_apply(&[e], &xv, &mut y);
             for q in 0..DOF {
                 let ya: f64 = (0..DOF).map(|p| reference[q][p] * xv[DOF + p]).sum();
                 let yb: f64 = (0..DOF).map(|p| reference[p][q] * xv[p]).sum();
