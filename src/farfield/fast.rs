@@ -18,8 +18,12 @@
 //!   Chebyshev interpolation (`chebyshev::ChebTable`); every pair image within `r_c` is stored once per
 //!   configuration, for one orientation only (`M(−x) = M(x)ᵀ` by reciprocity), in its pair frame:
 //!   the direction `x̂` and the 12 independent entries of the block `M₀(r)` of `x = r ê_x`
-//!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, the apply is memory-bandwidth
-//!   bound), from which `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly. The pairs are found
+//!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, 72 with the entries in `f32`
+//!   at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]; the apply is memory-bandwidth
+//!   bound), from which `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly, four pairs at a time in
+//!   vector lanes (structure-of-arrays blocks, an AVX2 build of the kernel chosen at run time;
+//!   no fused multiply-adds, so both builds give the same bits). The blocks are filled in place
+//!   into a reused buffer (no second copy at an update). The pairs are found
 //!   with a Verlet list (cutoff `r_c + skin`) built by a cell list in the reduced lattice's
 //!   fractional coordinates, so sheared and strained cells, and cells smaller than `2r_c`
 //!   (several images of one pair) are handled; they are ordered cell by cell, so the apply works
@@ -281,7 +285,7 @@ pub struct FastFarField {
     frame_basis: PairFrameBasis,
     /// The pair images within `r_c`, four to a [`PairBlock`] (in candidate order; each chunk of
     /// the fill padded with empty lanes), and their number.
-    blocks: Vec<PairBlock>,
+    blocks: PairStore,
     pair_count: usize,
     rebuilds: usize,
     setup_time: f64,
@@ -312,6 +316,7 @@ impl FastFarField {
             }
         }
         let k0 = k0_finite_part(xi) / lattice.area();
+        let single = params.tolerance >= SINGLE_PRECISION_TOLERANCE;
         let mut me = Self {
             params,
             resolved,
@@ -329,7 +334,7 @@ impl FastFarField {
             reference_reduced: lattice.reduced(),
             candidates: Vec::new(),
             frame_basis,
-            blocks: Vec::new(),
+            blocks: if single { PairStore::Single(Vec::new()) } else { PairStore::Double(Vec::new()) },
             pair_count: 0,
             rebuilds: 0,
             setup_time: 0.0,
@@ -419,34 +424,18 @@ impl FastFarField {
         let chunk = cands.len().div_ceil(16 * rayon::current_num_threads().max(1)).max(1024);
         let counts: Vec<usize> =
             cands.par_chunks(chunk).map(|ch| ch.iter().filter(|c| image(c).is_some()).count()).collect();
-        let total: usize = counts.iter().map(|c| c.div_ceil(LANES)).sum();
-        self.blocks.resize(total, EMPTY_BLOCK);
-        let mut pieces: Vec<&mut [PairBlock]> = Vec::with_capacity(counts.len());
-        let mut rest = self.blocks.as_mut_slice();
-        for c in &counts {
-            let (head, tail) = rest.split_at_mut(c.div_ceil(LANES));
-            pieces.push(head);
-            rest = tail;
-        }
         let (basis, table, ewald) = (&self.frame_basis, &self.frame_table, &self.ewald);
-        cands.par_chunks(chunk).zip(pieces).for_each(|(ch, out)| {
-            let mut i = 0;
-            for c in ch {
-                if let Some((x, r)) = image(c) {
-                    let m = if r >= 2.0 {
-                        table.eval(r)
-                    } else {
-                        basis.frame_block(r, &slots_of(&ewald.real_derivatives(r)))
-                    };
-                    out[i / LANES].set_lane(i % LANES, c.a, c.b, x[0] / r, x[1] / r, &m);
-                    i += 1;
-                }
-            }
-            while i % LANES != 0 {
-                out[i / LANES].clear_lane(i % LANES);
-                i += 1;
-            }
-        });
+        let entry = |c: &Candidate| {
+            image(c).map(|(x, r)| {
+                let m =
+                    if r >= 2.0 { table.eval(r) } else { basis.frame_block(r, &slots_of(&ewald.real_derivatives(r))) };
+                (x[0] / r, x[1] / r, m)
+            })
+        };
+        match &mut self.blocks {
+            PairStore::Double(b) => write_blocks(b, cands, chunk, &counts, entry),
+            PairStore::Single(b) => write_blocks(b, cands, chunk, &counts, entry),
+        }
         self.pair_count = counts.iter().sum();
     }
 
@@ -509,31 +498,9 @@ impl FastFarField {
         });
         // real-space pairs, split in one contiguous range per thread; the first range adds into
         // `y`, the others into the reusable accumulators, summed at the end
-        let threads = rayon::current_num_threads().max(1);
-        let blocks = &self.blocks;
-        if threads == 1 || self.pair_count < 1000 {
-            blocks_apply(blocks, x, y);
-        } else {
-            let bufs = &mut scratch.pairs;
-            let chunk = blocks.len().div_ceil(threads);
-            let used = blocks.len().div_ceil(chunk) - 1;
-            bufs.resize_with(used.max(bufs.len()), Vec::new);
-            bufs[..used].par_iter_mut().for_each(|b| {
-                b.clear();
-                b.resize(DOF * n, 0.0);
-            });
-            let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
-            outs.push(&mut *y);
-            outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
-            blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| blocks_apply(pc, x, acc));
-            let parts = &bufs[..used];
-            y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
-                for p in parts {
-                    for (v, a) in yc.iter_mut().zip(&p[4096 * i..]) {
-                        *v += a;
-                    }
-                }
-            });
+        match &self.blocks {
+            PairStore::Double(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs),
+            PairStore::Single(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs),
         }
         let real = t0.elapsed().as_secs_f64();
         let mesh = self.mesh.apply_add(x, y, &mut scratch.mesh);
@@ -604,31 +571,75 @@ impl FastFarField {
 /// Lanes of a [`PairBlock`] (the width of an AVX2 register of `f64`).
 const LANES: usize = 4;
 
+/// Far-field tolerances from which the pair-frame entries are stored in single precision
+/// (`f32`, relative rounding 6e-8, ≥ 16× below the tolerance; the arithmetic stays `f64`): 72
+/// bytes a pair image instead of 120 (at N = 10⁶, 1.9 GB instead of 3.2 GB), and the
+/// bandwidth-bound real-space pass reads 40 % less. Tighter tolerances keep `f64`.
+pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
+
+/// Storage type of the pair-frame entries (`f64`, or `f32` above [`SINGLE_PRECISION_TOLERANCE`]).
+trait Entry: Copy + Send + Sync + std::fmt::Debug + 'static {
+    const ZERO: Self;
+    fn from_f64(v: f64) -> Self;
+    fn to_f64(self) -> f64;
+}
+
+impl Entry for f64 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl Entry for f32 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn from_f64(v: f64) -> Self {
+        v as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
 /// Four pair images within `r_c`, structure of arrays: for lane `l`, `x = x_a − x_b = r (c, s)`
 /// and the 12 independent entries of the block in the pair frame (see [`PairFrameBasis`]); 120
-/// bytes a pair instead of 36 doubles, laid out so that the arithmetic of the four pairs runs in
-/// vector lanes. An empty lane (padding) has zero entries, `a = b = 0`: it adds exact zeros.
+/// bytes a pair (72 with `f32` entries) instead of 36 doubles, laid out so that the arithmetic
+/// of the four pairs runs in vector lanes. An empty lane (padding) has zero entries,
+/// `a = b = 0`: it adds exact zeros.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-struct PairBlock {
-    m: [[f64; LANES]; 12],
+struct PairBlock<T: Entry> {
+    m: [[T; LANES]; 12],
     c: [f64; LANES],
     s: [f64; LANES],
     a: [u32; LANES],
     b: [u32; LANES],
 }
 
-const EMPTY_BLOCK: PairBlock =
-    PairBlock { m: [[0.0; LANES]; 12], c: [1.0; LANES], s: [0.0; LANES], a: [0; LANES], b: [0; LANES] };
+/// The pair store of one precision.
+enum PairStore {
+    Double(Vec<PairBlock<f64>>),
+    Single(Vec<PairBlock<f32>>),
+}
 
-impl PairBlock {
+impl<T: Entry> PairBlock<T> {
+    const EMPTY: Self =
+        PairBlock { m: [[T::ZERO; LANES]; 12], c: [1.0; LANES], s: [0.0; LANES], a: [0; LANES], b: [0; LANES] };
+
     fn set_lane(&mut self, l: usize, a: u32, b: u32, c: f64, s: f64, m: &[f64; 12]) {
         self.a[l] = a;
         self.b[l] = b;
         self.c[l] = c;
         self.s[l] = s;
         for (row, v) in self.m.iter_mut().zip(m) {
-            row[l] = *v;
+            row[l] = T::from_f64(*v);
         }
     }
 
@@ -636,6 +647,77 @@ impl PairBlock {
         self.set_lane(l, 0, 0, 1.0, 0.0, &[0.0; 12]);
     }
 }
+
+/// Writes the blocks of the candidates within `r_c` (`entry`: their `(cos θ, sin θ, M₀)`) into
+/// the reused `blocks`, in place: candidate chunk `i` (of `chunk` candidates, `counts[i]` of them
+/// within `r_c`) owns its own run of `⌈counts[i]/4⌉` blocks, padded with empty lanes.
+fn write_blocks<T: Entry>(
+    blocks: &mut Vec<PairBlock<T>>,
+    cands: &[Candidate],
+    chunk: usize,
+    counts: &[usize],
+    entry: impl Fn(&Candidate) -> Option<(f64, f64, [f64; 12])> + Sync,
+) {
+    let total: usize = counts.iter().map(|c| c.div_ceil(LANES)).sum();
+    blocks.resize(total, PairBlock::EMPTY);
+    let mut pieces: Vec<&mut [PairBlock<T>]> = Vec::with_capacity(counts.len());
+    let mut rest = blocks.as_mut_slice();
+    for c in counts {
+        let (head, tail) = rest.split_at_mut(c.div_ceil(LANES));
+        pieces.push(head);
+        rest = tail;
+    }
+    cands.par_chunks(chunk).zip(pieces).for_each(|(ch, out)| {
+        let mut i = 0;
+        for c in ch {
+            if let Some((cs, sn, m)) = entry(c) {
+                out[i / LANES].set_lane(i % LANES, c.a, c.b, cs, sn, &m);
+                i += 1;
+            }
+        }
+        while i % LANES != 0 {
+            out[i / LANES].clear_lane(i % LANES);
+            i += 1;
+        }
+    });
+}
+
+/// `y += Σ_pairs` of the real-space blocks, split in one contiguous range per thread; the first
+/// range adds into `y`, the others into the reusable accumulators `bufs`, summed at the end.
+fn real_space_apply<T: Entry>(
+    blocks: &[PairBlock<T>],
+    pairs: usize,
+    x: &[f64],
+    y: &mut [f64],
+    bufs: &mut Vec<Vec<f64>>,
+) {
+    let threads = rayon::current_num_threads().max(1);
+    if threads == 1 || pairs < 1000 {
+        blocks_apply(blocks, x, y);
+        return;
+    }
+    let len = y.len();
+    let chunk = blocks.len().div_ceil(threads);
+    let used = blocks.len().div_ceil(chunk) - 1;
+    bufs.resize_with(used.max(bufs.len()), Vec::new);
+    bufs[..used].par_iter_mut().for_each(|b| {
+        b.clear();
+        b.resize(len, 0.0);
+    });
+    let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
+    outs.push(&mut *y);
+    outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
+    blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| blocks_apply(pc, x, acc));
+    let parts = &bufs[..used];
+    y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
+        for p in parts {
+            for (v, a) in yc.iter_mut().zip(&p[4096 * i..]) {
+                *v += a;
+            }
+        }
+    });
+}
+
 /// The radial slots `[ψ₁..ψ₄ of UF, UC, DC]` (the real-space table order) of `d`.
 fn slots_of(d: &KernelDerivatives) -> [f64; 12] {
     let mut out = [0.0; 12];
@@ -740,7 +822,7 @@ impl PairFrameBasis {
 /// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image of `blocks`, in order (the same
 /// arithmetic, pair by pair, whichever code path runs: no fused multiply-adds, so the AVX2 and
 /// the generic paths give the same bits).
-fn blocks_apply(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+fn blocks_apply<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -758,7 +840,7 @@ fn blocks_apply(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn blocks_apply_avx2(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+unsafe fn blocks_apply_avx2<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
     blocks_apply_generic(blocks, x, y);
 }
 
@@ -767,7 +849,7 @@ unsafe fn blocks_apply_avx2(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
 /// (reciprocity: the U–g parts change sign), rotate back and scatter-add lane by lane (so lanes
 /// sharing a particle are summed in order).
 #[inline(always)]
-fn blocks_apply_generic(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
+fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
     for p in blocks {
         let mut xa = [[0.0; LANES]; DOF];
         let mut xb = [[0.0; LANES]; DOF];
@@ -781,7 +863,7 @@ fn blocks_apply_generic(blocks: &[PairBlock], x: &[f64], y: &mut [f64]) {
         }
         let mut ya = [[0.0; LANES]; DOF];
         let mut yb = [[0.0; LANES]; DOF];
-        let m = &p.m;
+        let m: [[f64; LANES]; 12] = p.m.map(|row| row.map(T::to_f64));
         for l in 0..LANES {
             let (c, s) = (p.c[l], p.s[l]);
             let (c2, s2) = (c * c - s * s, 2.0 * c * s);
@@ -1001,9 +1083,17 @@ mod tests {
             // the matrix-free pair kernel against the dense block and its transpose
             let xv: Vec<f64> = (0..2 * DOF).map(|_| rnd()).collect();
             let mut y = vec![0.0; 2 * DOF];
-            let mut e = EMPTY_BLOCK;
+            let mut e = PairBlock::<f64>::EMPTY;
             e.set_lane(2, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
             blocks_apply(&[e], &xv, &mut y);
+            // the single-precision store: the same within the f32 rounding of the entries
+            let mut e32 = PairBlock::<f32>::EMPTY;
+            e32.set_lane(1, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
+            let mut y32 = vec![0.0; 2 * DOF];
+            blocks_apply(&[e32], &xv, &mut y32);
+            for (a, b) in y.iter().zip(&y32) {
+                assert!((a - b).abs() < 1e-6 * scale, "f32 store: {a} vs {b}");
+            }
             for q in 0..DOF {
                 let ya: f64 = (0..DOF).map(|p| reference[q][p] * xv[DOF + p]).sum();
                 let yb: f64 = (0..DOF).map(|p| reference[p][q] * xv[p]).sum();
