@@ -863,7 +863,12 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
         }
         let mut ya = [[0.0; LANES]; DOF];
         let mut yb = [[0.0; LANES]; DOF];
-        let m: [[f64; LANES]; 12] = p.m.map(|row| row.map(T::to_f64));
+        let mut m = [[0.0; LANES]; 12];
+        for (row, src) in m.iter_mut().zip(&p.m) {
+            for (v, e) in row.iter_mut().zip(src) {
+                *v = e.to_f64();
+            }
+        }
         for l in 0..LANES {
             let (c, s) = (p.c[l], p.s[l]);
             let (c2, s2) = (c * c - s * s, 2.0 * c * s);
