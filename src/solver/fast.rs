@@ -197,12 +197,15 @@ pub struct MeshCost {
     pub mesh_points: f64,
     /// Real-space pair images within `r_c` + the skin (≈ `N²π(r_c + 1)²/2A + N`).
     pub pair_images: f64,
-    /// Bytes: 6 complex mesh channels (twice) and a 6×6 block per pair image.
+    /// Bytes: 6 complex mesh channels (twice), and per pair image its 16-byte candidate and its
+    /// 12 pair-frame entries (`f32` at far-field tolerances ≥
+    /// [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else `f64`).
     pub bytes: f64,
 }
 
-/// Largest memory a fast far field may need: 4 GB.
-pub const MAX_FAST_BYTES: f64 = 4e9;
+/// Largest memory a fast far field may need: 8 GB (a 10⁶-sphere far field at c = 0.4, tol 1e-4,
+/// measured 4.3 GB, docs/performance.md).
+pub const MAX_FAST_BYTES: f64 = 8e9;
 /// Largest mesh: 2²⁴ points (16.8 million).
 pub const MAX_MESH_POINTS: f64 = 16_777_216.0;
 
@@ -214,7 +217,8 @@ impl MeshCost {
         let nf = n as f64;
         let mesh_points = r.mesh[0] as f64 * r.mesh[1] as f64;
         let pair_images = nf * nf * std::f64::consts::PI * (r.real_cutoff + params.skin).powi(2) / (2.0 * area) + nf;
-        let bytes = mesh_points * 6.0 * 16.0 * 2.0 + pair_images * 288.0;
+        let entry = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 4.0 } else { 8.0 };
+        let bytes = mesh_points * 6.0 * 16.0 * 2.0 + pair_images * (16.0 + 12.0 * entry);
         Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, bytes }
     }
 
