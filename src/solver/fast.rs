@@ -198,8 +198,8 @@ pub struct MeshCost {
     /// Real-space pair images within `r_c` + the skin (≈ `N²π(r_c + 1)²/2A + N`).
     pub pair_images: f64,
     /// Bytes: 6 complex mesh channels (twice), and per pair image its 16-byte candidate and its
-    /// 12 pair-frame entries (`f32` at far-field tolerances ≥
-    /// [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else `f64`).
+    /// stored block (72 bytes with the entries in `f32` at far-field tolerances ≥
+    /// [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else 120).
     pub bytes: f64,
 }
 
@@ -217,8 +217,10 @@ impl MeshCost {
         let nf = n as f64;
         let mesh_points = r.mesh[0] as f64 * r.mesh[1] as f64;
         let pair_images = nf * nf * std::f64::consts::PI * (r.real_cutoff + params.skin).powi(2) / (2.0 * area) + nf;
-        let entry = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 4.0 } else { 8.0 };
-        let bytes = mesh_points * 6.0 * 16.0 * 2.0 + pair_images * (16.0 + 12.0 * entry);
+        // a stored pair image: 12 entries + indices and frame (72 bytes in f32, 120 in f64), and
+        // its 16-byte candidate while the list is built (measured: 1.6 GB for 1.8e7 images)
+        let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 72.0 } else { 120.0 };
+        let bytes = mesh_points * 6.0 * 16.0 * 2.0 + pair_images * (16.0 + pair);
         Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, bytes }
     }
 
