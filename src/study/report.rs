@@ -4,7 +4,8 @@
 //! Points that differ only in the seed axis form a group. For each measure (the viscosity
 //! ratio `η/((10/3)μac)`, the normal stress differences `N_in` and `N_out` — the summary's
 //! `normal_in_plane` and `normal_out_of_plane`, over `μaγ̇c` — the contacts per particle and,
-//! when `microstructure.json` is there, the bond order `ψ6`) a group reports the mean over its
+//! when `microstructure.json` is there, the bond order `ψ6`; and the rate `α` of the summary's
+//! fit of the start-up transient) a group reports the mean over its
 //! finished seeds and its standard error: across seeds (`s/√n`, `s` the sample standard
 //! deviation) when there are at least two, else the run's own block-averaged error over its
 //! steady window. Points that never became steady (the summary's `steady_state.warning`),
@@ -40,13 +41,17 @@ struct PointResult {
 }
 
 /// The measures of a report: column name, and where the value sits (`summary.json` path, or
-/// `microstructure.json` for ψ6).
-const MEASURES: [(&str, &str); 5] = [
+/// `microstructure.json` for ψ6). `alpha` is the rate of the start-up transient, the summary's
+/// exponential fit `η(γ) = η∞ + (η0 − η∞) e^{−αγ}` over the whole run (`rheology::fit_transient`,
+/// null when the rate sits on the search bounds): one number per run, so its standard error is
+/// the spread across seeds only.
+const MEASURES: [(&str, &str); 6] = [
     ("viscosity_ratio", "terminal.viscosity_ratio"),
     ("N_in", "terminal.normal_in_plane"),
     ("N_out", "terminal.normal_out_of_plane"),
     ("contacts_per_particle", "contact.contacts_per_particle"),
     ("psi6", "microstructure"),
+    ("alpha", "transient_fit.alpha"),
 ];
 
 /// One row of the report: the parameters other than the seed, and the measures over the seeds.
@@ -89,7 +94,11 @@ fn get<'a>(v: &'a Value, path: &str) -> &'a Value {
     path.split('.').fold(v, |v, k| &v[k])
 }
 
+/// `{mean, standard_error}`, or a bare number (its error unknown: NaN).
 fn mean_se(v: &Value) -> Option<(f64, f64)> {
+    if let Some(x) = v.as_f64() {
+        return Some((x, f64::NAN));
+    }
     Some((v["mean"].as_f64()?, v["standard_error"].as_f64()?))
 }
 
@@ -245,7 +254,8 @@ fn e6(x: f64) -> String {
 
 impl Report {
     /// The measures some group has (the viscosity ratio and the normal stress differences
-    /// always; the contacts per particle and ψ6 only when some point reports them).
+    /// always; the contacts per particle, ψ6 and the transient rate α only when some point
+    /// reports them).
     fn present(&self) -> Vec<usize> {
         (0..MEASURES.len()).filter(|&k| k < 3 || self.groups.iter().any(|g| g.measures[k].is_some())).collect()
     }
@@ -303,7 +313,8 @@ impl Report {
             row.push(g.window.map(|(a, b)| format!("{a:.2}–{b:.2}")).unwrap_or_else(|| "—".into()));
             for &k in &present {
                 row.push(match g.measures[k] {
-                    Some(e) => format!("{:.4} ± {:.2e}", e.mean, e.standard_error),
+                    Some(e) if e.standard_error.is_finite() => format!("{:.4} ± {:.2e}", e.mean, e.standard_error),
+                    Some(e) => format!("{:.4}", e.mean),
                     None => "—".into(),
                 });
             }
@@ -417,5 +428,19 @@ mod tests {
         assert_eq!(e.mean, 2.0);
         assert!((e.standard_error - 1.0 / 3f64.sqrt()).abs() < 1e-15);
         assert_eq!(e.runs, 3);
+    }
+
+    #[test]
+    fn a_measure_is_a_mean_with_its_error_or_a_bare_number_without_one() {
+        let v: Value = serde_json::json!({"terminal": {"viscosity_ratio": {"mean": 2.5, "standard_error": 0.1}},
+            "transient_fit": {"alpha": 0.7}, "contact": null});
+        assert_eq!(mean_se(get(&v, "terminal.viscosity_ratio")), Some((2.5, 0.1)));
+        let (a, e) = mean_se(get(&v, "transient_fit.alpha")).unwrap();
+        assert_eq!(a, 0.7);
+        assert!(e.is_nan());
+        assert_eq!(mean_se(get(&v, "contact.contacts_per_particle")), None);
+        // α of three seeds: its error is the spread across them
+        let c = combine(&[(0.5, f64::NAN), (0.7, f64::NAN), (0.9, f64::NAN)]).unwrap();
+        assert!((c.mean - 0.7).abs() < 1e-15 && (c.standard_error - 0.2 / 3f64.sqrt()).abs() < 1e-15);
     }
 }
