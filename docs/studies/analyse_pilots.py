@@ -65,6 +65,8 @@ def fit_transient(strain, eta):
             break
     alpha = math.exp(0.5 * (lo + hi))
     r, c0, c1 = solve(alpha)
+    if not 1.01e-3 < alpha < 0.99e3:  # on the search bounds: not determined (summary.json: null)
+        return float("nan"), float("nan"), float("nan"), math.sqrt(r / len(eta))
     return alpha, c0, c0 + c1, math.sqrt(r / len(eta))
 
 
@@ -94,7 +96,8 @@ def transient(sweep):
         print(f"| {b} | {len(runs)} | {', '.join(f'{x:.2f}' for x in al)} | {m:.2f} ± {se:.2f} | {a:.2f} | {e0:.3f} | {ei:.3f} | {rms:.3f} | {wall:.0f} |")
         ab.append((b, a, m, se))
         (l,) = ax[0].plot(st, eta, lw=1.2, label=f"β = {b}")
-        ax[0].plot(st, ei + (e0 - ei) * np.exp(-a * st), "--", color=l.get_color(), lw=0.9)
+        if math.isfinite(a):
+            ax[0].plot(st, ei + (e0 - ei) * np.exp(-a * st), "--", color=l.get_color(), lw=0.9)
     ax[0].set_xlabel("strain")
     ax[0].set_ylabel("η/η_dil (mean over seeds)")
     ax[0].set_title("start-up viscosity, rough δ = 0.01, c = 0.4, N = 50 (dashed: fit)")
@@ -110,8 +113,21 @@ def transient(sweep):
     fig.savefig(os.path.join(IMG, "pilot_transient_alpha.png"), dpi=110)
 
 
-def crystal(sweep):
-    print("## crystal: c, beta, eta, N_in, N_out, psi6 window mean, psi6 last 2 strain, max psi6, overlaps, wall s, steady")
+def shell_contrast(point_dir):
+    """Angular contrast of g(r, θ) in the second-neighbour shell r ∈ [3.5, 4.1] a: max over θ of
+    the shell mean / its mean over θ (≈ 1 plus noise for an isotropic liquid; large when the
+    second neighbours sit at preferred angles, as in a crystal or a layered, string phase)."""
+    rows = list(csv.DictReader(open(os.path.join(point_dir, "pair_distribution.csv"))))
+    by = {}
+    for r in rows:
+        if 3.5 <= float(r["r_over_a"]) <= 4.1:
+            by.setdefault(float(r["theta_deg"]), []).append(float(r["g"]))
+    m = np.array([np.mean(v) for v in by.values()])
+    return m.max() / m.mean()
+
+
+def crystal(sweep, tag, title):
+    print(f"## {tag}: c, beta, eta, N_in, N_out, psi6 mean over the last 2 strain, max psi6, psi6 at start, overlaps, 2nd-shell angular contrast of g, wall s, steady, point")
     series = {}
     for name, p, s, ts in points(sweep):
         c, b = p["particles.random.area_fraction"], beta(p["flow.four_roll.lambda"])
@@ -123,6 +139,7 @@ def crystal(sweep):
             f"{t['normal_in_plane']['mean']:.2f} ± {t['normal_in_plane']['standard_error']:.2f} | "
             f"{t['normal_out_of_plane']['mean']:.2f} ± {t['normal_out_of_plane']['standard_error']:.2f} | "
             f"{np.nanmean(psi[late]):.3f} | {np.nanmax(psi):.3f} | {psi[0]:.3f} | {s['overlaps_resolved']} | "
+            f"{shell_contrast(os.path.join(sweep, 'points', name)):.2f} | "
             f"{s['wall_seconds']:.0f} | {s['steady_state']['detected']} | {name} |"
         )
         series[(c, b)] = (ts["strain"], psi)
@@ -138,9 +155,9 @@ def crystal(sweep):
         ax[0][j].set_xlabel("strain")
         ax[0][j].legend(fontsize=8)
     ax[0][0].set_ylabel("ψ6 = |⟨ψ6⟩| (global)")
-    fig.suptitle("bond order over strain, 100 smooth spheres")
+    fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(os.path.join(IMG, "pilot_psi6_vs_strain.png"), dpi=110)
+    fig.savefig(os.path.join(IMG, f"pilot_psi6_vs_strain_{tag}.png"), dpi=110)
 
 
 def size(sweep):
@@ -162,14 +179,20 @@ def size(sweep):
     ax.set_xscale("log")
     ax.set_xlabel("N (spheres)")
     ax.set_ylabel("η/η_dil")
-    ax.set_title("simple shear, c = 0.4, smooth, strain 5")
+    ax.set_title("simple shear, c = 0.4, asperities δ = 0.0034")
     fig.tight_layout()
     fig.savefig(os.path.join(IMG, "pilot_viscosity_vs_n.png"), dpi=110)
 
 
 if __name__ == "__main__":
     runs = sys.argv[1] if len(sys.argv) > 1 else "/work/runs"
-    for study, f in [("transient", transient), ("crystal", crystal), ("size", size)]:
+    jobs = [
+        ("transient", transient),
+        ("crystal", lambda d: crystal(d, "crystal", "global bond order ψ6 over strain: 50 spheres, asperities δ = 0.0034 a")),
+        ("crystal_long", lambda d: crystal(d, "crystal_long", "global bond order ψ6 over strain: 100 spheres, asperities δ = 0.0034 a")),
+        ("size", size),
+    ]
+    for study, f in jobs:
         d = os.path.join(runs, study)
         if os.path.exists(os.path.join(d, "manifest.json")):
             f(d)

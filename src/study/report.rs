@@ -332,8 +332,15 @@ impl Report {
         s
     }
 
+    /// True when parameter `i` takes more than one value over the groups (an axis of one value,
+    /// e.g. a fixed `run.strain`, is left out of the plots' series labels).
+    fn varies(&self, i: usize) -> bool {
+        self.groups.iter().any(|g| g.params[i].1 != self.groups[0].params[i].1)
+    }
+
     /// Error-bar plots of measure `k` against the parameter `x`, one series per combination of
-    /// the other parameters; `None` when the sweep has no numeric axis `x`.
+    /// the other parameters that vary (labelled by those); `None` when the sweep has no numeric
+    /// axis `x`.
     fn series(&self, x: &str, k: usize) -> Option<Vec<ErrorSeries>> {
         let xi = self.keys.iter().position(|key| key == x)?;
         let mut out: Vec<ErrorSeries> = Vec::new();
@@ -343,7 +350,7 @@ impl Report {
                 .params
                 .iter()
                 .enumerate()
-                .filter(|(i, _)| *i != xi)
+                .filter(|(i, _)| *i != xi && self.varies(*i))
                 .map(|(_, (key, v))| format!("{}={v}", short(key)))
                 .collect::<Vec<_>>()
                 .join(", ");
