@@ -565,9 +565,29 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
 
 #[test]
 fn the_project_s_study_files_validate_with_their_point_counts() {
-    for (file, points) in
-        [("smooth_beta_c.toml", 14 * 7 * 3), ("rough_beta_c.toml", 4 * 6 * 2 * 2 * 2), ("rough_beta_pilot.toml", 4)]
-    {
+    let files = [
+        ("smooth_beta_c.toml", 14 * 7 * 3),
+        ("rough_beta_c.toml", 4 * 6 * 2 * 2 * 2),
+        ("rough_beta_pilot.toml", 4),
+        ("calibrate_smooth_pilot.toml", 3),
+        ("calibrate_rough_pilot.toml", 3),
+        ("calibrate_dense_pilot.toml", 3),
+        ("transient_beta_pilot.toml", 3 * 6),
+        ("crystal_beta_pilot.toml", 4 * 3),
+        ("crystal_long_pilot.toml", 2 * 3),
+        ("size_pilot.toml", 2 * 3),
+    ];
+    // every sweep file of configs/studies is checked here
+    let mut listed: Vec<String> = std::fs::read_dir(root().join("configs/studies"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".toml"))
+        .collect();
+    listed.sort();
+    let mut named: Vec<String> = files.iter().map(|(f, _)| f.to_string()).collect();
+    named.sort();
+    assert_eq!(listed, named, "configs/studies holds a sweep file this test does not check");
+    for (file, points) in files {
         let o = bin()
             .arg("sweep")
             .arg(root().join("configs/studies").join(file))

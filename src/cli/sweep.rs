@@ -51,8 +51,10 @@ pub struct SweepOptions {
 }
 
 /// Solves per unit strain of an error-controlled run, measured: `configs/run_shear.toml`
-/// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). Denser or
-/// rough suspensions take more; the estimate is a rough guide.
+/// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). The estimate
+/// is a rough guide: measured against the pilot sweeps (docs/studies.md, "Measured cost") it is
+/// about 2× high for hard contact at c = 0.4, some 20× high for compressible asperities, and
+/// several times low for smooth spheres once their gaps reach the floor, and for c ≥ 0.6.
 const SOLVES_PER_STRAIN: f64 = 450.0;
 
 /// The number of threads available to this sweep in all.
@@ -127,7 +129,7 @@ fn estimate(sw: &Sweep) -> anyhow::Result<String> {
         .collect::<Vec<_>>()
         .join(", ");
     Ok(format!(
-        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours); dense, rough or rotation-dominated points take more steps\n",
+        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours) — a hydrodynamics-only guide: measured pilots (docs/studies.md) take several times more for smooth spheres at the gap floor, hard contact and c ≥ 0.6, far less with asperities or in rotation-dominated flow\n",
         secs / 3600.0,
         secs * threads as f64 / 3600.0
     ))
