@@ -79,7 +79,7 @@ def transient(sweep):
     for name, p, s, ts in points(sweep):
         b = beta(p["flow.four_roll.lambda"])
         by_beta.setdefault(b, []).append((p["particles.random.seed"], s, ts))
-    print("## transient: beta, seeds, alpha per run (summary), mean±se, fit of seed-mean curve (alpha, eta0, eta_inf, rms), wall s")
+    print("## transient: β (λ) | α per seed | mean ± se | seed-mean fit α | η0 | η∞ | rms | window mean η per seed | wall s per seed")
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
     ab = []
     for b in sorted(by_beta):
@@ -93,7 +93,14 @@ def transient(sweep):
         wall = sum(r[1]["wall_seconds"] for r in runs)
         m = np.mean(fin) if fin else float("nan")
         se = np.std(fin, ddof=1) / math.sqrt(len(fin)) if len(fin) > 1 else float("nan")
-        print(f"| {b} | {len(runs)} | {', '.join(f'{x:.2f}' for x in al)} | {m:.2f} ± {se:.2f} | {a:.2f} | {e0:.3f} | {ei:.3f} | {rms:.3f} | {wall:.0f} |")
+        lam = 1 - 2 * b
+        win = ", ".join(f"{r[1]['terminal']['viscosity_ratio']['mean']:.2f}" for r in runs)
+        walls = ", ".join(f"{r[1]['wall_seconds']:.0f}" for r in runs)
+        f = lambda x, d=2: "—" if not math.isfinite(x) else f"{x:.{d}f}"  # noqa: E731
+        print(
+            f"| {b} ({lam:g}) | {', '.join(f(x) for x in al)} | {f(m)} ± {f(se)} | {f(a)} | {f(e0, 3)} | {f(ei, 3)} | "
+            f"{rms:.3f} | {win} | {walls} |"
+        )
         ab.append((b, a, m, se))
         (l,) = ax[0].plot(st, eta, lw=1.2, label=f"β = {b}")
         if math.isfinite(a):
@@ -126,23 +133,45 @@ def shell_contrast(point_dir):
     return m.max() / m.mean()
 
 
+def g_panels(sweep, tag, c, names_betas):
+    """g(r, θ) of the points `names_betas` [(name, β)] at area fraction c, side by side (polar)."""
+    fig, ax = plt.subplots(1, len(names_betas), figsize=(4.2 * len(names_betas), 4.2), subplot_kw={"projection": "polar"})
+    for a, (name, b) in zip(np.atleast_1d(ax), names_betas):
+        rows = list(csv.DictReader(open(os.path.join(sweep, "points", name, "pair_distribution.csv"))))
+        rs = sorted({float(r["r_over_a"]) for r in rows})
+        ts = sorted({float(r["theta_deg"]) for r in rows})
+        g = np.zeros((len(ts), len(rs)))
+        for r in rows:
+            g[ts.index(float(r["theta_deg"])), rs.index(float(r["r_over_a"]))] = float(r["g"])
+        dr, dt = rs[1] - rs[0], ts[1] - ts[0]
+        te = np.radians(np.append(np.array(ts) - dt / 2, ts[-1] + dt / 2))
+        re = np.append(np.array(rs) - dr / 2, rs[-1] + dr / 2)
+        m = a.pcolormesh(te, re, g.T, vmin=0, vmax=3, cmap="viridis")
+        a.set_title(f"β = {b}", fontsize=10)
+        a.set_yticklabels([])
+    fig.colorbar(m, ax=ax, shrink=0.7, label="g(r, θ)  (r from 2a to 8a; θ from the x axis)")
+    fig.suptitle(f"g(r, θ) over each run's window, c = {c}")
+    fig.savefig(os.path.join(IMG, f"pilot_g_{tag}_c{c}.png"), dpi=100)
+
+
 def crystal(sweep, tag, title):
-    print(f"## {tag}: c, beta, eta, N_in, N_out, psi6 mean over the last 2 strain, max psi6, psi6 at start, overlaps, 2nd-shell angular contrast of g, wall s, steady, point")
-    series = {}
+    print(f"## {tag}: N, strain | c | β | ψ6 at start | ψ6 mean over the last 2 strain | max ψ6 | 2nd-shell contrast of g | η/η_dil | contacts/particle | overlaps | steady")
+    series, names = {}, {}
     for name, p, s, ts in points(sweep):
         c, b = p["particles.random.area_fraction"], beta(p["flow.four_roll.lambda"])
         t = s["terminal"]
         late = ts["strain"] >= ts["strain"][-1] - 2.0
         psi = ts["psi6"]
+        n = s["provenance"]["scene"]["particles"]["random"]["n"]
+        cpp = (s.get("contact") or {}).get("contacts_per_particle") or {}
         print(
-            f"| {c} | {b} | {t['viscosity_ratio']['mean']:.3f} ± {t['viscosity_ratio']['standard_error']:.3f} | "
-            f"{t['normal_in_plane']['mean']:.2f} ± {t['normal_in_plane']['standard_error']:.2f} | "
-            f"{t['normal_out_of_plane']['mean']:.2f} ± {t['normal_out_of_plane']['standard_error']:.2f} | "
-            f"{np.nanmean(psi[late]):.3f} | {np.nanmax(psi):.3f} | {psi[0]:.3f} | {s['overlaps_resolved']} | "
+            f"| {n}, {ts['strain'][-1]:g} | {c} | {b} | {psi[0]:.3f} | {np.nanmean(psi[late]):.3f} | {np.nanmax(psi):.3f} | "
             f"{shell_contrast(os.path.join(sweep, 'points', name)):.2f} | "
-            f"{s['wall_seconds']:.0f} | {s['steady_state']['detected']} | {name} |"
+            f"{t['viscosity_ratio']['mean']:.2f} ± {t['viscosity_ratio']['standard_error']:.2f} | "
+            f"{cpp.get('mean', float('nan')):.2f} | {s['overlaps_resolved']} | {'yes' if s['steady_state']['detected'] else 'no'} |"
         )
         series[(c, b)] = (ts["strain"], psi)
+        names[(c, b)] = name
     cs = sorted({k[0] for k in series})
     bs = sorted({k[1] for k in series})
     fig, ax = plt.subplots(1, len(bs), figsize=(4.2 * len(bs), 3.8), sharey=True, squeeze=False)
@@ -158,6 +187,8 @@ def crystal(sweep, tag, title):
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(os.path.join(IMG, f"pilot_psi6_vs_strain_{tag}.png"), dpi=110)
+    for c in cs[-1:] if tag == "crystal" else cs:
+        g_panels(sweep, tag, c, [(names[(c, b)], b) for b in bs if (c, b) in names])
 
 
 def size(sweep):

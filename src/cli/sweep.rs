@@ -53,8 +53,9 @@ pub struct SweepOptions {
 /// Solves per unit strain of an error-controlled run, measured: `configs/run_shear.toml`
 /// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). The estimate
 /// is a rough guide: measured against the pilot sweeps (docs/studies.md, "Measured cost") it is
-/// about 2× high for hard contact at c = 0.4, some 20× high for compressible asperities, and
-/// several times low for smooth spheres once their gaps reach the floor, and for c ≥ 0.6.
+/// 1.4–7× high for hard contact at c = 0.4, 2× low for hard contact at c = 0.6–0.7, 13–23× high
+/// for compressible asperities, and — extrapolated — about 10× low for the smooth study, whose
+/// gaps sit at the floor.
 const SOLVES_PER_STRAIN: f64 = 450.0;
 
 /// The number of threads available to this sweep in all.
