@@ -576,7 +576,7 @@ fn the_project_s_study_files_validate_with_their_point_counts() {
         ("crystal_beta_pilot.toml", 4 * 3),
         ("crystal_long_pilot.toml", 2 * 3),
         ("size_pilot.toml", 2 * 3),
-        ("smooth_cost_pilot.toml", 3),
+        ("smooth_cost_pilot.toml", 2 * 3),
     ];
     // every sweep file of configs/studies is checked here
     let mut listed: Vec<String> = std::fs::read_dir(root().join("configs/studies"))

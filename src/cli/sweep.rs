@@ -54,8 +54,8 @@ pub struct SweepOptions {
 /// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). The estimate
 /// is a rough guide: measured against the pilot sweeps (docs/studies.md, "Measured cost") it is
 /// 1.4–7× high for hard contact at c = 0.4, 2× low for hard contact at c = 0.6–0.7, 13–23× high
-/// for compressible asperities, and — extrapolated — about 10× low for the smooth study, whose
-/// gaps sit at the floor.
+/// for compressible asperities, about right (0.8) for smooth spheres at the gap floor, and —
+/// extrapolated to the full studies — 1.5–2× low.
 const SOLVES_PER_STRAIN: f64 = 450.0;
 
 /// The number of threads available to this sweep in all.
@@ -130,7 +130,7 @@ fn estimate(sw: &Sweep) -> anyhow::Result<String> {
         .collect::<Vec<_>>()
         .join(", ");
     Ok(format!(
-        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours) — a hydrodynamics-only guide: measured pilots (docs/studies.md) take several times more for smooth spheres at the gap floor, hard contact and c ≥ 0.6, far less with asperities or in rotation-dominated flow\n",
+        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours) — a hydrodynamics-only guide: measured pilots (docs/studies.md) take up to several times more with hard contact and at c ≥ 0.6, far less with asperities or in rotation-dominated flow\n",
         secs / 3600.0,
         secs * threads as f64 / 3600.0
     ))
