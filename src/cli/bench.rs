@@ -125,7 +125,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a\n",
             o.area_fraction, o.tolerance
         )?;
-        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
