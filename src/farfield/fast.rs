@@ -39,6 +39,7 @@
 use super::ewald::{k0_finite_part, EwaldParameters, QuasiTwoDEwald};
 use super::kernel::{pair_block, self_block, KernelDerivatives};
 use crate::chebyshev::ChebTable;
+use crate::geometry::verlet::{follow, mat_vec, Mat2};
 use crate::geometry::{CellList, Insertion, Torus};
 use crate::lattice::Lattice;
 use crate::mesh::q2d::Q2dKernel;
@@ -204,62 +205,6 @@ pub struct FarFieldScratch {
     mesh: MeshWorkspace,
 }
 
-/// 2×2 matrix `M` with `M v = [m[0][0] v₀ + m[0][1] v₁, …]`.
-type Mat2 = [[f64; 2]; 2];
-
-/// `m v`.
-#[inline(always)]
-fn mat_vec(m: &Mat2, v: [f64; 2]) -> [f64; 2] {
-    [m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1]]
-}
-
-/// The linear map `F = B' B⁻¹` taking the basis `b` (columns `b₁`, `b₂`) to `b'`; it maps the
-/// lattice of `b` onto that of `b'` exactly. `None` for a degenerate `b`.
-fn deformation(b: ([f64; 2], [f64; 2]), bp: ([f64; 2], [f64; 2])) -> Option<Mat2> {
-    let det = b.0[0] * b.1[1] - b.1[0] * b.0[1];
-    if det == 0.0 || !det.is_finite() {
-        return None;
-    }
-    // B⁻¹ = [[b2y, −b2x], [−b1y, b1x]] / det; F_ij = b'1_i (B⁻¹)_0j + b'2_i (B⁻¹)_1j
-    let inv = [[b.1[1] / det, -b.1[0] / det], [-b.0[1] / det, b.0[0] / det]];
-    let row = |i: usize| [bp.0[i] * inv[0][0] + bp.1[i] * inv[1][0], bp.0[i] * inv[0][1] + bp.1[i] * inv[1][1]];
-    Some([row(0), row(1)])
-}
-
-/// Smallest singular value of `f`: `|det F| / σ_max`, `σ_max² = (T + √(T² − 4 det²))/2` with
-/// `T = ‖F‖²_F` (no cancellation near `F = I`).
-fn smallest_singular_value(f: &Mat2) -> f64 {
-    let t = f[0][0] * f[0][0] + f[0][1] * f[0][1] + f[1][0] * f[1][0] + f[1][1] * f[1][1];
-    let det = f[0][0] * f[1][1] - f[0][1] * f[1][0];
-    let smax = (0.5 * (t + (t * t - 4.0 * det * det).max(0.0).sqrt())).sqrt();
-    if smax > 0.0 {
-        det.abs() / smax
-    } else {
-        0.0
-    }
-}
-
-/// The shortest vector `d − u`, `u` a vector of the (reduced) lattice `red`.
-fn shortest_image(red: &Lattice, d: [f64; 2]) -> [f64; 2] {
-    let s = red.fractional(d);
-    let c = red.cartesian([s[0].round(), s[1].round()]);
-    let base = [d[0] - c[0], d[1] - c[1]];
-    let mut best = base;
-    let mut best2 = base[0] * base[0] + base[1] * base[1];
-    for n1 in -1..=1 {
-        for n2 in -1..=1 {
-            let v = red.vector(n1, n2);
-            let t = [base[0] + v[0], base[1] + v[1]];
-            let t2 = t[0] * t[0] + t[1] * t[1];
-            if t2 < best2 {
-                best = t;
-                best2 = t2;
-            }
-        }
-    }
-    best
-}
-
 /// The matrix-free far-field mobility `M∞` of a doubly periodic monolayer (see the module docs).
 pub struct FastFarField {
     params: FastParameters,
@@ -380,8 +325,11 @@ impl FastFarField {
         }
         let rc = self.resolved.real_cutoff;
         let skin = self.params.skin.max(0.0);
-        let followed =
-            if self.reference_positions.len() == n && n > 0 { self.follow(positions, lattice, rc, skin) } else { None };
+        let followed = if self.reference_positions.len() == n && n > 0 {
+            follow(&self.reference_positions, self.reference_basis, positions, lattice, rc, skin)
+        } else {
+            None
+        };
         let (map, carried) = match followed {
             Some((f, u)) => (Some(f), u),
             None => {
@@ -437,28 +385,6 @@ impl FastFarField {
             PairStore::Single(b) => write_blocks(b, cands, chunk, &counts, entry),
         }
         self.pair_count = counts.iter().sum();
-    }
-
-    /// The map `F` from the list's cell to `lattice` and every particle carried back into the
-    /// list's frame (`F x_a + δ_a`, see [`Self::update_positions`]), when the list still holds
-    /// every image within `rc`; `None` when it must be rebuilt.
-    fn follow(&self, positions: &[[f64; 2]], lattice: &Lattice, rc: f64, skin: f64) -> Option<(Mat2, Vec<[f64; 2]>)> {
-        let f = deformation(self.reference_basis, lattice.basis())?;
-        let smin = smallest_singular_value(&f);
-        let red = lattice.reduced();
-        let carried: Vec<([f64; 2], f64)> = positions
-            .par_iter()
-            .zip(self.reference_positions.par_iter())
-            .map(|(p, q)| {
-                let fq = mat_vec(&f, *q);
-                let delta = shortest_image(&red, [p[0] - fq[0], p[1] - fq[1]]);
-                ([fq[0] + delta[0], fq[1] + delta[1]], (delta[0] * delta[0] + delta[1] * delta[1]).sqrt())
-            })
-            .collect();
-        let worst = carried.iter().map(|c| c.1).fold(0.0, f64::max);
-        // a margin far above round-off in F and in the carried positions
-        (smin * (rc + skin) - 2.0 * worst >= rc + 1e-9 * (rc + skin))
-            .then(|| (f, carried.into_iter().map(|c| c.0).collect()))
     }
 
     /// Radial derivatives of the real-space generating functions at `2 ≤ r ≤ r_c`, interpolated.

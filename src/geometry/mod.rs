@@ -18,6 +18,7 @@
 
 pub mod cell_list;
 pub mod pairs;
+pub mod verlet;
 
 pub use cell_list::{CellList, Insertion, Torus};
 pub use pairs::{free_space_pairs, pairs_within, periodic_image_pairs};
