@@ -103,12 +103,7 @@ impl Default for ForceFormOptions {
     }
 }
 
-/// A cached pattern of the Schur block `S` ([`ForceFormPlan::with_cache`]) holds the blocks of
-/// `R_rr` whose norm is at least this fraction of the threshold
-/// ([`ForceFormOptions::schur_coupling`]) when it is made: a pair's coupling grows like the inverse
-/// gap as it closes, so the pattern still holds it when it crosses the threshold, until the
-/// pair has closed to about half the gap at which it was held.
-pub const PATTERN_MARGIN: f64 = 0.5;
+pub use super::schur::PATTERN_MARGIN;
 
 /// The answer of [`solve_force_form`] (reduced units, as [`super::saddle::SaddleSolution`]).
 #[derive(Clone, Debug, PartialEq)]

@@ -265,11 +265,17 @@ pub struct SchurCache {
     pub symbolic_seconds: f64,
 }
 
+/// A cached pattern of the Schur block `S` ([`super::force_form::ForceFormPlan::with_cache`]) holds the blocks of
+/// `R_rr` whose norm is at least this fraction of the threshold
+/// ([`super::force_form::ForceFormOptions::schur_coupling`]) when it is made: a pair's coupling grows like the inverse
+/// gap as it closes, so the pattern still holds it when it crosses the threshold, until the
+/// pair has closed to about half the gap at which it was held.
+pub const PATTERN_MARGIN: f64 = 0.5;
+
 impl Default for SchurCache {
-    /// An empty cache for a sequence of configurations: margin
-    /// [`super::force_form::PATTERN_MARGIN`].
+    /// An empty cache for a sequence of configurations: margin [`PATTERN_MARGIN`].
     fn default() -> Self {
-        Self::with_margin(super::force_form::PATTERN_MARGIN)
+        Self::with_margin(PATTERN_MARGIN)
     }
 }
 
