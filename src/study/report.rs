@@ -67,7 +67,8 @@ pub struct Group {
     pub finished: usize,
     /// Mean start and end strain of the steady windows averaged over.
     pub window: Option<(f64, f64)>,
-    /// One per [`MEASURES`] entry.
+    /// One per measure of the report, in order: viscosity ratio, `N_in`, `N_out`, contacts per
+    /// particle, ψ6, transient rate α.
     pub measures: Vec<Option<Estimate>>,
     /// What to look at: unsteady, failed, interrupted or missing members.
     pub flags: Vec<String>,
