@@ -111,6 +111,29 @@ fn fast_ft_solve_matches_dense() {
     assert!(fast.stresslets.iter().all(|t| t.xx == 0.0 && t.xy == 0.0 && t.yy == 0.0 && t.zz == 0.0));
 }
 
+/// The same 100 spheres (c = 0.4, seed 13) in a cell sheared by `step` per configuration,
+/// `count` configurations `(γ, suspension)` in simple shear; `modify(k, cell, positions)` may
+/// move particles of configuration `k`.
+fn sheared_trajectory(
+    count: usize,
+    step: f64,
+    mut modify: impl FnMut(usize, &Lattice, Vec<[f64; 2]>) -> Vec<[f64; 2]>,
+) -> Vec<(f64, Suspension)> {
+    let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
+    let (b1, b2) = lat.basis();
+    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
+    (0..count)
+        .map(|k| {
+            let gamma = step * k as f64;
+            let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
+            let pos = modify(k, &l, pos0.iter().map(|q| [q[0] + gamma * q[1], q[1]]).collect());
+            let s = Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(l), flow, HydrodynamicLevel::FTS)
+                .unwrap();
+            (gamma, s)
+        })
+        .collect()
+}
+
 /// A plan updated along a sheared trajectory (cell and particles moving together, warm starts
 /// from the earlier configurations) stays within the tolerance of dense SD, and after a reset
 /// the same sequence of configurations gives the same bits (what `--resume` relies on).
@@ -118,19 +141,7 @@ fn fast_ft_solve_matches_dense() {
 fn a_plan_along_a_trajectory_matches_dense_and_repeats_bit_for_bit_after_reset() {
     use monolayer_sd::solver::{Solution, SolverPlan};
     let tol = 1e-4;
-    let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
-    let (b1, b2) = lat.basis();
-    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
-    let configs: Vec<(f64, Suspension)> = (0..5)
-        .map(|k| {
-            let gamma = 0.004 * k as f64;
-            let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
-            let pos = pos0.iter().map(|q| [q[0] + gamma * q[1], q[1]]).collect();
-            let s = Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(l), flow, HydrodynamicLevel::FTS)
-                .unwrap();
-            (gamma, s)
-        })
-        .collect();
+    let configs = sheared_trajectory(5, 0.004, |_, _, pos| pos);
     let params = LubricationParameters::default();
     let solver = FastSolver::new(tol).unwrap().with_lubrication(params);
     let mut plan = solver.plan();
@@ -163,45 +174,35 @@ fn a_plan_along_a_trajectory_matches_dense_and_repeats_bit_for_bit_after_reset()
 fn near_field_kept_within_a_skin_changes_the_answers_only_in_round_off() {
     use monolayer_sd::solver::fast::WarmStart;
     use monolayer_sd::solver::Solution;
-    let (lat, pos0) = seed(&SeedOptions::new(100, 0.4, 13)).unwrap();
-    let (b1, b2) = lat.basis();
-    let flow = LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap();
-    let configs: Vec<(f64, Suspension)> = (0..6)
-        .map(|k| {
-            let gamma = 0.003 * k as f64;
-            let l = Lattice::new(b1, [b2[0] + gamma * b2[1], b2[1]]).unwrap();
-            let mut pos: Vec<[f64; 2]> = pos0.iter().map(|q| [q[0] + gamma * q[1], q[1]]).collect();
-            if k >= 4 {
-                // a pair at a gap of about 0.8 a (far too weak for S, so outside the pattern)
-                // closed to 0.01 a by moving its second particle along the line of centres, the
-                // first such move that leaves every other gap above 0.05 a
-                let gap = |p: &[[f64; 2]], i: usize, j: usize| {
-                    let d = l.minimum_image([p[j][0] - p[i][0], p[j][1] - p[i][1]]);
-                    (d, d[0].hypot(d[1]) - 2.0)
-                };
-                let mut pairs: Vec<(usize, usize, f64)> = (0..pos.len())
-                    .flat_map(|i| (i + 1..pos.len()).map(move |j| (i, j)))
-                    .map(|(i, j)| (i, j, gap(&pos, i, j).1))
-                    .filter(|p| p.2 > 0.6 && p.2 < 1.0)
-                    .collect();
-                pairs.sort_by(|a, b| (a.2 - 0.8).abs().total_cmp(&(b.2 - 0.8).abs()));
-                let moved = pairs
-                    .iter()
-                    .find_map(|&(i, j, g)| {
-                        let (d, _) = gap(&pos, i, j);
-                        let s = (g - 0.01) / (g + 2.0);
-                        let mut p = pos.clone();
-                        p[j] = [p[j][0] - s * d[0], p[j][1] - s * d[1]];
-                        (0..p.len()).all(|k| k == j || k == i || gap(&p, j, k).1 > 0.05).then_some(p)
-                    })
-                    .expect("a pair that can be closed");
-                pos = moved;
-            }
-            let s = Suspension::new(1.0, 1.0, pos, vec![], vec![], Domain::Periodic(l), flow, HydrodynamicLevel::FTS)
-                .unwrap();
-            (gamma, s)
-        })
-        .collect();
+    let configs = sheared_trajectory(6, 0.003, |k, l, mut pos| {
+        if k >= 4 {
+            // a pair at a gap of about 0.8 a (far too weak for S, so outside the pattern)
+            // closed to 0.01 a by moving its second particle along the line of centres, the
+            // first such move that leaves every other gap above 0.05 a
+            let gap = |p: &[[f64; 2]], i: usize, j: usize| {
+                let d = l.minimum_image([p[j][0] - p[i][0], p[j][1] - p[i][1]]);
+                (d, d[0].hypot(d[1]) - 2.0)
+            };
+            let mut pairs: Vec<(usize, usize, f64)> = (0..pos.len())
+                .flat_map(|i| (i + 1..pos.len()).map(move |j| (i, j)))
+                .map(|(i, j)| (i, j, gap(&pos, i, j).1))
+                .filter(|p| p.2 > 0.6 && p.2 < 1.0)
+                .collect();
+            pairs.sort_by(|a, b| (a.2 - 0.8).abs().total_cmp(&(b.2 - 0.8).abs()));
+            let moved = pairs
+                .iter()
+                .find_map(|&(i, j, g)| {
+                    let (d, _) = gap(&pos, i, j);
+                    let s = (g - 0.01) / (g + 2.0);
+                    let mut p = pos.clone();
+                    p[j] = [p[j][0] - s * d[0], p[j][1] - s * d[1]];
+                    (0..p.len()).all(|k| k == j || k == i || gap(&p, j, k).1 > 0.05).then_some(p)
+                })
+                .expect("a pair that can be closed");
+            pos = moved;
+        }
+        pos
+    });
     let params = LubricationParameters::default();
     let run = |near_reuse: bool| -> (Vec<Solution>, monolayer_sd::solver::PlanTimings) {
         let solver = FastSolver::new(1e-6)
