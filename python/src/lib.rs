@@ -59,12 +59,14 @@ pub(crate) fn run_err(e: anyhow::Error) -> PyErr {
 static POOL: RwLock<Option<Arc<rayon::ThreadPool>>> = RwLock::new(None);
 
 /// Runs `f` on the module's rayon pool (set by `set_num_threads`; rayon's global pool until
-/// then). Call inside `py.detach` so the GIL is released.
+/// then), on one of its worker threads: the solver's parallel loops then start inside the pool
+/// instead of each being injected into it from the caller's thread (a futex wait each time;
+/// docs/performance.md "Runs on the pool"). Call inside `py.detach` so the GIL is released.
 pub(crate) fn on_pool<T: Send>(f: impl FnOnce() -> T + Send) -> T {
     let pool = POOL.read().ok().and_then(|p| p.clone());
     match pool {
         Some(p) => p.install(f),
-        None => f(),
+        None => rayon::scope(|_| f()),
     }
 }
 

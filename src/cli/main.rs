@@ -194,6 +194,17 @@ fn configure_threads(threads: Option<usize>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs `f` on a worker thread of rayon's global pool (after [`configure_threads`]). Every
+/// parallel loop of the solver then starts from inside the pool, where rayon runs it directly;
+/// called from the main thread instead, each loop is injected into the pool and the caller
+/// sleeps on a futex until it ends. A run makes thousands of such loops per unit strain: at
+/// N = 100 with one thread that cost 22 000 context switches and a quarter of the CPU time as
+/// system time (`configs/rough_shear.toml` to strain 0.3: 0.18 s system of 0.65 s, against
+/// 0.02 s on the pool; docs/performance.md "Runs on the pool"). Same results bit for bit.
+fn on_pool<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+    rayon::scope(|_| f())
+}
+
 fn run() -> anyhow::Result<i32> {
     let cli = Cli::parse();
     match cli.command {
@@ -209,7 +220,7 @@ fn run() -> anyhow::Result<i32> {
             }
             let solver = settings.build();
             let t0 = Instant::now();
-            let sol = solver.solve(&sc.suspension)?;
+            let sol = on_pool(|| solver.solve(&sc.suspension))?;
             let out = SolveOutput::new(&sc.suspension, &sol, solver.name(), t0.elapsed().as_secs_f64());
             let json = serde_json::to_string_pretty(&out)?;
             match output {
@@ -231,7 +242,7 @@ fn run() -> anyhow::Result<i32> {
                 allow_change,
                 stop: Some(stop),
             };
-            match run::run(&scene, &opts)? {
+            match on_pool(|| run::run(&scene, &opts))? {
                 run::RunEnd::Finished(summary) => {
                     print_stdout(&summary)?;
                     note!(
@@ -269,7 +280,7 @@ fn run() -> anyhow::Result<i32> {
             let out = out.unwrap_or_else(|| dir.join("report"));
             print_stdout(&report::report(&dir, &out)?)?;
         }
-        Command::Bench { run: Some(scene), strain, .. } => print_stdout(&bench_run(&scene, strain)?)?,
+        Command::Bench { run: Some(scene), strain, .. } => print_stdout(&on_pool(|| bench_run(&scene, strain))?)?,
         Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots, run: None, strain: _ } => {
             let o = BenchOptions {
                 sizes,
@@ -280,7 +291,7 @@ fn run() -> anyhow::Result<i32> {
                 hard_n: hard,
                 plot_dir: plots,
             };
-            print_stdout(&bench(&o)?)?;
+            print_stdout(&on_pool(|| bench(&o))?)?;
         }
         Command::Lattice { lambda, rate, gradient, area } => {
             let flow = match (lambda, gradient) {
