@@ -26,7 +26,7 @@ fn bench(c: &mut Criterion) {
         let scene_text = text.replace("n = 10000", &format!("n = {n}"));
         let sc = Scene::from_toml_str(&scene_text, path.parent().unwrap()).expect("scene");
         let cell = Cell::Reproducing(sc.cell.clone().expect("a reproducing cell"));
-        let settings = sc.run.clone().expect("a [run] table");
+        let settings = sc.run.expect("a [run] table");
         let solver = sc.hydrodynamics.build();
         let mut sim = Simulation::new(solver.as_ref(), sc.suspension.clone(), cell, settings.step)
             .expect("simulation")
