@@ -510,11 +510,14 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
     let with = |axes: &str| format!("base = \"base.toml\"\n[axes]\n{axes}\n");
     let (ok, out) = dry(&d, &with("\"flow.four_roll.lambda\" = [1, 0.5]"));
     assert!(ok && out.contains("2 points, every scene valid"), "{out}");
-    // the estimate times one solve of the first and of the last point
+    // the estimate runs a probe of the first and of the last point from their start
     let o = bin().arg("sweep").arg(d.join("s.toml")).arg("--dry-run").output().unwrap();
     assert!(o.status.success(), "{}", text(&o));
     assert!(
-        text(&o).contains("estimate: one solve of p000 (N = 9)") && text(&o).contains("p001 (N = 9)"),
+        text(&o).contains("estimate: probe runs from the start")
+            && text(&o).contains("p000 (N = 9, to strain")
+            && text(&o).contains("p001 (N = 9, to strain")
+            && text(&o).contains("core-hours"),
         "{}",
         text(&o)
     );

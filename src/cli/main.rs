@@ -92,7 +92,7 @@ enum Command {
         /// Validate every point, print the point count and a cost estimate; write nothing.
         #[arg(long)]
         dry_run: bool,
-        /// With --dry-run: no timed solve (no estimate).
+        /// With --dry-run: no probe runs (no estimate).
         #[arg(long)]
         no_estimate: bool,
         /// Write cluster files instead of running: `slurm` (sweep.slurm, an array job) or `row`

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// What `--emit` writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -50,13 +50,14 @@ pub struct SweepOptions {
     pub stop: Arc<AtomicBool>,
 }
 
-/// Solves per unit strain of an error-controlled run, measured: `configs/run_shear.toml`
-/// (100 spheres at c = 0.4 in shear) takes about 900 solves to strain 2 (README). The estimate
-/// is a rough guide: measured against the pilot sweeps (docs/studies.md, "Measured cost") it is
-/// 1.4–7× high for hard contact at c = 0.4, 2× low for hard contact at c = 0.6–0.7, 13–23× high
-/// for compressible asperities, about right (0.8) for smooth spheres at the gap floor, and —
-/// extrapolated to the full studies — 1.5–2× low.
-const SOLVES_PER_STRAIN: f64 = 450.0;
+/// Strain of the probe run of `--dry-run`'s estimate: each corner point is run this far, or
+/// for [`PROBE_CPU_SECONDS`], whichever comes first. One unit of strain lets the first
+/// contacts and their complementarity solves in (the hard-contact pilots of docs/studies.md
+/// made their first contacts within strain 0.2–0.5).
+const PROBE_STRAIN: f64 = 1.0;
+
+/// CPU-time budget of one probe run (s).
+const PROBE_CPU_SECONDS: f64 = 20.0;
 
 /// The number of threads available to this sweep in all.
 pub fn total_threads(explicit: Option<usize>) -> usize {
@@ -104,35 +105,80 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
     }
 }
 
-/// A rough cost: one solve of the first and of the last point timed here (the ends of the
-/// axes: e.g. the most dilute and the densest), their mean times the measured solves per unit
-/// strain, scaled by each point's N and strain.
-fn estimate(sw: &Sweep) -> anyhow::Result<String> {
+/// Process CPU time so far (user + system, s), from `getrusage(RUSAGE_SELF)`.
+fn cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the zeroed struct we own; no other memory is touched
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
+    t(u.ru_utime) + t(u.ru_stime)
+}
+
+/// A probe of one point: its scene run as `monolayer-sd run` would (solver, contact model,
+/// step control), from its start to strain `min(PROBE_STRAIN, its strain)` or until it has used
+/// [`PROBE_CPU_SECONDS`], on the calling thread's pool. Returns (CPU s per sphere and unit
+/// strain, evaluations per unit strain, strain reached).
+fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
+    use monolayer_sd::contact::resolve::LcpMethod;
+    use monolayer_sd::dynamics::Simulation;
     use monolayer_sd::scene::Scene;
-    let mut timed = Vec::new();
+    let sc = Scene::from_toml_str(text, Path::new("."))?;
+    let Some(settings) = sc.run else { bail!("the point has no [run] table") };
+    let cell = sc.run_cell()?;
+    let n = sc.suspension.len() as f64;
+    let solver = sc.hydrodynamics.build();
+    let lcp = LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
+    let mut sim = Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step)?.with_contact(sc.contact, lcp)?;
+    let strain = strain.min(PROBE_STRAIN);
+    let t_end = strain / sim.rate();
+    let c0 = cpu_seconds();
+    while sim.state.time < t_end * (1.0 - 1e-12) && cpu_seconds() - c0 < PROBE_CPU_SECONDS {
+        sim.step(t_end - sim.state.time)?;
+    }
+    let cpu = cpu_seconds() - c0;
+    let reached = sim.state.time * sim.rate();
+    Ok((cpu / (n * reached), sim.state.evaluations as f64 / reached, reached))
+}
+
+/// The cost estimate of `--dry-run`: a one-point pilot of the first and of the last point (the
+/// ends of the axes: e.g. the most dilute and the densest), each run from its start to strain
+/// [`PROBE_STRAIN`] (or for [`PROBE_CPU_SECONDS`]) with its own solver, contact model and step
+/// control on one thread; the mean CPU time per sphere and unit strain of the two, times each
+/// point's N and strain. Being a real run it sees what the model costs (the complementarity
+/// solves of hard contact, the cheap evaluations of asperity runs, steps held at the gap
+/// floor) — but only at the start: in the hard-contact pilots of docs/studies.md the cost per
+/// unit strain kept growing over the first strain units as the contact network built up
+/// (730 → 1840–2150 evaluations per unit strain between strain 1 and 4), so the estimate is
+/// a lower bound there.
+fn estimate(sw: &Sweep) -> anyhow::Result<String> {
+    let mut probed = Vec::new();
     for i in [0, sw.points.len() - 1] {
-        if timed.iter().any(|(j, _)| *j == i) {
+        if probed.iter().any(|(j, _, _, _)| *j == i) {
             continue;
         }
-        let sc = Scene::from_toml_str(&sw.points[i].scene_text, Path::new("."))?;
-        let solver = sc.hydrodynamics.build();
-        let _ = solver.solve(&sc.suspension)?; // warm-up (tables, plans)
-        let t0 = Instant::now();
-        let _ = solver.solve(&sc.suspension)?;
-        timed.push((i, t0.elapsed().as_secs_f64() / sw.sizes[i] as f64));
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("a one-thread pool for the probe")?;
+        let (c, e, reached) = pool
+            .install(|| probe(&sw.points[i].scene_text, sw.strains[i]))
+            .with_context(|| format!("probing point {}", sw.points[i].name))?;
+        probed.push((i, c, e, reached));
     }
-    let per_sphere = timed.iter().map(|t| t.1).sum::<f64>() / timed.len() as f64;
-    let threads = rayon::current_num_threads();
-    let secs: f64 = sw.strains.iter().zip(&sw.sizes).map(|(s, n)| per_sphere * *n as f64 * SOLVES_PER_STRAIN * s).sum();
-    let shown = timed
+    let per_sphere_strain = probed.iter().map(|t| t.1).sum::<f64>() / probed.len() as f64;
+    let core_seconds: f64 = sw.strains.iter().zip(&sw.sizes).map(|(s, n)| per_sphere_strain * *n as f64 * s).sum();
+    let shown = probed
         .iter()
-        .map(|(i, t)| format!("{} (N = {}) {:.3} s", sw.points[*i].name, sw.sizes[*i], t * sw.sizes[*i] as f64))
+        .map(|(i, c, e, reached)| {
+            format!(
+                "{} (N = {}, to strain {:.2}) {:.3} CPU-s per sphere and unit strain, {:.0} evaluations per unit strain",
+                sw.points[*i].name, sw.sizes[*i], reached, c, e
+            )
+        })
         .collect::<Vec<_>>()
-        .join(", ");
+        .join("; ");
     Ok(format!(
-        "estimate: one solve of {shown} on {threads} threads; at ~{SOLVES_PER_STRAIN} solves per unit strain (measured, configs/run_shear.toml) and solve time ∝ N, the sweep needs ≈ {:.1} h on {threads} threads ({:.0} core-hours) — a hydrodynamics-only guide: measured pilots (docs/studies.md) take up to several times more with hard contact and at c ≥ 0.6, far less with asperities or in rotation-dominated flow\n",
-        secs / 3600.0,
-        secs * threads as f64 / 3600.0
+        "estimate: probe runs from the start (to strain ≤ {PROBE_STRAIN} or {PROBE_CPU_SECONDS} CPU-s) on one thread: {shown}; at their mean rate, ∝ N × strain, the sweep needs ≈ {:.2} core-hours — measured at the start of a run: with hard contact the cost per unit strain kept growing over the first strain units in the pilots (docs/studies.md), so take it as a lower bound there\n",
+        core_seconds / 3600.0
     ))
 }
 
