@@ -9,7 +9,7 @@
 //!
 //!     cargo bench --bench run_step
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::{criterion_group, BenchmarkId, Criterion};
 use monolayer_sd::dynamics::{Cell, Simulation};
 use monolayer_sd::scene::Scene;
 use std::path::Path;
@@ -40,4 +40,12 @@ fn bench(c: &mut Criterion) {
 }
 
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+/// `criterion_main!`'s body, on a worker of rayon's pool as `monolayer-sd run` steps (a parallel
+/// loop started from outside the pool waits on a futex: docs/architecture.md, threads).
+fn main() {
+    rayon::scope(|_| {
+        benches();
+        Criterion::default().configure_from_args().final_summary();
+    });
+}
