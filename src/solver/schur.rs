@@ -3,15 +3,24 @@
 //! rigid–rigid part of the near-field resistance `R2B − R2B∞` (`3N × 3N`, symmetric positive
 //! semi-definite), so `S` is symmetric positive definite.
 //!
-//! `S` is factorised by faer's sparse Cholesky with its AMD fill-reducing ordering (a
-//! monolayer's near-field graph is nearly planar, so the fill is small); if assembly or
-//! factorisation fails, its 3×3 diagonal blocks are inverted instead (block Jacobi) and
-//! [`SchurSolver`] says so.
+//! `S` is factorised by faer's sparse Cholesky (its lower-level interface, so that the ordering
+//! and the factor's layout can be chosen: [`CholeskyOptions`]) with an approximate minimum
+//! degree fill-reducing ordering (a monolayer's near-field graph is nearly planar, so the fill
+//! is small); if assembly or factorisation fails, its 3×3 diagonal blocks are inverted instead
+//! (block Jacobi) and [`SchurSolver`] says so.
 
-use faer::linalg::solvers::Solve;
-use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
-use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, Triplet};
-use faer::{ColMut, Side};
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
+};
+use faer::sparse::linalg::SupernodalThreshold;
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef, Triplet};
+use faer::{Conj, MatMut, Side};
+use std::sync::Arc;
 use std::time::Instant;
 
 /// Which preconditioner a near-field Krylov solve uses.
@@ -44,8 +53,149 @@ pub enum SchurSolver {
 }
 
 enum Factor {
-    Cholesky(Llt<usize, f64>),
+    Cholesky(CholeskyFactor),
     BlockJacobi(Vec<[[f64; 3]; 3]>),
+}
+
+/// The storage layout of the sparse Cholesky factor (faer's two kinds).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FactorLayout {
+    /// faer decides from the ratio of flops to entries of `L` (supernodal when it is above 40).
+    Auto,
+    /// Column by column (up-looking; sequential).
+    Simplicial,
+    /// Dense supernodes (blocks of columns with one pattern; dense kernels inside each, which
+    /// faer runs in parallel with rayon where they are large enough).
+    Supernodal,
+}
+
+/// How the sparse Cholesky factor of `S` is made.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CholeskyOptions {
+    /// `true`: the fill-reducing ordering is AMD on the graph of the `N` particles (each
+    /// particle's three rigid unknowns kept consecutive); `false`: AMD on the `3N` unknowns.
+    pub particle_ordering: bool,
+    /// Layout of the factor.
+    pub layout: FactorLayout,
+}
+
+impl Default for CholeskyOptions {
+    /// AMD on the `3N` unknowns, faer's automatic layout (the choice before round 2, session 4).
+    fn default() -> Self {
+        Self { particle_ordering: false, layout: FactorLayout::Auto }
+    }
+}
+
+/// Sizes of a sparse Cholesky factor of `S` (for reports and benches).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FactorStats {
+    /// `"simplicial"` or `"supernodal"`.
+    pub kind: &'static str,
+    /// Values stored for `L` (its entries; for a supernodal factor, with the zeros of the
+    /// dense supernode blocks).
+    pub l_entries: usize,
+    /// Stored entries of the lower triangle of `S` (with the diagonal).
+    pub s_lower_entries: usize,
+    /// Number of supernodes (supernodal factors only).
+    pub supernodes: Option<usize>,
+}
+
+/// A numeric sparse Cholesky factor `S = L Lᵀ` (faer, permuted by the symbolic ordering).
+struct CholeskyFactor {
+    symbolic: Arc<SymbolicCholesky<usize>>,
+    values: Vec<f64>,
+    s_lower_entries: usize,
+}
+
+impl CholeskyFactor {
+    /// Numeric factorisation of `mat` (its lower triangle is read) on `symbolic`.
+    fn new(
+        symbolic: Arc<SymbolicCholesky<usize>>,
+        mat: SparseColMatRef<'_, usize, f64>,
+        s_lower_entries: usize,
+    ) -> Result<Self, String> {
+        let par = faer::get_global_parallelism();
+        let mut values = Vec::new();
+        values.try_reserve_exact(symbolic.len_val()).map_err(|e| format!("out of memory for L: {e}"))?;
+        values.resize(symbolic.len_val(), 0.0);
+        let mut mem = MemBuffer::try_new(symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()))
+            .map_err(|e| format!("out of memory for the factorisation's workspace: {e:?}"))?;
+        symbolic
+            .factorize_numeric_llt(
+                &mut values,
+                mat,
+                Side::Lower,
+                LltRegularization::default(),
+                par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|e| format!("{e}"))?;
+        Ok(Self { symbolic, values, s_lower_entries })
+    }
+
+    fn solve_in_place(&self, x: &mut [f64]) {
+        let par = faer::get_global_parallelism();
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+        let n = x.len();
+        LltRef::new(&self.symbolic, &self.values).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(x, n, 1),
+            par,
+            MemStack::new(&mut mem),
+        );
+    }
+
+    fn stats(&self) -> FactorStats {
+        let (kind, supernodes) = match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(_) => ("simplicial", None),
+            SymbolicCholeskyRaw::Supernodal(s) => ("supernodal", Some(s.n_supernodes())),
+        };
+        FactorStats { kind, l_entries: self.values.len(), s_lower_entries: self.s_lower_entries, supernodes }
+    }
+}
+
+/// The symbolic Cholesky factorisation of the lower triangle `csc` of `S` (`3N`; `blocks`:
+/// its lower block pattern by block columns, `(ptr, rows)`, for the particle ordering).
+fn symbolic_cholesky(
+    csc: SymbolicSparseColMatRef<'_, usize>,
+    blocks: Option<(&[usize], &[usize])>,
+    options: &CholeskyOptions,
+) -> Result<SymbolicCholesky<usize>, String> {
+    let params = CholeskySymbolicParams {
+        supernodal_flop_ratio_threshold: match options.layout {
+            FactorLayout::Auto => SupernodalThreshold::AUTO,
+            FactorLayout::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
+            FactorLayout::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
+        },
+        ..Default::default()
+    };
+    let fail = |e| format!("symbolic Cholesky of S failed: {e:?}");
+    match (options.particle_ordering, blocks) {
+        (true, Some((ptr, rows))) => {
+            let (fwd, inv) = particle_amd(ptr, rows).map_err(fail)?;
+            let perm = PermRef::new_checked(&fwd, &inv, fwd.len());
+            factorize_symbolic_cholesky(csc, Side::Lower, SymmetricOrdering::Custom(perm), params).map_err(fail)
+        }
+        _ => factorize_symbolic_cholesky(csc, Side::Lower, SymmetricOrdering::Amd, params).map_err(fail),
+    }
+}
+
+/// AMD on the particle graph (lower block pattern `ptr`, `rows` of `N` block columns, diagonal
+/// implied), expanded to the `3N` unknowns with each particle's three kept consecutive:
+/// `(forward, inverse)` permutations.
+fn particle_amd(ptr: &[usize], rows: &[usize]) -> Result<(Vec<usize>, Vec<usize>), faer::sparse::FaerError> {
+    let n = ptr.len() - 1;
+    let graph = SymbolicSparseColMat::new_checked(n, n, ptr.to_vec(), None, rows.to_vec());
+    let (mut fwd, mut inv) = (vec![0usize; n], vec![0usize; n]);
+    let mut mem = MemBuffer::try_new(amd::order_scratch::<usize>(n, rows.len()))?;
+    amd::order(&mut fwd, &mut inv, graph.as_ref(), amd::Control::default(), MemStack::new(&mut mem))?;
+    let f3: Vec<usize> = fwd.iter().flat_map(|&p| [3 * p, 3 * p + 1, 3 * p + 2]).collect();
+    let mut i3 = vec![0usize; 3 * n];
+    for (k, &p) in f3.iter().enumerate() {
+        i3[p] = k;
+    }
+    Ok((f3, i3))
 }
 
 /// `S⁻¹` for `S = D_r⁻¹ + R_rr` (`3N × 3N`, reduced units), factorised once.
@@ -134,13 +284,20 @@ impl NearFieldSchur {
         }
         match SparseColMat::<usize, f64>::try_new_from_triplets(3 * n, 3 * n, &trip) {
             Err(e) => block_jacobi(Some(format!("assembling S failed: {e:?}"))),
-            Ok(s) => match s.sp_cholesky(Side::Lower) {
-                Ok(llt) => {
-                    let nnz = s.compute_nnz();
-                    (Self { factor: Factor::Cholesky(llt) }, SchurSolver::SparseCholesky { nnz })
+            Ok(s) => {
+                let lower = (0..3 * n).map(|j| s.row_idx_of_col(j).filter(|&i| i >= j).count()).sum();
+                let factor = symbolic_cholesky(s.symbolic(), None, &CholeskyOptions::default()).and_then(|sym| {
+                    CholeskyFactor::new(Arc::new(sym), s.as_ref(), lower)
+                        .map_err(|e| format!("sparse Cholesky of S failed: {e}"))
+                });
+                match factor {
+                    Ok(f) => {
+                        let nnz = s.compute_nnz();
+                        (Self { factor: Factor::Cholesky(f) }, SchurSolver::SparseCholesky { nnz })
+                    }
+                    Err(e) => block_jacobi(Some(e)),
                 }
-                Err(e) => block_jacobi(Some(format!("sparse Cholesky of S failed: {e}"))),
-            },
+            }
         }
     }
 
@@ -159,7 +316,7 @@ impl NearFieldSchur {
         let t0 = Instant::now();
         let reusable = cache.pattern.as_ref().is_some_and(|p| p.n == n && p.covers(blocks));
         if !reusable {
-            match BlockPattern::new(blocks) {
+            match BlockPattern::new(blocks, &cache.cholesky) {
                 Ok(p) => {
                     cache.pattern = Some(p);
                     cache.symbolic_builds += 1;
@@ -177,8 +334,8 @@ impl NearFieldSchur {
         let values = p.values(blocks, self_rigid);
         let nnz = values.len();
         let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
-        match Llt::try_new_with_symbolic(p.symbolic.clone(), mat, Side::Lower) {
-            Ok(llt) => (Self { factor: Factor::Cholesky(llt) }, SchurSolver::SparseCholesky { nnz: 2 * nnz - 3 * n }),
+        match CholeskyFactor::new(p.symbolic.clone(), mat, nnz) {
+            Ok(f) => (Self { factor: Factor::Cholesky(f) }, SchurSolver::SparseCholesky { nnz: 2 * nnz - 3 * n }),
             Err(e) => {
                 cache.pattern = None;
                 Self::block_jacobi_from(blocks, self_rigid, Some(format!("sparse Cholesky of S failed: {e}")))
@@ -216,10 +373,18 @@ impl NearFieldSchur {
         (Self { factor: Factor::BlockJacobi(inv) }, SchurSolver::BlockJacobi { fallback_reason: reason })
     }
 
+    /// Sizes of the sparse Cholesky factor (`None` for block Jacobi).
+    pub fn factor_stats(&self) -> Option<FactorStats> {
+        match &self.factor {
+            Factor::Cholesky(f) => Some(f.stats()),
+            Factor::BlockJacobi(_) => None,
+        }
+    }
+
     /// `x ← S⁻¹ x` (`3N`).
     pub fn solve_in_place(&self, x: &mut [f64]) {
         match &self.factor {
-            Factor::Cholesky(llt) => llt.solve_in_place(ColMut::from_slice_mut(x).as_mat_mut()),
+            Factor::Cholesky(f) => f.solve_in_place(x),
             Factor::BlockJacobi(inv) => {
                 for (p, b) in inv.iter().enumerate() {
                     let r = [x[3 * p], x[3 * p + 1], x[3 * p + 2]];
@@ -263,6 +428,8 @@ pub struct SchurCache {
     pub reuses: u64,
     /// Seconds spent making patterns and symbolic factorisations.
     pub symbolic_seconds: f64,
+    /// How the factors are made (ordering, layout).
+    pub cholesky: CholeskyOptions,
 }
 
 /// A cached pattern of the Schur block `S` ([`super::force_form::ForceFormPlan::with_cache`]) holds the blocks of
@@ -284,7 +451,14 @@ impl SchurCache {
     /// threshold of `S` (clamped to (0, 1]); a one-off factorisation uses 1 (no explicit zeros).
     pub fn with_margin(margin: f64) -> Self {
         let margin = if margin > 0.0 { margin.min(1.0) } else { 1.0 };
-        Self { pattern: None, margin, symbolic_builds: 0, reuses: 0, symbolic_seconds: 0.0 }
+        Self {
+            pattern: None,
+            margin,
+            symbolic_builds: 0,
+            reuses: 0,
+            symbolic_seconds: 0.0,
+            cholesky: CholeskyOptions::default(),
+        }
     }
 
     /// Forgets the pattern (the next factorisation makes one).
@@ -300,11 +474,11 @@ struct BlockPattern {
     ptr: Vec<usize>,
     rows: Vec<usize>,
     csc: SymbolicSparseColMat<usize>,
-    symbolic: SymbolicLlt<usize>,
+    symbolic: Arc<SymbolicCholesky<usize>>,
 }
 
 impl BlockPattern {
-    fn new(b: &SchurBlocks<'_>) -> Result<Self, String> {
+    fn new(b: &SchurBlocks<'_>, options: &CholeskyOptions) -> Result<Self, String> {
         let n = b.row_ptr.len() - 1;
         let mut ptr = Vec::with_capacity(n + 1);
         let mut rows = Vec::new();
@@ -332,8 +506,7 @@ impl BlockPattern {
             }
         }
         let csc = SymbolicSparseColMat::new_checked(3 * n, 3 * n, col_ptr, None, row_idx);
-        let symbolic = SymbolicLlt::try_new(csc.as_ref(), Side::Lower)
-            .map_err(|e| format!("symbolic Cholesky of S failed: {e:?}"))?;
+        let symbolic = Arc::new(symbolic_cholesky(csc.as_ref(), Some((&ptr, &rows)), options)?);
         Ok(Self { n, ptr, rows, csc, symbolic })
     }
 
