@@ -291,13 +291,27 @@ impl LubricationMatrix {
 
     /// Block-CSR from the pair list (sorted by `(i, j)`, as [`near_pairs`] returns it) and the
     /// rotated blocks (1,1), (1,2) of each pair: blocks (2,2) by [`parity_conjugate`], (2,1) by
-    /// transposition. Pair blocks in parallel, then every block row gathered in parallel from
-    /// the groups of pairs (images of one `(i, j)`) it takes part in: no sort, no merge.
+    /// transposition. Every pair's blocks are evaluated once and written straight into the
+    /// matrix, in three parallel passes over the block rows (no sort, no merge, and no list of
+    /// pair blocks beside the matrix — that list, 576 bytes a pair, was the largest transient
+    /// of the near field):
+    ///
+    /// 1. row `i`, for each group of images of a pair `(i, j)`, `j > i`: `Σ B¹²` into block
+    ///    `(i, j)` and `Σ B¹¹` into block `(j, i)` (of row `j`, which holds it until pass 2);
+    /// 2. row `i`: its diagonal block `P (Σ_{k<i} B¹¹_{ki}) P + Σ_{j>i} B¹¹_{ij}` from the
+    ///    blocks `(i, k)` of its own row and `(j, i)` of the rows after it, plus the four blocks
+    ///    of every image of itself (evaluated here: no other row needs them);
+    /// 3. row `j`: block `(j, i)`, `i < j`, becomes `(Σ B¹²_{ij})ᵀ` from block `(i, j)`.
+    ///
+    /// The sums are in the order of the earlier single-pass gather (images of a group, then
+    /// groups by particle), so the matrix is the same to the bit when no pair has more than one
+    /// image within the cut-off (any cell at least twice the cut-off across), and equal in
+    /// round-off otherwise.
     fn assemble<F>(n: usize, pairs: &[NearPair], blocks_of: F) -> Self
     where
         F: Fn(&NearPair) -> (Block, Block) + Sync + Send,
     {
-        let pb: Vec<(Block, Block)> = pairs.par_iter().with_min_len(64).map(blocks_of).collect();
+        let zero: Block = [[0.0; DOF]; DOF];
         // groups of consecutive pairs with the same (i, j): pairs[gs[g]..gs[g + 1]]
         let mut gs: Vec<usize> = Vec::with_capacity(pairs.len() + 1);
         for (k, p) in pairs.iter().enumerate() {
@@ -308,15 +322,19 @@ impl LubricationMatrix {
         let ng = gs.len();
         gs.push(pairs.len());
         let key = |g: usize| (pairs[gs[g]].i, pairs[gs[g]].j);
-        // groups with first particle i: up[up_ptr[i]..up_ptr[i + 1]] (contiguous, by j)
+        // groups with first particle i: up_ptr[i]..up_ptr[i + 1] (contiguous, by j; a group
+        // (i, i) first); groups with second particle i > first: low[low_ptr[i]..low_ptr[i + 1]]
+        // (by first particle), and low_slot[g] the place of group g in that list
         let mut up_ptr = vec![0usize; n + 1];
-        // groups with second particle i > first: low[low_ptr[i]..low_ptr[i + 1]] (by first)
         let mut low_ptr = vec![0usize; n + 1];
+        let mut own = vec![0usize; n];
         for g in 0..ng {
             let (i, j) = key(g);
             up_ptr[i + 1] += 1;
             if i < j {
                 low_ptr[j + 1] += 1;
+            } else {
+                own[i] += 1;
             }
         }
         for i in 0..n {
@@ -324,85 +342,130 @@ impl LubricationMatrix {
             low_ptr[i + 1] += low_ptr[i];
         }
         let mut low = vec![0usize; low_ptr[n]];
+        let mut low_slot = vec![usize::MAX; ng];
         let mut fill = low_ptr.clone();
         for g in 0..ng {
             let (i, j) = key(g);
             if i < j {
                 low[fill[j]] = g;
+                low_slot[g] = fill[j] - low_ptr[j];
                 fill[j] += 1;
             }
         }
+        drop(fill);
+        // row i: [blocks (i, k), k < i, by k] [diagonal] [blocks (i, j), j > i, by j]
         let mut row_ptr = vec![0usize; n + 1];
         for i in 0..n {
-            let own = (up_ptr[i]..up_ptr[i + 1]).filter(|&g| key(g).1 == i).count();
-            row_ptr[i + 1] = row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]) + 1 + (up_ptr[i + 1] - up_ptr[i]) - own;
+            row_ptr[i + 1] = row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]) + 1 + (up_ptr[i + 1] - up_ptr[i]) - own[i];
         }
+        let diag_slot = |i: usize| row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]);
         let total = row_ptr[n];
         let mut col = vec![0usize; total];
-        let mut blocks: Vec<Block> = vec![[[0.0; DOF]; DOF]; total];
-        let mut rows: Vec<(&mut [usize], &mut [Block])> = Vec::with_capacity(n);
+        let mut blocks: Vec<Block> = vec![zero; total];
+        advise_huge_pages(&mut blocks);
         {
-            let (mut rc, mut rb) = (&mut col[..], &mut blocks[..]);
+            // column indices, row by row (each row its own slice)
+            let mut rows: Vec<&mut [usize]> = Vec::with_capacity(n);
+            let mut rest = &mut col[..];
             for i in 0..n {
-                let len = row_ptr[i + 1] - row_ptr[i];
-                let (c, c_rest) = std::mem::take(&mut rc).split_at_mut(len);
-                let (b, b_rest) = std::mem::take(&mut rb).split_at_mut(len);
-                rows.push((c, b));
-                rc = c_rest;
-                rb = b_rest;
+                let (c, r) = std::mem::take(&mut rest).split_at_mut(row_ptr[i + 1] - row_ptr[i]);
+                rows.push(c);
+                rest = r;
             }
-        }
-        rows.into_par_iter().enumerate().with_min_len(64).for_each(|(i, (cols, blks))| {
-            let add = |acc: &mut Block, b: &Block| {
-                for q in 0..DOF {
-                    for r in 0..DOF {
-                        acc[q][r] += b[q][r];
-                    }
+            rows.into_par_iter().enumerate().with_min_len(256).for_each(|(i, cols)| {
+                let mut k = 0;
+                for &g in &low[low_ptr[i]..low_ptr[i + 1]] {
+                    cols[k] = key(g).0;
+                    k += 1;
                 }
-            };
-            let add_t = |acc: &mut Block, b: &Block| {
-                for q in 0..DOF {
-                    for r in 0..DOF {
-                        acc[q][r] += b[r][q];
-                    }
-                }
-            };
-            let mut k = 0;
-            // as second particle: (2,1) = (1,2)ᵀ off the diagonal, (2,2) = P (1,1) P on it
-            let mut diag_as_second = [[0.0; DOF]; DOF];
-            for &g in &low[low_ptr[i]..low_ptr[i + 1]] {
-                cols[k] = key(g).0;
-                for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
-                    add_t(&mut blks[k], b12);
-                    add(&mut diag_as_second, b11);
-                }
+                cols[k] = i;
                 k += 1;
+                for g in up_ptr[i]..up_ptr[i + 1] {
+                    let j = key(g).1;
+                    if j != i {
+                        cols[k] = j;
+                        k += 1;
+                    }
+                }
+                debug_assert_eq!(k, cols.len());
+            });
+        }
+        let add = |acc: &mut Block, b: &Block| {
+            for q in 0..DOF {
+                for r in 0..DOF {
+                    acc[q][r] += b[q][r];
+                }
             }
-            let kd = k;
-            cols[kd] = i;
-            k += 1;
-            let mut diag = parity_conjugate(&diag_as_second);
+        };
+        let add_t = |acc: &mut Block, b: &Block| {
+            for q in 0..DOF {
+                for r in 0..DOF {
+                    acc[q][r] += b[r][q];
+                }
+            }
+        };
+        let out = SharedBlocks(blocks.as_mut_ptr(), total);
+        // pass 1: the groups (i, j), j > i, of row i
+        (0..n).into_par_iter().with_min_len(64).for_each(|i| {
+            let mut k = diag_slot(i) + 1;
             for g in up_ptr[i]..up_ptr[i + 1] {
                 let j = key(g).1;
                 if j == i {
-                    // a sphere and its own image: all four blocks on the diagonal
-                    for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
-                        add(&mut diag, b11);
-                        add(&mut diag, b12);
-                        add_t(&mut diag, b12);
-                        add(&mut diag, &parity_conjugate(b11));
-                    }
                     continue;
                 }
-                cols[k] = j;
-                for (b11, b12) in &pb[gs[g]..gs[g + 1]] {
-                    add(&mut blks[k], b12);
-                    add(&mut diag, b11);
+                let (mut s11, mut s12) = (zero, zero);
+                for p in &pairs[gs[g]..gs[g + 1]] {
+                    let (b11, b12) = blocks_of(p);
+                    add(&mut s12, &b12);
+                    add(&mut s11, &b11);
+                }
+                // SAFETY: block (i, j) (slot k of row i) and block (j, i) (slot low_slot[g] of
+                // row j) belong to group g alone, and every group is handled by one task.
+                unsafe {
+                    out.write(k, s12);
+                    out.write(row_ptr[j] + low_slot[g], s11);
                 }
                 k += 1;
             }
-            blks[kd] = diag;
-            debug_assert_eq!(k, cols.len());
+        });
+        // pass 2: the diagonal blocks
+        (0..n).into_par_iter().with_min_len(64).for_each(|i| {
+            let mut as_second = zero;
+            for t in 0..low_ptr[i + 1] - low_ptr[i] {
+                // SAFETY: pass 2 writes diagonal slots only, and reads off-diagonal ones.
+                add(&mut as_second, unsafe { out.get(row_ptr[i] + t) });
+            }
+            let mut diag = parity_conjugate(&as_second);
+            for g in up_ptr[i]..up_ptr[i + 1] {
+                let j = key(g).1;
+                if j == i {
+                    // a sphere and its own images: all four blocks on the diagonal
+                    for p in &pairs[gs[g]..gs[g + 1]] {
+                        let (b11, b12) = blocks_of(p);
+                        add(&mut diag, &b11);
+                        add(&mut diag, &b12);
+                        add_t(&mut diag, &b12);
+                        add(&mut diag, &parity_conjugate(&b11));
+                    }
+                } else {
+                    // SAFETY: as above (block (j, i) holds Σ B¹¹ of group g since pass 1)
+                    add(&mut diag, unsafe { out.get(row_ptr[j] + low_slot[g]) });
+                }
+            }
+            // SAFETY: the diagonal slot of row i is written by this task alone and read by none.
+            unsafe { out.write(diag_slot(i), diag) };
+        });
+        // pass 3: blocks (j, i), i < j, are the transposes of (i, j)
+        (0..n).into_par_iter().with_min_len(64).for_each(|j| {
+            for (t, &g) in low[low_ptr[j]..low_ptr[j + 1]].iter().enumerate() {
+                let i = key(g).0;
+                // the place of group g among the blocks (i, ·) after the diagonal of row i
+                let kk = diag_slot(i) + 1 + (g - up_ptr[i]) - own[i];
+                let mut b = zero;
+                // SAFETY: pass 3 reads blocks (i, j), i < j, and writes blocks (j, i) only.
+                add_t(&mut b, unsafe { out.get(kk) });
+                unsafe { out.write(row_ptr[j] + t, b) };
+            }
         });
         Self { n, row_ptr, col, blocks, pairs: pairs.len() }
     }
@@ -493,4 +556,51 @@ impl LubricationMatrix {
         SparseColMat::try_new_from_triplets(DOF * self.n, DOF * self.n, &trip)
             .expect("block-CSR indices are in range and unique")
     }
+}
+
+/// The blocks of a matrix under assembly, shared by the tasks of one pass of
+/// [`LubricationMatrix::assemble`], each of which writes slots no other task of that pass reads
+/// or writes (the invariant stated at every use).
+struct SharedBlocks(*mut Block, usize);
+
+// SAFETY: the pointer is only dereferenced within `assemble`, under the invariant above.
+unsafe impl Sync for SharedBlocks {}
+unsafe impl Send for SharedBlocks {}
+
+impl SharedBlocks {
+    /// Writes slot `k`. Safety: no other task of the pass reads or writes slot `k`.
+    unsafe fn write(&self, k: usize, b: Block) {
+        assert!(k < self.1);
+        unsafe { self.0.add(k).write(b) }
+    }
+
+    /// Reads slot `k`. Safety: no task of the pass writes slot `k`.
+    unsafe fn get(&self, k: usize) -> &Block {
+        assert!(k < self.1);
+        unsafe { &*self.0.add(k) }
+    }
+}
+
+/// Asks Linux to back a large, freshly allocated (untouched) buffer with transparent huge pages
+/// (`madvise(MADV_HUGEPAGE)`; this machine's kernel gives them only on request). The block
+/// store is written once, right after its allocation, in parallel: with 4 KiB pages its first
+/// touch costs one page fault per 14 blocks (measured: the largest single cost of the assembly
+/// at N = 10⁵ on a loaded machine); with 2 MiB pages one per 7 000. Nothing changes but the
+/// page size; other systems, or a refusal, leave the buffer as it is.
+fn advise_huge_pages<T>(v: &mut [T]) {
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let bytes = std::mem::size_of_val(v);
+        if bytes >= 4 << 20 {
+            let start = v.as_mut_ptr() as usize;
+            let (lo, hi) = ((start + PAGE - 1) & !(PAGE - 1), (start + bytes) & !(PAGE - 1));
+            // SAFETY: advice on whole pages inside the buffer `v` owns; it moves no data.
+            unsafe {
+                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
+            }
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = v;
 }

@@ -10,6 +10,7 @@
 use crate::geometry;
 use crate::system::Domain;
 use crate::vec2::norm;
+use rayon::slice::ParallelSliceMut;
 
 /// One interacting pair (one periodic image of it): particles `i ≤ j` and the separation
 /// `x = x_j + n − x_i` of the image of `j` involved (units of the positions). `i == j` is a
@@ -41,6 +42,7 @@ pub fn near_pairs(positions: &[[f64; 2]], domain: &Domain, cutoff: f64) -> Vec<N
     .into_iter()
     .map(|(i, j, x)| NearPair { i, j, x })
     .collect::<Vec<_>>();
-    out.sort_by(|a, b| (a.i, a.j).cmp(&(b.i, b.j)).then(a.x[0].total_cmp(&b.x[0])).then(a.x[1].total_cmp(&b.x[1])));
+    // a parallel stable sort: the same order as a sequential one (every key is distinct)
+    out.par_sort_by(|a, b| (a.i, a.j).cmp(&(b.i, b.j)).then(a.x[0].total_cmp(&b.x[0])).then(a.x[1].total_cmp(&b.x[1])));
     out
 }

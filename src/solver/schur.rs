@@ -80,9 +80,14 @@ pub struct CholeskyOptions {
 }
 
 impl Default for CholeskyOptions {
-    /// AMD on the `3N` unknowns, faer's automatic layout (the choice before round 2, session 4).
+    /// AMD on the particles, simplicial. Measured at N = 10⁴ and 10⁵, c = 0.4 (`cargo bench
+    /// --bench near_field`): `S` keeps 0.26 couplings a particle and its factor has no fill
+    /// (nnz(L) = nnz of the lower triangle of `S`), so AMD on the `N` particles halves the
+    /// symbolic factorisation against AMD on the `3N` unknowns (same `L`), and a supernodal
+    /// layout (80 000 supernodes of ~4 columns at 10⁵) stores 1.6× the values and solves
+    /// 1.5–4× slower.
     fn default() -> Self {
-        Self { particle_ordering: false, layout: FactorLayout::Auto }
+        Self { particle_ordering: true, layout: FactorLayout::Simplicial }
     }
 }
 
@@ -286,7 +291,7 @@ impl NearFieldSchur {
             Err(e) => block_jacobi(Some(format!("assembling S failed: {e:?}"))),
             Ok(s) => {
                 let lower = (0..3 * n).map(|j| s.row_idx_of_col(j).filter(|&i| i >= j).count()).sum();
-                let factor = symbolic_cholesky(s.symbolic(), None, &CholeskyOptions::default()).and_then(|sym| {
+                let factor = symbolic_cholesky(s.symbolic(), None, &CholeskyOptions { particle_ordering: false, layout: FactorLayout::Auto }).and_then(|sym| {
                     CholeskyFactor::new(Arc::new(sym), s.as_ref(), lower)
                         .map_err(|e| format!("sparse Cholesky of S failed: {e}"))
                 });
