@@ -89,10 +89,15 @@ fn main() {
         });
         println!("pair blocks alone    {t_blocks:8.4} s  peak +{m_blocks:7.1} MB");
         let (t_scalars, _, _) = timed(reps, || {
-            pairs.par_iter().with_min_len(64).map(|p| held_scalars(p.distance(), params.min_gap()).to_array()[0]).sum::<f64>()
+            pairs
+                .par_iter()
+                .with_min_len(64)
+                .map(|p| held_scalars(p.distance(), params.min_gap()).to_array()[0])
+                .sum::<f64>()
         });
-        let (t_frames, _, _) =
-            timed(reps, || pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).b11[0][0]).sum::<f64>());
+        let (t_frames, _, _) = timed(reps, || {
+            pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).b11[0][0]).sum::<f64>()
+        });
         println!(
             "  per pair: two-body scalars {:.0} ns, pair frame {:.0} ns, with the rotation {:.0} ns (thread-seconds)",
             1e9 * t_scalars * rayon::current_num_threads() as f64 / pairs.len() as f64,

@@ -291,7 +291,12 @@ impl NearFieldSchur {
             Err(e) => block_jacobi(Some(format!("assembling S failed: {e:?}"))),
             Ok(s) => {
                 let lower = (0..3 * n).map(|j| s.row_idx_of_col(j).filter(|&i| i >= j).count()).sum();
-                let factor = symbolic_cholesky(s.symbolic(), None, &CholeskyOptions { particle_ordering: false, layout: FactorLayout::Auto }).and_then(|sym| {
+                let factor = symbolic_cholesky(
+                    s.symbolic(),
+                    None,
+                    &CholeskyOptions { particle_ordering: false, layout: FactorLayout::Auto },
+                )
+                .and_then(|sym| {
                     CholeskyFactor::new(Arc::new(sym), s.as_ref(), lower)
                         .map_err(|e| format!("sparse Cholesky of S failed: {e}"))
                 });
