@@ -21,6 +21,9 @@ use monolayer_sd::lubrication::{
 };
 use monolayer_sd::sector::DOF;
 use monolayer_sd::solver::dense::{dense_solver_with, dense_solver_with_lubrication, near_field_provider};
+use monolayer_sd::solver::schur::{
+    CholeskyOptions, FactorLayout, NearFieldSchur, SchurBlocks, SchurCache, SchurSolver,
+};
 use monolayer_sd::solver::HydrodynamicSolver;
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
@@ -793,6 +796,90 @@ fn cell_list_finds_every_pair_and_image() {
 /// moves and particles wrapped back into the cell, exactly the pairs (and images) of a fresh
 /// search, with separations equal to round-off; it is kept while the moves stay within half
 /// the skin and rebuilt when one goes beyond.
+/// Every ordering and layout of the sparse Cholesky factor of the Schur block
+/// `S = D_r⁻¹ + R_rr` ([`CholeskyOptions`]) solves `S x = b` to round-off, against `S` formed
+/// explicitly from the same blocks: with all couplings kept (fill in the factor) and with the
+/// solver's threshold (no fill: nnz(L) = nnz of the lower triangle of `S`).
+#[test]
+fn schur_factor_variants_solve_s_to_round_off() {
+    let lat = Lattice::new([30.0, 0.0], [0.0, 26.0]).unwrap();
+    let n = 90;
+    let pos = random_in_cell(&lat, n, 2.02, 11);
+    let m = LubricationMatrix::new(&pos, &Domain::Periodic(lat), &LubricationParameters::default()).unwrap();
+    let mut row_ptr = vec![0usize];
+    let (mut col, mut rr) = (Vec::new(), Vec::new());
+    for i in 0..n {
+        for (j, b) in m.row(i) {
+            let mut r = [[0.0; 3]; 3];
+            for q in 0..3 {
+                r[q].copy_from_slice(&b[q][..3]);
+            }
+            col.push(j);
+            rr.push(r);
+        }
+        row_ptr.push(col.len());
+    }
+    let self_rigid = [1.0 / (6.0 * PI), 1.0 / (6.0 * PI), 1.0 / (8.0 * PI)];
+    let b: Vec<f64> = (0..3 * n).map(|i| (0.7 * i as f64).sin() + 0.3).collect();
+    for threshold in [0.0, 6.0 * PI] {
+        let norm = |k: usize| rr[k].iter().flatten().map(|v: &f64| v * v).sum::<f64>().sqrt();
+        let keep: Vec<bool> = (0..n)
+            .flat_map(|i| (row_ptr[i]..row_ptr[i + 1]).map(move |k| (i, k)))
+            .map(|(i, k)| col[k] >= i && (col[k] == i || norm(k) >= threshold))
+            .collect();
+        // S explicitly: both triangles of every kept block (i, j), j ≥ i
+        let mut s = Mat::<f64>::zeros(3 * n, 3 * n);
+        for i in 0..n {
+            for q in 0..3 {
+                s[(3 * i + q, 3 * i + q)] += 1.0 / self_rigid[q];
+            }
+            for k in row_ptr[i]..row_ptr[i + 1] {
+                if keep[k] {
+                    let j = col[k];
+                    for q in 0..3 {
+                        for t in 0..3 {
+                            s[(3 * i + q, 3 * j + t)] += rr[k][q][t];
+                            if j != i {
+                                s[(3 * j + t, 3 * i + q)] += rr[k][q][t];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let s_norm = s.norm_l2();
+        let blocks = SchurBlocks { row_ptr: &row_ptr, col: &col, blocks: &rr, keep: &keep, pattern: &keep };
+        for particle_ordering in [false, true] {
+            for layout in [FactorLayout::Auto, FactorLayout::Simplicial, FactorLayout::Supernodal] {
+                let mut cache = SchurCache::with_margin(1.0);
+                cache.cholesky = CholeskyOptions { particle_ordering, layout };
+                let (schur, used) = NearFieldSchur::with_cache(&blocks, &self_rigid, &mut cache);
+                assert!(matches!(used, SchurSolver::SparseCholesky { .. }), "{used:?}");
+                let stats = schur.factor_stats().expect("a Cholesky factor");
+                assert!(stats.l_entries >= stats.s_lower_entries, "{stats:?}");
+                let mut x = b.clone();
+                schur.solve_in_place(&mut x);
+                let (mut r2, mut x2) = (0.0, 0.0);
+                for i in 0..3 * n {
+                    let sx: f64 = (0..3 * n).map(|j| s[(i, j)] * x[j]).sum();
+                    r2 += (sx - b[i]).powi(2);
+                    x2 += x[i] * x[i];
+                }
+                let rel = r2.sqrt() / (s_norm * x2.sqrt());
+                println!(
+                    "threshold {threshold:.1}, particle ordering {particle_ordering}, {layout:?}: {} with {} values \
+                     for {} entries of S's lower triangle, ‖Sx − b‖/(‖S‖‖x‖) = {rel:.1e}",
+                    stats.kind, stats.l_entries, stats.s_lower_entries
+                );
+                assert!(rel < 1e-14, "residual {rel:e}");
+                if layout == FactorLayout::Simplicial && threshold > 0.0 {
+                    assert!(stats.l_entries <= 2 * stats.s_lower_entries, "{stats:?}");
+                }
+            }
+        }
+    }
+}
+
 #[test]
 fn pair_list_within_a_skin_matches_a_fresh_search() {
     // a large cell and a small one (several images of a pair, own images)
