@@ -257,6 +257,41 @@ fn position_updates_match_a_fresh_operator() {
     assert_eq!(ff.neighbour_list_builds(), 2);
 }
 
+/// Skin 0 keeps no neighbour list (the pairs within `r_c` are searched and written afresh at
+/// every update, without a candidate list): the same pair images and the same operator as with
+/// a list, before and after a move and a change of cell.
+#[test]
+fn no_skin_gives_the_same_operator_as_a_kept_list() {
+    let n = 150;
+    let l = cell_with_area("square", n as f64 * std::f64::consts::PI / 0.4);
+    let mut pos = positions_in(&l, n, 17);
+    let with_list = FastParameters::from_tolerance(1e-4);
+    let mut no_list = with_list.clone();
+    no_list.skin = 0.0;
+    let mut a = FastFarField::new(&pos, &l, with_list);
+    let mut b = FastFarField::new(&pos, &l, no_list);
+    let x = random_vector(6 * n, 9);
+    let mut rng = Rng(5);
+    for step in 0..3 {
+        if step > 0 {
+            for q in pos.iter_mut() {
+                q[0] += 0.2 * (rng.next_f64() - 0.5);
+                q[1] += 0.2 * (rng.next_f64() - 0.5);
+            }
+            let cell = if step == 2 { cell_with_area("sheared", l.area()) } else { l };
+            a.update_positions(&pos, &cell);
+            b.update_positions(&pos, &cell);
+        }
+        assert_eq!(a.neighbour_count(), b.neighbour_count(), "step {step}: the same pair images");
+        let (mut ya, mut yb) = (vec![0.0; 6 * n], vec![0.0; 6 * n]);
+        a.apply(&x, &mut ya);
+        b.apply(&x, &mut yb);
+        let e = rel_err(&ya, &yb);
+        assert!(e < 1e-13, "step {step}: {e:e}");
+    }
+    assert_eq!(b.neighbour_list_builds(), 3, "skin 0: a fresh search at every update");
+}
+
 /// The neighbour list follows a cell sheared with the particles (Lees–Edwards: every image moves
 /// with the flow) and particles wrapped back into the cell, without a rebuild, and the operator
 /// equals a fresh one; a shear beyond what the skin covers rebuilds it.
@@ -500,6 +535,7 @@ fn perf_report() {
     if let Ok(xi) = std::env::var("FF_XI") {
         params = params.with_xi(xi.parse().unwrap());
     }
+    params.skin = env("FF_SKIN", params.skin);
     let mut setups = Vec::new();
     let mut ff = FastFarField::new(&pos, &l, params.clone());
     setups.push(ff.setup_time());

@@ -325,6 +325,16 @@ impl FastFarField {
         }
         let rc = self.resolved.real_cutoff;
         let skin = self.params.skin.max(0.0);
+        self.positions = positions.to_vec();
+        self.mesh.set_positions(positions);
+        if skin == 0.0 {
+            // no list kept: search the pairs within r_c and write their blocks straight away
+            self.candidates = Vec::new();
+            self.reference_positions = Vec::new();
+            self.rebuilds += 1;
+            self.fill_pairs_afresh(positions, lattice, rc);
+            return;
+        }
         let followed = if self.reference_positions.len() == n && n > 0 {
             follow(&self.reference_positions, self.reference_basis, positions, lattice, rc, skin)
         } else {
@@ -343,12 +353,21 @@ impl FastFarField {
                 (None, Vec::new())
             }
         };
-        self.positions = positions.to_vec();
-        self.mesh.set_positions(positions);
         // the list's build: positions as given, images as found; later: carried positions, the
         // images mapped by F
         let pos: &[[f64; 2]] = if map.is_some() { &carried } else { positions };
         self.fill_pairs(pos, map.as_ref(), rc);
+    }
+
+    /// The pair-frame entries of the image `x = x_a − x_b + v` at `r = |x| < r_c`: the table
+    /// above `2a`, the exact quadrature below (overlapping pairs).
+    fn pair_entry(&self, c: &Candidate, x: [f64; 2], r: f64) -> PairEntry {
+        let m = if r >= 2.0 {
+            self.frame_table.eval(r)
+        } else {
+            self.frame_basis.frame_block(r, &slots_of(&self.ewald.real_derivatives(r)))
+        };
+        (c.a, c.b, x[0] / r, x[1] / r, m)
     }
 
     /// Evaluates the pair blocks of every candidate image within `rc` (positions `pos`, images
@@ -356,6 +375,7 @@ impl FastFarField {
     /// candidates, then each chunk writes its own disjoint run of blocks (padded with empty
     /// lanes to a whole block), so no second copy of the pair store is ever held.
     fn fill_pairs(&mut self, pos: &[[f64; 2]], map: Option<&Mat2>, rc: f64) {
+        let mut blocks = std::mem::replace(&mut self.blocks, PairStore::Double(Vec::new()));
         let red = &self.reference_reduced;
         let image = |c: &Candidate| -> Option<([f64; 2], f64)> {
             let (pa, pb) = (pos[c.a as usize], pos[c.b as usize]);
@@ -372,18 +392,67 @@ impl FastFarField {
         let chunk = cands.len().div_ceil(16 * rayon::current_num_threads().max(1)).max(1024);
         let counts: Vec<usize> =
             cands.par_chunks(chunk).map(|ch| ch.iter().filter(|c| image(c).is_some()).count()).collect();
-        let (basis, table, ewald) = (&self.frame_basis, &self.frame_table, &self.ewald);
-        let entry = |c: &Candidate| {
-            image(c).map(|(x, r)| {
-                let m =
-                    if r >= 2.0 { table.eval(r) } else { basis.frame_block(r, &slots_of(&ewald.real_derivatives(r))) };
-                (x[0] / r, x[1] / r, m)
-            })
+        let this = &*self;
+        let entries = |k: usize, emit: &mut dyn FnMut(PairEntry)| {
+            for c in &cands[k * chunk..((k + 1) * chunk).min(cands.len())] {
+                if let Some((x, r)) = image(c) {
+                    emit(this.pair_entry(c, x, r));
+                }
+            }
         };
-        match &mut self.blocks {
-            PairStore::Double(b) => write_blocks(b, cands, chunk, &counts, entry),
-            PairStore::Single(b) => write_blocks(b, cands, chunk, &counts, entry),
+        match &mut blocks {
+            PairStore::Double(b) => write_blocks(b, &counts, entries),
+            PairStore::Single(b) => write_blocks(b, &counts, entries),
         }
+        self.blocks = blocks;
+        self.pair_count = counts.iter().sum();
+    }
+
+    /// The pair blocks of every image within `rc` found afresh (no list kept, skin 0): the cell
+    /// list is searched twice per chunk of cells, once to count the chunk's pairs and once to
+    /// write them into its own run of blocks, so no candidate list is ever held (16 bytes a pair
+    /// image less at the peak). Pair order as a list built at these positions.
+    fn fill_pairs_afresh(&mut self, positions: &[[f64; 2]], lattice: &Lattice, rc: f64) {
+        self.reference_reduced = lattice.reduced();
+        let mut blocks = std::mem::replace(&mut self.blocks, PairStore::Double(Vec::new()));
+        let search = PairSearch::new(positions, lattice, rc);
+        let red = &self.reference_reduced;
+        let image = |c: &Candidate| -> Option<([f64; 2], f64)> {
+            let (pa, pb) = (positions[c.a as usize], positions[c.b as usize]);
+            let v = red.vector(c.n[0] as i64, c.n[1] as i64);
+            let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
+            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+            (r < rc).then_some((x, r))
+        };
+        let ncells = search.cells.cells();
+        let per = ncells.div_ceil(16 * rayon::current_num_threads().max(1)).max(1);
+        let chunks = ncells.div_ceil(per);
+        let range = |k: usize| k * per..((k + 1) * per).min(ncells);
+        let counts: Vec<usize> = (0..chunks)
+            .into_par_iter()
+            .map(|k| {
+                let mut count = 0;
+                for c in range(k) {
+                    search.visit_cell(c, |cand| count += usize::from(image(&cand).is_some()));
+                }
+                count
+            })
+            .collect();
+        let this = &*self;
+        let entries = |k: usize, emit: &mut dyn FnMut(PairEntry)| {
+            for c in range(k) {
+                search.visit_cell(c, |cand| {
+                    if let Some((x, r)) = image(&cand) {
+                        emit(this.pair_entry(&cand, x, r));
+                    }
+                });
+            }
+        };
+        match &mut blocks {
+            PairStore::Double(b) => write_blocks(b, &counts, entries),
+            PairStore::Single(b) => write_blocks(b, &counts, entries),
+        }
+        self.blocks = blocks;
         self.pair_count = counts.iter().sum();
     }
 
@@ -574,15 +643,16 @@ impl<T: Entry> PairBlock<T> {
     }
 }
 
-/// Writes the blocks of the candidates within `r_c` (`entry`: their `(cos θ, sin θ, M₀)`) into
-/// the reused `blocks`, in place: candidate chunk `i` (of `chunk` candidates, `counts[i]` of them
-/// within `r_c`) owns its own run of `⌈counts[i]/4⌉` blocks, padded with empty lanes.
+/// One pair image's block entries: its particles, `(cos θ, sin θ)` and `M₀`.
+type PairEntry = (u32, u32, f64, f64, [f64; 12]);
+
+/// Writes the blocks of the pair images within `r_c` into the reused `blocks`, in place: work
+/// chunk `i` (of `counts.len()`), which emits exactly `counts[i]` entries through
+/// `chunk_entries(i, emit)`, owns its own run of `⌈counts[i]/4⌉` blocks, padded with empty lanes.
 fn write_blocks<T: Entry>(
     blocks: &mut Vec<PairBlock<T>>,
-    cands: &[Candidate],
-    chunk: usize,
     counts: &[usize],
-    entry: impl Fn(&Candidate) -> Option<(f64, f64, [f64; 12])> + Sync,
+    chunk_entries: impl Fn(usize, &mut dyn FnMut(PairEntry)) + Sync,
 ) {
     let total: usize = counts.iter().map(|c| c.div_ceil(LANES)).sum();
     blocks.resize(total, PairBlock::EMPTY);
@@ -593,14 +663,13 @@ fn write_blocks<T: Entry>(
         pieces.push(head);
         rest = tail;
     }
-    cands.par_chunks(chunk).zip(pieces).for_each(|(ch, out)| {
+    pieces.into_par_iter().enumerate().for_each(|(k, out)| {
         let mut i = 0;
-        for c in ch {
-            if let Some((cs, sn, m)) = entry(c) {
-                out[i / LANES].set_lane(i % LANES, c.a, c.b, cs, sn, &m);
-                i += 1;
-            }
-        }
+        chunk_entries(k, &mut |(a, b, cs, sn, m)| {
+            out[i / LANES].set_lane(i % LANES, a, b, cs, sn, &m);
+            i += 1;
+        });
+        assert_eq!(i, counts[k], "a chunk emitted another number of pairs than counted");
         while i % LANES != 0 {
             out[i / LANES].clear_lane(i % LANES);
             i += 1;
@@ -796,57 +865,20 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
             }
         }
         for l in 0..LANES {
-            let (c, s) = (p.c[l], p.s[l]);
-            let (c2, s2) = (c * c - s * s, 2.0 * c * s);
-            // into the pair frame
-            let ub = [
-                c * xb[0][l] + s * xb[1][l],
-                c * xb[1][l] - s * xb[0][l],
-                xb[2][l],
-                c2 * xb[3][l] + s2 * xb[4][l],
-                c2 * xb[4][l] - s2 * xb[3][l],
-                xb[5][l],
-            ];
-            let ua = [
-                c * xa[0][l] + s * xa[1][l],
-                c * xa[1][l] - s * xa[0][l],
-                xa[2][l],
-                c2 * xa[3][l] + s2 * xa[4][l],
-                c2 * xa[4][l] - s2 * xa[3][l],
-                xa[5][l],
-            ];
-            // w_a = M₀ u_b, w_b = M₀ᵀ u_a
-            let (e4, e5, o4, o5) = (m[4][l], m[5][l], m[10][l], m[11][l]);
-            let (ne4, ne5, no4, no5) = (-m[4][l], -m[5][l], -m[10][l], -m[11][l]);
-            let wa = [
-                m[0][l] * ub[0] + e4 * ub[3] + e5 * ub[5],
-                m[6][l] * ub[1] + o4 * ub[2] + o5 * ub[4],
-                m[7][l] * ub[2] + m[8][l] * ub[4] - o4 * ub[1],
-                m[1][l] * ub[3] + m[2][l] * ub[5] - e4 * ub[0],
-                m[8][l] * ub[2] + m[9][l] * ub[4] - o5 * ub[1],
-                m[2][l] * ub[3] + m[3][l] * ub[5] - e5 * ub[0],
-            ];
-            let wb = [
-                m[0][l] * ua[0] + ne4 * ua[3] + ne5 * ua[5],
-                m[6][l] * ua[1] + no4 * ua[2] + no5 * ua[4],
-                m[7][l] * ua[2] + m[8][l] * ua[4] - no4 * ua[1],
-                m[1][l] * ua[3] + m[2][l] * ua[5] - ne4 * ua[0],
-                m[8][l] * ua[2] + m[9][l] * ua[4] - no5 * ua[1],
-                m[2][l] * ua[3] + m[3][l] * ua[5] - ne5 * ua[0],
-            ];
-            // back from the pair frame
-            ya[0][l] = c * wa[0] - s * wa[1];
-            ya[1][l] = s * wa[0] + c * wa[1];
-            ya[2][l] = wa[2];
-            ya[3][l] = c2 * wa[3] - s2 * wa[4];
-            ya[4][l] = s2 * wa[3] + c2 * wa[4];
-            ya[5][l] = wa[5];
-            yb[0][l] = c * wb[0] - s * wb[1];
-            yb[1][l] = s * wb[0] + c * wb[1];
-            yb[2][l] = wb[2];
-            yb[3][l] = c2 * wb[3] - s2 * wb[4];
-            yb[4][l] = s2 * wb[3] + c2 * wb[4];
-            yb[5][l] = wb[5];
+            let rot = Rotation::new(p.c[l], p.s[l]);
+            let ml: [f64; 12] = std::array::from_fn(|j| m[j][l]);
+            // M₀ᵀ: the U–g entries change sign
+            let mut mt = ml;
+            for j in [4, 5, 10, 11] {
+                mt[j] = -ml[j];
+            }
+            // w_a = M₀ u_b, w_b = M₀ᵀ u_a, in the pair frame
+            let wa = rot.back(&frame_multiply(&ml, &rot.into_frame(&std::array::from_fn(|q| xb[q][l]))));
+            let wb = rot.back(&frame_multiply(&mt, &rot.into_frame(&std::array::from_fn(|q| xa[q][l]))));
+            for q in 0..DOF {
+                ya[q][l] = wa[q];
+                yb[q][l] = wb[q];
+            }
         }
         for l in 0..LANES {
             let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
@@ -858,6 +890,50 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
             }
         }
     }
+}
+
+/// The rotation `R(θ)` of one pair (`(F_x, F_y)` by `θ`, `(s1, s2)` by `2θ`).
+#[derive(Clone, Copy)]
+struct Rotation {
+    c: f64,
+    s: f64,
+    c2: f64,
+    s2: f64,
+}
+
+impl Rotation {
+    #[inline(always)]
+    fn new(c: f64, s: f64) -> Self {
+        Self { c, s, c2: c * c - s * s, s2: 2.0 * c * s }
+    }
+
+    /// `R(θ)ᵀ v`: into the pair frame.
+    #[inline(always)]
+    fn into_frame(&self, v: &[f64; DOF]) -> [f64; DOF] {
+        let Self { c, s, c2, s2 } = *self;
+        [c * v[0] + s * v[1], c * v[1] - s * v[0], v[2], c2 * v[3] + s2 * v[4], c2 * v[4] - s2 * v[3], v[5]]
+    }
+
+    /// `R(θ) w`: back from the pair frame.
+    #[inline(always)]
+    fn back(&self, w: &[f64; DOF]) -> [f64; DOF] {
+        let Self { c, s, c2, s2 } = *self;
+        [c * w[0] - s * w[1], s * w[0] + c * w[1], w[2], c2 * w[3] - s2 * w[4], s2 * w[3] + c2 * w[4], w[5]]
+    }
+}
+
+/// `M₀ u` in the pair frame from the 12 entries `m` (see [`PairFrameBasis`]; `M₀ᵀ u` with
+/// `m₄, m₅, m₁₀, m₁₁` negated).
+#[inline(always)]
+fn frame_multiply(m: &[f64; 12], u: &[f64; DOF]) -> [f64; DOF] {
+    [
+        m[0] * u[0] + m[4] * u[3] + m[5] * u[5],
+        m[6] * u[1] + m[10] * u[2] + m[11] * u[4],
+        m[7] * u[2] + m[8] * u[4] - m[10] * u[1],
+        m[1] * u[3] + m[2] * u[5] - m[4] * u[0],
+        m[8] * u[2] + m[9] * u[4] - m[11] * u[1],
+        m[2] * u[3] + m[3] * u[5] - m[5] * u[0],
+    ]
 }
 
 /// Upper end and panel count of the real-space tables on `[2, r_c]` (panels of width ≤ 0.25).
@@ -890,6 +966,56 @@ fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {
     })
 }
 
+/// The cell list of one pair search: the positions' fractional coordinates in the reduced basis
+/// (wrapped into the cell, with their cell offsets) and the shared cell list
+/// ([`crate::geometry::CellList`]) on them.
+struct PairSearch {
+    frac: Vec<([f64; 2], [i64; 2])>,
+    cells: CellList,
+    red: Lattice,
+    r2: f64,
+}
+
+impl PairSearch {
+    fn new(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Self {
+        let red = lattice.reduced();
+        let frac: Vec<([f64; 2], [i64; 2])> = positions
+            .iter()
+            .map(|&x| {
+                let s = red.fractional(x);
+                let o = [s[0].floor(), s[1].floor()];
+                ([s[0] - o[0], s[1] - o[1]], [o[0] as i64, o[1] as i64])
+            })
+            .collect();
+        let wrapped: Vec<[f64; 2]> = frac.iter().map(|f| f.0).collect();
+        let cells = CellList::build(Torus::new(lattice).widths(), &wrapped, radius, true, Insertion::Reverse);
+        Self { frac, cells, red, r2: radius * radius }
+    }
+
+    /// Calls `visit` with every pair image `(a, b, n)` within the radius whose `a` is in cell
+    /// `c` (members by increasing index), each unordered image pair once over all cells (`a < b`,
+    /// or `a = b` with `n` in a half plane).
+    fn visit_cell(&self, c: usize, mut visit: impl FnMut(Candidate)) {
+        for a in self.cells.members(c) {
+            let (sa, oa) = self.frac[a];
+            self.cells.for_each_candidate(sa, |bu, q| {
+                if bu < a || (bu == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0))) {
+                    return false;
+                }
+                let (sb, ob) = self.frac[bu];
+                let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
+                let x = self.red.cartesian(ds);
+                if x[0] * x[0] + x[1] * x[1] < self.r2 {
+                    let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
+                        .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
+                    visit(Candidate { a: a as u32, b: bu as u32, n });
+                }
+                false
+            });
+        }
+    }
+}
+
 /// All pair images `(a, b, n)` with `|x_a − x_b + n| < radius`, each unordered image pair once
 /// (`a < b`, or `a = b` with `n` in a half plane), by the shared cell list
 /// ([`crate::geometry::CellList`]) in the fractional coordinates of the reduced basis. Ordered
@@ -897,38 +1023,12 @@ fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {
 /// share their neighbourhoods and the real-space apply touches a narrow strip of `x` and `y` at a
 /// time.
 fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Vec<Candidate> {
-    let red = lattice.reduced();
-    let frac: Vec<([f64; 2], [i64; 2])> = positions
-        .iter()
-        .map(|&x| {
-            let s = red.fractional(x);
-            let o = [s[0].floor(), s[1].floor()];
-            ([s[0] - o[0], s[1] - o[1]], [o[0] as i64, o[1] as i64])
-        })
-        .collect();
-    let wrapped: Vec<[f64; 2]> = frac.iter().map(|f| f.0).collect();
-    let cells = CellList::build(Torus::new(lattice).widths(), &wrapped, radius, true, Insertion::Reverse);
-    let r2 = radius * radius;
-    (0..cells.cells())
+    let search = PairSearch::new(positions, lattice, radius);
+    (0..search.cells.cells())
         .into_par_iter()
-        .flat_map_iter(|c| cells.members(c).collect::<Vec<_>>())
-        .flat_map_iter(|a| {
-            let (sa, oa) = frac[a];
+        .flat_map_iter(|c| {
             let mut out = Vec::new();
-            cells.for_each_candidate(sa, |bu, q| {
-                if bu < a || (bu == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0))) {
-                    return false;
-                }
-                let (sb, ob) = frac[bu];
-                let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
-                let x = red.cartesian(ds);
-                if x[0] * x[0] + x[1] * x[1] < r2 {
-                    let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
-                        .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
-                    out.push(Candidate { a: a as u32, b: bu as u32, n });
-                }
-                false
-            });
+            search.visit_cell(c, |cand| out.push(cand));
             out.into_iter()
         })
         .collect()

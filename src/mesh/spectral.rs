@@ -21,9 +21,13 @@
 //! symmetric by construction (interpolation is the adjoint of spreading).
 //!
 //! Implementation notes: particles are processed in mesh order (sorted by window position) for
-//! cache locality; the multiply is one pass over the retained modes with Hermitian-packed
-//! coefficients (21 of 36), in place on the six spectra; all mesh buffers are kept between
-//! applies.
+//! cache locality; the six fields are interleaved on one mesh, so spreading and interpolation
+//! are one pass over the particles each (one window product per mesh point for all six), and
+//! spreading runs in parallel without atomics over strips of rows in two colours; the row
+//! transforms run in parallel over blocks of rows, writing the retained columns straight into
+//! the transposed half spectra (no full-size row buffer); the multiply is one pass over the
+//! retained modes with Hermitian-packed coefficients (21 of 36), in place on the six spectra;
+//! all mesh buffers are kept between applies (80 bytes a mesh point).
 //!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
 //! must hold them with oversampling `σ = M_i / (2 max|n_i| + 1) ≳ 2` for the ES error estimate.
@@ -108,9 +112,11 @@ fn mode_multiply(c: &[f64; 21], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] 
 /// memory) without any lock. Empty when made; sized on first use.
 #[derive(Default)]
 pub struct MeshWorkspace {
-    fields: Vec<Vec<f64>>,
+    /// The six real fields, interleaved: `fields[DOF (j₂ M₁ + j₁) + f]` (48 bytes a mesh point).
+    fields: Vec<f64>,
+    /// The six half spectra, transposed, retained columns only (`used1 M₂` entries each).
     spectra: Vec<Vec<Complex<f64>>>,
-    rows: Vec<Vec<Complex<f64>>>,
+    /// Per particle in mesh order: its six sources, then its six interpolated values.
     values: Vec<[f64; DOF]>,
 }
 
@@ -171,6 +177,9 @@ pub struct SpectralMesh {
     rank: Vec<u32>,
     /// Per sorted position: window start indices (wrapped) and the `2w` weights.
     starts: Vec<[usize; 2]>,
+    /// Boundaries (in mesh order) of the spreading strips, `S + 1` of them, `S` = 1 or even
+    /// (see [`Self::spread`]).
+    strips: Vec<usize>,
     weights: Vec<f64>,
     lattice: Lattice,
     kmax: f64,
@@ -199,6 +208,7 @@ impl SpectralMesh {
             order: Vec::new(),
             rank: Vec::new(),
             starts: Vec::new(),
+            strips: vec![0, 0],
             weights: Vec::new(),
             lattice: lattice.reduced(),
             kmax,
@@ -291,6 +301,21 @@ impl SpectralMesh {
             let b = win.weights(s[1] * m2 as f64, w2);
             *st = [a.rem_euclid(m1 as i64) as usize, b.rem_euclid(m2 as i64) as usize];
         });
+        // strips of whole row bands: S even with at least two bands a strip (or one strip);
+        // S depends on the mesh only, so the sums do not depend on the number of threads
+        let bands = m2.div_ceil(w);
+        let s = (bands / 2).min(MAX_STRIPS) & !1;
+        let strips = if s < 2 {
+            vec![0, n]
+        } else {
+            (0..=s)
+                .map(|k| {
+                    let band = k * bands / s;
+                    order.partition_point(|&p| key(&frac[p as usize]) < (band * m1) as u64)
+                })
+                .collect()
+        };
+        self.strips = strips;
         self.order = order;
         self.rank = rank;
         self.starts = starts;
@@ -298,72 +323,38 @@ impl SpectralMesh {
     }
 
     /// `y += M_wave x` for 6N-vectors `x`, `y` (sources and targets are the positions last set),
-    /// in the buffers `ws`; returns the time split. The result does not depend on what `ws` held.
+    /// in the buffers `ws`; returns the time split. The result does not depend on what `ws` held,
+    /// nor on the number of threads.
     pub fn apply_add(&self, x: &[f64], y: &mut [f64], ws: &mut MeshWorkspace) -> MeshTiming {
         let n = self.starts.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n);
         let [m1, m2] = self.m;
-        let (h1, used1) = (self.h1, self.used1);
-        let w = self.window.width();
+        let used1 = self.used1;
         let mut timing = MeshTiming::default();
         let zero = Complex::new(0.0, 0.0);
-        ws.fields.resize_with(DOF, Vec::new);
         ws.spectra.resize_with(DOF, Vec::new);
-        ws.rows.resize_with(DOF, Vec::new);
-        let MeshWorkspace { fields, spectra, rows, values } = ws;
+        let MeshWorkspace { fields, spectra, values } = ws;
 
-        // 1. spread, one field per task, particles in mesh order (sources gathered into that
-        //    order first, so the six passes read them sequentially)
+        // 1. spread the six moments in one pass (interleaved field), particles in mesh order
+        //    (sources gathered into that order first), strip by strip in two colours
         let t0 = Instant::now();
         values.resize(n, [0.0; DOF]);
         values.par_iter_mut().zip(self.order.par_iter()).for_each(|(v, &p)| {
             v.copy_from_slice(&x[DOF * p as usize..DOF * (p as usize + 1)]);
         });
-        let sources: &[[f64; DOF]] = values;
-        fields.par_iter_mut().enumerate().for_each(|(f, g)| {
-            g.clear();
-            g.resize(m1 * m2, 0.0);
-            for (i, xs) in sources.iter().enumerate() {
-                let v = xs[f];
-                if v == 0.0 {
-                    continue;
-                }
-                let [a0, b0] = self.starts[i];
-                let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
-                let (w1, w2) = wt.split_at(w);
-                let mut row = b0;
-                for &wb in w2 {
-                    let line = &mut g[row * m1..(row + 1) * m1];
-                    let vb = v * wb;
-                    if a0 + w <= m1 {
-                        for (dst, &wa) in line[a0..a0 + w].iter_mut().zip(w1) {
-                            *dst += vb * wa;
-                        }
-                    } else {
-                        let (head, tail) = w1.split_at(m1 - a0);
-                        for (dst, &wa) in line[a0..].iter_mut().zip(head) {
-                            *dst += vb * wa;
-                        }
-                        for (dst, &wa) in line.iter_mut().zip(tail) {
-                            *dst += vb * wa;
-                        }
-                    }
-                    row += 1;
-                    if row == m2 {
-                        row = 0;
-                    }
-                }
-            }
-        });
+        fields.clear();
+        fields.resize(DOF * m1 * m2, 0.0);
+        self.spread(values, fields);
         timing.spread = t0.elapsed().as_secs_f64();
 
-        // 2. forward FFT: rows (r2c) then columns, stored transposed as [n1][j2]
+        // 2. forward FFT: rows (r2c, the six fields of a block of rows) then columns, stored
+        //    transposed as [n1][j2], columns n1 < used1 only
         let t0 = Instant::now();
-        fields.par_iter_mut().zip(spectra.par_iter_mut()).zip(rows.par_iter_mut()).for_each(|((g, t), r)| {
-            r.resize(m2 * h1, zero);
+        for t in spectra.iter_mut() {
             t.resize(used1 * m2, zero);
-            self.forward(g, r, t)
-        });
+        }
+        self.forward_rows(fields, spectra);
+        self.columns(spectra, &self.plans.fwd);
         timing.fft += t0.elapsed().as_secs_f64();
 
         // 3. multiply in place, mode by mode (all six fields at once), in column blocks
@@ -400,46 +391,51 @@ impl SpectralMesh {
         });
         timing.multiply = t0.elapsed().as_secs_f64();
 
-        // 4. inverse FFT back into the real fields
+        // 4. inverse FFT back into the interleaved real field
         let t0 = Instant::now();
-        spectra
-            .par_iter_mut()
-            .zip(fields.par_iter_mut())
-            .zip(rows.par_iter_mut())
-            .for_each(|((o, g), r)| self.inverse(o, r, g));
+        self.columns(spectra, &self.plans.inv);
+        self.inverse_rows(spectra, fields);
         timing.fft += t0.elapsed().as_secs_f64();
 
-        // 5. interpolate, in mesh order, then scatter back to particle order
+        // 5. interpolate the six fields in one pass, in mesh order, then scatter back to
+        //    particle order
         let t0 = Instant::now();
+        let w = self.window.width();
+        let g: &[f64] = fields;
         values.par_iter_mut().enumerate().for_each(|(i, val)| {
             let [a0, b0] = self.starts[i];
             let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
             let (w1, w2) = wt.split_at(w);
             let wrap = a0 + w > m1;
-            for (f, g) in fields.iter().enumerate() {
-                let mut acc = 0.0;
-                let mut row = b0;
-                for &wb in w2 {
-                    let line = &g[row * m1..(row + 1) * m1];
-                    let mut s = 0.0;
-                    if !wrap {
-                        for (&src, &wa) in line[a0..a0 + w].iter().zip(w1) {
-                            s += src * wa;
-                        }
-                    } else {
-                        for (a, &wa) in w1.iter().enumerate() {
-                            let c = a0 + a;
-                            s += line[if c >= m1 { c - m1 } else { c }] * wa;
+            let mut acc = [0.0; DOF];
+            let mut row = b0;
+            for &wb in w2 {
+                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
+                let mut s = [0.0; DOF];
+                if !wrap {
+                    for (src, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact(DOF).zip(w1) {
+                        for f in 0..DOF {
+                            s[f] += src[f] * wa;
                         }
                     }
-                    acc += wb * s;
-                    row += 1;
-                    if row == m2 {
-                        row = 0;
+                } else {
+                    for (a, &wa) in w1.iter().enumerate() {
+                        let c = if a0 + a >= m1 { a0 + a - m1 } else { a0 + a };
+                        let src = &line[DOF * c..DOF * (c + 1)];
+                        for f in 0..DOF {
+                            s[f] += src[f] * wa;
+                        }
                     }
                 }
-                val[f] = acc;
+                for f in 0..DOF {
+                    acc[f] += wb * s[f];
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
             }
+            *val = acc;
         });
         y.par_chunks_mut(DOF).zip(self.rank.par_iter()).for_each(|(yp, &i)| {
             for (v, a) in yp.iter_mut().zip(&values[i as usize]) {
@@ -450,74 +446,188 @@ impl SpectralMesh {
         timing
     }
 
-    /// Forward 2D FFT of one real field `g` (destroyed) through the row buffer `rows`
-    /// (`M₂ × h₁`), writing the half spectrum transposed into `t`, entry `n₁·M₂ + j₂`, for the
-    /// columns `n₁ < used1` only.
-    fn forward(&self, g: &mut [f64], rows: &mut [Complex<f64>], t: &mut [Complex<f64>]) {
+    /// Adds the six moments `sources` (in mesh order) onto the interleaved field `g`
+    /// (`g[DOF (j₂ M₁ + j₁) + f]`), without atomics: the particles fall into `S` strips of whole
+    /// row bands ([`Self::set_positions`]); the rows a strip's windows touch lie within half a
+    /// window of its bands, so two strips of one colour (even or odd index), at least one band of
+    /// the other colour apart, never write the same row (the wrap included, `S` even), and each
+    /// colour's strips run in parallel. Each mesh point sums its particles' contributions in a
+    /// fixed order (by strip colour, then mesh order), whatever the number of threads.
+    fn spread(&self, sources: &[[f64; DOF]], g: &mut [f64]) {
         let [m1, m2] = self.m;
-        let h1 = self.h1;
-        let zero = Complex::new(0.0, 0.0);
-        let mut scratch = vec![zero; self.plans.r2c.get_scratch_len()];
-        for (line, spec) in g.chunks_mut(m1).zip(rows.chunks_mut(h1)) {
-            self.plans.r2c.process_with_scratch(line, spec, &mut scratch).expect("r2c sizes");
+        let w = self.window.width();
+        let strips = self.strips.len() - 1;
+        let shared = SharedField(g.as_mut_ptr(), g.len());
+        let spread_strip = |s: usize| {
+            let shared = &shared;
+            for i in self.strips[s]..self.strips[s + 1] {
+                let v = &sources[i];
+                if v.iter().all(|&c| c == 0.0) {
+                    continue;
+                }
+                let [a0, b0] = self.starts[i];
+                let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+                let (w1, w2) = wt.split_at(w);
+                let mut row = b0;
+                for &wb in w2 {
+                    // SAFETY: row `row` is written only by this strip while its colour runs
+                    // (see above), and lies inside the buffer.
+                    let line = unsafe { shared.row(row, m1) };
+                    let vb: [f64; DOF] = std::array::from_fn(|f| v[f] * wb);
+                    let mut add = |c: usize, wa: f64| {
+                        let dst = &mut line[DOF * c..DOF * (c + 1)];
+                        for f in 0..DOF {
+                            dst[f] += vb[f] * wa;
+                        }
+                    };
+                    if a0 + w <= m1 {
+                        for (c, &wa) in (a0..a0 + w).zip(w1) {
+                            add(c, wa);
+                        }
+                    } else {
+                        for (a, &wa) in w1.iter().enumerate() {
+                            add(if a0 + a >= m1 { a0 + a - m1 } else { a0 + a }, wa);
+                        }
+                    }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
+                }
+            }
+        };
+        if strips == 1 {
+            spread_strip(0);
+            return;
         }
-        transpose(rows, t, m2, h1, self.used1);
-        let mut scratch = vec![zero; self.plans.fwd.get_inplace_scratch_len()];
-        self.plans.fwd.process_with_scratch(t, &mut scratch);
+        for colour in 0..2 {
+            (colour..strips).into_par_iter().step_by(2).for_each(&spread_strip);
+        }
     }
 
-    /// Inverse of [`Self::forward`] (unnormalised; `spec` and `rows` are destroyed), writing the
-    /// real field `g`.
-    fn inverse(&self, spec: &mut [Complex<f64>], rows: &mut [Complex<f64>], g: &mut [f64]) {
-        let m1 = self.m[0];
+    /// The r2c transforms of every row of the six interleaved fields `g` (destroyed only in a
+    /// per-task copy), written transposed into the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in
+    /// parallel over blocks of rows.
+    fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
+        let [m1, m2] = self.m;
+        let (h1, used1) = (self.h1, self.used1);
+        let zero = Complex::new(0.0, 0.0);
+        let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
+        let outs = &outs;
+        g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
+            || (vec![0.0; m1], vec![zero; ROW_BLOCK * h1], vec![zero; self.plans.r2c.get_scratch_len()]),
+            |(line, tile, scratch), (k, block)| {
+                let j0 = k * ROW_BLOCK;
+                let rows = block.len() / (DOF * m1);
+                for (f, out) in outs.iter().enumerate() {
+                    for r in 0..rows {
+                        let src = &block[DOF * m1 * r..DOF * m1 * (r + 1)];
+                        for (l, v) in line.iter_mut().zip(src.iter().skip(f).step_by(DOF)) {
+                            *l = *v;
+                        }
+                        let spec = &mut tile[h1 * r..h1 * (r + 1)];
+                        self.plans.r2c.process_with_scratch(line, spec, scratch).expect("r2c sizes");
+                    }
+                    for n1 in 0..used1 {
+                        // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
+                        // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
+                        let col = unsafe { out.range(n1 * m2 + j0, rows) };
+                        for (r, c) in col.iter_mut().enumerate() {
+                            *c = tile[h1 * r + n1];
+                        }
+                    }
+                }
+            },
+        );
+    }
+
+    /// Inverse of [`Self::forward_rows`] (unnormalised): the c2r transforms of every row from the
+    /// transposed spectra (the pruned columns `n₁ ≥ used1` are zero), interleaved into `g`.
+    fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
+        let [m1, m2] = self.m;
+        let (h1, used1) = (self.h1, self.used1);
+        let zero = Complex::new(0.0, 0.0);
+        g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
+            || (vec![0.0; m1], vec![zero; h1], vec![zero; self.plans.c2r.get_scratch_len()]),
+            |(line, spec, scratch), (k, block)| {
+                let j0 = k * ROW_BLOCK;
+                let rows = block.len() / (DOF * m1);
+                for (f, t) in spectra.iter().enumerate() {
+                    for r in 0..rows {
+                        for (n1, s) in spec[..used1].iter_mut().enumerate() {
+                            *s = t[n1 * m2 + j0 + r];
+                        }
+                        spec[used1..].fill(zero);
+                        // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
+                        spec[0].im = 0.0;
+                        spec[h1 - 1].im = 0.0;
+                        self.plans.c2r.process_with_scratch(spec, line, scratch).expect("c2r sizes");
+                        let dst = &mut block[DOF * m1 * r..DOF * m1 * (r + 1)];
+                        for (d, v) in dst.iter_mut().skip(f).step_by(DOF).zip(line.iter()) {
+                            *d = *v;
+                        }
+                    }
+                }
+            },
+        );
+    }
+
+    /// The length-`M₂` FFTs of `plan` over the `used1` columns of every spectrum, in parallel.
+    fn columns(&self, spectra: &mut [Vec<Complex<f64>>], plan: &Arc<dyn Fft<f64>>) {
         let m2 = self.m[1];
-        let h1 = self.h1;
-        let u = self.used1;
+        let cols = self.used1.div_ceil(2 * rayon::current_num_threads().max(1)).max(1);
         let zero = Complex::new(0.0, 0.0);
-        let mut scratch = vec![zero; self.plans.inv.get_inplace_scratch_len()];
-        self.plans.inv.process_with_scratch(spec, &mut scratch);
-        // the pruned columns n₁ ≥ used1 are zero
-        for row in rows.chunks_mut(h1) {
-            row[u..].fill(zero);
-        }
-        transpose_into(spec, rows, u, m2, h1);
-        let mut scratch = vec![zero; self.plans.c2r.get_scratch_len()];
-        for (spec_row, line) in rows.chunks_mut(h1).zip(g.chunks_mut(m1)) {
-            // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
-            spec_row[0].im = 0.0;
-            spec_row[h1 - 1].im = 0.0;
-            self.plans.c2r.process_with_scratch(spec_row, line, &mut scratch).expect("c2r sizes");
-        }
+        spectra.par_iter_mut().flat_map(|t| t.par_chunks_mut(cols * m2)).for_each_init(
+            || vec![zero; plan.get_inplace_scratch_len()],
+            |scratch, chunk| plan.process_with_scratch(chunk, scratch),
+        );
     }
 }
 
-const TILE: usize = 32;
+/// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
+/// [`SpectralMesh::inverse_rows`].
+const ROW_BLOCK: usize = 16;
 
-/// `dst[c][r] = src[r][c]` for the first `keep` columns of a `rows × cols` row-major `src`
-/// (`dst` is `keep × rows`), blocked for cache.
-fn transpose(src: &[Complex<f64>], dst: &mut [Complex<f64>], rows: usize, cols: usize, keep: usize) {
-    for r0 in (0..rows).step_by(TILE) {
-        for c0 in (0..keep).step_by(TILE) {
-            for r in r0..(r0 + TILE).min(rows) {
-                for c in c0..(c0 + TILE).min(keep) {
-                    dst[c * rows + r] = src[r * cols + c];
-                }
-            }
-        }
+/// Strips of [`SpectralMesh::spread`]: at most this many (even), at least two row bands each.
+const MAX_STRIPS: usize = 64;
+
+/// The interleaved field shared by the strips of one colour in [`SpectralMesh::spread`] (they
+/// write disjoint rows: the borrow checker cannot see that the rows of a strip, wrapped, are
+/// disjoint from another's, so the rows are handed out through a raw pointer).
+struct SharedField(*mut f64, usize);
+
+// SAFETY: the pointer is used only for disjoint rows by concurrent tasks (see `spread`).
+unsafe impl Sync for SharedField {}
+
+impl SharedField {
+    /// Row `row` (of `m1` interleaved points) as a mutable slice.
+    ///
+    /// # Safety
+    /// No other live reference may cover the row.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn row(&self, row: usize, m1: usize) -> &mut [f64] {
+        let lo = DOF * m1 * row;
+        assert!(lo + DOF * m1 <= self.1);
+        std::slice::from_raw_parts_mut(self.0.add(lo), DOF * m1)
     }
 }
 
-/// `dst[c][r] = src[r][c]` for a `rows × cols` row-major `src` into a `cols × width` row-major
-/// `dst` (`width ≥ rows`; the other entries of `dst` are left as they are).
-fn transpose_into(src: &[Complex<f64>], dst: &mut [Complex<f64>], rows: usize, cols: usize, width: usize) {
-    for r0 in (0..rows).step_by(TILE) {
-        for c0 in (0..cols).step_by(TILE) {
-            for r in r0..(r0 + TILE).min(rows) {
-                for c in c0..(c0 + TILE).min(cols) {
-                    dst[c * width + r] = src[r * cols + c];
-                }
-            }
-        }
+/// One spectrum written by the row blocks of [`SpectralMesh::forward_rows`] (each block owns the
+/// entries of its rows in every column: strided, hence a raw pointer).
+struct SharedSpectrum(*mut Complex<f64>, usize);
+
+// SAFETY: the pointer is used only for disjoint ranges by concurrent tasks (see `forward_rows`).
+unsafe impl Sync for SharedSpectrum {}
+
+impl SharedSpectrum {
+    /// Entries `lo .. lo + len` as a mutable slice.
+    ///
+    /// # Safety
+    /// No other live reference may cover the range.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn range(&self, lo: usize, len: usize) -> &mut [Complex<f64>] {
+        assert!(lo + len <= self.1);
+        std::slice::from_raw_parts_mut(self.0.add(lo), len)
     }
 }
 

@@ -195,11 +195,16 @@ pub struct MeshCost {
     pub real_cutoff: f64,
     /// Mesh points `M₁ M₂`.
     pub mesh_points: f64,
-    /// Real-space pair images within `r_c` + the skin (≈ `N²π(r_c + 1)²/2A + N`).
+    /// Real-space pair images within `r_c` (≈ `N²π r_c²/2A + N`), each stored as a block.
     pub pair_images: f64,
-    /// Bytes: 6 complex mesh channels (twice), and per pair image its 16-byte candidate and its
-    /// stored block (72 bytes with the entries in `f32` at far-field tolerances ≥
-    /// [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else 120).
+    /// Candidates of the kept neighbour list: pair images within `r_c` + the skin (none at skin
+    /// 0, where no list is kept).
+    pub candidates: f64,
+    /// Bytes: the mesh (six interleaved real fields, 48 bytes a point, and six transposed half
+    /// spectra of the retained columns, 16 bytes an entry), per particle its window weights and
+    /// mesh-order buffers, per pair image its stored block (72 bytes with the entries in `f32`
+    /// at far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else
+    /// 120) and per candidate 16 bytes.
     pub bytes: f64,
 }
 
@@ -216,12 +221,21 @@ impl MeshCost {
         let area = lattice.area();
         let nf = n as f64;
         let mesh_points = r.mesh[0] as f64 * r.mesh[1] as f64;
-        let pair_images = nf * nf * std::f64::consts::PI * (r.real_cutoff + params.skin).powi(2) / (2.0 * area) + nf;
-        // a stored pair image: 12 entries + indices and frame (72 bytes in f32, 120 in f64), and
-        // its 16-byte candidate while the list is built (measured: 1.6 GB for 1.8e7 images)
+        let images = |radius: f64| nf * nf * std::f64::consts::PI * radius * radius / (2.0 * area) + nf;
+        let pair_images = images(r.real_cutoff);
+        let skin = params.skin.max(0.0);
+        let candidates = if skin > 0.0 { images(r.real_cutoff + skin) } else { 0.0 };
+        // retained columns of the half spectra: n₁ = 0 … ⌊k_max |b₁|/2π⌋
+        let b1 = lattice.reduced().basis().0;
+        let used1 = (r.wave_cutoff * (b1[0] * b1[0] + b1[1] * b1[1]).sqrt() / (2.0 * std::f64::consts::PI)).floor() + 1.0;
+        let mesh = mesh_points * 48.0 + used1.min(r.mesh[0] as f64) * r.mesh[1] as f64 * 6.0 * 16.0;
+        // per particle: 2w window weights, window starts, order and rank, the six values
+        let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0);
+        // a stored pair image: 12 entries + indices and frame (72 bytes in f32, 120 in f64)
+        // (measured: 1.6 GB for 1.8e7 images with their candidates)
         let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 72.0 } else { 120.0 };
-        let bytes = mesh_points * 6.0 * 16.0 * 2.0 + pair_images * (16.0 + pair);
-        Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, bytes }
+        let bytes = mesh + particles + pair_images * pair + candidates * 16.0;
+        Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, candidates, bytes }
     }
 
     /// Refuses a far field too large for memory, with the estimate.
