@@ -536,6 +536,7 @@ fn perf_report() {
         params = params.with_xi(xi.parse().unwrap());
     }
     params.skin = env("FF_SKIN", params.skin);
+    params.oversampling = env("FF_SIGMA", params.oversampling);
     let mut setups = Vec::new();
     let mut ff = FastFarField::new(&pos, &l, params.clone());
     setups.push(ff.setup_time());

@@ -846,14 +846,32 @@ unsafe fn blocks_apply_avx2<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mu
 #[inline(always)]
 fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
     for p in blocks {
+        // the pairs are stored particle by particle, so most blocks share their `a` (and then
+        // `x_a` is read and `y_a` written once; the sums run in the same order either way)
+        let a0 = p.a[0];
+        let shared_a = p.a.iter().all(|&a| a == a0) && p.b.iter().all(|&b| b != a0);
         let mut xa = [[0.0; LANES]; DOF];
         let mut xb = [[0.0; LANES]; DOF];
-        for l in 0..LANES {
-            let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
-            let (va, vb) = (&x[a..a + DOF], &x[b..b + DOF]);
+        if shared_a {
+            let a = a0 as usize * DOF;
             for q in 0..DOF {
-                xa[q][l] = va[q];
-                xb[q][l] = vb[q];
+                xa[q] = [x[a + q]; LANES];
+            }
+            for l in 0..LANES {
+                let b = p.b[l] as usize * DOF;
+                let vb = &x[b..b + DOF];
+                for q in 0..DOF {
+                    xb[q][l] = vb[q];
+                }
+            }
+        } else {
+            for l in 0..LANES {
+                let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
+                let (va, vb) = (&x[a..a + DOF], &x[b..b + DOF]);
+                for q in 0..DOF {
+                    xa[q][l] = va[q];
+                    xb[q][l] = vb[q];
+                }
             }
         }
         let mut ya = [[0.0; LANES]; DOF];
@@ -880,13 +898,30 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
                 yb[q][l] = wb[q];
             }
         }
-        for l in 0..LANES {
-            let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
+        if shared_a {
+            let a = a0 as usize * DOF;
             for q in 0..DOF {
-                y[a + q] += ya[q][l];
+                let mut v = y[a + q];
+                for l in 0..LANES {
+                    v += ya[q][l];
+                }
+                y[a + q] = v;
             }
-            for q in 0..DOF {
-                y[b + q] += yb[q][l];
+            for l in 0..LANES {
+                let b = p.b[l] as usize * DOF;
+                for q in 0..DOF {
+                    y[b + q] += yb[q][l];
+                }
+            }
+        } else {
+            for l in 0..LANES {
+                let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
+                for q in 0..DOF {
+                    y[a + q] += ya[q][l];
+                }
+                for q in 0..DOF {
+                    y[b + q] += yb[q][l];
+                }
             }
         }
     }

@@ -474,19 +474,23 @@ impl SpectralMesh {
                     // (see above), and lies inside the buffer.
                     let line = unsafe { shared.row(row, m1) };
                     let vb: [f64; DOF] = std::array::from_fn(|f| v[f] * wb);
-                    let mut add = |c: usize, wa: f64| {
-                        let dst = &mut line[DOF * c..DOF * (c + 1)];
-                        for f in 0..DOF {
-                            dst[f] += vb[f] * wa;
-                        }
-                    };
                     if a0 + w <= m1 {
-                        for (c, &wa) in (a0..a0 + w).zip(w1) {
-                            add(c, wa);
+                        for (dst, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact_mut(DOF).zip(w1) {
+                            for f in 0..DOF {
+                                dst[f] += vb[f] * wa;
+                            }
                         }
                     } else {
-                        for (a, &wa) in w1.iter().enumerate() {
-                            add(if a0 + a >= m1 { a0 + a - m1 } else { a0 + a }, wa);
+                        let (head, tail) = w1.split_at(m1 - a0);
+                        for (dst, &wa) in line[DOF * a0..].chunks_exact_mut(DOF).zip(head) {
+                            for f in 0..DOF {
+                                dst[f] += vb[f] * wa;
+                            }
+                        }
+                        for (dst, &wa) in line.chunks_exact_mut(DOF).zip(tail) {
+                            for f in 0..DOF {
+                                dst[f] += vb[f] * wa;
+                            }
                         }
                     }
                     row += 1;
