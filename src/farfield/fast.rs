@@ -18,8 +18,8 @@
 //!   Chebyshev interpolation (`chebyshev::ChebTable`); every pair image within `r_c` is stored once per
 //!   configuration, for one orientation only (`M(−x) = M(x)ᵀ` by reciprocity), in its pair frame:
 //!   the direction `x̂` and the 12 independent entries of the block `M₀(r)` of `x = r ê_x`
-//!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, 72 with the entries in `f32`
-//!   at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]; the apply is memory-bandwidth
+//!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, 64 with the entries and the
+//!   direction in `f32` at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]; the apply is memory-bandwidth
 //!   bound), from which `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly, four pairs at a time in
 //!   vector lanes (structure-of-arrays blocks, an AVX2 build of the kernel chosen at run time;
 //!   no fused multiply-adds, so both builds give the same bits). The blocks are filled in place
@@ -567,20 +567,24 @@ impl FastFarField {
 const LANES: usize = 4;
 
 /// Far-field tolerances from which the pair-frame entries are stored in single precision
-/// (`f32`, relative rounding 6e-8, ≥ 16× below the tolerance; the arithmetic stays `f64`): 72
-/// bytes a pair image instead of 120 (at N = 10⁶, 1.9 GB instead of 3.2 GB), and the
-/// bandwidth-bound real-space pass reads 40 % less. Tighter tolerances keep `f64`.
+/// (`f32`, relative rounding 6e-8, ≥ 16× below the tolerance; the arithmetic stays `f64`),
+/// the pair's direction `(cos θ, sin θ)` too: 64 bytes a pair image instead of 120 (at N = 10⁶,
+/// 1.7 GB instead of 3.2 GB), and the bandwidth-bound real-space pass reads 47 % less. Tighter
+/// tolerances keep `f64`.
 pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
 
-/// Storage type of the pair-frame entries (`f64`, or `f32` above [`SINGLE_PRECISION_TOLERANCE`]).
+/// Storage type of the pair-frame entries and directions (`f64`, or `f32` above
+/// [`SINGLE_PRECISION_TOLERANCE`]).
 trait Entry: Copy + Send + Sync + std::fmt::Debug + 'static {
     const ZERO: Self;
+    const ONE: Self;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
 }
 
 impl Entry for f64 {
     const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
     #[inline(always)]
     fn from_f64(v: f64) -> Self {
         v
@@ -593,6 +597,7 @@ impl Entry for f64 {
 
 impl Entry for f32 {
     const ZERO: Self = 0.0;
+    const ONE: Self = 1.0;
     #[inline(always)]
     fn from_f64(v: f64) -> Self {
         v as f32
@@ -605,15 +610,15 @@ impl Entry for f32 {
 
 /// Four pair images within `r_c`, structure of arrays: for lane `l`, `x = x_a − x_b = r (c, s)`
 /// and the 12 independent entries of the block in the pair frame (see [`PairFrameBasis`]); 120
-/// bytes a pair (72 with `f32` entries) instead of 36 doubles, laid out so that the arithmetic
+/// bytes a pair (64 with `f32` entries and direction) instead of 36 doubles, laid out so that the arithmetic
 /// of the four pairs runs in vector lanes. An empty lane (padding) has zero entries,
 /// `a = b = 0`: it adds exact zeros.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 struct PairBlock<T: Entry> {
     m: [[T; LANES]; 12],
-    c: [f64; LANES],
-    s: [f64; LANES],
+    c: [T; LANES],
+    s: [T; LANES],
     a: [u32; LANES],
     b: [u32; LANES],
 }
@@ -626,13 +631,13 @@ enum PairStore {
 
 impl<T: Entry> PairBlock<T> {
     const EMPTY: Self =
-        PairBlock { m: [[T::ZERO; LANES]; 12], c: [1.0; LANES], s: [0.0; LANES], a: [0; LANES], b: [0; LANES] };
+        PairBlock { m: [[T::ZERO; LANES]; 12], c: [T::ONE; LANES], s: [T::ZERO; LANES], a: [0; LANES], b: [0; LANES] };
 
     fn set_lane(&mut self, l: usize, a: u32, b: u32, c: f64, s: f64, m: &[f64; 12]) {
         self.a[l] = a;
         self.b[l] = b;
-        self.c[l] = c;
-        self.s[l] = s;
+        self.c[l] = T::from_f64(c);
+        self.s[l] = T::from_f64(s);
         for (row, v) in self.m.iter_mut().zip(m) {
             row[l] = T::from_f64(*v);
         }
@@ -883,7 +888,7 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
             }
         }
         for l in 0..LANES {
-            let rot = Rotation::new(p.c[l], p.s[l]);
+            let rot = Rotation::new(p.c[l].to_f64(), p.s[l].to_f64());
             let ml: [f64; 12] = std::array::from_fn(|j| m[j][l]);
             // M₀ᵀ: the U–g entries change sign
             let mut mt = ml;

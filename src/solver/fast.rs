@@ -202,7 +202,7 @@ pub struct MeshCost {
     pub candidates: f64,
     /// Bytes: the mesh (six interleaved real fields, 48 bytes a point, and six transposed half
     /// spectra of the retained columns, 16 bytes an entry), per particle its window weights and
-    /// mesh-order buffers, per pair image its stored block (72 bytes with the entries in `f32`
+    /// mesh-order buffers, per pair image its stored block (64 bytes with the entries and direction in `f32`
     /// at far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else
     /// 120) and per candidate 16 bytes.
     pub bytes: f64,
@@ -231,9 +231,9 @@ impl MeshCost {
         let mesh = mesh_points * 48.0 + used1.min(r.mesh[0] as f64) * r.mesh[1] as f64 * 6.0 * 16.0;
         // per particle: 2w window weights, window starts, order and rank, the six values
         let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0);
-        // a stored pair image: 12 entries + indices and frame (72 bytes in f32, 120 in f64)
+        // a stored pair image: 12 entries + direction and indices (64 bytes in f32, 120 in f64)
         // (measured: 1.6 GB for 1.8e7 images with their candidates)
-        let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 72.0 } else { 120.0 };
+        let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 64.0 } else { 120.0 };
         let bytes = mesh + particles + pair_images * pair + candidates * 16.0;
         Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, candidates, bytes }
     }
