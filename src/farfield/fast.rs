@@ -896,8 +896,8 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
                 mt[j] = -ml[j];
             }
             // w_a = M₀ u_b, w_b = M₀ᵀ u_a, in the pair frame
-            let wa = rot.back(&frame_multiply(&ml, &rot.into_frame(&std::array::from_fn(|q| xb[q][l]))));
-            let wb = rot.back(&frame_multiply(&mt, &rot.into_frame(&std::array::from_fn(|q| xa[q][l]))));
+            let wa = rot.back(&frame_multiply(&ml, &rot.to_frame(&std::array::from_fn(|q| xb[q][l]))));
+            let wb = rot.back(&frame_multiply(&mt, &rot.to_frame(&std::array::from_fn(|q| xa[q][l]))));
             for q in 0..DOF {
                 ya[q][l] = wa[q];
                 yb[q][l] = wb[q];
@@ -949,15 +949,15 @@ impl Rotation {
 
     /// `R(θ)ᵀ v`: into the pair frame.
     #[inline(always)]
-    fn into_frame(&self, v: &[f64; DOF]) -> [f64; DOF] {
-        let Self { c, s, c2, s2 } = *self;
+    fn to_frame(self, v: &[f64; DOF]) -> [f64; DOF] {
+        let Self { c, s, c2, s2 } = self;
         [c * v[0] + s * v[1], c * v[1] - s * v[0], v[2], c2 * v[3] + s2 * v[4], c2 * v[4] - s2 * v[3], v[5]]
     }
 
     /// `R(θ) w`: back from the pair frame.
     #[inline(always)]
-    fn back(&self, w: &[f64; DOF]) -> [f64; DOF] {
-        let Self { c, s, c2, s2 } = *self;
+    fn back(self, w: &[f64; DOF]) -> [f64; DOF] {
+        let Self { c, s, c2, s2 } = self;
         [c * w[0] - s * w[1], s * w[0] + c * w[1], w[2], c2 * w[3] - s2 * w[4], s2 * w[3] + c2 * w[4], w[5]]
     }
 }

@@ -505,7 +505,7 @@ impl SpectralMesh {
             return;
         }
         for colour in 0..2 {
-            (colour..strips).into_par_iter().step_by(2).for_each(&spread_strip);
+            (colour..strips).into_par_iter().step_by(2).for_each(spread_strip);
         }
     }
 

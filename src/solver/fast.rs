@@ -227,7 +227,8 @@ impl MeshCost {
         let candidates = if skin > 0.0 { images(r.real_cutoff + skin) } else { 0.0 };
         // retained columns of the half spectra: n₁ = 0 … ⌊k_max |b₁|/2π⌋
         let b1 = lattice.reduced().basis().0;
-        let used1 = (r.wave_cutoff * (b1[0] * b1[0] + b1[1] * b1[1]).sqrt() / (2.0 * std::f64::consts::PI)).floor() + 1.0;
+        let used1 =
+            (r.wave_cutoff * (b1[0] * b1[0] + b1[1] * b1[1]).sqrt() / (2.0 * std::f64::consts::PI)).floor() + 1.0;
         let mesh = mesh_points * 48.0 + used1.min(r.mesh[0] as f64) * r.mesh[1] as f64 * 6.0 * 16.0;
         // per particle: 2w window weights, window starts, order and rank, the six values
         let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0);
