@@ -509,9 +509,10 @@ impl SpectralMesh {
         }
     }
 
-    /// The r2c transforms of every row of the six interleaved fields `g` (destroyed only in a
-    /// per-task copy), written transposed into the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in
-    /// parallel over blocks of rows.
+    /// The r2c transforms of every row of the six interleaved fields `g`, written transposed into
+    /// the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows: each row is
+    /// split into its six fields in one pass, transformed into a per-task tile, and the tile's
+    /// retained columns copied out in runs of the block's rows.
     fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
         let [m1, m2] = self.m;
         let (h1, used1) = (self.h1, self.used1);
@@ -519,25 +520,29 @@ impl SpectralMesh {
         let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
         let outs = &outs;
         g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; m1], vec![zero; ROW_BLOCK * h1], vec![zero; self.plans.r2c.get_scratch_len()]),
-            |(line, tile, scratch), (k, block)| {
+            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.r2c.get_scratch_len()]),
+            |(lines, tile, scratch), (k, block)| {
                 let j0 = k * ROW_BLOCK;
                 let rows = block.len() / (DOF * m1);
-                for (f, out) in outs.iter().enumerate() {
-                    for r in 0..rows {
-                        let src = &block[DOF * m1 * r..DOF * m1 * (r + 1)];
-                        for (l, v) in line.iter_mut().zip(src.iter().skip(f).step_by(DOF)) {
-                            *l = *v;
+                for (r, src) in block.chunks_exact(DOF * m1).enumerate() {
+                    for (c, point) in src.chunks_exact(DOF).enumerate() {
+                        for f in 0..DOF {
+                            lines[f * m1 + c] = point[f];
                         }
-                        let spec = &mut tile[h1 * r..h1 * (r + 1)];
+                    }
+                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
+                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
                         self.plans.r2c.process_with_scratch(line, spec, scratch).expect("r2c sizes");
                     }
+                }
+                for (f, out) in outs.iter().enumerate() {
+                    let t = &tile[f * ROW_BLOCK * h1..];
                     for n1 in 0..used1 {
                         // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
                         // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
                         let col = unsafe { out.range(n1 * m2 + j0, rows) };
                         for (r, c) in col.iter_mut().enumerate() {
-                            *c = tile[h1 * r + n1];
+                            *c = t[h1 * r + n1];
                         }
                     }
                 }
@@ -545,30 +550,38 @@ impl SpectralMesh {
         );
     }
 
-    /// Inverse of [`Self::forward_rows`] (unnormalised): the c2r transforms of every row from the
-    /// transposed spectra (the pruned columns `n₁ ≥ used1` are zero), interleaved into `g`.
+    /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the retained columns
+    /// of the transposed spectra copied into a tile (the pruned columns `n₁ ≥ used1` are zero),
+    /// the c2r transforms of its rows, and the six fields interleaved into `g` in one pass a row.
     fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
         let [m1, m2] = self.m;
         let (h1, used1) = (self.h1, self.used1);
         let zero = Complex::new(0.0, 0.0);
         g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; m1], vec![zero; h1], vec![zero; self.plans.c2r.get_scratch_len()]),
-            |(line, spec, scratch), (k, block)| {
+            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.c2r.get_scratch_len()]),
+            |(lines, tile, scratch), (k, block)| {
                 let j0 = k * ROW_BLOCK;
                 let rows = block.len() / (DOF * m1);
                 for (f, t) in spectra.iter().enumerate() {
-                    for r in 0..rows {
-                        for (n1, s) in spec[..used1].iter_mut().enumerate() {
-                            *s = t[n1 * m2 + j0 + r];
+                    let tf = &mut tile[f * ROW_BLOCK * h1..(f + 1) * ROW_BLOCK * h1];
+                    for n1 in 0..used1 {
+                        for (r, v) in t[n1 * m2 + j0..n1 * m2 + j0 + rows].iter().enumerate() {
+                            tf[h1 * r + n1] = *v;
                         }
+                    }
+                }
+                for (r, dst) in block.chunks_exact_mut(DOF * m1).enumerate() {
+                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
+                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
                         spec[used1..].fill(zero);
                         // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
                         spec[0].im = 0.0;
                         spec[h1 - 1].im = 0.0;
                         self.plans.c2r.process_with_scratch(spec, line, scratch).expect("c2r sizes");
-                        let dst = &mut block[DOF * m1 * r..DOF * m1 * (r + 1)];
-                        for (d, v) in dst.iter_mut().skip(f).step_by(DOF).zip(line.iter()) {
-                            *d = *v;
+                    }
+                    for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
+                        for f in 0..DOF {
+                            point[f] = lines[f * m1 + c];
                         }
                     }
                 }
