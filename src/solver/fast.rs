@@ -201,15 +201,15 @@ pub struct MeshCost {
     /// 0, where no list is kept).
     pub candidates: f64,
     /// Bytes: the mesh (six interleaved real fields, 48 bytes a point, and six transposed half
-    /// spectra of the retained columns, 16 bytes an entry), per particle its window weights and
-    /// mesh-order buffers, per pair image its stored block (64 bytes with the entries and direction in `f32`
+    /// spectra of the retained columns, 16 bytes an entry) and its mode table (176 bytes a
+    /// retained mode), per particle its window weights and mesh-order buffers, per pair image its stored block (64 bytes with the entries and direction in `f32`
     /// at far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else
-    /// 120) and per candidate 16 bytes.
+    /// 120) and per candidate 16 bytes (twice while the list is collected).
     pub bytes: f64,
 }
 
 /// Largest memory a fast far field may need: 8 GB (a 10⁶-sphere far field at c = 0.4, tol 1e-4,
-/// measured 4.3 GB, docs/performance.md).
+/// measured 3.9 GB with the default skin, docs/performance.md).
 pub const MAX_FAST_BYTES: f64 = 8e9;
 /// Largest mesh: 2²⁴ points (16.8 million).
 pub const MAX_MESH_POINTS: f64 = 16_777_216.0;
@@ -230,12 +230,16 @@ impl MeshCost {
         let used1 =
             (r.wave_cutoff * (b1[0] * b1[0] + b1[1] * b1[1]).sqrt() / (2.0 * std::f64::consts::PI)).floor() + 1.0;
         let mesh = mesh_points * 48.0 + used1.min(r.mesh[0] as f64) * r.mesh[1] as f64 * 6.0 * 16.0;
+        // the mode table: the half disc |k| < k_max (k_max² A/8π modes), 176 bytes a mode
+        let modes = r.wave_cutoff * r.wave_cutoff * area / (8.0 * std::f64::consts::PI) * 176.0;
         // per particle: 2w window weights, window starts, order and rank, the six values
         let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0);
         // a stored pair image: 12 entries + direction and indices (64 bytes in f32, 120 in f64)
         // (measured: 1.6 GB for 1.8e7 images with their candidates)
         let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 64.0 } else { 120.0 };
-        let bytes = mesh + particles + pair_images * pair + candidates * 16.0;
+        // a candidate: 16 bytes, twice while the list is collected (measured at N = 10⁶, skin 1:
+        // 3.88 GB, skin 0: 3.18 GB)
+        let bytes = mesh + modes + particles + pair_images * pair + candidates * 32.0;
         Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, candidates, bytes }
     }
 
