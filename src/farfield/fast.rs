@@ -76,7 +76,9 @@ pub struct FastParameters {
     /// Verlet skin: the neighbour list holds the pair images within `r_c + skin` and is kept
     /// while it provably still holds every image within `r_c` (see
     /// [`FastFarField::update_positions`]: the cell's deformation and each particle's motion
-    /// relative to it, wrapping into the cell allowed). Default `1.0`.
+    /// relative to it, wrapping into the cell allowed). Default `1.0`. At `0` no list is kept:
+    /// every update searches the pairs within `r_c` afresh and writes their blocks directly (no
+    /// candidates held: the least memory, for one-off solves).
     pub skin: f64,
 }
 
