@@ -14,8 +14,10 @@ use monolayer_sd::sector::{DOF, RIGID_DOF};
 use monolayer_sd::solver::dense::{DenseSolver, Formulation};
 use monolayer_sd::solver::force_form::{solve_force_form, ForceFormOptions, NearFieldBlocks};
 use monolayer_sd::solver::krylov::{
-    gmres, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
+    gmres, gmres_with, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
+    Orthogonalisation, CHUNK,
 };
+use std::cell::RefCell;
 use monolayer_sd::solver::saddle::{solve_saddle_point, Preconditioning, SaddleMethod, SaddleOptions, SchurSolver};
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
 use monolayer_sd::system::Domain;
@@ -648,4 +650,185 @@ fn force_form_warm_start_from_the_solution() {
         cold.krylov.iterations,
         warm.krylov.iterations
     );
+}
+
+// ---------------------------------------------------------------- GMRES without extra applies
+
+/// `‖b − A x‖ / ‖b‖` computed directly.
+fn true_residual(a: &dyn LinearOperator, b: &[f64], x: &[f64]) -> f64 {
+    let mut ax = vec![0.0; b.len()];
+    a.apply(x, &mut ax);
+    let r: f64 = ax.iter().zip(b).map(|(ax, b)| (b - ax) * (b - ax)).sum::<f64>().sqrt();
+    r / b.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// GMRES forms each cycle's residual from the Arnoldi relation, never applying `A` at the end:
+/// the residual it reports (and stops on) must be `b − A x` computed directly, to round-off, with
+/// and without restarts, preconditioning and a warm start, for both orthogonalisations.
+#[test]
+fn gmres_reported_residual_is_the_true_residual() {
+    let n = 80;
+    let a = nonsymmetric(n, 31);
+    let b = random_vec(n, 32);
+    let diag: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
+    let jacobi = FnPreconditioner::new(n, |r: &[f64], z: &mut [f64]| {
+        z.iter_mut().zip(r).zip(&diag).for_each(|((z, r), d)| *z = r / d)
+    });
+    let id = IdentityPreconditioner::new(n);
+    for orth in [Orthogonalisation::ClassicalTwice, Orthogonalisation::Modified] {
+        for (name, p) in [("identity", &id as &dyn monolayer_sd::solver::krylov::Preconditioner), ("Jacobi", &jacobi)]
+        {
+            for (restart, tol, warm) in [(80, 1e-8, false), (5, 1e-8, false), (3, 1e-11, true), (1, 1e-6, false)] {
+                let mut x = if warm { random_vec(n, 33) } else { vec![0.0; n] };
+                let rep = gmres_with(&a, p, &b, &mut x, &opts(tol, 20000, restart), orth).unwrap();
+                let t = true_residual(&a, &b, &x);
+                println!(
+                    "{orth:?} {name} GMRES({restart}) to {tol:e}: {} iterations, {} restarts, reported {:.3e}, \
+                     true {t:.3e}",
+                    rep.iterations, rep.restarts, rep.relative_residual
+                );
+                assert!(rep.converged, "{rep:?}");
+                assert!((rep.relative_residual - t).abs() <= 1e-13 + 1e-6 * t, "reported {:e} true {t:e}", rep.relative_residual);
+                assert!(t <= tol * (1.0 + 1e-6), "true residual {t:e} above the tolerance {tol:e}");
+            }
+        }
+    }
+}
+
+/// An operator that keeps its outputs and follows `A x` of GMRES's iterate by linearity through
+/// [`LinearOperator::iterate_moved`] (as the force form follows `M∞ λ`).
+struct Following<'a> {
+    a: &'a Mat<f64>,
+    base: RefCell<Option<Vec<f64>>>,
+    products: RefCell<Vec<Vec<f64>>>,
+}
+
+impl LinearOperator for Following<'_> {
+    fn dim(&self) -> usize {
+        self.a.nrows()
+    }
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        self.a.apply(x, y);
+        let mut base = self.base.borrow_mut();
+        if base.is_none() {
+            *base = Some(y.to_vec());
+        } else {
+            self.products.borrow_mut().push(y.to_vec());
+        }
+    }
+    fn iterate_moved(&self, c: &[f64]) {
+        let mut products = self.products.borrow_mut();
+        assert_eq!(products.len(), c.len(), "one coefficient per application of the cycle");
+        let mut base = self.base.borrow_mut();
+        let base = base.as_mut().expect("the initial guess was applied first");
+        for (cj, pj) in c.iter().zip(products.iter()) {
+            base.iter_mut().zip(pj).for_each(|(b, p)| *b += cj * p);
+        }
+        products.clear();
+    }
+}
+
+#[test]
+fn gmres_tells_the_operator_how_the_iterate_moved() {
+    let n = 70;
+    let a = nonsymmetric(n, 34);
+    let b = random_vec(n, 35);
+    let diag: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
+    let jacobi = FnPreconditioner::new(n, |r: &[f64], z: &mut [f64]| {
+        z.iter_mut().zip(r).zip(&diag).for_each(|((z, r), d)| *z = r / d)
+    });
+    for restart in [70, 4] {
+        let op = Following { a: &a, base: RefCell::new(None), products: RefCell::new(Vec::new()) };
+        let mut x = random_vec(n, 36);
+        let rep = gmres(&op, &jacobi, &b, &mut x, &opts(1e-10, 20000, restart)).unwrap();
+        assert!(rep.converged && (restart == 70 || rep.restarts > 0), "{rep:?}");
+        let followed = op.base.borrow().clone().unwrap();
+        let mut ax = vec![0.0; n];
+        a.apply(&x, &mut ax);
+        let e = rel_err(&followed, &ax);
+        println!("GMRES({restart}): {} iterations, {} restarts: followed A x within {e:.1e}", rep.iterations, rep.restarts);
+        assert!(op.products.borrow().is_empty());
+        assert!(e < 1e-13, "followed A x off by {e:e}");
+    }
+}
+
+/// The vector work runs over fixed chunks summed in order: the same bits with 1, 2 and 3
+/// threads (a vector of several chunks, a sparse non-symmetric operator, restarts).
+#[test]
+fn gmres_gives_the_same_bits_with_any_number_of_threads() {
+    let n = 3 * CHUNK + 17;
+    let op = FnOperator::new(n, |x: &[f64], y: &mut [f64]| {
+        for i in 0..n {
+            let l = if i > 0 { x[i - 1] } else { 0.0 };
+            let r = if i + 1 < n { x[i + 1] } else { 0.0 };
+            y[i] = (3.0 + (i % 7) as f64 * 0.1) * x[i] - 1.2 * l - 0.7 * r;
+        }
+    });
+    let b = random_vec(n, 37);
+    let solve = |threads: usize, orth: Orthogonalisation| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let mut x = vec![0.0; n];
+            let rep =
+                gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts(1e-10, 2000, 8), orth).unwrap();
+            (x, rep)
+        })
+    };
+    for orth in [Orthogonalisation::ClassicalTwice, Orthogonalisation::Modified] {
+        let (x1, r1) = solve(1, orth);
+        assert!(r1.converged && r1.restarts > 0, "{r1:?}");
+        for threads in [2, 3] {
+            let (x, r) = solve(threads, orth);
+            assert_eq!(r, r1, "{orth:?}: report with {threads} threads");
+            assert!(x.iter().zip(&x1).all(|(a, b)| a.to_bits() == b.to_bits()), "{orth:?}: x with {threads} threads");
+        }
+        println!("{orth:?}: {} iterations, {} restarts, same bits with 1, 2, 3 threads", r1.iterations, r1.restarts);
+    }
+}
+
+/// Classical Gram–Schmidt twice and modified Gram–Schmidt take the same iterations and agree to
+/// round-off.
+#[test]
+fn classical_twice_and_modified_gram_schmidt_agree() {
+    for (n, restart, seed) in [(60, 60, 38), (80, 7, 39)] {
+        let a = nonsymmetric(n, seed);
+        let b = random_vec(n, seed + 100);
+        let id = IdentityPreconditioner::new(n);
+        let mut xc = vec![0.0; n];
+        let mut xm = vec![0.0; n];
+        let rc = gmres_with(&a, &id, &b, &mut xc, &opts(1e-12, 20000, restart), Orthogonalisation::ClassicalTwice)
+            .unwrap();
+        let rm = gmres_with(&a, &id, &b, &mut xm, &opts(1e-12, 20000, restart), Orthogonalisation::Modified).unwrap();
+        let e = rel_err(&xc, &xm);
+        println!("n {n} GMRES({restart}): CGS2 {} / MGS {} iterations, solutions within {e:.1e}", rc.iterations, rm.iterations);
+        assert_eq!((rc.iterations, rc.restarts), (rm.iterations, rm.restarts));
+        assert!(e < 1e-11, "{e:e}");
+    }
+}
+
+/// The force form follows `(M∞ λ)_r` through GMRES instead of applying `M∞` at the end: without
+/// a near field the velocities are exactly that, so they must equal `M∞ λ` of the returned `λ`
+/// computed directly, to round-off (cold and warm starts, with restarts).
+#[test]
+fn force_form_velocities_are_the_far_field_of_the_returned_forces() {
+    let sc = scene(10, true, HydrodynamicLevel::FTS, 40);
+    let m = DenseSolver::new().far_field_matrix(&sc.s);
+    let n = sc.s.len();
+    let cold_o = ForceFormOptions::default();
+    let cold = solve_force_form(&m, None, &sc.forces, sc.einf, None, &cold_o).unwrap();
+    let guess: Vec<f64> = cold.far_field_forces.iter().enumerate().map(|(i, v)| v * (1.0 + 0.3 * ((i % 5) as f64 - 2.0))).collect();
+    for (name, o, initial) in [
+        ("cold GMRES(50)", cold_o, None),
+        ("cold GMRES(3)", ForceFormOptions { krylov: KrylovOptions { restart: 3, ..cold_o.krylov }, ..cold_o }, None),
+        ("warm GMRES(4)", ForceFormOptions { krylov: KrylovOptions { restart: 4, ..cold_o.krylov }, ..cold_o }, Some(guess.as_slice())),
+    ] {
+        let out = solve_force_form(&m, None, &sc.forces, sc.einf, initial, &o).unwrap();
+        assert!(out.krylov.converged);
+        let mut eps = vec![0.0; DOF * n];
+        m.apply(&out.far_field_forces, &mut eps);
+        let v: Vec<f64> = (0..n).flat_map(|p| eps[DOF * p..DOF * p + RIGID_DOF].to_vec()).collect();
+        let e = rel_err(&out.velocities, &v);
+        println!("{name}: {} iterations, {} restarts: velocities within {e:.1e} of M∞ λ", out.krylov.iterations, out.krylov.restarts);
+        assert!(e < 1e-13, "{name}: {e:e}");
+    }
 }

@@ -120,7 +120,7 @@ pub struct ForceFormSolution {
     pub schur: SchurSolver,
     /// Wall time of assembling and factorising `S` (s).
     pub factorisation_seconds: f64,
-    /// Wall time of the GMRES iterations (s), of which
+    /// Wall time of the GMRES iterations and of recovering `v = (M∞ λ)_r` at the end (s), of which
     pub iteration_seconds: f64,
     /// in far-field applications (s) and
     pub far_field_seconds: f64,
@@ -211,9 +211,93 @@ struct PreconditionedForceForm<'a> {
     /// Scratch vectors on the rigid slots (`3N`), reused by every application.
     scratch: RefCell<[Vec<f64>; 2]>,
     near_seconds: Cell<f64>,
-    /// The input `λ` and output `M∞ λ` of the latest far-field application: GMRES ends on the
-    /// true residual at the solution, so `ε = M∞ λ` is already there.
-    last: RefCell<(Vec<f64>, Vec<f64>)>,
+    /// The rigid part of `ε = M∞ λ` followed through GMRES by linearity (see [`FarFieldTrack`]).
+    track: RefCell<FarFieldTrack>,
+}
+
+/// Most bytes of far-field outputs a force-form solve keeps to follow `ε = M∞ λ` of the GMRES
+/// iterate (128 MiB). Keeping the rigid part of each application's output (`3N` doubles,
+/// `24 N` bytes) saves the one far-field application that would otherwise recompute `ε` at the
+/// solution. At N = 10⁴ (~4 applications a solve in a run) that apply is ~20 % of GMRES and
+/// costs 0.24 MB an iteration to avoid; at 10⁵ (14 iterations) 34 MB; at 10⁶ it would be 24 MB
+/// an iteration, 0.43 GB for 18 iterations against one apply (~0.9 s, ~3 % of the solve) — there
+/// memory is the scarcer target (issue 11: < 6 GB), so past this budget the outputs are dropped
+/// and `ε` is recomputed with one application.
+pub const KEPT_FAR_FIELD_BYTES: usize = 128 << 20;
+
+/// The rigid part of `M∞ λ` of GMRES's iterate, followed without applying `M∞` at the end:
+/// GMRES applies the operator once at the initial guess (`base` = its far-field output), then
+/// only to the basis of its cycles (`products`: their far-field outputs) and says after each
+/// cycle how the iterate moved ([`LinearOperator::iterate_moved`]), so `base ← base + Σ y_j
+/// products_j` is `M∞ λ` of the new iterate up to round-off (`M∞` is linear).
+struct FarFieldTrack {
+    base: Option<Vec<f64>>,
+    products: Vec<Vec<f64>>,
+    /// How many products the budget [`KEPT_FAR_FIELD_BYTES`] allows.
+    capacity: usize,
+    /// Set when the budget was exceeded (or the sequence of calls was not GMRES's): `ε` is then
+    /// recomputed at the end.
+    dropped: bool,
+}
+
+impl FarFieldTrack {
+    fn new(rigid_len: usize) -> Self {
+        let capacity = KEPT_FAR_FIELD_BYTES / (8 * rigid_len.max(1));
+        Self { base: None, products: Vec::new(), capacity, dropped: capacity == 0 }
+    }
+
+    /// Keeps the rigid slots of one far-field output `y` (`d` unknowns per particle).
+    fn keep(&mut self, y: &[f64], d: usize) {
+        if self.dropped {
+            return;
+        }
+        if self.base.is_some() && self.products.len() >= self.capacity {
+            self.drop_all();
+            return;
+        }
+        let rigid: Vec<f64> = if d == RIGID_DOF {
+            y.to_vec()
+        } else {
+            y.par_chunks(d).flat_map_iter(|c| c[..RIGID_DOF].iter().copied()).collect()
+        };
+        match self.base {
+            None => self.base = Some(rigid),
+            Some(_) => self.products.push(rigid),
+        }
+    }
+
+    fn drop_all(&mut self) {
+        self.dropped = true;
+        self.base = None;
+        self.products = Vec::new();
+    }
+
+    /// `base ← base + Σ_j y_j products_j` over the latest `y.len()` products (GMRES's cycle).
+    fn moved(&mut self, y: &[f64]) {
+        if self.dropped {
+            return;
+        }
+        let (Some(base), true) = (self.base.as_mut(), self.products.len() == y.len()) else {
+            self.drop_all();
+            return;
+        };
+        let products = &self.products;
+        base.par_chunks_mut(4096).enumerate().for_each(|(c, bc)| {
+            let (start, len) = (c * 4096, bc.len());
+            for (yj, pj) in y.iter().zip(products) {
+                bc.iter_mut().zip(&pj[start..start + len]).for_each(|(b, p)| *b += yj * p);
+            }
+        });
+        self.products.clear();
+    }
+
+    /// The followed rigid part of `M∞ λ` at the end of GMRES, if it holds.
+    fn take(&mut self) -> Option<Vec<f64>> {
+        if self.dropped || !self.products.is_empty() {
+            return None;
+        }
+        self.base.take()
+    }
 }
 
 impl PreconditionedForceForm<'_> {
@@ -226,13 +310,7 @@ impl PreconditionedForceForm<'_> {
         } else {
             self.m_inf.apply(lam, y); // y = M λ
         }
-        {
-            let mut last = self.last.borrow_mut();
-            last.0.clear();
-            last.0.extend_from_slice(lam);
-            last.1.clear();
-            last.1.extend_from_slice(y);
-        }
+        self.track.borrow_mut().keep(y, d);
         self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
         if let Some(r) = self.r_rr {
@@ -287,6 +365,9 @@ impl LinearOperator for PreconditionedForceForm<'_> {
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         self.apply_a(x, y);
         self.precondition(y);
+    }
+    fn iterate_moved(&self, coefficients: &[f64]) {
+        self.track.borrow_mut().moved(coefficients);
     }
 }
 
@@ -467,7 +548,7 @@ impl ForceFormPlan {
             far_seconds: Cell::new(0.0),
             scratch: RefCell::new([vec![0.0; RIGID_DOF * n], vec![0.0; RIGID_DOF * n]]),
             near_seconds: Cell::new(0.0),
-            last: RefCell::new((Vec::new(), Vec::new())),
+            track: RefCell::new(FarFieldTrack::new(RIGID_DOF * n)),
         };
         let mut rhs = b.clone();
         op.precondition(&mut rhs);
@@ -489,20 +570,22 @@ impl ForceFormPlan {
         };
         let t0 = Instant::now();
         let krylov = gmres(&op, &IdentityPreconditioner::new(d * n), &rhs, &mut lam, &self.options.krylov)?;
-        let iteration_seconds = t0.elapsed().as_secs_f64();
-        // ε = M∞ λ: v is its rigid part (the latest apply when it was at this λ, as after GMRES's
-        // closing true residual: the same numbers without another apply)
-        let mut eps = vec![0.0; d * n];
-        {
-            let last = op.last.borrow();
-            if last.0.len() == lam.len() && last.0.iter().zip(&lam).all(|(a, b)| a.to_bits() == b.to_bits()) {
-                eps.copy_from_slice(&last.1);
-            } else {
+        // v = (M∞ λ)_r: followed through GMRES from the far-field outputs of its applications
+        // (FarFieldTrack), or recomputed with one application when they were not kept
+        let followed = op.track.borrow_mut().take();
+        let mut velocities: Vec<f64> = match followed {
+            Some(v) => v,
+            None if lam.iter().all(|v| *v == 0.0) => vec![0.0; RIGID_DOF * n],
+            None => {
+                let t1 = Instant::now();
+                let mut eps = vec![0.0; d * n];
                 m_inf.apply(&lam, &mut eps);
+                op.far_seconds.set(op.far_seconds.get() + t1.elapsed().as_secs_f64());
+                (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| eps[d * p + q]).collect()
             }
-        }
-        let mut velocities: Vec<f64> =
-            (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| eps[d * p + q]).collect();
+        };
+        // the GMRES iterations and, in place of its former closing true residual, v
+        let iteration_seconds = t0.elapsed().as_secs_f64();
         if let (Some(schur), Some(r)) = (self.schur.as_ref(), self.r_rr.as_ref()) {
             // v̂ = v + S⁻¹ [f + R_rs e∞ − λ_r − R_rr v] (module documentation)
             let mut g = vec![0.0; RIGID_DOF * n];

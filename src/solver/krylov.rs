@@ -7,10 +7,18 @@
 //! [`LinearOperator::apply`], so the fast mesh far-field operator plugs in where a dense matrix
 //! is used in the tests.
 //!
-//! Both stop on the relative residual `‖b − A x‖₂ / ‖b‖₂ ≤ tol` and the
-//! [`KrylovReport::relative_residual`] they return is always the *true* residual, recomputed with
-//! one extra operator application at the end (the in-loop estimates can drift from it by
-//! round-off). The solvers are unit-agnostic: `x` has the units of `b` divided by those of `A`.
+//! Both stop on the relative residual `‖b − A x‖₂ / ‖b‖₂ ≤ tol`. MINRES confirms it on the
+//! true residual, recomputed with one extra operator application at the end. GMRES obtains the
+//! residual *vector* of each cycle's new iterate without an application: by the Arnoldi relation
+//! `A M⁻¹ V_k = V_{k+1} H̄_k`, `b − A(x₀ + M⁻¹V_k y) = V_{k+1}(β e₁ − H̄_k y)`, formed explicitly
+//! from the basis and its norm taken (not the Givens estimate `|g_{k+1}|`, which assumes `V`
+//! orthonormal). It differs from `b − A x` computed directly by the residual gap of the Arnoldi
+//! relation, round-off of order `ε ‖A‖ ‖x‖` per cycle (tests/krylov.rs compares the two). The
+//! solvers are unit-agnostic: `x` has the units of `b` divided by those of `A`.
+//!
+//! The vector work (dot products, norms, the Gram–Schmidt projections) runs in parallel over
+//! fixed chunks of [`CHUNK`] entries whose partial sums are added in chunk order, so the results
+//! are the same bits whatever the number of threads.
 //!
 //! Breakdowns are handled without producing NaN: a zero right-hand side returns `x = 0` at once;
 //! a (happy) breakdown of the Arnoldi/Lanczos process ends the cycle with the exact solution of
@@ -21,6 +29,7 @@
 use crate::error::{InputError, SolveError};
 use faer::sparse::SparseColMat;
 use faer::{Accum, ColMut, ColRef, Mat, Par};
+use rayon::prelude::*;
 
 /// A square linear map `y = A x` on `ℝⁿ` (`n = dim()`), given only by its action.
 pub trait LinearOperator {
@@ -28,6 +37,16 @@ pub trait LinearOperator {
     fn dim(&self) -> usize;
     /// Overwrites `y` with `A x`. Both slices have length `dim()`.
     fn apply(&self, x: &[f64], y: &mut [f64]);
+    /// [`gmres`]'s notice at the end of each cycle: the iterate moved from `x` to
+    /// `x + Σ_j coefficients[j] u_j`, where `u_j` are the inputs of this operator's latest
+    /// `coefficients.len()` applications, in order (the cycle's preconditioned basis vectors).
+    /// [`gmres`] applies the operator once to the initial guess and afterwards only inside its
+    /// cycles, so an operator that keeps (part of) its outputs can follow `A x` of the iterate by
+    /// linearity, without another application (the force form keeps its far-field velocities
+    /// this way). Default: nothing.
+    fn iterate_moved(&self, coefficients: &[f64]) {
+        let _ = coefficients;
+    }
 }
 
 impl<T: LinearOperator + ?Sized> LinearOperator for &T {
@@ -36,6 +55,9 @@ impl<T: LinearOperator + ?Sized> LinearOperator for &T {
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         (**self).apply(x, y)
+    }
+    fn iterate_moved(&self, coefficients: &[f64]) {
+        (**self).iterate_moved(coefficients)
     }
 }
 
@@ -186,10 +208,12 @@ impl Default for KrylovOptions {
 pub struct KrylovReport {
     /// Total Krylov iterations (each one operator and one preconditioner application).
     pub iterations: usize,
-    /// Whether the true relative residual reached the tolerance.
+    /// Whether the relative residual reached the tolerance.
     pub converged: bool,
-    /// The true relative residual `‖b − A x‖₂ / ‖b‖₂` of the returned `x`, recomputed at the
-    /// end (0 for a zero right-hand side).
+    /// The relative residual `‖b − A x‖₂ / ‖b‖₂` of the returned `x` (0 for a zero right-hand
+    /// side): for MINRES recomputed with one application at the end, for GMRES the norm of the
+    /// residual vector formed from the Arnoldi relation (equal to the directly computed one to
+    /// round-off; module documentation).
     pub relative_residual: f64,
     /// Relative residual after each iteration (`history[0]` is that of the initial guess): for
     /// GMRES the Givens estimate `|g_{j+1}|/‖b‖`, for MINRES the recursively updated residual
@@ -199,22 +223,90 @@ pub struct KrylovReport {
     pub restarts: usize,
 }
 
+/// Entries per chunk of the parallel vector work. Partial sums are taken per chunk and added in
+/// chunk order, so a dot product or a norm is the same bits with any number of threads (and a
+/// vector shorter than one chunk is summed exactly as serially). 8192 doubles are 64 kB: large
+/// enough that a chunk's task outweighs rayon's scheduling, small enough that the chunks of the
+/// Krylov basis of one projection pass stay in cache at small restarts.
+pub const CHUNK: usize = 8192;
+
+/// `Σ a_i b_i`, summed per [`CHUNK`] and the partial sums in chunk order.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+    if a.len() <= CHUNK {
+        return a.iter().zip(b).map(|(x, y)| x * y).sum();
+    }
+    let partial: Vec<f64> =
+        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum()).collect();
+    partial.iter().sum()
 }
 
 fn norm(a: &[f64]) -> f64 {
-    // scaled to avoid overflow/underflow for extreme vectors
-    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // scaled to avoid overflow/underflow for extreme vectors (the maximum is exact in any order)
+    let scale = if a.len() <= CHUNK {
+        a.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    } else {
+        a.par_chunks(CHUNK).map(|c| c.iter().fold(0.0f64, |m, v| m.max(v.abs()))).reduce(|| 0.0, f64::max)
+    };
     if scale == 0.0 || !scale.is_finite() {
         return scale;
     }
-    let s: f64 = a.iter().map(|v| (v / scale) * (v / scale)).sum();
+    let squares = |c: &[f64]| -> f64 { c.iter().map(|v| (v / scale) * (v / scale)).sum() };
+    let s: f64 = if a.len() <= CHUNK {
+        squares(a)
+    } else {
+        let partial: Vec<f64> = a.par_chunks(CHUNK).map(squares).collect();
+        partial.iter().sum()
+    };
     scale * s.sqrt()
 }
 
+/// `y ← y + α x` (element-wise: the same bits with any chunking).
 fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    y.iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
+    y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(y, x)| {
+        y.iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
+    });
+}
+
+/// `h ← h + Vᵀw`, `w ← w − V (Vᵀw)`: one pass of classical Gram–Schmidt against the basis `v`.
+/// Two parallel sweeps over the chunks: all the partial dot products of a chunk at once (the
+/// chunk of `w` read once), then the update of each chunk of `w` by the whole basis.
+fn cgs_pass(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
+    let k = v.len();
+    let chunks = w.len().div_ceil(CHUNK);
+    let partial: Vec<f64> = (0..chunks)
+        .into_par_iter()
+        .flat_map_iter(|c| {
+            let range = c * CHUNK..((c + 1) * CHUNK).min(w.len());
+            let wc = &w[range.clone()];
+            v.iter().map(move |vi| vi[range.clone()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
+        })
+        .collect();
+    let mut c = vec![0.0; k];
+    for chunk in partial.chunks(k) {
+        c.iter_mut().zip(chunk).for_each(|(c, p)| *c += p);
+    }
+    w.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, wc)| {
+        let (start, len) = (ci * CHUNK, wc.len());
+        for (vi, ci) in v.iter().zip(&c) {
+            wc.iter_mut().zip(&vi[start..start + len]).for_each(|(w, v)| *w -= ci * v);
+        }
+    });
+    h.iter_mut().zip(&c).for_each(|(h, c)| *h += c);
+}
+
+/// How GMRES orthogonalises each new Krylov vector against the basis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Orthogonalisation {
+    /// Classical Gram–Schmidt with one reorthogonalisation, always (CGS2, "twice is enough":
+    /// Giraud, Langou & Rozložník 2005, orthogonal to working precision for numerically
+    /// non-singular Krylov matrices): two passes of `Vᵀw`, each one parallel sweep of dot
+    /// products and one of updates.
+    #[default]
+    ClassicalTwice,
+    /// Modified Gram–Schmidt (sequential over the basis vectors, each dot product and update
+    /// parallel over chunks), reorthogonalised once when the norm drops by more than `1/√2`
+    /// (Daniel, Gragg, Kaufman & Stewart 1976). The rounds before session 4; for comparison.
+    Modified,
 }
 
 fn check_finite_input(v: &[f64], what: &str) -> Result<(), SolveError> {
@@ -315,20 +407,37 @@ fn begin(
 }
 
 /// Solves `A x = b` by restarted right-preconditioned GMRES(m) (Saad & Schultz 1986): each
-/// cycle builds an orthonormal basis `V` of the Krylov space of `A M⁻¹` by Arnoldi with modified
-/// Gram–Schmidt (one reorthogonalisation pass when the norm drops by more than a factor
-/// `1/√2`, "twice is enough"), reduces the Hessenberg matrix by Givens rotations, and updates
-/// `x ← x + M⁻¹ V y`. Right preconditioning means the minimised residual is the true one.
+/// cycle builds an orthonormal basis `V` of the Krylov space of `A M⁻¹` by Arnoldi with
+/// classical Gram–Schmidt applied twice ([`Orthogonalisation::ClassicalTwice`]), reduces the
+/// Hessenberg matrix by Givens rotations, and updates `x ← x + M⁻¹ V y`. Right preconditioning
+/// means the minimised residual is the true one.
 ///
 /// `x` holds the initial guess on entry and the solution on return. Stops when
-/// `‖b − A x‖₂ ≤ tol ‖b‖₂` (checked on the recomputed true residual) or after
-/// `max_iterations` iterations (then `converged = false`, not an error).
+/// `‖b − A x‖₂ ≤ tol ‖b‖₂` or after `max_iterations` iterations (then `converged = false`, not an
+/// error). The residual of the initial guess costs one operator application; the residual of each
+/// cycle's end is formed from the Arnoldi relation (module documentation), so a solve costs one
+/// application per iteration plus one for the initial guess (which an operator may short-cut,
+/// as the force form does at `x = 0`), and [`LinearOperator::iterate_moved`] tells the operator
+/// how each cycle moved the iterate.
 pub fn gmres(
     a: &dyn LinearOperator,
     p: &dyn Preconditioner,
     b: &[f64],
     x: &mut [f64],
     opts: &KrylovOptions,
+) -> Result<KrylovReport, SolveError> {
+    gmres_with(a, p, b, x, opts, Orthogonalisation::default())
+}
+
+/// [`gmres`] with the orthogonalisation chosen (for comparisons: the answers differ in
+/// round-off).
+pub fn gmres_with(
+    a: &dyn LinearOperator,
+    p: &dyn Preconditioner,
+    b: &[f64],
+    x: &mut [f64],
+    opts: &KrylovOptions,
+    orthogonalisation: Orthogonalisation,
 ) -> Result<KrylovReport, SolveError> {
     const METHOD: &str = "GMRES";
     let (mut report, bnorm) = begin(METHOD, a, p, b, x, opts)?;
@@ -340,18 +449,23 @@ pub fn gmres(
     let mut r = vec![0.0; n];
     let mut beta = residual(a, b, x, &mut r, METHOD)?;
     report.history.push(beta / bnorm);
-    let mut v: Vec<Vec<f64>> = Vec::with_capacity(m + 1);
+    let mut v: Vec<Vec<f64>> = Vec::with_capacity(m);
     let mut h = vec![0.0; (m + 1) * m]; // column-major (m+1) × m
     let (mut cs, mut sn, mut g) = (vec![0.0; m], vec![0.0; m], vec![0.0; m + 1]);
     let (mut z, mut w) = (vec![0.0; n], vec![0.0; n]);
     let mut stagnant_cycles = 0;
     while beta > opts.tol * bnorm && report.iterations < opts.max_iterations {
-        v.clear();
-        v.push(r.iter().map(|ri| ri / beta).collect());
+        // the basis vectors of the last cycle are reused as buffers
+        let mut v0 = v.drain(..).next().unwrap_or_else(|| vec![0.0; n]);
+        v0.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).for_each(|(v, r)| {
+            v.iter_mut().zip(r).for_each(|(v, r)| *v = r / beta);
+        });
+        v.push(v0);
         g.iter_mut().for_each(|gi| *gi = 0.0);
         g[0] = beta;
         h.iter_mut().for_each(|hi| *hi = 0.0);
         let mut k = 0; // columns of H built this cycle
+        let mut wn = 0.0; // ‖w‖ of the latest (not yet normalised) Arnoldi vector, held in w
         while k < m && report.iterations < opts.max_iterations {
             let j = k;
             p.apply(&v[j], &mut z);
@@ -361,20 +475,28 @@ pub fn gmres(
             check_finite_output(&w, || format!("{METHOD}: the operator output at iteration {it}"))?;
             let hcol = &mut h[j * (m + 1)..(j + 1) * (m + 1)];
             let w0 = norm(&w);
-            for (i, vi) in v.iter().enumerate() {
-                let hij = dot(&w, vi);
-                axpy(-hij, vi, &mut w);
-                hcol[i] = hij;
-            }
-            let mut wn = norm(&w);
-            if wn < std::f64::consts::FRAC_1_SQRT_2 * w0 {
-                // reorthogonalise (Kahan–Parlett / Daniel et al. criterion)
-                for (i, vi) in v.iter().enumerate() {
-                    let c = dot(&w, vi);
-                    axpy(-c, vi, &mut w);
-                    hcol[i] += c;
+            match orthogonalisation {
+                Orthogonalisation::ClassicalTwice => {
+                    cgs_pass(&v, &mut w, &mut hcol[..=j]);
+                    cgs_pass(&v, &mut w, &mut hcol[..=j]);
+                    wn = norm(&w);
                 }
-                wn = norm(&w);
+                Orthogonalisation::Modified => {
+                    for (i, vi) in v.iter().enumerate() {
+                        let hij = dot(&w, vi);
+                        axpy(-hij, vi, &mut w);
+                        hcol[i] = hij;
+                    }
+                    wn = norm(&w);
+                    if wn < std::f64::consts::FRAC_1_SQRT_2 * w0 {
+                        for (i, vi) in v.iter().enumerate() {
+                            let c = dot(&w, vi);
+                            axpy(-c, vi, &mut w);
+                            hcol[i] += c;
+                        }
+                        wn = norm(&w);
+                    }
+                }
             }
             hcol[j + 1] = wn;
             // apply the previous rotations, then a new one to zero H[j+1, j]
@@ -394,10 +516,14 @@ pub fn gmres(
             report.iterations += 1;
             report.history.push(g[j + 1].abs() / bnorm);
             let happy = wn <= 4.0 * f64::EPSILON * w0 || wn == 0.0;
-            if happy || g[j + 1].abs() <= opts.tol * bnorm {
+            if happy || g[j + 1].abs() <= opts.tol * bnorm || k == m || report.iterations >= opts.max_iterations {
                 break;
             }
-            v.push(w.iter().map(|wi| wi / wn).collect());
+            let mut next = vec![0.0; n];
+            next.par_chunks_mut(CHUNK).zip(w.par_chunks(CHUNK)).for_each(|(v, w)| {
+                v.iter_mut().zip(w).for_each(|(v, w)| *v = w / wn);
+            });
+            v.push(next);
         }
         // back-substitution R y = g (drop directions with a zero pivot: singular A)
         let mut y = vec![0.0; k];
@@ -409,15 +535,39 @@ pub fn gmres(
             let d = h[i * (m + 1) + i];
             y[i] = if d.abs() > f64::MIN_POSITIVE * 1e4 { s / d } else { 0.0 };
         }
-        w.iter_mut().for_each(|wi| *wi = 0.0);
-        for (yi, vi) in y.iter().zip(&v) {
-            axpy(*yi, vi, &mut w);
+        // the residual's coordinates t = β e₁ − H̄ y = Qᵀ (g − [R; 0] y) on V_{k+1}
+        let mut t = vec![0.0; k + 1];
+        for i in 0..k {
+            let ry: f64 = (i..k).map(|jj| h[jj * (m + 1) + i] * y[jj]).sum();
+            t[i] = g[i] - ry;
         }
+        t[k] = g[k];
+        for i in (0..k).rev() {
+            let (a0, a1) = (t[i], t[i + 1]);
+            t[i] = cs[i] * a0 - sn[i] * a1;
+            t[i + 1] = sn[i] * a0 + cs[i] * a1;
+        }
+        // one sweep over the basis: r = V_k t[..k] + t[k] w/‖w‖ and (in w's place) V_k y
+        let last = if wn > 0.0 { t[k] / wn } else { 0.0 };
+        r.par_chunks_mut(CHUNK).zip(w.par_chunks_mut(CHUNK)).enumerate().for_each(|(ci, (rc, wc))| {
+            let start = ci * CHUNK;
+            rc.iter_mut().zip(wc.iter()).for_each(|(r, w)| *r = last * w);
+            wc.fill(0.0);
+            for (i, vi) in v.iter().enumerate().take(k) {
+                let vc = &vi[start..start + rc.len()];
+                for ((r, u), v) in rc.iter_mut().zip(wc.iter_mut()).zip(vc) {
+                    *r += t[i] * v;
+                    *u += y[i] * v;
+                }
+            }
+        });
         p.apply(&w, &mut z);
         check_finite_output(&z, || format!("{METHOD}: the preconditioner applied to the update"))?;
         axpy(1.0, &z, x);
+        a.iterate_moved(&y);
         let previous = beta;
-        beta = residual(a, b, x, &mut r, METHOD)?;
+        beta = norm(&r);
+        check_finite_output(&r, || format!("{METHOD}: the residual after a cycle"))?;
         if beta > opts.tol * bnorm && report.iterations < opts.max_iterations {
             report.restarts += 1;
             report.history.push(beta / bnorm);
