@@ -2,12 +2,19 @@
 //! (`solver::fast::FastSolver`: far-field and near-field set-up, Schur factorisation and GMRES)
 //! on random monolayers at area fraction 0.4 in simple shear, tolerance 1e-4, N = 10³ and 10⁴.
 //! Run: `cargo bench --bench full_solve` (the table of `monolayer-sd bench` splits the time).
+//!
+//! Group `gmres_vector_work`: GMRES's own vector work (orthogonalisation, updates, norms) at the
+//! sizes of a 10⁵- and a 10⁶-sphere FTS solve (`6N` unknowns, 14 and 18 iterations as measured
+//! there), with an operator that costs one pass over the vector (a diagonal), classical
+//! Gram–Schmidt twice against modified Gram–Schmidt.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lubrication::LubricationParameters;
 use monolayer_sd::seeding::{seed, SeedOptions};
 use monolayer_sd::solver::fast::FastSolver;
+use monolayer_sd::solver::krylov::{gmres_with, FnOperator, IdentityPreconditioner, KrylovOptions, Orthogonalisation};
+use rayon::prelude::*;
 use monolayer_sd::solver::HydrodynamicSolver;
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
@@ -31,5 +38,32 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+fn gmres_vector_work(c: &mut Criterion) {
+    let mut g = c.benchmark_group("gmres_vector_work");
+    g.sample_size(10);
+    for (spheres, iterations) in [(100_000usize, 14usize), (1_000_000, 18)] {
+        let n = 6 * spheres;
+        let diag: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64).sin()).collect();
+        let op = FnOperator::new(n, |x: &[f64], y: &mut [f64]| {
+            y.par_chunks_mut(8192).zip(x.par_chunks(8192)).zip(diag.par_chunks(8192)).for_each(|((y, x), d)| {
+                y.iter_mut().zip(x).zip(d).for_each(|((y, x), d)| *y = d * x);
+            })
+        });
+        let b: Vec<f64> = (0..n).map(|i| ((i * 7919) % 1013) as f64 / 1013.0 - 0.5).collect();
+        // tol 0: exactly `iterations` iterations in one cycle
+        let opts = KrylovOptions { tol: 0.0, max_iterations: iterations, restart: 50 };
+        for (name, orth) in [("cgs2", Orthogonalisation::ClassicalTwice), ("mgs", Orthogonalisation::Modified)] {
+            g.bench_function(BenchmarkId::new(name, format!("{spheres}_spheres_{iterations}_iterations")), |bch| {
+                bch.iter(|| {
+                    let mut x = vec![0.0; n];
+                    let rep = gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts, orth).unwrap();
+                    black_box((x, rep))
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench, gmres_vector_work);
 criterion_main!(benches);

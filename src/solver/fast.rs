@@ -268,7 +268,7 @@ pub struct FastReport {
     pub krylov_seconds: f64,
     /// Assembling and factorising the near-field Schur block `S` (s).
     pub factorisation_seconds: f64,
-    /// The GMRES iterations alone (s), of which
+    /// The GMRES iterations and the recovery of the far-field velocities at their end (s), of which
     pub iteration_seconds: f64,
     /// far-field applications (s) and
     pub iteration_far_field_seconds: f64,

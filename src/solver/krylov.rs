@@ -225,10 +225,11 @@ pub struct KrylovReport {
 
 /// Entries per chunk of the parallel vector work. Partial sums are taken per chunk and added in
 /// chunk order, so a dot product or a norm is the same bits with any number of threads (and a
-/// vector shorter than one chunk is summed exactly as serially). 8192 doubles are 64 kB: large
-/// enough that a chunk's task outweighs rayon's scheduling, small enough that the chunks of the
-/// Krylov basis of one projection pass stay in cache at small restarts.
-pub const CHUNK: usize = 8192;
+/// vector shorter than one chunk is summed exactly as serially). 2048 doubles are 16 kB: a
+/// chunk's task still outweighs rayon's scheduling, and the chunks of ~20 basis vectors (the
+/// iterations of a 10⁶-sphere solve) fit a 512 kB L2 cache, which the fused Gram–Schmidt sweep
+/// of [`Orthogonalisation::ClassicalTwice`] relies on.
+pub const CHUNK: usize = 2048;
 
 /// `Σ a_i b_i`, summed per [`CHUNK`] and the partial sums in chunk order.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -267,31 +268,65 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     });
 }
 
-/// `h ← h + Vᵀw`, `w ← w − V (Vᵀw)`: one pass of classical Gram–Schmidt against the basis `v`.
-/// Two parallel sweeps over the chunks: all the partial dot products of a chunk at once (the
-/// chunk of `w` read once), then the update of each chunk of `w` by the whole basis.
-fn cgs_pass(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
+/// The dot products `Vᵀw` (partial sums per chunk, added in chunk order).
+fn basis_dots(v: &[Vec<f64>], w: &[f64]) -> Vec<f64> {
     let k = v.len();
-    let chunks = w.len().div_ceil(CHUNK);
-    let partial: Vec<f64> = (0..chunks)
-        .into_par_iter()
-        .flat_map_iter(|c| {
-            let range = c * CHUNK..((c + 1) * CHUNK).min(w.len());
-            let wc = &w[range.clone()];
-            v.iter().map(move |vi| vi[range.clone()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
+    let partial: Vec<f64> = w
+        .par_chunks(CHUNK)
+        .enumerate()
+        .flat_map_iter(|(ci, wc)| {
+            let start = ci * CHUNK;
+            v.iter().map(move |vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
         })
         .collect();
+    sum_chunk_partials(&partial, k)
+}
+
+/// `Σ_chunks partial[chunk][i]` in chunk order.
+fn sum_chunk_partials(partial: &[f64], k: usize) -> Vec<f64> {
     let mut c = vec![0.0; k];
     for chunk in partial.chunks(k) {
         c.iter_mut().zip(chunk).for_each(|(c, p)| *c += p);
     }
-    w.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, wc)| {
-        let (start, len) = (ci * CHUNK, wc.len());
-        for (vi, ci) in v.iter().zip(&c) {
-            wc.iter_mut().zip(&vi[start..start + len]).for_each(|(w, v)| *w -= ci * v);
-        }
-    });
-    h.iter_mut().zip(&c).for_each(|(h, c)| *h += c);
+    c
+}
+
+/// `w_chunk ← w_chunk − Σ_i c_i v_i[chunk]` for the chunk starting at `start`.
+fn subtract_basis(v: &[Vec<f64>], c: &[f64], wc: &mut [f64], start: usize) {
+    let len = wc.len();
+    for (vi, ci) in v.iter().zip(c) {
+        wc.iter_mut().zip(&vi[start..start + len]).for_each(|(w, v)| *w -= ci * v);
+    }
+}
+
+/// Classical Gram–Schmidt twice: `w ← (I − VVᵀ)² w`, `h ← h + c₁ + c₂` (`c₁ = Vᵀw`, `c₂` the
+/// second pass's). Three parallel sweeps over the chunks instead of four: the first pass's
+/// update of a chunk and the second pass's dot products of that chunk are done together, while
+/// the chunk of the basis is in cache ([`CHUNK`] is sized so that it is at ~20 basis vectors).
+fn cgs2(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
+    if v.is_empty() {
+        return;
+    }
+    let k = v.len();
+    let c1 = basis_dots(v, w);
+    let partial: Vec<f64> = w
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .flat_map_iter(|(ci, wc)| {
+            let start = ci * CHUNK;
+            subtract_basis(v, &c1, wc, start);
+            let wc: &[f64] = wc;
+            v.iter()
+                .map(|vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
+                .collect::<Vec<f64>>()
+        })
+        .collect();
+    let c2 = sum_chunk_partials(&partial, k);
+    w.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, wc)| subtract_basis(v, &c2, wc, ci * CHUNK));
+    for ((h, a), b) in h.iter_mut().zip(&c1).zip(&c2) {
+        *h += a;
+        *h += b;
+    }
 }
 
 /// How GMRES orthogonalises each new Krylov vector against the basis.
@@ -299,8 +334,8 @@ fn cgs_pass(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
 pub enum Orthogonalisation {
     /// Classical Gram–Schmidt with one reorthogonalisation, always (CGS2, "twice is enough":
     /// Giraud, Langou & Rozložník 2005, orthogonal to working precision for numerically
-    /// non-singular Krylov matrices): two passes of `Vᵀw`, each one parallel sweep of dot
-    /// products and one of updates.
+    /// non-singular Krylov matrices): two passes of `Vᵀw` in three parallel sweeps (the first
+    /// update fused with the second pass's dot products).
     #[default]
     ClassicalTwice,
     /// Modified Gram–Schmidt (sequential over the basis vectors, each dot product and update
@@ -477,8 +512,7 @@ pub fn gmres_with(
             let w0 = norm(&w);
             match orthogonalisation {
                 Orthogonalisation::ClassicalTwice => {
-                    cgs_pass(&v, &mut w, &mut hcol[..=j]);
-                    cgs_pass(&v, &mut w, &mut hcol[..=j]);
+                    cgs2(&v, &mut w, &mut hcol[..=j]);
                     wn = norm(&w);
                 }
                 Orthogonalisation::Modified => {
