@@ -336,11 +336,14 @@ pub enum Orthogonalisation {
     /// Giraud, Langou & Rozložník 2005, orthogonal to working precision for numerically
     /// non-singular Krylov matrices): two passes of `Vᵀw` in three parallel sweeps (the first
     /// update fused with the second pass's dot products).
-    #[default]
     ClassicalTwice,
     /// Modified Gram–Schmidt (sequential over the basis vectors, each dot product and update
     /// parallel over chunks), reorthogonalised once when the norm drops by more than `1/√2`
-    /// (Daniel, Gragg, Kaufman & Stewart 1976). The rounds before session 4; for comparison.
+    /// (Daniel, Gragg, Kaufman & Stewart 1976), as before session 4. The default: measured
+    /// (`cargo bench --bench full_solve -- gmres_vector_work`, 2 threads) 0.24 s against CGS2's
+    /// 0.35 s at 6·10⁵ unknowns (10⁵ spheres, 14 iterations: a vector fits the 32 MB L3, which
+    /// favours MGS's many passes over `w`), 5.5 s against 5.1 s at 6·10⁶ (10⁶, 18 iterations).
+    #[default]
     Modified,
 }
 
@@ -443,7 +446,7 @@ fn begin(
 
 /// Solves `A x = b` by restarted right-preconditioned GMRES(m) (Saad & Schultz 1986): each
 /// cycle builds an orthonormal basis `V` of the Krylov space of `A M⁻¹` by Arnoldi with
-/// classical Gram–Schmidt applied twice ([`Orthogonalisation::ClassicalTwice`]), reduces the
+/// modified Gram–Schmidt ([`Orthogonalisation::Modified`], parallel over chunks), reduces the
 /// Hessenberg matrix by Givens rotations, and updates `x ← x + M⁻¹ V y`. Right preconditioning
 /// means the minimised residual is the true one.
 ///
