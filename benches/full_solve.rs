@@ -14,10 +14,10 @@ use monolayer_sd::lubrication::LubricationParameters;
 use monolayer_sd::seeding::{seed, SeedOptions};
 use monolayer_sd::solver::fast::FastSolver;
 use monolayer_sd::solver::krylov::{gmres_with, FnOperator, IdentityPreconditioner, KrylovOptions, Orthogonalisation};
-use rayon::prelude::*;
 use monolayer_sd::solver::HydrodynamicSolver;
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
+use rayon::prelude::*;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

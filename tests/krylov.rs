@@ -17,11 +17,11 @@ use monolayer_sd::solver::krylov::{
     gmres, gmres_with, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
     Orthogonalisation, CHUNK,
 };
-use std::cell::RefCell;
 use monolayer_sd::solver::saddle::{solve_saddle_point, Preconditioning, SaddleMethod, SaddleOptions, SchurSolver};
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
 use monolayer_sd::system::Domain;
 use monolayer_sd::system::{HydrodynamicLevel, Suspension};
+use std::cell::RefCell;
 
 // ---------------------------------------------------------------- small dense systems
 
@@ -676,8 +676,7 @@ fn gmres_reported_residual_is_the_true_residual() {
     });
     let id = IdentityPreconditioner::new(n);
     for orth in [Orthogonalisation::ClassicalTwice, Orthogonalisation::Modified] {
-        for (name, p) in [("identity", &id as &dyn monolayer_sd::solver::krylov::Preconditioner), ("Jacobi", &jacobi)]
-        {
+        for (name, p) in [("identity", &id as &dyn monolayer_sd::solver::krylov::Preconditioner), ("Jacobi", &jacobi)] {
             for (restart, tol, warm) in [(80, 1e-8, false), (5, 1e-8, false), (3, 1e-11, true), (1, 1e-6, false)] {
                 let mut x = if warm { random_vec(n, 33) } else { vec![0.0; n] };
                 let rep = gmres_with(&a, p, &b, &mut x, &opts(tol, 20000, restart), orth).unwrap();
@@ -688,7 +687,11 @@ fn gmres_reported_residual_is_the_true_residual() {
                     rep.iterations, rep.restarts, rep.relative_residual
                 );
                 assert!(rep.converged, "{rep:?}");
-                assert!((rep.relative_residual - t).abs() <= 1e-13 + 1e-6 * t, "reported {:e} true {t:e}", rep.relative_residual);
+                assert!(
+                    (rep.relative_residual - t).abs() <= 1e-13 + 1e-6 * t,
+                    "reported {:e} true {t:e}",
+                    rep.relative_residual
+                );
                 assert!(t <= tol * (1.0 + 1e-6), "true residual {t:e} above the tolerance {tol:e}");
             }
         }
@@ -746,7 +749,10 @@ fn gmres_tells_the_operator_how_the_iterate_moved() {
         let mut ax = vec![0.0; n];
         a.apply(&x, &mut ax);
         let e = rel_err(&followed, &ax);
-        println!("GMRES({restart}): {} iterations, {} restarts: followed A x within {e:.1e}", rep.iterations, rep.restarts);
+        println!(
+            "GMRES({restart}): {} iterations, {} restarts: followed A x within {e:.1e}",
+            rep.iterations, rep.restarts
+        );
         assert!(op.products.borrow().is_empty());
         assert!(e < 1e-13, "followed A x off by {e:e}");
     }
@@ -796,11 +802,14 @@ fn classical_twice_and_modified_gram_schmidt_agree() {
         let id = IdentityPreconditioner::new(n);
         let mut xc = vec![0.0; n];
         let mut xm = vec![0.0; n];
-        let rc = gmres_with(&a, &id, &b, &mut xc, &opts(1e-12, 20000, restart), Orthogonalisation::ClassicalTwice)
-            .unwrap();
+        let rc =
+            gmres_with(&a, &id, &b, &mut xc, &opts(1e-12, 20000, restart), Orthogonalisation::ClassicalTwice).unwrap();
         let rm = gmres_with(&a, &id, &b, &mut xm, &opts(1e-12, 20000, restart), Orthogonalisation::Modified).unwrap();
         let e = rel_err(&xc, &xm);
-        println!("n {n} GMRES({restart}): CGS2 {} / MGS {} iterations, solutions within {e:.1e}", rc.iterations, rm.iterations);
+        println!(
+            "n {n} GMRES({restart}): CGS2 {} / MGS {} iterations, solutions within {e:.1e}",
+            rc.iterations, rm.iterations
+        );
         assert_eq!((rc.iterations, rc.restarts), (rm.iterations, rm.restarts));
         assert!(e < 1e-11, "{e:e}");
     }
@@ -816,11 +825,16 @@ fn force_form_velocities_are_the_far_field_of_the_returned_forces() {
     let n = sc.s.len();
     let cold_o = ForceFormOptions::default();
     let cold = solve_force_form(&m, None, &sc.forces, sc.einf, None, &cold_o).unwrap();
-    let guess: Vec<f64> = cold.far_field_forces.iter().enumerate().map(|(i, v)| v * (1.0 + 0.3 * ((i % 5) as f64 - 2.0))).collect();
+    let guess: Vec<f64> =
+        cold.far_field_forces.iter().enumerate().map(|(i, v)| v * (1.0 + 0.3 * ((i % 5) as f64 - 2.0))).collect();
     for (name, o, initial) in [
         ("cold GMRES(50)", cold_o, None),
         ("cold GMRES(3)", ForceFormOptions { krylov: KrylovOptions { restart: 3, ..cold_o.krylov }, ..cold_o }, None),
-        ("warm GMRES(4)", ForceFormOptions { krylov: KrylovOptions { restart: 4, ..cold_o.krylov }, ..cold_o }, Some(guess.as_slice())),
+        (
+            "warm GMRES(4)",
+            ForceFormOptions { krylov: KrylovOptions { restart: 4, ..cold_o.krylov }, ..cold_o },
+            Some(guess.as_slice()),
+        ),
     ] {
         let out = solve_force_form(&m, None, &sc.forces, sc.einf, initial, &o).unwrap();
         assert!(out.krylov.converged);
@@ -828,7 +842,10 @@ fn force_form_velocities_are_the_far_field_of_the_returned_forces() {
         m.apply(&out.far_field_forces, &mut eps);
         let v: Vec<f64> = (0..n).flat_map(|p| eps[DOF * p..DOF * p + RIGID_DOF].to_vec()).collect();
         let e = rel_err(&out.velocities, &v);
-        println!("{name}: {} iterations, {} restarts: velocities within {e:.1e} of M∞ λ", out.krylov.iterations, out.krylov.restarts);
+        println!(
+            "{name}: {} iterations, {} restarts: velocities within {e:.1e} of M∞ λ",
+            out.krylov.iterations, out.krylov.restarts
+        );
         assert!(e < 1e-13, "{name}: {e:e}");
     }
 }
