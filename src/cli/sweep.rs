@@ -130,7 +130,8 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
     let n = sc.suspension.len() as f64;
     let solver = sc.hydrodynamics.build();
     let lcp = LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
-    let mut sim = Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step)?.with_contact(sc.contact, lcp)?;
+    let mut sim =
+        Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step)?.with_contact(sc.contact, lcp)?;
     let strain = strain.min(PROBE_STRAIN);
     let t_end = strain / sim.rate();
     let c0 = cpu_seconds();

@@ -543,10 +543,17 @@ impl FastSolver {
         }
     }
 
-    /// A new far field for `pos` in `lattice` (radii), its cost checked first.
-    fn far_field(&self, pos: &[[f64; 2]], lattice: &Lattice) -> Result<FastFarField, SolveError> {
+    /// A new far field for `pos` in `lattice` (radii), its cost checked first. `kept`: it will
+    /// be updated in place for later configurations (a plan's), so it keeps its neighbour list
+    /// within the default skin; a one-off solve's keeps none (skin 0: the pairs are searched and
+    /// written directly, the same operator — tests/fast_farfield.rs
+    /// `no_skin_gives_the_same_operator_as_a_kept_list` — with 0.7 GB less at N = 10⁶).
+    fn far_field(&self, pos: &[[f64; 2]], lattice: &Lattice, kept: bool) -> Result<FastFarField, SolveError> {
         let mut params = FastParameters::from_tolerance(FAR_FIELD_SHARE * self.settings.tolerance);
         params.xi = self.settings.ewald_xi;
+        if !kept {
+            params.skin = 0.0;
+        }
         MeshCost::estimate(lattice, pos.len(), &params).check()?;
         Ok(FastFarField::new(pos, lattice, params))
     }
@@ -592,7 +599,7 @@ impl FastSolver {
     pub fn prepare_fast<'s>(&self, s: &'s Suspension) -> Result<FastProblem<'s>, SolveError> {
         let (pos, lattice) = reduced_configuration(s)?;
         let t0 = Instant::now();
-        let far_field = self.far_field(&pos, &lattice)?;
+        let far_field = self.far_field(&pos, &lattice, false)?;
         let far_field_setup = t0.elapsed().as_secs_f64();
         let (near_field, near_field_setup, plan) =
             self.near_field(s, &pos, &lattice, None, Some(&mut SchurCache::with_margin(1.0)))?;
@@ -655,7 +662,7 @@ impl FastPlan<'_> {
                 b
             }
             None => {
-                self.far_field = Some(self.solver.far_field(&pos, &lattice)?);
+                self.far_field = Some(self.solver.far_field(&pos, &lattice, true)?);
                 self.history.borrow_mut().points.clear();
                 0
             }
