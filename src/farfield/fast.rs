@@ -46,7 +46,7 @@ use crate::mesh::q2d::Q2dKernel;
 pub use crate::mesh::spectral::MeshTiming;
 use crate::mesh::spectral::{next_smooth_even, MeshWorkspace, SpectralMesh};
 use crate::mesh::window::EsWindow;
-use crate::sector::DOF;
+use crate::sector::{SectorRotation, DOF};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -890,7 +890,7 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
             }
         }
         for l in 0..LANES {
-            let rot = Rotation::new(p.c[l].to_f64(), p.s[l].to_f64());
+            let rot = SectorRotation::new(p.c[l].to_f64(), p.s[l].to_f64());
             let ml: [f64; 12] = std::array::from_fn(|j| m[j][l]);
             // M₀ᵀ: the U–g entries change sign
             let mut mt = ml;
@@ -931,36 +931,6 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
                 }
             }
         }
-    }
-}
-
-/// The rotation `R(θ)` of one pair (`(F_x, F_y)` by `θ`, `(s1, s2)` by `2θ`).
-#[derive(Clone, Copy)]
-struct Rotation {
-    c: f64,
-    s: f64,
-    c2: f64,
-    s2: f64,
-}
-
-impl Rotation {
-    #[inline(always)]
-    fn new(c: f64, s: f64) -> Self {
-        Self { c, s, c2: c * c - s * s, s2: 2.0 * c * s }
-    }
-
-    /// `R(θ)ᵀ v`: into the pair frame.
-    #[inline(always)]
-    fn to_frame(self, v: &[f64; DOF]) -> [f64; DOF] {
-        let Self { c, s, c2, s2 } = self;
-        [c * v[0] + s * v[1], c * v[1] - s * v[0], v[2], c2 * v[3] + s2 * v[4], c2 * v[4] - s2 * v[3], v[5]]
-    }
-
-    /// `R(θ) w`: back from the pair frame.
-    #[inline(always)]
-    fn back(self, w: &[f64; DOF]) -> [f64; DOF] {
-        let Self { c, s, c2, s2 } = self;
-        [c * w[0] - s * w[1], s * w[0] + c * w[1], w[2], c2 * w[3] - s2 * w[4], s2 * w[3] + c2 * w[4], w[5]]
     }
 }
 

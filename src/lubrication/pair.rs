@@ -48,7 +48,7 @@
 
 use crate::chebyshev::ChebTable;
 use crate::farfield::kernel::{free_space_derivatives, pair_block, self_block};
-use crate::sector::{stresslet_basis, DOF};
+use crate::sector::{stresslet_basis, SectorRotation, DOF};
 use crate::twobody::{resistance_scalars, resistance_scalars_exact, ResistanceScalars, DEFAULT_MIN_GAP};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
@@ -476,46 +476,8 @@ impl PairFrame {
     /// leaving `Ω_z`, `e3` alone. The other blocks: (2,2) = [`parity_conjugate`] of (1,1),
     /// (2,1) = transpose of (1,2).
     pub fn rotated(&self) -> (Block6, Block6) {
-        let q = Rotation::new(self.cos, self.sin);
-        (q.apply(&self.b11), q.apply(&self.b12))
-    }
-}
-
-/// The in-plane rotation of one particle's sector.
-#[derive(Clone, Copy)]
-struct Rotation {
-    c: f64,
-    s: f64,
-    c2: f64,
-    s2: f64,
-}
-
-impl Rotation {
-    fn new(c: f64, s: f64) -> Self {
-        Self { c, s, c2: c * c - s * s, s2: 2.0 * c * s }
-    }
-
-    /// `Q B Q^T`.
-    fn apply(&self, b: &Block6) -> Block6 {
-        let Rotation { c, s, c2, s2 } = *self;
-        let mut t = *b;
-        for col in 0..DOF {
-            let (a0, a1) = (t[0][col], t[1][col]);
-            t[0][col] = c * a0 - s * a1;
-            t[1][col] = s * a0 + c * a1;
-            let (a3, a4) = (t[3][col], t[4][col]);
-            t[3][col] = c2 * a3 - s2 * a4;
-            t[4][col] = s2 * a3 + c2 * a4;
-        }
-        for row in t.iter_mut() {
-            let (a0, a1) = (row[0], row[1]);
-            row[0] = c * a0 - s * a1;
-            row[1] = s * a0 + c * a1;
-            let (a3, a4) = (row[3], row[4]);
-            row[3] = c2 * a3 - s2 * a4;
-            row[4] = s2 * a3 + c2 * a4;
-        }
-        t
+        let q = SectorRotation::new(self.cos, self.sin);
+        (q.conjugate(&self.b11), q.conjugate(&self.b12))
     }
 }
 
