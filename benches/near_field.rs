@@ -20,7 +20,7 @@
 use monolayer_sd::lubrication::pair::{held_scalars, pair_frame};
 use monolayer_sd::lubrication::{near_pairs, LubricationMatrix, LubricationParameters};
 use monolayer_sd::seeding::{seed, SeedOptions};
-use monolayer_sd::solver::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks};
+use monolayer_sd::solver::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks, RigidNearField};
 use monolayer_sd::solver::schur::{CholeskyOptions, FactorLayout, NearFieldSchur, SchurBlocks, SchurCache};
 use monolayer_sd::system::Domain;
 use rayon::prelude::*;
@@ -131,20 +131,8 @@ fn main() {
         );
         drop(plan);
         // S alone, from the rigid blocks as the plan takes them
-        let mut row_ptr = vec![0usize];
-        let mut col = Vec::new();
-        let mut rr = Vec::new();
-        for i in 0..n {
-            for (j, b) in m.row(i) {
-                let mut r = [[0.0; 3]; 3];
-                for q in 0..3 {
-                    r[q].copy_from_slice(&b[q][..3]);
-                }
-                col.push(j);
-                rr.push(r);
-            }
-            row_ptr.push(col.len());
-        }
+        let rigid = RigidNearField::new(&m);
+        let (row_ptr, col, rr) = (rigid.row_ptr(), rigid.col(), rigid.blocks());
         let threshold = options.schur_coupling * 6.0 * std::f64::consts::PI;
         let mut keep = vec![false; col.len()];
         for i in 0..n {
@@ -154,7 +142,7 @@ fn main() {
                 keep[k] = j >= i && (j == i || norm >= threshold);
             }
         }
-        let blocks = SchurBlocks { row_ptr: &row_ptr, col: &col, blocks: &rr, keep: &keep, pattern: &keep };
+        let blocks = SchurBlocks { row_ptr, col, blocks: rr, keep: &keep, pattern: &keep };
         let self_rigid = [options.self_mobility[0], options.self_mobility[1], options.self_mobility[2]];
         let kept = keep.iter().filter(|&&k| k).count() - n;
         println!("S: {kept} kept couplings of {} (3N = {})", (col.len() - n) / 2, 3 * n);

@@ -21,6 +21,7 @@ use monolayer_sd::lubrication::{
 };
 use monolayer_sd::sector::DOF;
 use monolayer_sd::solver::dense::{dense_solver_with, dense_solver_with_lubrication, near_field_provider};
+use monolayer_sd::solver::force_form::RigidNearField;
 use monolayer_sd::solver::schur::{
     CholeskyOptions, FactorLayout, NearFieldSchur, SchurBlocks, SchurCache, SchurSolver,
 };
@@ -806,19 +807,8 @@ fn schur_factor_variants_solve_s_to_round_off() {
     let n = 90;
     let pos = random_in_cell(&lat, n, 2.02, 11);
     let m = LubricationMatrix::new(&pos, &Domain::Periodic(lat), &LubricationParameters::default()).unwrap();
-    let mut row_ptr = vec![0usize];
-    let (mut col, mut rr) = (Vec::new(), Vec::new());
-    for i in 0..n {
-        for (j, b) in m.row(i) {
-            let mut r = [[0.0; 3]; 3];
-            for q in 0..3 {
-                r[q].copy_from_slice(&b[q][..3]);
-            }
-            col.push(j);
-            rr.push(r);
-        }
-        row_ptr.push(col.len());
-    }
+    let rigid = RigidNearField::new(&m);
+    let (row_ptr, col, rr) = (rigid.row_ptr(), rigid.col(), rigid.blocks());
     let self_rigid = [1.0 / (6.0 * PI), 1.0 / (6.0 * PI), 1.0 / (8.0 * PI)];
     let b: Vec<f64> = (0..3 * n).map(|i| (0.7 * i as f64).sin() + 0.3).collect();
     for threshold in [0.0, 6.0 * PI] {
@@ -848,7 +838,7 @@ fn schur_factor_variants_solve_s_to_round_off() {
             }
         }
         let s_norm = s.norm_l2();
-        let blocks = SchurBlocks { row_ptr: &row_ptr, col: &col, blocks: &rr, keep: &keep, pattern: &keep };
+        let blocks = SchurBlocks { row_ptr, col, blocks: rr, keep: &keep, pattern: &keep };
         for particle_ordering in [false, true] {
             for layout in [FactorLayout::Auto, FactorLayout::Simplicial, FactorLayout::Supernodal] {
                 let mut cache = SchurCache::with_margin(1.0);

@@ -154,15 +154,19 @@ impl NearFieldBlocks for LubricationMatrix {
     }
 }
 
-/// The rigid–rigid 3×3 blocks of `R_nf` in block-CSR (the only part the iteration needs).
-struct RigidNearField {
+/// The rigid–rigid 3×3 blocks `R_rr` of `R_nf` (reduced units; the `(F_x, F_y, T_z)` ×
+/// `(U_x, U_y, Ω_z)` corner of each 6×6 block) in block-CSR, rows in particle order with the
+/// blocks of row `i` in [`NearFieldBlocks::visit_row`]'s order: the only part of the near field
+/// the iteration needs, and what the Schur block `S = D_r⁻¹ + R_rr` is assembled from.
+pub struct RigidNearField {
     row_ptr: Vec<usize>,
     col: Vec<usize>,
     blocks: Vec<[[f64; 3]; 3]>,
 }
 
 impl RigidNearField {
-    fn new(r: &dyn NearFieldBlocks) -> Self {
+    /// The rigid corners of every stored block of `r`.
+    pub fn new(r: &dyn NearFieldBlocks) -> Self {
         let n = r.particles();
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut col = Vec::new();
@@ -180,6 +184,21 @@ impl RigidNearField {
             row_ptr.push(col.len());
         }
         Self { row_ptr, col, blocks }
+    }
+
+    /// Start of each block row in [`Self::col`] and [`Self::blocks`] (`N + 1` entries).
+    pub fn row_ptr(&self) -> &[usize] {
+        &self.row_ptr
+    }
+
+    /// The particle `j` of each stored block `(i, j)`.
+    pub fn col(&self) -> &[usize] {
+        &self.col
+    }
+
+    /// The stored 3×3 blocks.
+    pub fn blocks(&self) -> &[[[f64; 3]; 3]] {
+        &self.blocks
     }
 
     /// `y = R_rr x` on `3N` vectors.
