@@ -491,10 +491,12 @@ pub fn gmres_with(
     let mut h = vec![0.0; (m + 1) * m]; // column-major (m+1) × m
     let (mut cs, mut sn, mut g) = (vec![0.0; m], vec![0.0; m], vec![0.0; m + 1]);
     let (mut z, mut w) = (vec![0.0; n], vec![0.0; n]);
+    let mut spare: Vec<Vec<f64>> = Vec::new();
     let mut stagnant_cycles = 0;
     while beta > opts.tol * bnorm && report.iterations < opts.max_iterations {
-        // the basis vectors of the last cycle are reused as buffers
-        let mut v0 = v.drain(..).next().unwrap_or_else(|| vec![0.0; n]);
+        // the basis vectors of the last cycle are reused as buffers (every entry is overwritten)
+        spare.append(&mut v);
+        let mut v0 = spare.pop().unwrap_or_else(|| vec![0.0; n]);
         v0.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).for_each(|(v, r)| {
             v.iter_mut().zip(r).for_each(|(v, r)| *v = r / beta);
         });
@@ -556,7 +558,7 @@ pub fn gmres_with(
             if happy || g[j + 1].abs() <= opts.tol * bnorm || k == m || report.iterations >= opts.max_iterations {
                 break;
             }
-            let mut next = vec![0.0; n];
+            let mut next = spare.pop().unwrap_or_else(|| vec![0.0; n]);
             next.par_chunks_mut(CHUNK).zip(w.par_chunks(CHUNK)).for_each(|(v, w)| {
                 v.iter_mut().zip(w).for_each(|(v, w)| *v = w / wn);
             });
