@@ -5,8 +5,8 @@
 //! Phases (minimum wall time over the repetitions, s): the pair search (`near_pairs`), the pair
 //! blocks alone (`pair_frame` + rotation of every pair, as the assembly computes them), the whole
 //! `LubricationMatrix::from_pairs` (so its assembly is the difference), the force-form plan
-//! (`ForceFormPlan::with_cache` with a one-off pattern, as a single solve makes it: the copy of
-//! the rigid blocks `R_rr`, the masks and the factorisation of `S`), the factorisation of `S`
+//! (`ForceFormPlan::with_cache` with a one-off pattern, as a single solve makes it: the masks
+//! of `R_rr`'s blocks, read in place from the matrix, and the factorisation of `S`), the factorisation of `S`
 //! alone with a new pattern (symbolic + numeric) and with the pattern kept (numeric only), and
 //! one `S⁻¹ x` (`NearFieldSchur::solve_in_place`, once per GMRES iteration), for each
 //! choice of ordering and layout ([`CholeskyOptions`]).
@@ -107,12 +107,15 @@ fn main() {
         drop(pb);
         let (t_matrix, m_matrix, m) =
             timed(reps, || LubricationMatrix::from_pairs(n, &pairs, &params).expect("no overlaps"));
-        let matrix_bytes = m.block_count() * (36 * 8 + 8) + (n + 1) * 8;
+        let matrix_bytes = m.stored_bytes();
         println!(
-            "from_pairs           {t_matrix:8.4} s  peak +{m_matrix:7.1} MB  (assembly ≈ {:.4} s; {} blocks, {:.1} MB stored)",
+            "from_pairs           {t_matrix:8.4} s  peak +{m_matrix:7.1} MB  (assembly ≈ {:.4} s; {} blocks of which {} \
+             stored, {:.1} MB stored, {:.0} bytes a pair image)",
             t_matrix - t_blocks,
             m.block_count(),
-            matrix_bytes as f64 / 1e6
+            m.stored_block_count(),
+            matrix_bytes as f64 / 1e6,
+            matrix_bytes as f64 / pairs.len() as f64
         );
         let options = ForceFormOptions::default();
         let (t_plan, m_plan, plan) = timed(reps, || {
@@ -134,18 +137,11 @@ fn main() {
         let rigid = RigidNearField::new(&m);
         let (row_ptr, col, rr) = (rigid.row_ptr(), rigid.col(), rigid.blocks());
         let threshold = options.schur_coupling * 6.0 * std::f64::consts::PI;
-        let mut keep = vec![false; col.len()];
-        for i in 0..n {
-            for k in row_ptr[i]..row_ptr[i + 1] {
-                let j = col[k];
-                let norm = rr[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-                keep[k] = j >= i && (j == i || norm >= threshold);
-            }
-        }
+        let keep = rigid.schur_mask(threshold);
         let blocks = SchurBlocks { row_ptr, col, blocks: rr, keep: &keep, pattern: &keep };
         let self_rigid = [options.self_mobility[0], options.self_mobility[1], options.self_mobility[2]];
         let kept = keep.iter().filter(|&&k| k).count() - n;
-        println!("S: {kept} kept couplings of {} (3N = {})", (col.len() - n) / 2, 3 * n);
+        println!("S: {kept} kept couplings of {} (3N = {})", col.len() - n, 3 * n);
         let x0: Vec<f64> = (0..3 * n).map(|i| (i as f64 * 0.37).sin()).collect();
         let mut reference: Option<Vec<f64>> = None;
         for (name, particle_ordering, layout) in [

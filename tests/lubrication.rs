@@ -812,11 +812,7 @@ fn schur_factor_variants_solve_s_to_round_off() {
     let self_rigid = [1.0 / (6.0 * PI), 1.0 / (6.0 * PI), 1.0 / (8.0 * PI)];
     let b: Vec<f64> = (0..3 * n).map(|i| (0.7 * i as f64).sin() + 0.3).collect();
     for threshold in [0.0, 6.0 * PI] {
-        let norm = |k: usize| rr[k].iter().flatten().map(|v: &f64| v * v).sum::<f64>().sqrt();
-        let keep: Vec<bool> = (0..n)
-            .flat_map(|i| (row_ptr[i]..row_ptr[i + 1]).map(move |k| (i, k)))
-            .map(|(i, k)| col[k] >= i && (col[k] == i || norm(k) >= threshold))
-            .collect();
+        let keep = rigid.schur_mask(threshold);
         // S explicitly: both triangles of every kept block (i, j), j ≥ i
         let mut s = Mat::<f64>::zeros(3 * n, 3 * n);
         for i in 0..n {

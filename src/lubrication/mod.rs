@@ -37,15 +37,17 @@
 //!
 //! # Storage
 //!
-//! Block-CSR of 6×6 blocks ([`LubricationMatrix`]), symmetric (both `(i, j)` and `(j, i)`
-//! stored, a diagonal block for every particle); [`LubricationMatrix::to_sparse`] converts to
-//! `faer::sparse::SparseColMat` for the sparse-Cholesky / saddle-point solvers.
+//! Symmetric block-CSR of 6×6 blocks ([`LubricationMatrix`]): the upper triangle with a
+//! diagonal block for every particle, each block as its rigid–rigid 3×3 corner and the rest,
+//! and an index of the transposed positions for the lower triangle (products row by row, no
+//! atomics); [`LubricationMatrix::to_sparse`] converts to `faer::sparse::SparseColMat` for the
+//! sparse-Cholesky / saddle-point solvers.
 //!
 //! # Construction cost
 //!
 //! Pair search by cell list ([`search`]), the pair blocks by the pair-frame route
 //! ([`pair::pair_frame`]: one table look-up and one rotation per pair) in parallel, then every
-//! block row gathered in parallel from the pairs it takes part in. At N = 10⁴, area fraction
+//! block row of the upper triangle written in parallel from the pairs it takes part in. At N = 10⁴, area fraction
 //! 0.4, cutoff 4a (27 600 pairs) ≈ 20 ms on 2 threads (the direct pair route with a sorted
 //! assembly, [`LubricationMatrix::new_direct`], ≈ 0.3 s); N = 10⁵ ≈ 0.37 s, bound by memory
 //! (the 190 MB of blocks). Over a sequence of configurations the pair search is skipped while a
@@ -189,19 +191,85 @@ fn overlap_error(o: &Overlap) -> SolveError {
     ))
 }
 
+/// A 3×3 sub-block of a 6×6 block: rows and columns either the rigid slots `(F_x, F_y, T_z)` ×
+/// `(U_x, U_y, Ω_z)` or the strain slots of [`crate::sector`].
+pub type Corner = [[f64; 3]; 3];
+
+/// The three 3×3 sub-blocks of a 6×6 block besides its rigid–rigid corner, in the order
+/// `[rs, sr, ss]` (row slots × column slots; `r` rigid, `s` strain).
+type OuterCorners = [Corner; 3];
+
+/// A 6×6 block as its rigid–rigid corner and the other three corners.
+fn split_block(b: &Block) -> (Corner, OuterCorners) {
+    let mut rr = [[0.0; 3]; 3];
+    let mut outer = [[[0.0; 3]; 3]; 3];
+    for q in 0..3 {
+        for r in 0..3 {
+            rr[q][r] = b[q][r];
+            outer[0][q][r] = b[q][3 + r];
+            outer[1][q][r] = b[3 + q][r];
+            outer[2][q][r] = b[3 + q][3 + r];
+        }
+    }
+    (rr, outer)
+}
+
+/// The 6×6 block of a rigid–rigid corner and the other three ([`split_block`] inverted).
+fn join_block(rr: &Corner, outer: &OuterCorners) -> Block {
+    let mut b = [[0.0; DOF]; DOF];
+    for q in 0..3 {
+        for r in 0..3 {
+            b[q][r] = rr[q][r];
+            b[q][3 + r] = outer[0][q][r];
+            b[3 + q][r] = outer[1][q][r];
+            b[3 + q][3 + r] = outer[2][q][r];
+        }
+    }
+    b
+}
+
+fn transposed(b: &Block) -> Block {
+    let mut t = [[0.0; DOF]; DOF];
+    for q in 0..DOF {
+        for r in 0..DOF {
+            t[q][r] = b[r][q];
+        }
+    }
+    t
+}
+
 /// The sparse near-field resistance `R_nf` of a monolayer (`6N × 6N`, reduced units
-/// `a = μ = 1`, ordering of [`crate::sector`]), stored as symmetric block-CSR of 6×6 blocks.
+/// `a = μ = 1`, ordering of [`crate::sector`]), symmetric, of which one triangle is stored.
 ///
 /// `R_nf = Σ_{pairs r < cutoff} (R2B − R2B∞)` scattered into the blocks `(i,i), (i,j), (j,i),
 /// (j,j)` of each pair (each periodic image of a pair separately; a sphere near its own image
 /// adds all four 6×6 blocks of that pair to its diagonal block). Durlofsky, Brady & Bossis 1987;
 /// pair matrices in [`pair`].
+///
+/// # Storage
+///
+/// The upper triangle in block-CSR: block row `i` holds its diagonal block `(i, i)`, then the
+/// blocks `(i, j)`, `j > i`, by `j`. Each 6×6 block is kept as its rigid–rigid 3×3 corner
+/// `R_rr` (an array of its own, read alone by [`LubricationMatrix::mul_rigid`] and the Schur
+/// block of the force-form solver) and the other three corners. The lower triangle is an index
+/// of its transposed positions: for block row `i`, the blocks `(k, i)`, `k < i`, by `k` — the
+/// particle `k` and the place of block `(k, i)` in the store. Products read the matrix row by
+/// row through both (each output row written by one task: no atomics, and the same sums in the
+/// same order at any number of threads). About 312 bytes a pair image (one 288-byte block and
+/// three indices) and 296 a particle, against 703 a pair image with both triangles stored.
 #[derive(Clone, Debug)]
 pub struct LubricationMatrix {
     n: usize,
+    /// Upper triangle: start of block row `i` (its diagonal block) in `col`, `rigid`, `outer`.
     row_ptr: Vec<usize>,
     col: Vec<usize>,
-    blocks: Vec<Block>,
+    rigid: Vec<Corner>,
+    outer: Vec<OuterCorners>,
+    /// Lower triangle: row `i`'s blocks `(k, i)`, `k < i`, at `lower_ptr[i]..lower_ptr[i + 1]`
+    /// of `lower_col` (`k`) and `lower_slot` (place of block `(k, i)` in the store).
+    lower_ptr: Vec<usize>,
+    lower_col: Vec<usize>,
+    lower_slot: Vec<usize>,
     pairs: usize,
 }
 
@@ -231,7 +299,8 @@ impl LubricationMatrix {
     /// Reference construction (slow; for tests and timing comparisons): the same matrix as
     /// [`LubricationMatrix::new`] with every pair matrix by the direct route
     /// ([`pair::near_field_pair_exact`]: tensor forms and a 12×12 inversion per pair) and the
-    /// original assembly (one entry per pair block, sorted and merged sequentially).
+    /// original assembly (one entry per pair block, sorted and merged sequentially; the blocks
+    /// `(i, j)`, `j ≥ i`, are kept).
     pub fn new_direct(
         positions: &[[f64; 2]],
         domain: &Domain,
@@ -245,14 +314,17 @@ impl LubricationMatrix {
             }
         }
         let mats: Vec<PairMatrix> = pairs.par_iter().map(|p| near_field_pair_exact(p.x, params.min_gap)).collect();
-        // scatter into (row, col, block) entries, then merge duplicates
-        let mut entries: Vec<(usize, usize, Block)> = Vec::with_capacity(4 * pairs.len() + n);
+        // scatter into (row, col, block) entries of the upper triangle, then merge duplicates
+        let mut entries: Vec<(usize, usize, Block)> = Vec::with_capacity(3 * pairs.len() + n);
         for i in 0..n {
             entries.push((i, i, [[0.0; DOF]; DOF]));
         }
         for (p, m) in pairs.iter().zip(&mats) {
             for (a, ia) in [(0, p.i), (1, p.j)] {
                 for (b, ib) in [(0, p.i), (1, p.j)] {
+                    if ia > ib {
+                        continue; // a lower-triangle block (the transpose of the one kept)
+                    }
                     let mut blk = [[0.0; DOF]; DOF];
                     for (q, row) in blk.iter_mut().enumerate() {
                         for (r, v) in row.iter_mut().enumerate() {
@@ -286,27 +358,49 @@ impl LubricationMatrix {
         for i in 0..n {
             row_ptr[i + 1] += row_ptr[i];
         }
-        Ok(Self { n, row_ptr, col, blocks, pairs: pairs.len() })
+        // the lower triangle's index: blocks (k, i), k < i, by k
+        let mut lower_ptr = vec![0usize; n + 1];
+        for i in 0..n {
+            for &j in &col[row_ptr[i]..row_ptr[i + 1]] {
+                if j > i {
+                    lower_ptr[j + 1] += 1;
+                }
+            }
+        }
+        for i in 0..n {
+            lower_ptr[i + 1] += lower_ptr[i];
+        }
+        let mut lower_col = vec![0usize; lower_ptr[n]];
+        let mut lower_slot = vec![0usize; lower_ptr[n]];
+        let mut fill = lower_ptr.clone();
+        for i in 0..n {
+            for k in row_ptr[i]..row_ptr[i + 1] {
+                let j = col[k];
+                if j > i {
+                    lower_col[fill[j]] = i;
+                    lower_slot[fill[j]] = k;
+                    fill[j] += 1;
+                }
+            }
+        }
+        let (rigid, outer): (Vec<Corner>, Vec<OuterCorners>) = blocks.iter().map(split_block).unzip();
+        Ok(Self { n, row_ptr, col, rigid, outer, lower_ptr, lower_col, lower_slot, pairs: pairs.len() })
     }
 
-    /// Block-CSR from the pair list (sorted by `(i, j)`, as [`near_pairs`] returns it) and the
-    /// rotated blocks (1,1), (1,2) of each pair: blocks (2,2) by [`parity_conjugate`], (2,1) by
-    /// transposition. Every pair's blocks are evaluated once and written straight into the
-    /// matrix, in three parallel passes over the block rows (no sort, no merge, and no list of
-    /// pair blocks beside the matrix — that list, 576 bytes a pair, was the largest transient
-    /// of the near field):
+    /// Block-CSR of the upper triangle from the pair list (sorted by `(i, j)`, as
+    /// [`near_pairs`] returns it) and the rotated blocks (1,1), (1,2) of each pair: blocks (2,2)
+    /// by [`parity_conjugate`]. Every pair's blocks are evaluated once and written straight into
+    /// the store, in two parallel passes over the block rows (no sort, no merge):
     ///
     /// 1. row `i`, for each group of images of a pair `(i, j)`, `j > i`: `Σ B¹²` into block
-    ///    `(i, j)` and `Σ B¹¹` into block `(j, i)` (of row `j`, which holds it until pass 2);
+    ///    `(i, j)`, and `Σ B¹¹` parked (in the order of the lower-triangle index, until pass 2);
     /// 2. row `i`: its diagonal block `P (Σ_{k<i} B¹¹_{ki}) P + Σ_{j>i} B¹¹_{ij}` from the
-    ///    blocks `(i, k)` of its own row and `(j, i)` of the rows after it, plus the four blocks
-    ///    of every image of itself (evaluated here: no other row needs them);
-    /// 3. row `j`: block `(j, i)`, `i < j`, becomes `(Σ B¹²_{ij})ᵀ` from block `(i, j)`.
+    ///    parked sums, plus the four blocks of every image of itself (evaluated here: no other
+    ///    row needs them).
     ///
-    /// The sums are in the order of the earlier single-pass gather (images of a group, then
-    /// groups by particle), so the matrix is the same to the bit when no pair has more than one
-    /// image within the cut-off (any cell at least twice the cut-off across), and equal in
-    /// round-off otherwise.
+    /// The sums are those of the earlier assembly with both triangles stored (session 4), in
+    /// the same order: the blocks are the same to the bit. The parked sums (288 bytes a pair
+    /// image) are the largest transient, freed before returning.
     fn assemble<F>(n: usize, pairs: &[NearPair], blocks_of: F) -> Self
     where
         F: Fn(&NearPair) -> (Block, Block) + Sync + Send,
@@ -353,16 +447,18 @@ impl LubricationMatrix {
             }
         }
         drop(fill);
-        // row i: [blocks (i, k), k < i, by k] [diagonal] [blocks (i, j), j > i, by j]
+        // row i: [diagonal] [blocks (i, j), j > i, by j]
         let mut row_ptr = vec![0usize; n + 1];
         for i in 0..n {
-            row_ptr[i + 1] = row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]) + 1 + (up_ptr[i + 1] - up_ptr[i]) - own[i];
+            row_ptr[i + 1] = row_ptr[i] + 1 + (up_ptr[i + 1] - up_ptr[i]) - own[i];
         }
-        let diag_slot = |i: usize| row_ptr[i] + (low_ptr[i + 1] - low_ptr[i]);
+        // the place in the store of the block (i, j) of group g, i < j
+        let upper_slot = |g: usize| {
+            let i = key(g).0;
+            row_ptr[i] + 1 + (g - up_ptr[i]) - own[i]
+        };
         let total = row_ptr[n];
         let mut col = vec![0usize; total];
-        let mut blocks: Vec<Block> = vec![zero; total];
-        advise_huge_pages(&mut blocks);
         {
             // column indices, row by row (each row its own slice)
             let mut rows: Vec<&mut [usize]> = Vec::with_capacity(n);
@@ -373,13 +469,8 @@ impl LubricationMatrix {
                 rest = r;
             }
             rows.into_par_iter().enumerate().with_min_len(256).for_each(|(i, cols)| {
-                let mut k = 0;
-                for &g in &low[low_ptr[i]..low_ptr[i + 1]] {
-                    cols[k] = key(g).0;
-                    k += 1;
-                }
-                cols[k] = i;
-                k += 1;
+                cols[0] = i;
+                let mut k = 1;
                 for g in up_ptr[i]..up_ptr[i + 1] {
                     let j = key(g).1;
                     if j != i {
@@ -390,6 +481,16 @@ impl LubricationMatrix {
                 debug_assert_eq!(k, cols.len());
             });
         }
+        // the lower triangle's index (kept) and the parked Σ B¹¹ of each group (transient)
+        let lower_col: Vec<usize> = low.par_iter().with_min_len(4096).map(|&g| key(g).0).collect();
+        let lower_slot: Vec<usize> = low.par_iter().with_min_len(4096).map(|&g| upper_slot(g)).collect();
+        drop(low);
+        let mut rigid: Vec<Corner> = vec![[[0.0; 3]; 3]; total];
+        let mut outer: Vec<OuterCorners> = vec![[[[0.0; 3]; 3]; 3]; total];
+        let mut parked: Vec<Block> = vec![zero; low_ptr[n]];
+        advise_huge_pages(&mut rigid);
+        advise_huge_pages(&mut outer);
+        advise_huge_pages(&mut parked);
         let add = |acc: &mut Block, b: &Block| {
             for q in 0..DOF {
                 for r in 0..DOF {
@@ -404,10 +505,21 @@ impl LubricationMatrix {
                 }
             }
         };
-        let out = SharedBlocks(blocks.as_mut_ptr(), total);
+        let rigid_out = Shared(rigid.as_mut_ptr(), total);
+        let outer_out = Shared(outer.as_mut_ptr(), total);
+        let park = Shared(parked.as_mut_ptr(), low_ptr[n]);
+        let write_block = |k: usize, b: &Block| {
+            let (rr, rest) = split_block(b);
+            // SAFETY: slot k of the store is written by the one task that owns its block (the
+            // invariant stated where this is called), and read by no task of the pass.
+            unsafe {
+                rigid_out.write(k, rr);
+                outer_out.write(k, rest);
+            }
+        };
         // pass 1: the groups (i, j), j > i, of row i
         (0..n).into_par_iter().with_min_len(64).for_each(|i| {
-            let mut k = diag_slot(i) + 1;
+            let mut k = row_ptr[i] + 1;
             for g in up_ptr[i]..up_ptr[i + 1] {
                 let j = key(g).1;
                 if j == i {
@@ -419,21 +531,21 @@ impl LubricationMatrix {
                     add(&mut s12, &b12);
                     add(&mut s11, &b11);
                 }
-                // SAFETY: block (i, j) (slot k of row i) and block (j, i) (slot low_slot[g] of
-                // row j) belong to group g alone, and every group is handled by one task.
-                unsafe {
-                    out.write(k, s12);
-                    out.write(row_ptr[j] + low_slot[g], s11);
-                }
+                // block (i, j) (slot k of row i) and the parked sum of group g (slot
+                // low_slot[g] of row j's list) belong to group g alone, and every group is
+                // handled by one task.
+                write_block(k, &s12);
+                // SAFETY: as just said.
+                unsafe { park.write(low_ptr[j] + low_slot[g], s11) };
                 k += 1;
             }
         });
         // pass 2: the diagonal blocks
         (0..n).into_par_iter().with_min_len(64).for_each(|i| {
             let mut as_second = zero;
-            for t in 0..low_ptr[i + 1] - low_ptr[i] {
-                // SAFETY: pass 2 writes diagonal slots only, and reads off-diagonal ones.
-                add(&mut as_second, unsafe { out.get(row_ptr[i] + t) });
+            for t in low_ptr[i]..low_ptr[i + 1] {
+                // SAFETY: pass 2 writes diagonal slots of the store only, and reads parked sums.
+                add(&mut as_second, unsafe { park.get(t) });
             }
             let mut diag = parity_conjugate(&as_second);
             for g in up_ptr[i]..up_ptr[i + 1] {
@@ -448,26 +560,15 @@ impl LubricationMatrix {
                         add(&mut diag, &parity_conjugate(&b11));
                     }
                 } else {
-                    // SAFETY: as above (block (j, i) holds Σ B¹¹ of group g since pass 1)
-                    add(&mut diag, unsafe { out.get(row_ptr[j] + low_slot[g]) });
+                    // SAFETY: as above (parked since pass 1)
+                    add(&mut diag, unsafe { park.get(low_ptr[j] + low_slot[g]) });
                 }
             }
-            // SAFETY: the diagonal slot of row i is written by this task alone and read by none.
-            unsafe { out.write(diag_slot(i), diag) };
+            // the diagonal slot of row i is written by this task alone and read by none
+            write_block(row_ptr[i], &diag);
         });
-        // pass 3: blocks (j, i), i < j, are the transposes of (i, j)
-        (0..n).into_par_iter().with_min_len(64).for_each(|j| {
-            for (t, &g) in low[low_ptr[j]..low_ptr[j + 1]].iter().enumerate() {
-                let i = key(g).0;
-                // the place of group g among the blocks (i, ·) after the diagonal of row i
-                let kk = diag_slot(i) + 1 + (g - up_ptr[i]) - own[i];
-                let mut b = zero;
-                // SAFETY: pass 3 reads blocks (i, j), i < j, and writes blocks (j, i) only.
-                add_t(&mut b, unsafe { out.get(kk) });
-                unsafe { out.write(row_ptr[j] + t, b) };
-            }
-        });
-        Self { n, row_ptr, col, blocks, pairs: pairs.len() }
+        drop(parked);
+        Self { n, row_ptr, col, rigid, outer, lower_ptr: low_ptr, lower_col, lower_slot, pairs: pairs.len() }
     }
 
     /// Builds `R_nf` for a suspension (physical positions and lattice scaled by its radius; the
@@ -492,33 +593,107 @@ impl LubricationMatrix {
         self.pairs
     }
 
-    /// Number of stored 6×6 blocks (including one diagonal block per particle).
+    /// Number of non-zero 6×6 blocks of the matrix, both triangles (one diagonal block per
+    /// particle; two blocks for every pair of particles within the cut-off).
     pub fn block_count(&self) -> usize {
-        self.blocks.len()
+        self.col.len() + self.lower_col.len()
     }
 
-    /// The stored blocks of block-row `i` as `(column particle, block)`.
-    pub fn row(&self, i: usize) -> impl Iterator<Item = (usize, &Block)> {
-        let r = self.row_ptr[i]..self.row_ptr[i + 1];
-        self.col[r.clone()].iter().copied().zip(&self.blocks[r])
+    /// Number of 6×6 blocks held in the store: the upper triangle with the diagonal.
+    pub fn stored_block_count(&self) -> usize {
+        self.col.len()
     }
 
-    /// `y = R_nf x` (`x`, `y` of length `6N`), parallel over block rows.
+    /// Bytes the matrix holds (its store and its indices).
+    pub fn stored_bytes(&self) -> usize {
+        use std::mem::size_of;
+        size_of::<usize>() * (self.row_ptr.len() + self.col.len())
+            + (size_of::<Corner>() + size_of::<OuterCorners>()) * self.rigid.len()
+            + size_of::<usize>() * (self.lower_ptr.len() + self.lower_col.len() + self.lower_slot.len())
+    }
+
+    /// The 6×6 block at place `k` of the store.
+    fn stored_block(&self, k: usize) -> Block {
+        join_block(&self.rigid[k], &self.outer[k])
+    }
+
+    /// The blocks of block-row `i` as `(column particle, block)`, by column: the blocks
+    /// `(i, k)`, `k < i` (transposes of stored ones), the diagonal block, the blocks `(i, j)`,
+    /// `j > i`.
+    pub fn row(&self, i: usize) -> impl Iterator<Item = (usize, Block)> + '_ {
+        let lower = self.lower_ptr[i]..self.lower_ptr[i + 1];
+        let upper = self.row_ptr[i]..self.row_ptr[i + 1];
+        let lower = self.lower_col[lower.clone()]
+            .iter()
+            .zip(&self.lower_slot[lower])
+            .map(|(&k, &slot)| (k, transposed(&self.stored_block(slot))));
+        lower.chain(upper.map(|k| (self.col[k], self.stored_block(k))))
+    }
+
+    /// The stored upper triangle of the rigid–rigid corner `R_rr` (the `(F_x, F_y, T_z)` ×
+    /// `(U_x, U_y, Ω_z)` 3×3 corner of every block) in block-CSR: row starts (`N + 1`), the
+    /// particle `j ≥ i` of every stored block `(i, j)` (the diagonal block first in each row),
+    /// and the 3×3 corners. The blocks `(j, i)` are their transposes.
+    pub fn rigid_upper(&self) -> (&[usize], &[usize], &[Corner]) {
+        (&self.row_ptr, &self.col, &self.rigid)
+    }
+
+    /// `y = R_nf x` (`x`, `y` of length `6N`), parallel over block rows; each row's sum in
+    /// the order of [`Self::row`].
     pub fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
         assert_eq!(x.len(), DOF * self.n, "R_nf · x: x has the wrong length");
         assert_eq!(y.len(), DOF * self.n, "R_nf · x: y has the wrong length");
         y.par_chunks_mut(DOF).enumerate().with_min_len(256).for_each(|(i, yi)| {
             let mut acc = [0.0; DOF];
+            for t in self.lower_ptr[i]..self.lower_ptr[i + 1] {
+                // block (i, k) = (block (k, i))ᵀ
+                let c = self.lower_col[t];
+                let xb = &x[DOF * c..DOF * c + DOF];
+                let b = self.stored_block(self.lower_slot[t]);
+                for q in 0..DOF {
+                    let mut s = 0.0;
+                    for r in 0..DOF {
+                        s += b[r][q] * xb[r];
+                    }
+                    acc[q] += s;
+                }
+            }
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
                 let c = self.col[k];
                 let xb = &x[DOF * c..DOF * c + DOF];
-                let b = &self.blocks[k];
+                let b = self.stored_block(k);
                 for q in 0..DOF {
                     let mut s = 0.0;
                     for r in 0..DOF {
                         s += b[q][r] * xb[r];
                     }
                     acc[q] += s;
+                }
+            }
+            yi.copy_from_slice(&acc);
+        });
+    }
+
+    /// `y = R_rr x` on the rigid slots (`x`, `y` of length `3N`, per particle
+    /// `(U_x, U_y, Ω_z)` in, `(F_x, F_y, T_z)` out), parallel over block rows, each row's sum
+    /// in the order of [`Self::row`]; reads the rigid corners alone.
+    pub fn mul_rigid(&self, x: &[f64], y: &mut [f64]) {
+        assert_eq!(x.len(), 3 * self.n, "R_rr · x: x has the wrong length");
+        assert_eq!(y.len(), 3 * self.n, "R_rr · x: y has the wrong length");
+        y.par_chunks_mut(3).enumerate().with_min_len(512).for_each(|(i, yi)| {
+            let mut acc = [0.0; 3];
+            for t in self.lower_ptr[i]..self.lower_ptr[i + 1] {
+                let c = self.lower_col[t];
+                let b = &self.rigid[self.lower_slot[t]];
+                for q in 0..3 {
+                    acc[q] += b[0][q] * x[3 * c] + b[1][q] * x[3 * c + 1] + b[2][q] * x[3 * c + 2];
+                }
+            }
+            for k in self.row_ptr[i]..self.row_ptr[i + 1] {
+                let c = self.col[k];
+                let b = &self.rigid[k];
+                for q in 0..3 {
+                    acc[q] += b[q][0] * x[3 * c] + b[q][1] * x[3 * c + 1] + b[q][2] * x[3 * c + 2];
                 }
             }
             yi.copy_from_slice(&acc);
@@ -540,10 +715,10 @@ impl LubricationMatrix {
         m
     }
 
-    /// The matrix as `faer::sparse::SparseColMat` (`6N × 6N`, all 36 entries of every stored
-    /// block, both triangles; reduced units).
+    /// The matrix as `faer::sparse::SparseColMat` (`6N × 6N`, all 36 entries of every block,
+    /// both triangles; reduced units).
     pub fn to_sparse(&self) -> SparseColMat<usize, f64> {
-        let mut trip = Vec::with_capacity(DOF * DOF * self.blocks.len());
+        let mut trip = Vec::with_capacity(DOF * DOF * self.block_count());
         for i in 0..self.n {
             for (j, b) in self.row(i) {
                 for (q, row) in b.iter().enumerate() {
@@ -558,24 +733,24 @@ impl LubricationMatrix {
     }
 }
 
-/// The blocks of a matrix under assembly, shared by the tasks of one pass of
-/// [`LubricationMatrix::assemble`], each of which writes slots no other task of that pass reads
-/// or writes (the invariant stated at every use).
-struct SharedBlocks(*mut Block, usize);
+/// A buffer under assembly, shared by the tasks of one pass of [`LubricationMatrix::assemble`],
+/// each of which writes slots no other task of that pass reads or writes (the invariant stated
+/// at every use).
+struct Shared<T>(*mut T, usize);
 
 // SAFETY: the pointer is only dereferenced within `assemble`, under the invariant above.
-unsafe impl Sync for SharedBlocks {}
-unsafe impl Send for SharedBlocks {}
+unsafe impl<T: Send> Sync for Shared<T> {}
+unsafe impl<T: Send> Send for Shared<T> {}
 
-impl SharedBlocks {
+impl<T> Shared<T> {
     /// Writes slot `k`. Safety: no other task of the pass reads or writes slot `k`.
-    unsafe fn write(&self, k: usize, b: Block) {
+    unsafe fn write(&self, k: usize, b: T) {
         assert!(k < self.1);
         unsafe { self.0.add(k).write(b) }
     }
 
     /// Reads slot `k`. Safety: no task of the pass writes slot `k`.
-    unsafe fn get(&self, k: usize) -> &Block {
+    unsafe fn get(&self, k: usize) -> &T {
         assert!(k < self.1);
         unsafe { &*self.0.add(k) }
     }

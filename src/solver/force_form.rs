@@ -63,6 +63,7 @@ use crate::error::{InputError, SolveError};
 use crate::lubrication::LubricationMatrix;
 use crate::sector::{DOF, RIGID_DOF};
 use rayon::prelude::*;
+use std::borrow::Cow;
 use std::cell::{Cell, RefCell};
 use std::time::Instant;
 
@@ -136,8 +137,28 @@ pub trait NearFieldBlocks: Sync {
     fn particles(&self) -> usize;
     /// `y = R_nf x` (`6N`).
     fn mul_vec(&self, x: &[f64], y: &mut [f64]);
-    /// Calls `f(j, block)` for every stored block `(i, j)` of block row `i`.
+    /// Calls `f(j, block)` for every non-zero block `(i, j)` of block row `i`, by `j`.
     fn visit_row(&self, i: usize, f: &mut dyn FnMut(usize, &[[f64; DOF]; DOF]));
+    /// `y = R_rr x` on the rigid slots (`3N`: `(U_x, U_y, Ω_z)` per particle in,
+    /// `(F_x, F_y, T_z)` out), the product every force-form iteration needs. By default from
+    /// the blocks of [`Self::visit_row`], row after row (serial; for small test matrices).
+    fn mul_rigid(&self, x: &[f64], y: &mut [f64]) {
+        for (i, yi) in y.chunks_mut(RIGID_DOF).enumerate() {
+            let mut acc = [0.0; 3];
+            self.visit_row(i, &mut |c, b| {
+                for q in 0..3 {
+                    acc[q] += b[q][0] * x[3 * c] + b[q][1] * x[3 * c + 1] + b[q][2] * x[3 * c + 2];
+                }
+            });
+            yi.copy_from_slice(&acc);
+        }
+    }
+    /// The upper triangle of `R_rr` in block-CSR if the matrix holds it as such (row starts,
+    /// column `j ≥ i` of every block, diagonal block first in each row, and the 3×3 corners),
+    /// for [`RigidNearField`] to borrow instead of copying; `None` by default.
+    fn rigid_upper(&self) -> Option<(&[usize], &[usize], &[[[f64; 3]; 3]])> {
+        None
+    }
 }
 
 impl NearFieldBlocks for LubricationMatrix {
@@ -149,24 +170,35 @@ impl NearFieldBlocks for LubricationMatrix {
     }
     fn visit_row(&self, i: usize, f: &mut dyn FnMut(usize, &[[f64; DOF]; DOF])) {
         for (j, b) in self.row(i) {
-            f(j, b)
+            f(j, &b)
         }
+    }
+    fn mul_rigid(&self, x: &[f64], y: &mut [f64]) {
+        LubricationMatrix::mul_rigid(self, x, y)
+    }
+    fn rigid_upper(&self) -> Option<(&[usize], &[usize], &[[[f64; 3]; 3]])> {
+        Some(LubricationMatrix::rigid_upper(self))
     }
 }
 
-/// The rigid–rigid 3×3 blocks `R_rr` of `R_nf` (reduced units; the `(F_x, F_y, T_z)` ×
-/// `(U_x, U_y, Ω_z)` corner of each 6×6 block) in block-CSR, rows in particle order with the
-/// blocks of row `i` in [`NearFieldBlocks::visit_row`]'s order: the only part of the near field
-/// the iteration needs, and what the Schur block `S = D_r⁻¹ + R_rr` is assembled from.
-pub struct RigidNearField {
-    row_ptr: Vec<usize>,
-    col: Vec<usize>,
-    blocks: Vec<[[f64; 3]; 3]>,
+/// The upper triangle (with the diagonal) of the rigid–rigid 3×3 blocks `R_rr` of `R_nf`
+/// (reduced units; the `(F_x, F_y, T_z)` × `(U_x, U_y, Ω_z)` corner of each 6×6 block) in
+/// block-CSR, rows in particle order, the blocks `(i, j)`, `j ≥ i`, of row `i` by `j`: what the
+/// Schur block `S = D_r⁻¹ + R_rr` of the force-form preconditioner is assembled from. Borrowed
+/// from a [`LubricationMatrix`] (which stores it so), copied from other matrices. Only the
+/// set-up reads it: the iterations multiply by `R_rr` through [`NearFieldBlocks::mul_rigid`].
+pub struct RigidNearField<'a> {
+    row_ptr: Cow<'a, [usize]>,
+    col: Cow<'a, [usize]>,
+    blocks: Cow<'a, [[[f64; 3]; 3]]>,
 }
 
-impl RigidNearField {
-    /// The rigid corners of every stored block of `r`.
-    pub fn new(r: &dyn NearFieldBlocks) -> Self {
+impl<'a> RigidNearField<'a> {
+    /// The rigid corners of the blocks `(i, j)`, `j ≥ i`, of `r`.
+    pub fn new(r: &'a dyn NearFieldBlocks) -> Self {
+        if let Some((row_ptr, col, blocks)) = r.rigid_upper() {
+            return Self { row_ptr: Cow::Borrowed(row_ptr), col: Cow::Borrowed(col), blocks: Cow::Borrowed(blocks) };
+        }
         let n = r.particles();
         let mut row_ptr = Vec::with_capacity(n + 1);
         let mut col = Vec::new();
@@ -174,16 +206,18 @@ impl RigidNearField {
         row_ptr.push(0);
         for i in 0..n {
             r.visit_row(i, &mut |j, b| {
-                let mut rr = [[0.0; 3]; 3];
-                for q in 0..3 {
-                    rr[q].copy_from_slice(&b[q][..3]);
+                if j >= i {
+                    let mut rr = [[0.0; 3]; 3];
+                    for q in 0..3 {
+                        rr[q].copy_from_slice(&b[q][..3]);
+                    }
+                    col.push(j);
+                    blocks.push(rr);
                 }
-                col.push(j);
-                blocks.push(rr);
             });
             row_ptr.push(col.len());
         }
-        Self { row_ptr, col, blocks }
+        Self { row_ptr: Cow::Owned(row_ptr), col: Cow::Owned(col), blocks: Cow::Owned(blocks) }
     }
 
     /// Start of each block row in [`Self::col`] and [`Self::blocks`] (`N + 1` entries).
@@ -191,7 +225,7 @@ impl RigidNearField {
         &self.row_ptr
     }
 
-    /// The particle `j` of each stored block `(i, j)`.
+    /// The particle `j ≥ i` of each stored block `(i, j)`.
     pub fn col(&self) -> &[usize] {
         &self.col
     }
@@ -201,26 +235,29 @@ impl RigidNearField {
         &self.blocks
     }
 
-    /// `y = R_rr x` on `3N` vectors.
-    fn mul_vec(&self, x: &[f64], y: &mut [f64]) {
-        y.par_chunks_mut(RIGID_DOF).enumerate().with_min_len(512).for_each(|(i, yi)| {
-            let mut acc = [0.0; 3];
+    /// Which stored blocks enter a sparsified Schur block `S` (one flag per stored block): the
+    /// diagonal blocks always, an off-diagonal block `(i, j)` (for itself and its transpose
+    /// `(j, i)`) when its Frobenius norm is at least `threshold` (reduced units; the solver's
+    /// is [`ForceFormOptions::schur_coupling`] · 6π). Dropping a coupling keeps `S` SPD
+    /// ([`ForceFormOptions::schur_coupling`]).
+    pub fn schur_mask(&self, threshold: f64) -> Vec<bool> {
+        let n = self.row_ptr.len() - 1;
+        let mut mask = vec![false; self.col.len()];
+        for i in 0..n {
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
-                let c = self.col[k];
-                let b = &self.blocks[k];
-                for q in 0..3 {
-                    acc[q] += b[q][0] * x[3 * c] + b[q][1] * x[3 * c + 1] + b[q][2] * x[3 * c + 2];
-                }
+                let norm = self.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
+                mask[k] = self.col[k] == i || norm >= threshold;
             }
-            yi.copy_from_slice(&acc);
-        });
+        }
+        mask
     }
 }
 
 /// The left-preconditioned operator `Ã⁻¹ A` of the module documentation, on `λ` (`dN`).
 struct PreconditionedForceForm<'a> {
     m_inf: &'a dyn LinearOperator,
-    r_rr: Option<&'a RigidNearField>,
+    /// The near field, whose rigid corners `R_rr` every application multiplies by.
+    r_nf: Option<&'a dyn NearFieldBlocks>,
     schur: Option<&'a NearFieldSchur>,
     inv_self: [f64; DOF],
     n: usize,
@@ -252,6 +289,9 @@ pub const KEPT_FAR_FIELD_BYTES: usize = 128 << 20;
 struct FarFieldTrack {
     base: Option<Vec<f64>>,
     products: Vec<Vec<f64>>,
+    /// Buffers of products already folded into `base` (after a restart), reused by the next
+    /// cycle's applications instead of allocating `3N` doubles for each.
+    spare: Vec<Vec<f64>>,
     /// How many products the budget [`KEPT_FAR_FIELD_BYTES`] allows.
     capacity: usize,
     /// Set when the budget was exceeded (or the sequence of calls was not GMRES's): `ε` is then
@@ -262,7 +302,7 @@ struct FarFieldTrack {
 impl FarFieldTrack {
     fn new(rigid_len: usize) -> Self {
         let capacity = KEPT_FAR_FIELD_BYTES / (8 * rigid_len.max(1));
-        Self { base: None, products: Vec::new(), capacity, dropped: capacity == 0 }
+        Self { base: None, products: Vec::new(), spare: Vec::new(), capacity, dropped: capacity == 0 }
     }
 
     /// Keeps the rigid slots of one far-field output `y` (`d` unknowns per particle).
@@ -274,11 +314,16 @@ impl FarFieldTrack {
             self.drop_all();
             return;
         }
-        let rigid: Vec<f64> = if d == RIGID_DOF {
-            y.to_vec()
+        let len = y.len() / d * RIGID_DOF;
+        let mut rigid = self.spare.pop().unwrap_or_default();
+        rigid.resize(len, 0.0);
+        if d == RIGID_DOF {
+            rigid.copy_from_slice(y);
         } else {
-            y.par_chunks(d).flat_map_iter(|c| c[..RIGID_DOF].iter().copied()).collect()
-        };
+            rigid.par_chunks_mut(RIGID_DOF).zip(y.par_chunks(d)).with_min_len(1024).for_each(|(r, c)| {
+                r.copy_from_slice(&c[..RIGID_DOF]);
+            });
+        }
         match self.base {
             None => self.base = Some(rigid),
             Some(_) => self.products.push(rigid),
@@ -289,6 +334,7 @@ impl FarFieldTrack {
         self.dropped = true;
         self.base = None;
         self.products = Vec::new();
+        self.spare = Vec::new();
     }
 
     /// `base ← base + Σ_j y_j products_j` over the latest `y.len()` products (GMRES's cycle).
@@ -307,7 +353,7 @@ impl FarFieldTrack {
                 bc.iter_mut().zip(&pj[start..start + len]).for_each(|(b, p)| *b += yj * p);
             }
         });
-        self.products.clear();
+        self.spare.append(&mut self.products);
     }
 
     /// The followed rigid part of `M∞ λ` at the end of GMRES, if it holds.
@@ -332,13 +378,13 @@ impl PreconditionedForceForm<'_> {
         self.track.borrow_mut().keep(y, d);
         self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
-        if let Some(r) = self.r_rr {
+        if let Some(r) = self.r_nf {
             let mut scratch = self.scratch.borrow_mut();
             let [mr, rm] = &mut *scratch;
             for p in 0..n {
                 mr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&y[d * p..d * p + RIGID_DOF]);
             }
-            r.mul_vec(mr, rm);
+            r.mul_rigid(mr, rm);
             for p in 0..n {
                 for q in 0..RIGID_DOF {
                     y[d * p + q] = lam[d * p + q] + rm[RIGID_DOF * p + q];
@@ -391,13 +437,14 @@ impl LinearOperator for PreconditionedForceForm<'_> {
 }
 
 /// The configuration-dependent part of the force-form solve, built once and reused for any
-/// number of load cases: the rigid–rigid near-field blocks `R_rr` and the factorised Schur
-/// block `S = D_r⁻¹ + R_rr` of the preconditioner. Contact forces (one solve per iteration of
+/// number of load cases: the factorised Schur block `S = D_r⁻¹ + R_rr` of the preconditioner
+/// (the near field itself is given again to every solve, and `R_rr` read from it). Contact forces (one solve per iteration of
 /// the complementarity problem) and the two load cases of a time step share one plan.
 pub struct ForceFormPlan {
     n: usize,
     dof: usize,
-    r_rr: Option<RigidNearField>,
+    /// Whether the plan was made with a near field.
+    near: bool,
     schur: Option<NearFieldSchur>,
     used: SchurSolver,
     inv_self: [f64; DOF],
@@ -455,6 +502,7 @@ impl ForceFormPlan {
                 .into());
             }
         }
+        // the upper triangle of R_rr: borrowed from a LubricationMatrix, only for the set-up
         let r_rr = r_nf.map(RigidNearField::new);
         let self_rigid = [options.self_mobility[0], options.self_mobility[1], options.self_mobility[2]];
         // off-diagonal blocks weaker than `schur_coupling · 6π` are left out of S (S stays SPD:
@@ -464,25 +512,13 @@ impl ForceFormPlan {
         let (schur, used) = match (options.preconditioning, &r_rr, cache) {
             (Preconditioning::None, _, _) => (None, SchurSolver::Identity),
             (Preconditioning::SparseCholesky, Some(r), Some(cache)) => {
-                // which blocks enter S, decided on block (i, j), i < j, for both triangles
-                let margin = cache.margin;
-                let norms: Vec<f64> =
-                    r.blocks.iter().map(|b| b.iter().flatten().map(|v| v * v).sum::<f64>().sqrt()).collect();
-                let mut keep_mask = vec![false; norms.len()];
-                let mut pattern_mask = vec![false; norms.len()];
-                for i in 0..n {
-                    for k in r.row_ptr[i]..r.row_ptr[i + 1] {
-                        let j = r.col[k];
-                        if j >= i {
-                            keep_mask[k] = j == i || norms[k] >= keep;
-                            pattern_mask[k] = j == i || norms[k] >= margin * keep;
-                        }
-                    }
-                }
+                // which blocks enter S, decided on block (i, j), i ≤ j, for both triangles
+                let keep_mask = r.schur_mask(keep);
+                let pattern_mask = r.schur_mask(cache.margin * keep);
                 let blocks = SchurBlocks {
-                    row_ptr: &r.row_ptr,
-                    col: &r.col,
-                    blocks: &r.blocks,
+                    row_ptr: r.row_ptr(),
+                    col: r.col(),
+                    blocks: r.blocks(),
                     keep: &keep_mask,
                     pattern: &pattern_mask,
                 };
@@ -490,29 +526,33 @@ impl ForceFormPlan {
                 (Some(schur), used)
             }
             (p, _, _) => {
-                let entries = r_rr.iter().flat_map(move |r| {
+                let masks = r_rr.as_ref().map(|r| r.schur_mask(keep));
+                // both triangles of every kept block (i, j), i ≤ j
+                let entries = r_rr.iter().zip(&masks).flat_map(move |(r, mask)| {
                     (0..n).flat_map(move |i| {
-                        (r.row_ptr[i]..r.row_ptr[i + 1])
-                            .filter(move |&k| {
-                                let j = r.col[k];
-                                j == i || r.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt() >= keep
+                        (r.row_ptr()[i]..r.row_ptr()[i + 1]).filter(move |&k| mask[k]).flat_map(move |k| {
+                            let (j, b) = (r.col()[k], r.blocks()[k]);
+                            (0..3).flat_map(move |q| {
+                                (0..3).flat_map(move |t| {
+                                    let upper = (3 * i + q, 3 * j + t, b[q][t]);
+                                    let lower = (j != i).then_some((3 * j + t, 3 * i + q, b[q][t]));
+                                    std::iter::once(upper).chain(lower)
+                                })
                             })
-                            .flat_map(move |k| {
-                                let j = r.col[k];
-                                (0..3).flat_map(move |q| (0..3).map(move |s| (3 * i + q, 3 * j + s, r.blocks[k][q][s])))
-                            })
+                        })
                     })
                 });
                 let (schur, used) = NearFieldSchur::new(n, entries, &self_rigid, p == Preconditioning::SparseCholesky);
                 (Some(schur), used)
             }
         };
+        drop(r_rr);
         let factorisation_seconds = t0.elapsed().as_secs_f64();
         let mut inv_self = [0.0; DOF];
         for q in 0..DOF {
             inv_self[q] = 1.0 / options.self_mobility[q];
         }
-        Ok(Self { n, dof, r_rr, schur, used, inv_self, options: *options, factorisation_seconds })
+        Ok(Self { n, dof, near: r_nf.is_some(), schur, used, inv_self, options: *options, factorisation_seconds })
     }
 
     /// Solves one load case with the far field `m_inf` and the near field `r_nf` the plan was
@@ -526,15 +566,15 @@ impl ForceFormPlan {
         initial: Option<&[f64]>,
     ) -> Result<ForceFormSolution, SolveError> {
         let (n, d) = check_krylov_input("force-form", m_inf.dim(), forces_reduced, &einf_components)?;
-        if n != self.n || d != self.dof || r_nf.is_some() != self.r_rr.is_some() {
+        if n != self.n || d != self.dof || r_nf.is_some() != self.near || r_nf.is_some_and(|r| r.particles() != n) {
             return Err(InputError::new(
                 "force-form plan",
                 format!(
                     "was built for {} particles × {} unknowns (near field: {}), asked {n} × {d} (near field: {})",
                     self.n,
                     self.dof,
-                    self.r_rr.is_some(),
-                    r_nf.is_some()
+                    self.near,
+                    r_nf.map_or("none".to_string(), |r| format!("{} particles", r.particles()))
                 ),
             )
             .into());
@@ -559,7 +599,7 @@ impl ForceFormPlan {
         }
         let op = PreconditionedForceForm {
             m_inf,
-            r_rr: self.r_rr.as_ref(),
+            r_nf,
             schur: self.schur.as_ref(),
             inv_self: self.inv_self,
             n,
@@ -605,10 +645,10 @@ impl ForceFormPlan {
         };
         // the GMRES iterations and, in place of its former closing true residual, v
         let iteration_seconds = t0.elapsed().as_secs_f64();
-        if let (Some(schur), Some(r)) = (self.schur.as_ref(), self.r_rr.as_ref()) {
+        if let (Some(schur), Some(r)) = (self.schur.as_ref(), r_nf) {
             // v̂ = v + S⁻¹ [f + R_rs e∞ − λ_r − R_rr v] (module documentation)
             let mut g = vec![0.0; RIGID_DOF * n];
-            r.mul_vec(&velocities, &mut g);
+            r.mul_rigid(&velocities, &mut g);
             for p in 0..n {
                 for q in 0..RIGID_DOF {
                     let i = RIGID_DOF * p + q;
