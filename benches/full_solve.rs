@@ -4,7 +4,7 @@
 //! Run: `cargo bench --bench full_solve` (the table of `monolayer-sd bench` splits the time).
 //!
 //! Group `gmres_vector_work`: GMRES's own vector work (orthogonalisation, updates, norms) at the
-//! sizes of a 10⁵- and a 10⁶-sphere FTS solve (`6N` unknowns, 14 and 18 iterations as measured
+//! sizes of a 10⁴-, a 10⁵- and a 10⁶-sphere FTS solve (`6N` unknowns, 13, 14 and 18 iterations as measured
 //! there), with an operator that costs one pass over the vector (a diagonal), classical
 //! Gram–Schmidt twice against modified Gram–Schmidt.
 
@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
 fn gmres_vector_work(c: &mut Criterion) {
     let mut g = c.benchmark_group("gmres_vector_work");
     g.sample_size(10);
-    for (spheres, iterations) in [(100_000usize, 14usize), (1_000_000, 18)] {
+    for (spheres, iterations) in [(10_000usize, 13usize), (100_000, 14), (1_000_000, 18)] {
         let n = 6 * spheres;
         let diag: Vec<f64> = (0..n).map(|i| 1.0 + 0.5 * (i as f64).sin()).collect();
         let op = FnOperator::new(n, |x: &[f64], y: &mut [f64]| {

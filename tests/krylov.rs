@@ -15,7 +15,7 @@ use monolayer_sd::solver::dense::{DenseSolver, Formulation};
 use monolayer_sd::solver::force_form::{solve_force_form, ForceFormOptions, NearFieldBlocks};
 use monolayer_sd::solver::krylov::{
     gmres, gmres_with, minres, FnOperator, FnPreconditioner, IdentityPreconditioner, KrylovOptions, LinearOperator,
-    Orthogonalisation, CHUNK,
+    Orthogonalisation, CHUNK, SERIAL_CHUNKS,
 };
 use monolayer_sd::solver::saddle::{solve_saddle_point, Preconditioning, SaddleMethod, SaddleOptions, SchurSolver};
 use monolayer_sd::solver::{HydrodynamicSolver, Solution};
@@ -759,36 +759,45 @@ fn gmres_tells_the_operator_how_the_iterate_moved() {
 }
 
 /// The vector work runs over fixed chunks summed in order: the same bits with 1, 2 and 3
-/// threads (a vector of several chunks, a sparse non-symmetric operator, restarts).
+/// threads (vectors of a few chunks, worked through on one thread, and of more than
+/// [`SERIAL_CHUNKS`], split into tasks; a sparse non-symmetric operator, restarts).
 #[test]
 fn gmres_gives_the_same_bits_with_any_number_of_threads() {
-    let n = 3 * CHUNK + 17;
-    let op = FnOperator::new(n, |x: &[f64], y: &mut [f64]| {
-        for i in 0..n {
-            let l = if i > 0 { x[i - 1] } else { 0.0 };
-            let r = if i + 1 < n { x[i + 1] } else { 0.0 };
-            y[i] = (3.0 + (i % 7) as f64 * 0.1) * x[i] - 1.2 * l - 0.7 * r;
+    // below SERIAL_CHUNKS chunks (one task) and above it (split into tasks)
+    for n in [3 * CHUNK + 17, 2 * SERIAL_CHUNKS * CHUNK + 3 * CHUNK + 17] {
+        let op = FnOperator::new(n, move |x: &[f64], y: &mut [f64]| {
+            for i in 0..n {
+                let l = if i > 0 { x[i - 1] } else { 0.0 };
+                let r = if i + 1 < n { x[i + 1] } else { 0.0 };
+                y[i] = (3.0 + (i % 7) as f64 * 0.1) * x[i] - 1.2 * l - 0.7 * r;
+            }
+        });
+        let b = random_vec(n, 37);
+        let solve = |threads: usize, orth: Orthogonalisation| {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| {
+                let mut x = vec![0.0; n];
+                let rep = gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts(1e-10, 2000, 8), orth)
+                    .unwrap();
+                (x, rep)
+            })
+        };
+        for orth in [Orthogonalisation::ClassicalTwice, Orthogonalisation::Modified] {
+            let (x1, r1) = solve(1, orth);
+            assert!(r1.converged && r1.restarts > 0, "{r1:?}");
+            for threads in [2, 3] {
+                let (x, r) = solve(threads, orth);
+                assert_eq!(r, r1, "{orth:?}, n = {n}: report with {threads} threads");
+                assert!(
+                    x.iter().zip(&x1).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{orth:?}, n = {n}: x with {threads} threads"
+                );
+            }
+            println!(
+                "{orth:?}, n = {n}: {} iterations, {} restarts, same bits with 1, 2, 3 threads",
+                r1.iterations, r1.restarts
+            );
         }
-    });
-    let b = random_vec(n, 37);
-    let solve = |threads: usize, orth: Orthogonalisation| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let mut x = vec![0.0; n];
-            let rep =
-                gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts(1e-10, 2000, 8), orth).unwrap();
-            (x, rep)
-        })
-    };
-    for orth in [Orthogonalisation::ClassicalTwice, Orthogonalisation::Modified] {
-        let (x1, r1) = solve(1, orth);
-        assert!(r1.converged && r1.restarts > 0, "{r1:?}");
-        for threads in [2, 3] {
-            let (x, r) = solve(threads, orth);
-            assert_eq!(r, r1, "{orth:?}: report with {threads} threads");
-            assert!(x.iter().zip(&x1).all(|(a, b)| a.to_bits() == b.to_bits()), "{orth:?}: x with {threads} threads");
-        }
-        println!("{orth:?}: {} iterations, {} restarts, same bits with 1, 2, 3 threads", r1.iterations, r1.restarts);
     }
 }
 

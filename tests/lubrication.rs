@@ -935,6 +935,71 @@ fn matrix_is_symmetric_and_products_agree() {
     println!("R_nf (periodic N = 36, φ = 0.6) scaled eigenvalues: [{:.3e}, {:.3e}]", ev[0], ev[ev.len() - 1]);
 }
 
+/// One triangle stored: the matrix seen through its rows is symmetric (off the diagonal blocks
+/// exactly: the lower triangle is the stored upper one transposed), holds one stored block per pair of particles
+/// within the cut-off and one per particle, and its products — the whole `R_nf x` and the
+/// rigid corner `R_rr x` — equal the dense matrix's to round-off and are the same bits with
+/// 1, 2 and 3 threads (rows of several tasks: N = 800).
+#[test]
+fn one_triangle_store_products_match_dense_with_any_threads() {
+    let lat = Lattice::new([80.0, 0.0], [0.0, 80.0]).unwrap();
+    let n = 800;
+    let pos = random_in_cell(&lat, n, 2.02, 29);
+    let m = LubricationMatrix::new(&pos, &Domain::Periodic(lat), &LubricationParameters::default()).unwrap();
+    let d = m.to_dense();
+    let big = max_abs(&d);
+    for i in 0..DOF * n {
+        for j in 0..i {
+            if i / DOF != j / DOF {
+                // an off-diagonal block is the transpose of the one stored: exactly
+                assert_eq!(d[(i, j)].to_bits(), d[(j, i)].to_bits(), "entry ({i}, {j}) against its transpose");
+            } else {
+                // a diagonal block, a sum of pair blocks, is symmetric to round-off
+                assert!((d[(i, j)] - d[(j, i)]).abs() < 1e-13 * big, "entry ({i}, {j}) against its transpose");
+            }
+        }
+    }
+    let mut groups: Vec<(usize, usize)> =
+        near_pairs(&pos, &Domain::Periodic(lat), DEFAULT_CUTOFF).iter().filter(|p| p.i != p.j).map(|p| (p.i, p.j)).collect();
+    groups.dedup();
+    assert_eq!(m.stored_block_count(), n + groups.len());
+    assert_eq!(m.block_count(), n + 2 * groups.len());
+    println!(
+        "N = {n}: {} pair images, {} stored blocks, {} bytes a pair image",
+        m.pair_count(),
+        m.stored_block_count(),
+        m.stored_bytes() / m.pair_count()
+    );
+    let mut rng = Rng(41);
+    let x: Vec<f64> = (0..DOF * n).map(|_| rng.next_f64() - 0.5).collect();
+    let xr: Vec<f64> = (0..3 * n).map(|_| rng.next_f64() - 0.5).collect();
+    let products = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let (mut y, mut yr) = (vec![0.0; DOF * n], vec![0.0; 3 * n]);
+            m.mul_vec(&x, &mut y);
+            m.mul_rigid(&xr, &mut yr);
+            (y, yr)
+        })
+    };
+    let (y1, yr1) = products(1);
+    for i in 0..DOF * n {
+        let yd: f64 = (0..DOF * n).map(|j| d[(i, j)] * x[j]).sum();
+        assert!((y1[i] - yd).abs() < 1e-12 * big, "R_nf x at {i}: {} against {yd}", y1[i]);
+    }
+    for p in 0..n {
+        for q in 0..3 {
+            let yd: f64 = (0..n).flat_map(|c| (0..3).map(move |r| (c, r))).map(|(c, r)| d[(DOF * p + q, DOF * c + r)] * xr[3 * c + r]).sum();
+            assert!((yr1[3 * p + q] - yd).abs() < 1e-12 * big, "R_rr x at {p}, {q}: {} against {yd}", yr1[3 * p + q]);
+        }
+    }
+    for threads in [2, 3] {
+        let (y, yr) = products(threads);
+        assert!(y.iter().zip(&y1).all(|(a, b)| a.to_bits() == b.to_bits()), "R_nf x with {threads} threads");
+        assert!(yr.iter().zip(&yr1).all(|(a, b)| a.to_bits() == b.to_bits()), "R_rr x with {threads} threads");
+    }
+}
+
 #[test]
 fn periodic_images_sum_like_a_supercell() {
     // R_nf of a cell equals the image-summed R_nf of the 2×1 supercell that repeats it:

@@ -597,6 +597,10 @@ impl ForceFormPlan {
                 b[d * p + q] = -einf_components[q - RIGID_DOF];
             }
         }
+        drop(r_e);
+        // the rigid part of b, kept for the velocity correction; b itself becomes Ã⁻¹ b (fewer
+        // vectors of dN held through GMRES)
+        let b_rigid: Vec<f64> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| b[d * p + q]).collect();
         let op = PreconditionedForceForm {
             m_inf,
             r_nf,
@@ -609,7 +613,7 @@ impl ForceFormPlan {
             near_seconds: Cell::new(0.0),
             track: RefCell::new(FarFieldTrack::new(RIGID_DOF * n)),
         };
-        let mut rhs = b.clone();
+        let mut rhs = b;
         op.precondition(&mut rhs);
         let mut lam = match initial {
             Some(x0) if x0.len() == d * n && x0.iter().all(|v| v.is_finite()) => x0.to_vec(),
@@ -652,7 +656,7 @@ impl ForceFormPlan {
             for p in 0..n {
                 for q in 0..RIGID_DOF {
                     let i = RIGID_DOF * p + q;
-                    g[i] = b[d * p + q] - lam[d * p + q] - g[i];
+                    g[i] = b_rigid[i] - lam[d * p + q] - g[i];
                 }
             }
             schur.solve_in_place(&mut g);

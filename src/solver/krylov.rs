@@ -18,7 +18,8 @@
 //!
 //! The vector work (dot products, norms, the Gram–Schmidt projections) runs in parallel over
 //! fixed chunks of [`CHUNK`] entries whose partial sums are added in chunk order, so the results
-//! are the same bits whatever the number of threads.
+//! are the same bits whatever the number of threads; vectors of up to [`SERIAL_CHUNKS`] chunks
+//! are worked through on one thread, in the same chunks and order (the same bits).
 //!
 //! Breakdowns are handled without producing NaN: a zero right-hand side returns `x = 0` at once;
 //! a (happy) breakdown of the Arnoldi/Lanczos process ends the cycle with the exact solution of
@@ -129,6 +130,10 @@ pub trait Preconditioner {
     fn dim(&self) -> usize;
     /// Overwrites `z` with `M⁻¹ r`. Both slices have length `dim()`.
     fn apply(&self, r: &[f64], z: &mut [f64]);
+    /// Whether `M = I` exactly (GMRES then works on `r` itself: no copy, no buffer for `z`).
+    fn is_identity(&self) -> bool {
+        false
+    }
 }
 
 impl<T: Preconditioner + ?Sized> Preconditioner for &T {
@@ -137,6 +142,9 @@ impl<T: Preconditioner + ?Sized> Preconditioner for &T {
     }
     fn apply(&self, r: &[f64], z: &mut [f64]) {
         (**self).apply(r, z)
+    }
+    fn is_identity(&self) -> bool {
+        (**self).is_identity()
     }
 }
 
@@ -159,6 +167,9 @@ impl Preconditioner for IdentityPreconditioner {
     }
     fn apply(&self, r: &[f64], z: &mut [f64]) {
         z.copy_from_slice(r);
+    }
+    fn is_identity(&self) -> bool {
+        true
     }
 }
 
@@ -231,13 +242,21 @@ pub struct KrylovReport {
 /// of [`Orthogonalisation::ClassicalTwice`] relies on.
 pub const CHUNK: usize = 2048;
 
+/// Fewest chunks a task of the parallel vector work takes ([`CHUNK`] · 64 = 131 072 entries,
+/// 1 MB): a vector of up to this many chunks is worked through on the calling thread alone, in
+/// the same chunks and the same order of partial sums — the same bits as in parallel. Below
+/// it rayon's fork–join costs more than a second thread gains (measured: GMRES's own vector
+/// work at N = 10⁴, 6·10⁴ unknowns, ~0.01 s a solve more in parallel than serially); a
+/// longer vector is split into tasks of at least this many chunks.
+pub const SERIAL_CHUNKS: usize = 64;
+
 /// `Σ a_i b_i`, summed per [`CHUNK`] and the partial sums in chunk order.
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     if a.len() <= CHUNK {
         return a.iter().zip(b).map(|(x, y)| x * y).sum();
     }
     let partial: Vec<f64> =
-        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum()).collect();
+        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum()).collect();
     partial.iter().sum()
 }
 
@@ -246,7 +265,10 @@ fn norm(a: &[f64]) -> f64 {
     let scale = if a.len() <= CHUNK {
         a.iter().fold(0.0f64, |m, v| m.max(v.abs()))
     } else {
-        a.par_chunks(CHUNK).map(|c| c.iter().fold(0.0f64, |m, v| m.max(v.abs()))).reduce(|| 0.0, f64::max)
+        a.par_chunks(CHUNK)
+            .with_min_len(SERIAL_CHUNKS)
+            .map(|c| c.iter().fold(0.0f64, |m, v| m.max(v.abs())))
+            .reduce(|| 0.0, f64::max)
     };
     if scale == 0.0 || !scale.is_finite() {
         return scale;
@@ -255,7 +277,7 @@ fn norm(a: &[f64]) -> f64 {
     let s: f64 = if a.len() <= CHUNK {
         squares(a)
     } else {
-        let partial: Vec<f64> = a.par_chunks(CHUNK).map(squares).collect();
+        let partial: Vec<f64> = a.par_chunks(CHUNK).with_min_len(SERIAL_CHUNKS).map(squares).collect();
         partial.iter().sum()
     };
     scale * s.sqrt()
@@ -263,7 +285,7 @@ fn norm(a: &[f64]) -> f64 {
 
 /// `y ← y + α x` (element-wise: the same bits with any chunking).
 fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
-    y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).for_each(|(y, x)| {
+    y.par_chunks_mut(CHUNK).zip(x.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).for_each(|(y, x)| {
         y.iter_mut().zip(x).for_each(|(y, x)| *y += alpha * x);
     });
 }
@@ -274,6 +296,7 @@ fn basis_dots(v: &[Vec<f64>], w: &[f64]) -> Vec<f64> {
     let partial: Vec<f64> = w
         .par_chunks(CHUNK)
         .enumerate()
+        .with_min_len(SERIAL_CHUNKS)
         .flat_map_iter(|(ci, wc)| {
             let start = ci * CHUNK;
             v.iter().map(move |vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
@@ -312,6 +335,7 @@ fn cgs2(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
     let partial: Vec<f64> = w
         .par_chunks_mut(CHUNK)
         .enumerate()
+        .with_min_len(SERIAL_CHUNKS)
         .flat_map_iter(|(ci, wc)| {
             let start = ci * CHUNK;
             subtract_basis(v, &c1, wc, start);
@@ -322,7 +346,7 @@ fn cgs2(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
         })
         .collect();
     let c2 = sum_chunk_partials(&partial, k);
-    w.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, wc)| subtract_basis(v, &c2, wc, ci * CHUNK));
+    w.par_chunks_mut(CHUNK).enumerate().with_min_len(SERIAL_CHUNKS).for_each(|(ci, wc)| subtract_basis(v, &c2, wc, ci * CHUNK));
     for ((h, a), b) in h.iter_mut().zip(&c1).zip(&c2) {
         *h += a;
         *h += b;
@@ -490,14 +514,16 @@ pub fn gmres_with(
     let mut v: Vec<Vec<f64>> = Vec::with_capacity(m);
     let mut h = vec![0.0; (m + 1) * m]; // column-major (m+1) × m
     let (mut cs, mut sn, mut g) = (vec![0.0; m], vec![0.0; m], vec![0.0; m + 1]);
-    let (mut z, mut w) = (vec![0.0; n], vec![0.0; n]);
+    // z = M⁻¹ v (not held when M = I: 8n bytes less, e.g. 48 MB at 10⁶ spheres, FTS)
+    let identity = p.is_identity();
+    let (mut z, mut w) = (if identity { Vec::new() } else { vec![0.0; n] }, vec![0.0; n]);
     let mut spare: Vec<Vec<f64>> = Vec::new();
     let mut stagnant_cycles = 0;
     while beta > opts.tol * bnorm && report.iterations < opts.max_iterations {
         // the basis vectors of the last cycle are reused as buffers (every entry is overwritten)
         spare.append(&mut v);
         let mut v0 = spare.pop().unwrap_or_else(|| vec![0.0; n]);
-        v0.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).for_each(|(v, r)| {
+        v0.par_chunks_mut(CHUNK).zip(r.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).for_each(|(v, r)| {
             v.iter_mut().zip(r).for_each(|(v, r)| *v = r / beta);
         });
         v.push(v0);
@@ -508,10 +534,15 @@ pub fn gmres_with(
         let mut wn = 0.0; // ‖w‖ of the latest (not yet normalised) Arnoldi vector, held in w
         while k < m && report.iterations < opts.max_iterations {
             let j = k;
-            p.apply(&v[j], &mut z);
             let it = report.iterations + 1;
-            check_finite_output(&z, || format!("{METHOD}: the preconditioner output at iteration {it}"))?;
-            a.apply(&z, &mut w);
+            let zj: &[f64] = if identity {
+                &v[j]
+            } else {
+                p.apply(&v[j], &mut z);
+                check_finite_output(&z, || format!("{METHOD}: the preconditioner output at iteration {it}"))?;
+                &z
+            };
+            a.apply(zj, &mut w);
             check_finite_output(&w, || format!("{METHOD}: the operator output at iteration {it}"))?;
             let hcol = &mut h[j * (m + 1)..(j + 1) * (m + 1)];
             let w0 = norm(&w);
@@ -559,7 +590,7 @@ pub fn gmres_with(
                 break;
             }
             let mut next = spare.pop().unwrap_or_else(|| vec![0.0; n]);
-            next.par_chunks_mut(CHUNK).zip(w.par_chunks(CHUNK)).for_each(|(v, w)| {
+            next.par_chunks_mut(CHUNK).zip(w.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).for_each(|(v, w)| {
                 v.iter_mut().zip(w).for_each(|(v, w)| *v = w / wn);
             });
             v.push(next);
@@ -588,7 +619,8 @@ pub fn gmres_with(
         }
         // one sweep over the basis: r = V_k t[..k] + t[k] w/‖w‖ and (in w's place) V_k y
         let last = if wn > 0.0 { t[k] / wn } else { 0.0 };
-        r.par_chunks_mut(CHUNK).zip(w.par_chunks_mut(CHUNK)).enumerate().for_each(|(ci, (rc, wc))| {
+        r.par_chunks_mut(CHUNK).zip(w.par_chunks_mut(CHUNK)).enumerate().with_min_len(SERIAL_CHUNKS).for_each(
+            |(ci, (rc, wc))| {
             let start = ci * CHUNK;
             rc.iter_mut().zip(wc.iter()).for_each(|(r, w)| *r = last * w);
             wc.fill(0.0);
@@ -600,9 +632,13 @@ pub fn gmres_with(
                 }
             }
         });
-        p.apply(&w, &mut z);
-        check_finite_output(&z, || format!("{METHOD}: the preconditioner applied to the update"))?;
-        axpy(1.0, &z, x);
+        if identity {
+            axpy(1.0, &w, x);
+        } else {
+            p.apply(&w, &mut z);
+            check_finite_output(&z, || format!("{METHOD}: the preconditioner applied to the update"))?;
+            axpy(1.0, &z, x);
+        }
         a.iterate_moved(&y);
         let previous = beta;
         beta = norm(&r);
