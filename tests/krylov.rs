@@ -777,8 +777,8 @@ fn gmres_gives_the_same_bits_with_any_number_of_threads() {
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
             pool.install(|| {
                 let mut x = vec![0.0; n];
-                let rep = gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts(1e-10, 2000, 8), orth)
-                    .unwrap();
+                let rep =
+                    gmres_with(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts(1e-10, 2000, 8), orth).unwrap();
                 (x, rep)
             })
         };

@@ -959,8 +959,11 @@ fn one_triangle_store_products_match_dense_with_any_threads() {
             }
         }
     }
-    let mut groups: Vec<(usize, usize)> =
-        near_pairs(&pos, &Domain::Periodic(lat), DEFAULT_CUTOFF).iter().filter(|p| p.i != p.j).map(|p| (p.i, p.j)).collect();
+    let mut groups: Vec<(usize, usize)> = near_pairs(&pos, &Domain::Periodic(lat), DEFAULT_CUTOFF)
+        .iter()
+        .filter(|p| p.i != p.j)
+        .map(|p| (p.i, p.j))
+        .collect();
     groups.dedup();
     assert_eq!(m.stored_block_count(), n + groups.len());
     assert_eq!(m.block_count(), n + 2 * groups.len());
@@ -989,7 +992,10 @@ fn one_triangle_store_products_match_dense_with_any_threads() {
     }
     for p in 0..n {
         for q in 0..3 {
-            let yd: f64 = (0..n).flat_map(|c| (0..3).map(move |r| (c, r))).map(|(c, r)| d[(DOF * p + q, DOF * c + r)] * xr[3 * c + r]).sum();
+            let yd: f64 = (0..n)
+                .flat_map(|c| (0..3).map(move |r| (c, r)))
+                .map(|(c, r)| d[(DOF * p + q, DOF * c + r)] * xr[3 * c + r])
+                .sum();
             assert!((yr1[3 * p + q] - yd).abs() < 1e-12 * big, "R_rr x at {p}, {q}: {} against {yd}", yr1[3 * p + q]);
         }
     }

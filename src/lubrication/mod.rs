@@ -195,6 +195,11 @@ fn overlap_error(o: &Overlap) -> SolveError {
 /// `(U_x, U_y, Ω_z)` or the strain slots of [`crate::sector`].
 pub type Corner = [[f64; 3]; 3];
 
+/// The upper triangle of the rigid–rigid corners of a block-CSR matrix: row starts (`N + 1`),
+/// the column particle `j ≥ i` of every stored block `(i, j)` (the diagonal block first in each
+/// row), and the 3×3 corners ([`LubricationMatrix::rigid_upper`]).
+pub type RigidUpper<'a> = (&'a [usize], &'a [usize], &'a [Corner]);
+
 /// The three 3×3 sub-blocks of a 6×6 block besides its rigid–rigid corner, in the order
 /// `[rs, sr, ss]` (row slots × column slots; `r` rigid, `s` strain).
 type OuterCorners = [Corner; 3];
@@ -634,7 +639,7 @@ impl LubricationMatrix {
     /// `(U_x, U_y, Ω_z)` 3×3 corner of every block) in block-CSR: row starts (`N + 1`), the
     /// particle `j ≥ i` of every stored block `(i, j)` (the diagonal block first in each row),
     /// and the 3×3 corners. The blocks `(j, i)` are their transposes.
-    pub fn rigid_upper(&self) -> (&[usize], &[usize], &[Corner]) {
+    pub fn rigid_upper(&self) -> RigidUpper<'_> {
         (&self.row_ptr, &self.col, &self.rigid)
     }
 

@@ -60,7 +60,7 @@ use super::check_krylov_input;
 use super::krylov::{gmres, IdentityPreconditioner, KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{NearFieldSchur, Preconditioning, SchurBlocks, SchurCache, SchurSolver};
 use crate::error::{InputError, SolveError};
-use crate::lubrication::LubricationMatrix;
+use crate::lubrication::{LubricationMatrix, RigidUpper};
 use crate::sector::{DOF, RIGID_DOF};
 use rayon::prelude::*;
 use std::borrow::Cow;
@@ -156,7 +156,7 @@ pub trait NearFieldBlocks: Sync {
     /// The upper triangle of `R_rr` in block-CSR if the matrix holds it as such (row starts,
     /// column `j ≥ i` of every block, diagonal block first in each row, and the 3×3 corners),
     /// for [`RigidNearField`] to borrow instead of copying; `None` by default.
-    fn rigid_upper(&self) -> Option<(&[usize], &[usize], &[[[f64; 3]; 3]])> {
+    fn rigid_upper(&self) -> Option<RigidUpper<'_>> {
         None
     }
 }
@@ -176,7 +176,7 @@ impl NearFieldBlocks for LubricationMatrix {
     fn mul_rigid(&self, x: &[f64], y: &mut [f64]) {
         LubricationMatrix::mul_rigid(self, x, y)
     }
-    fn rigid_upper(&self) -> Option<(&[usize], &[usize], &[[[f64; 3]; 3]])> {
+    fn rigid_upper(&self) -> Option<RigidUpper<'_>> {
         Some(LubricationMatrix::rigid_upper(self))
     }
 }
@@ -600,7 +600,8 @@ impl ForceFormPlan {
         drop(r_e);
         // the rigid part of b, kept for the velocity correction; b itself becomes Ã⁻¹ b (fewer
         // vectors of dN held through GMRES)
-        let b_rigid: Vec<f64> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| b[d * p + q]).collect();
+        let b_rigid: Vec<f64> =
+            (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| b[d * p + q]).collect();
         let op = PreconditionedForceForm {
             m_inf,
             r_nf,

@@ -255,8 +255,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     if a.len() <= CHUNK {
         return a.iter().zip(b).map(|(x, y)| x * y).sum();
     }
-    let partial: Vec<f64> =
-        a.par_chunks(CHUNK).zip(b.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum()).collect();
+    let partial: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .with_min_len(SERIAL_CHUNKS)
+        .map(|(a, b)| a.iter().zip(b).map(|(x, y)| x * y).sum())
+        .collect();
     partial.iter().sum()
 }
 
@@ -346,7 +350,10 @@ fn cgs2(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
         })
         .collect();
     let c2 = sum_chunk_partials(&partial, k);
-    w.par_chunks_mut(CHUNK).enumerate().with_min_len(SERIAL_CHUNKS).for_each(|(ci, wc)| subtract_basis(v, &c2, wc, ci * CHUNK));
+    w.par_chunks_mut(CHUNK)
+        .enumerate()
+        .with_min_len(SERIAL_CHUNKS)
+        .for_each(|(ci, wc)| subtract_basis(v, &c2, wc, ci * CHUNK));
     for ((h, a), b) in h.iter_mut().zip(&c1).zip(&c2) {
         *h += a;
         *h += b;
@@ -621,17 +628,18 @@ pub fn gmres_with(
         let last = if wn > 0.0 { t[k] / wn } else { 0.0 };
         r.par_chunks_mut(CHUNK).zip(w.par_chunks_mut(CHUNK)).enumerate().with_min_len(SERIAL_CHUNKS).for_each(
             |(ci, (rc, wc))| {
-            let start = ci * CHUNK;
-            rc.iter_mut().zip(wc.iter()).for_each(|(r, w)| *r = last * w);
-            wc.fill(0.0);
-            for (i, vi) in v.iter().enumerate().take(k) {
-                let vc = &vi[start..start + rc.len()];
-                for ((r, u), v) in rc.iter_mut().zip(wc.iter_mut()).zip(vc) {
-                    *r += t[i] * v;
-                    *u += y[i] * v;
+                let start = ci * CHUNK;
+                rc.iter_mut().zip(wc.iter()).for_each(|(r, w)| *r = last * w);
+                wc.fill(0.0);
+                for (i, vi) in v.iter().enumerate().take(k) {
+                    let vc = &vi[start..start + rc.len()];
+                    for ((r, u), v) in rc.iter_mut().zip(wc.iter_mut()).zip(vc) {
+                        *r += t[i] * v;
+                        *u += y[i] * v;
+                    }
                 }
-            }
-        });
+            },
+        );
         if identity {
             axpy(1.0, &w, x);
         } else {
