@@ -260,8 +260,10 @@ fn transposed(b: &Block) -> Block {
 /// of its transposed positions: for block row `i`, the blocks `(k, i)`, `k < i`, by `k` — the
 /// particle `k` and the place of block `(k, i)` in the store. Products read the matrix row by
 /// row through both (each output row written by one task: no atomics, and the same sums in the
-/// same order at any number of threads). About 312 bytes a pair image (one 288-byte block and
-/// three indices) and 296 a particle, against 703 a pair image with both triangles stored.
+/// same order at any number of threads). 312 bytes a pair of particles (one 288-byte block and
+/// three indices) and 312 a particle (its diagonal block and three indices): 425 bytes a pair
+/// image in a random monolayer at area fraction 0.4 with the 4a cut-off, against 702 with both
+/// triangles stored.
 #[derive(Clone, Debug)]
 pub struct LubricationMatrix {
     n: usize,
