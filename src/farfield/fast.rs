@@ -46,7 +46,7 @@ use crate::mesh::q2d::Q2dKernel;
 pub use crate::mesh::spectral::MeshTiming;
 use crate::mesh::spectral::{next_smooth_even, MeshWorkspace, SpectralMesh};
 use crate::mesh::window::EsWindow;
-use crate::sector::{SectorRotation, DOF};
+use crate::sector::DOF;
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -204,6 +204,8 @@ struct Candidate {
 #[derive(Default)]
 pub struct FarFieldScratch {
     pairs: Vec<Vec<f64>>,
+    /// `x` in `f32`, for the single-precision pair kernel.
+    single: Vec<f32>,
     mesh: MeshWorkspace,
 }
 
@@ -496,8 +498,13 @@ impl FastFarField {
         // real-space pairs, split in one contiguous range per thread; the first range adds into
         // `y`, the others into the reusable accumulators, summed at the end
         match &self.blocks {
-            PairStore::Double(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs),
-            PairStore::Single(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs),
+            PairStore::Double(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs, blocks_apply),
+            PairStore::Single(b) => {
+                // the single-precision kernel reads `x` rounded to `f32` once
+                scratch.single.clear();
+                scratch.single.par_extend(x.par_iter().map(|&v| v as f32));
+                real_space_apply(b, self.pair_count, &scratch.single, y, &mut scratch.pairs, blocks_apply_single)
+            }
         }
         let real = t0.elapsed().as_secs_f64();
         let mesh = self.mesh.apply_add(x, y, &mut scratch.mesh);
@@ -565,21 +572,37 @@ impl FastFarField {
     }
 }
 
-/// Lanes of a [`PairBlock`] (the width of an AVX2 register of `f64`).
+/// Lanes of a [`PairBlock`] of `f64` (the width of an AVX2 register of `f64`).
 const LANES: usize = 4;
 
-/// Far-field tolerances from which the pair-frame entries are stored in single precision
-/// (`f32`, relative rounding 6e-8, ≥ 16× below the tolerance; the arithmetic stays `f64`),
-/// the pair's direction `(cos θ, sin θ)` too: 64 bytes a pair image instead of 120 (at N = 10⁶,
-/// 1.7 GB instead of 3.2 GB), and the bandwidth-bound real-space pass reads 47 % less. Tighter
-/// tolerances keep `f64`.
+/// Lanes of a [`PairBlock`] of `f32` (the width of an AVX2 register of `f32`).
+const LANES_SINGLE: usize = 8;
+
+/// Far-field tolerances from which the real-space pass runs in single precision: the
+/// pair-frame entries and the pair's direction `(cos θ, sin θ)` are stored in `f32` (64 bytes a
+/// pair image instead of 120; at N = 10⁶, 1.7 GB instead of 3.2 GB) and the pair kernel's
+/// arithmetic (rotations and `M₀` products) runs in `f32` too, eight pairs to an AVX2 register
+/// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance: docs/performance.md,
+/// "Round 2 (session 5)", measures the far-field error against dense before and after); the
+/// sums over the pairs of a particle are `f64`. Tighter tolerances keep `f64` throughout.
 pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
 
-/// Storage type of the pair-frame entries and directions (`f64`, or `f32` above
+/// Storage and arithmetic type of the pair kernel (`f64`, or `f32` above
 /// [`SINGLE_PRECISION_TOLERANCE`]).
-trait Entry: Copy + Send + Sync + std::fmt::Debug + 'static {
+trait Entry:
+    Copy
+    + Send
+    + Sync
+    + std::fmt::Debug
+    + 'static
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
     const ZERO: Self;
     const ONE: Self;
+    const TWO: Self;
     fn from_f64(v: f64) -> Self;
     fn to_f64(self) -> f64;
 }
@@ -587,6 +610,7 @@ trait Entry: Copy + Send + Sync + std::fmt::Debug + 'static {
 impl Entry for f64 {
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
+    const TWO: Self = 2.0;
     #[inline(always)]
     fn from_f64(v: f64) -> Self {
         v
@@ -600,6 +624,7 @@ impl Entry for f64 {
 impl Entry for f32 {
     const ZERO: Self = 0.0;
     const ONE: Self = 1.0;
+    const TWO: Self = 2.0;
     #[inline(always)]
     fn from_f64(v: f64) -> Self {
         v as f32
@@ -610,30 +635,29 @@ impl Entry for f32 {
     }
 }
 
-/// Four pair images within `r_c`, structure of arrays: for lane `l`, `x = x_a − x_b = r (c, s)`
+/// `L` pair images within `r_c`, structure of arrays: for lane `l`, `x = x_a − x_b = r (c, s)`
 /// and the 12 independent entries of the block in the pair frame (see [`PairFrameBasis`]); 120
-/// bytes a pair (64 with `f32` entries and direction) instead of 36 doubles, laid out so that the arithmetic
-/// of the four pairs runs in vector lanes. An empty lane (padding) has zero entries,
-/// `a = b = 0`: it adds exact zeros.
+/// bytes a pair (`f64`, four lanes) or 64 (`f32`, eight lanes) instead of 36 doubles, laid out
+/// so that the arithmetic of the `L` pairs runs in vector lanes. An empty lane (padding) has
+/// zero entries, `a = b = 0`: it adds exact zeros.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
-struct PairBlock<T: Entry> {
-    m: [[T; LANES]; 12],
-    c: [T; LANES],
-    s: [T; LANES],
-    a: [u32; LANES],
-    b: [u32; LANES],
+struct PairBlock<T: Entry, const L: usize> {
+    m: [[T; L]; 12],
+    c: [T; L],
+    s: [T; L],
+    a: [u32; L],
+    b: [u32; L],
 }
 
 /// The pair store of one precision.
 enum PairStore {
-    Double(Vec<PairBlock<f64>>),
-    Single(Vec<PairBlock<f32>>),
+    Double(Vec<PairBlock<f64, LANES>>),
+    Single(Vec<PairBlock<f32, LANES_SINGLE>>),
 }
 
-impl<T: Entry> PairBlock<T> {
-    const EMPTY: Self =
-        PairBlock { m: [[T::ZERO; LANES]; 12], c: [T::ONE; LANES], s: [T::ZERO; LANES], a: [0; LANES], b: [0; LANES] };
+impl<T: Entry, const L: usize> PairBlock<T, L> {
+    const EMPTY: Self = PairBlock { m: [[T::ZERO; L]; 12], c: [T::ONE; L], s: [T::ZERO; L], a: [0; L], b: [0; L] };
 
     fn set_lane(&mut self, l: usize, a: u32, b: u32, c: f64, s: f64, m: &[f64; 12]) {
         self.a[l] = a;
@@ -655,30 +679,30 @@ type PairEntry = (u32, u32, f64, f64, [f64; 12]);
 
 /// Writes the blocks of the pair images within `r_c` into the reused `blocks`, in place: work
 /// chunk `i` (of `counts.len()`), which emits exactly `counts[i]` entries through
-/// `chunk_entries(i, emit)`, owns its own run of `⌈counts[i]/4⌉` blocks, padded with empty lanes.
-fn write_blocks<T: Entry>(
-    blocks: &mut Vec<PairBlock<T>>,
+/// `chunk_entries(i, emit)`, owns its own run of `⌈counts[i]/L⌉` blocks, padded with empty lanes.
+fn write_blocks<T: Entry, const L: usize>(
+    blocks: &mut Vec<PairBlock<T, L>>,
     counts: &[usize],
     chunk_entries: impl Fn(usize, &mut dyn FnMut(PairEntry)) + Sync,
 ) {
-    let total: usize = counts.iter().map(|c| c.div_ceil(LANES)).sum();
+    let total: usize = counts.iter().map(|c| c.div_ceil(L)).sum();
     blocks.resize(total, PairBlock::EMPTY);
-    let mut pieces: Vec<&mut [PairBlock<T>]> = Vec::with_capacity(counts.len());
+    let mut pieces: Vec<&mut [PairBlock<T, L>]> = Vec::with_capacity(counts.len());
     let mut rest = blocks.as_mut_slice();
     for c in counts {
-        let (head, tail) = rest.split_at_mut(c.div_ceil(LANES));
+        let (head, tail) = rest.split_at_mut(c.div_ceil(L));
         pieces.push(head);
         rest = tail;
     }
     pieces.into_par_iter().enumerate().for_each(|(k, out)| {
         let mut i = 0;
         chunk_entries(k, &mut |(a, b, cs, sn, m)| {
-            out[i / LANES].set_lane(i % LANES, a, b, cs, sn, &m);
+            out[i / L].set_lane(i % L, a, b, cs, sn, &m);
             i += 1;
         });
         assert_eq!(i, counts[k], "a chunk emitted another number of pairs than counted");
-        while i % LANES != 0 {
-            out[i / LANES].clear_lane(i % LANES);
+        while i % L != 0 {
+            out[i / L].clear_lane(i % L);
             i += 1;
         }
     });
@@ -686,16 +710,17 @@ fn write_blocks<T: Entry>(
 
 /// `y += Σ_pairs` of the real-space blocks, split in one contiguous range per thread; the first
 /// range adds into `y`, the others into the reusable accumulators `bufs`, summed at the end.
-fn real_space_apply<T: Entry>(
-    blocks: &[PairBlock<T>],
+fn real_space_apply<T: Entry, const L: usize>(
+    blocks: &[PairBlock<T, L>],
     pairs: usize,
-    x: &[f64],
+    x: &[T],
     y: &mut [f64],
     bufs: &mut Vec<Vec<f64>>,
+    kernel: fn(&[PairBlock<T, L>], &[T], &mut [f64]),
 ) {
     let threads = rayon::current_num_threads().max(1);
     if threads == 1 || pairs < 1000 {
-        blocks_apply(blocks, x, y);
+        kernel(blocks, x, y);
         return;
     }
     let len = y.len();
@@ -709,7 +734,7 @@ fn real_space_apply<T: Entry>(
     let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
     outs.push(&mut *y);
     outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
-    blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| blocks_apply(pc, x, acc));
+    blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| kernel(pc, x, acc));
     let parts = &bufs[..used];
     y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
         for p in parts {
@@ -821,10 +846,10 @@ impl PairFrameBasis {
     }
 }
 
-/// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image of `blocks`, in order (the same
-/// arithmetic, pair by pair, whichever code path runs: no fused multiply-adds, so the AVX2 and
-/// the generic paths give the same bits).
-fn blocks_apply<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
+/// `y_a += M(x) x_b`, `y_b += M(x)ᵀ x_a` for every pair image of `blocks`, in order, with `x`
+/// in the kernel's precision `T` (the same arithmetic, pair by pair, whichever code path runs:
+/// no fused multiply-adds, so the AVX2 and the generic paths give the same bits).
+fn blocks_apply<T: Entry, const L: usize>(blocks: &[PairBlock<T, L>], x: &[T], y: &mut [f64]) {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -836,35 +861,194 @@ fn blocks_apply<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
     blocks_apply_generic(blocks, x, y);
 }
 
-/// [`blocks_apply_generic`] compiled for AVX2 (four lanes of `f64` a register).
+/// The single-precision kernel ([`blocks_apply_generic`] on eight-lane `f32` blocks), by hand
+/// with AVX2 intrinsics when the CPU has them (the same operations in the same order: the same
+/// bits as the generic path, test `single_precision_kernel_paths_agree`).
+fn blocks_apply_single(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[f32], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            unsafe { blocks_apply_single_avx2(blocks, x, y) };
+            return;
+        }
+    }
+    blocks_apply_generic(blocks, x, y);
+}
+
+/// [`blocks_apply_generic`] for eight-lane `f32` blocks in AVX2 intrinsics. Written by hand
+/// because the compiler's vectorisation of the generic form leaves the gathers and the
+/// scatter-adds lane by lane (≈ 140 instructions a pair, two thirds of them moving data): here
+/// the `x` of the lanes are gathered (`vgatherdps`), the results transposed in registers (8×8)
+/// and added to `y` six `f64` at a time.
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn blocks_apply_avx2<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
+unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[f32], y: &mut [f64]) {
+    use std::arch::x86_64::*;
+    assert!(x.len() == y.len() && x.len() % DOF == 0 && x.len() < i32::MAX as usize);
+    let n = (x.len() / DOF) as u32;
+    let xp = x.as_ptr();
+    let yp = y.as_mut_ptr();
+    let six = _mm256_set1_epi32(DOF as i32);
+    /// 8×8 transpose of `r` (rows: the six components, then two zero rows) into lanes.
+    #[inline(always)]
+    unsafe fn transpose(r: &[__m256; DOF]) -> [__m256; 8] {
+        let z = _mm256_setzero_ps();
+        let (t0, t1) = (_mm256_unpacklo_ps(r[0], r[1]), _mm256_unpackhi_ps(r[0], r[1]));
+        let (t2, t3) = (_mm256_unpacklo_ps(r[2], r[3]), _mm256_unpackhi_ps(r[2], r[3]));
+        let (t4, t5) = (_mm256_unpacklo_ps(r[4], r[5]), _mm256_unpackhi_ps(r[4], r[5]));
+        let (t6, t7) = (_mm256_unpacklo_ps(z, z), _mm256_unpackhi_ps(z, z));
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
+        ]
+    }
+    /// `y[6i .. 6i + 6] += v[0..6]` in `f64` (the first six `f32` of `v`).
+    #[inline(always)]
+    unsafe fn add_to(yp: *mut f64, i: u32, v: __m256) {
+        let d = yp.add(DOF * i as usize);
+        let lo = _mm256_add_pd(_mm256_loadu_pd(d), _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
+        let hi = _mm_add_pd(_mm_loadu_pd(d.add(4)), _mm_cvtps_pd(_mm256_extractf128_ps::<1>(v)));
+        _mm256_storeu_pd(d, lo);
+        _mm_storeu_pd(d.add(4), hi);
+    }
+    let (mul, add, sub) = (_mm256_mul_ps, _mm256_add_ps, _mm256_sub_ps);
+    for p in blocks {
+        assert!(p.a.iter().chain(&p.b).all(|&i| i < n), "pair index beyond the vector");
+        let a0 = p.a[0];
+        let shared_a = p.a.iter().all(|&a| a == a0) && p.b.iter().all(|&b| b != a0);
+        let bidx = _mm256_mullo_epi32(_mm256_loadu_si256(p.b.as_ptr() as *const __m256i), six);
+        let mut xb = [_mm256_setzero_ps(); DOF];
+        let mut xa = [_mm256_setzero_ps(); DOF];
+        for q in 0..DOF {
+            xb[q] = _mm256_i32gather_ps::<4>(xp.add(q), bidx);
+        }
+        if shared_a {
+            for q in 0..DOF {
+                xa[q] = _mm256_set1_ps(*xp.add(DOF * a0 as usize + q));
+            }
+        } else {
+            let aidx = _mm256_mullo_epi32(_mm256_loadu_si256(p.a.as_ptr() as *const __m256i), six);
+            for q in 0..DOF {
+                xa[q] = _mm256_i32gather_ps::<4>(xp.add(q), aidx);
+            }
+        }
+        let mut m = [_mm256_setzero_ps(); 12];
+        for j in 0..12 {
+            m[j] = _mm256_loadu_ps(p.m[j].as_ptr());
+        }
+        let c = _mm256_loadu_ps(p.c.as_ptr());
+        let s = _mm256_loadu_ps(p.s.as_ptr());
+        let c2 = sub(mul(c, c), mul(s, s));
+        let s2 = mul(mul(_mm256_set1_ps(2.0), c), s);
+        let to_frame = |v: &[__m256; DOF]| -> [__m256; DOF] {
+            [
+                add(mul(c, v[0]), mul(s, v[1])),
+                sub(mul(c, v[1]), mul(s, v[0])),
+                v[2],
+                add(mul(c2, v[3]), mul(s2, v[4])),
+                sub(mul(c2, v[4]), mul(s2, v[3])),
+                v[5],
+            ]
+        };
+        let back = |w: &[__m256; DOF]| -> [__m256; DOF] {
+            [
+                sub(mul(c, w[0]), mul(s, w[1])),
+                add(mul(s, w[0]), mul(c, w[1])),
+                w[2],
+                sub(mul(c2, w[3]), mul(s2, w[4])),
+                add(mul(s2, w[3]), mul(c2, w[4])),
+                w[5],
+            ]
+        };
+        let multiply = |m: &[__m256; 12], u: &[__m256; DOF]| -> [__m256; DOF] {
+            [
+                add(add(mul(m[0], u[0]), mul(m[4], u[3])), mul(m[5], u[5])),
+                add(add(mul(m[6], u[1]), mul(m[10], u[2])), mul(m[11], u[4])),
+                sub(add(mul(m[7], u[2]), mul(m[8], u[4])), mul(m[10], u[1])),
+                sub(add(mul(m[1], u[3]), mul(m[2], u[5])), mul(m[4], u[0])),
+                sub(add(mul(m[8], u[2]), mul(m[9], u[4])), mul(m[11], u[1])),
+                sub(add(mul(m[2], u[3]), mul(m[3], u[5])), mul(m[5], u[0])),
+            ]
+        };
+        // M₀ᵀ: the U–g entries change sign (exactly, as `Neg` does)
+        let sign = _mm256_set1_ps(-0.0);
+        let mut mt = m;
+        for j in [4, 5, 10, 11] {
+            mt[j] = _mm256_xor_ps(m[j], sign);
+        }
+        let ya = transpose(&back(&multiply(&m, &to_frame(&xb))));
+        let yb = transpose(&back(&multiply(&mt, &to_frame(&xa))));
+        if shared_a {
+            let d = yp.add(DOF * a0 as usize);
+            let mut lo = _mm256_loadu_pd(d);
+            let mut hi = _mm_loadu_pd(d.add(4));
+            for v in &ya {
+                lo = _mm256_add_pd(lo, _mm256_cvtps_pd(_mm256_castps256_ps128(*v)));
+                hi = _mm_add_pd(hi, _mm_cvtps_pd(_mm256_extractf128_ps::<1>(*v)));
+            }
+            _mm256_storeu_pd(d, lo);
+            _mm_storeu_pd(d.add(4), hi);
+            for (l, v) in yb.iter().enumerate() {
+                add_to(yp, p.b[l], *v);
+            }
+        } else {
+            for l in 0..LANES_SINGLE {
+                add_to(yp, p.a[l], ya[l]);
+                add_to(yp, p.b[l], yb[l]);
+            }
+        }
+    }
+}
+
+/// [`blocks_apply_generic`] compiled for AVX2 (four lanes of `f64`, eight of `f32`, a register).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn blocks_apply_avx2<T: Entry, const L: usize>(blocks: &[PairBlock<T, L>], x: &[T], y: &mut [f64]) {
     blocks_apply_generic(blocks, x, y);
 }
 
-/// The pair kernel on blocks of four: gather `x_a`, `x_b` of the four lanes, rotate into the
-/// pair frames (`R(θ)ᵀ`: `(F_x, F_y)` by `θ`, `(s1, s2)` by `2θ`), multiply by `M₀` and `M₀ᵀ`
-/// (reciprocity: the U–g parts change sign), rotate back and scatter-add lane by lane (so lanes
-/// sharing a particle are summed in order).
+/// The pair kernel on blocks of `L`: gather `x_a`, `x_b` of the lanes, rotate into the pair
+/// frames (`R(θ)ᵀ`: `(F_x, F_y)` by `θ`, `(s1, s2)` by `2θ`), multiply by `M₀` and `M₀ᵀ`
+/// (reciprocity: the U–g parts change sign), rotate back and scatter-add lane by lane in `f64`
+/// (so lanes sharing a particle are summed in order). The arithmetic is written across the
+/// lanes (one expression per lane, as `crate::sector::SectorRotation` writes it per pair) so
+/// that it vectorises.
 #[inline(always)]
-fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f64]) {
+fn blocks_apply_generic<T: Entry, const L: usize>(blocks: &[PairBlock<T, L>], x: &[T], y: &mut [f64]) {
     for p in blocks {
         // the pairs are stored particle by particle, so most blocks share their `a` (and then
         // `x_a` is read and `y_a` written once; the sums run in the same order either way)
         let a0 = p.a[0];
         let shared_a = p.a.iter().all(|&a| a == a0) && p.b.iter().all(|&b| b != a0);
-        let mut xa = [[0.0; LANES]; DOF];
-        let mut xb = [[0.0; LANES]; DOF];
+        let mut xa = [[T::ZERO; L]; DOF];
+        let mut xb = [[T::ZERO; L]; DOF];
         if shared_a {
             let a = a0 as usize * DOF;
             for q in 0..DOF {
-                xa[q] = [x[a + q]; LANES];
+                xa[q] = [x[a + q]; L];
             }
-            for l in 0..LANES {
+            for l in 0..L {
                 let b = p.b[l] as usize * DOF;
                 let vb = &x[b..b + DOF];
                 for q in 0..DOF {
@@ -872,7 +1056,7 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
                 }
             }
         } else {
-            for l in 0..LANES {
+            for l in 0..L {
                 let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
                 let (va, vb) = (&x[a..a + DOF], &x[b..b + DOF]);
                 for q in 0..DOF {
@@ -881,70 +1065,95 @@ fn blocks_apply_generic<T: Entry>(blocks: &[PairBlock<T>], x: &[f64], y: &mut [f
                 }
             }
         }
-        let mut ya = [[0.0; LANES]; DOF];
-        let mut yb = [[0.0; LANES]; DOF];
-        let mut m = [[0.0; LANES]; 12];
-        for (row, src) in m.iter_mut().zip(&p.m) {
-            for (v, e) in row.iter_mut().zip(src) {
-                *v = e.to_f64();
-            }
+        let (c, s) = (p.c, p.s);
+        // the rotation of `crate::sector::SectorRotation::new`, lane by lane
+        let c2 = lanes(|l| c[l] * c[l] - s[l] * s[l]);
+        let s2 = lanes(|l| T::TWO * c[l] * s[l]);
+        let rot = (c, s, c2, s2);
+        // M₀ᵀ: the U–g entries change sign
+        let m = &p.m;
+        let mut mt = *m;
+        for j in [4, 5, 10, 11] {
+            mt[j] = lanes(|l| -m[j][l]);
         }
-        for l in 0..LANES {
-            let rot = SectorRotation::new(p.c[l].to_f64(), p.s[l].to_f64());
-            let ml: [f64; 12] = std::array::from_fn(|j| m[j][l]);
-            // M₀ᵀ: the U–g entries change sign
-            let mut mt = ml;
-            for j in [4, 5, 10, 11] {
-                mt[j] = -ml[j];
-            }
-            // w_a = M₀ u_b, w_b = M₀ᵀ u_a, in the pair frame
-            let wa = rot.back(&frame_multiply(&ml, &rot.to_frame(&std::array::from_fn(|q| xb[q][l]))));
-            let wb = rot.back(&frame_multiply(&mt, &rot.to_frame(&std::array::from_fn(|q| xa[q][l]))));
-            for q in 0..DOF {
-                ya[q][l] = wa[q];
-                yb[q][l] = wb[q];
-            }
-        }
+        // w_a = M₀ u_b, w_b = M₀ᵀ u_a, in the pair frame
+        let ya = lanes_back(rot, &lanes_frame_multiply(m, &lanes_to_frame(rot, &xb)));
+        let yb = lanes_back(rot, &lanes_frame_multiply(&mt, &lanes_to_frame(rot, &xa)));
         if shared_a {
             let a = a0 as usize * DOF;
             for q in 0..DOF {
                 let mut v = y[a + q];
-                for l in 0..LANES {
-                    v += ya[q][l];
+                for l in 0..L {
+                    v += ya[q][l].to_f64();
                 }
                 y[a + q] = v;
             }
-            for l in 0..LANES {
+            for l in 0..L {
                 let b = p.b[l] as usize * DOF;
                 for q in 0..DOF {
-                    y[b + q] += yb[q][l];
+                    y[b + q] += yb[q][l].to_f64();
                 }
             }
         } else {
-            for l in 0..LANES {
+            for l in 0..L {
                 let (a, b) = (p.a[l] as usize * DOF, p.b[l] as usize * DOF);
                 for q in 0..DOF {
-                    y[a + q] += ya[q][l];
+                    y[a + q] += ya[q][l].to_f64();
                 }
                 for q in 0..DOF {
-                    y[b + q] += yb[q][l];
+                    y[b + q] += yb[q][l].to_f64();
                 }
             }
         }
     }
 }
 
-/// `M₀ u` in the pair frame from the 12 entries `m` (see [`PairFrameBasis`]; `M₀ᵀ u` with
-/// `m₄, m₅, m₁₀, m₁₁` negated).
+/// `[f(0), …, f(L − 1)]`.
 #[inline(always)]
-fn frame_multiply(m: &[f64; 12], u: &[f64; DOF]) -> [f64; DOF] {
+fn lanes<T: Entry, const L: usize>(f: impl Fn(usize) -> T) -> [T; L] {
+    std::array::from_fn(f)
+}
+
+/// A rotation `(c, s, c₂, s₂)` of `crate::sector::SectorRotation`, lane by lane.
+type LaneRotation<T, const L: usize> = ([T; L], [T; L], [T; L], [T; L]);
+
+/// `crate::sector::SectorRotation::to_frame` lane by lane.
+#[inline(always)]
+fn lanes_to_frame<T: Entry, const L: usize>((c, s, c2, s2): LaneRotation<T, L>, v: &[[T; L]; DOF]) -> [[T; L]; DOF] {
     [
-        m[0] * u[0] + m[4] * u[3] + m[5] * u[5],
-        m[6] * u[1] + m[10] * u[2] + m[11] * u[4],
-        m[7] * u[2] + m[8] * u[4] - m[10] * u[1],
-        m[1] * u[3] + m[2] * u[5] - m[4] * u[0],
-        m[8] * u[2] + m[9] * u[4] - m[11] * u[1],
-        m[2] * u[3] + m[3] * u[5] - m[5] * u[0],
+        lanes(|l| c[l] * v[0][l] + s[l] * v[1][l]),
+        lanes(|l| c[l] * v[1][l] - s[l] * v[0][l]),
+        v[2],
+        lanes(|l| c2[l] * v[3][l] + s2[l] * v[4][l]),
+        lanes(|l| c2[l] * v[4][l] - s2[l] * v[3][l]),
+        v[5],
+    ]
+}
+
+/// `crate::sector::SectorRotation::back` lane by lane.
+#[inline(always)]
+fn lanes_back<T: Entry, const L: usize>((c, s, c2, s2): LaneRotation<T, L>, w: &[[T; L]; DOF]) -> [[T; L]; DOF] {
+    [
+        lanes(|l| c[l] * w[0][l] - s[l] * w[1][l]),
+        lanes(|l| s[l] * w[0][l] + c[l] * w[1][l]),
+        w[2],
+        lanes(|l| c2[l] * w[3][l] - s2[l] * w[4][l]),
+        lanes(|l| s2[l] * w[3][l] + c2[l] * w[4][l]),
+        w[5],
+    ]
+}
+
+/// `M₀ u` in the pair frame from the 12 entries `m` (see [`PairFrameBasis`]; `M₀ᵀ u` with
+/// `m₄, m₅, m₁₀, m₁₁` negated), lane by lane.
+#[inline(always)]
+fn lanes_frame_multiply<T: Entry, const L: usize>(m: &[[T; L]; 12], u: &[[T; L]; DOF]) -> [[T; L]; DOF] {
+    [
+        lanes(|l| m[0][l] * u[0][l] + m[4][l] * u[3][l] + m[5][l] * u[5][l]),
+        lanes(|l| m[6][l] * u[1][l] + m[10][l] * u[2][l] + m[11][l] * u[4][l]),
+        lanes(|l| m[7][l] * u[2][l] + m[8][l] * u[4][l] - m[10][l] * u[1][l]),
+        lanes(|l| m[1][l] * u[3][l] + m[2][l] * u[5][l] - m[4][l] * u[0][l]),
+        lanes(|l| m[8][l] * u[2][l] + m[9][l] * u[4][l] - m[11][l] * u[1][l]),
+        lanes(|l| m[2][l] * u[3][l] + m[3][l] * u[5][l] - m[5][l] * u[0][l]),
     ]
 }
 
@@ -1090,6 +1299,41 @@ mod tests {
     }
 
     #[test]
+    fn single_precision_kernel_paths_agree() {
+        // blocks that share their `a` and blocks that do not (a self image `a = b` among them),
+        // padded lanes too: the dispatched kernel (AVX2 intrinsics here) and the generic form
+        // give the same bits
+        let basis = PairFrameBasis::new();
+        let mut seed = 0.71f64;
+        let mut rnd = || {
+            seed = (seed * 9301.0 + 0.49297).fract();
+            seed - 0.5
+        };
+        let n = 40u32;
+        let mut blocks = Vec::new();
+        for k in 0..30 {
+            let mut blk = PairBlock::<f32, LANES_SINGLE>::EMPTY;
+            for l in 0..LANES_SINGLE - (k % 3) {
+                let a = if k % 2 == 0 { (k % 7) as u32 } else { ((k + 3 * l) % 40) as u32 };
+                let b = if k == 5 && l == 0 { a } else { ((k * 11 + 5 * l + 1) % 40) as u32 };
+                let b = if k % 2 == 0 && b == a { (b + 1) % n } else { b };
+                let x = [6.0 * rnd() + 2.5, 6.0 * rnd()];
+                let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
+                let slots: [f64; 12] = std::array::from_fn(|_| rnd() / r.powi(3));
+                blk.set_lane(l, a, b, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
+            }
+            blocks.push(blk);
+        }
+        let x: Vec<f32> = (0..DOF * n as usize).map(|_| rnd() as f32).collect();
+        let y0: Vec<f64> = (0..DOF * n as usize).map(|_| rnd()).collect();
+        let (mut y1, mut y2) = (y0.clone(), y0.clone());
+        blocks_apply_single(&blocks, &x, &mut y1);
+        blocks_apply_generic(&blocks, &x, &mut y2);
+        assert!(y1.iter().zip(&y2).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert!(y1.iter().zip(&y0).any(|(a, b)| a != b));
+    }
+
+    #[test]
     fn pair_frame_form_reproduces_pair_block() {
         let basis = PairFrameBasis::new();
         let mut seed = 0.37f64;
@@ -1126,14 +1370,16 @@ mod tests {
             // the matrix-free pair kernel against the dense block and its transpose
             let xv: Vec<f64> = (0..2 * DOF).map(|_| rnd()).collect();
             let mut y = vec![0.0; 2 * DOF];
-            let mut e = PairBlock::<f64>::EMPTY;
+            let mut e = PairBlock::<f64, LANES>::EMPTY;
             e.set_lane(2, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
             blocks_apply(&[e], &xv, &mut y);
-            // the single-precision store: the same within the f32 rounding of the entries
-            let mut e32 = PairBlock::<f32>::EMPTY;
+            // the single-precision kernel: the same within the f32 rounding of the entries, of
+            // `x` and of the arithmetic
+            let mut e32 = PairBlock::<f32, LANES_SINGLE>::EMPTY;
             e32.set_lane(1, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
             let mut y32 = vec![0.0; 2 * DOF];
-            blocks_apply(&[e32], &xv, &mut y32);
+            let xv32: Vec<f32> = xv.iter().map(|&v| v as f32).collect();
+            blocks_apply(&[e32], &xv32, &mut y32);
             for (a, b) in y.iter().zip(&y32) {
                 assert!((a - b).abs() < 1e-6 * scale, "f32 store: {a} vs {b}");
             }

@@ -190,6 +190,8 @@ impl SpectralMesh {
     /// inside), window `window`, kernel `kernel`, modes `|k| < kmax`.
     pub fn new(lattice: &Lattice, m: [usize; 2], window: EsWindow, kernel: &Q2dKernel, kmax: f64) -> Self {
         assert!(m[0] % 2 == 0 && m[1] % 2 == 0, "mesh sizes must be even");
+        assert!(window.width() <= MAX_WIDTH, "the ES window is at most {MAX_WIDTH} points wide");
+        assert!(window.width() <= m[0].min(m[1]), "the mesh must be at least one window wide");
         let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
         let plans = Plans {
@@ -400,43 +402,11 @@ impl SpectralMesh {
         // 5. interpolate the six fields in one pass, in mesh order, then scatter back to
         //    particle order
         let t0 = Instant::now();
-        let w = self.window.width();
         let g: &[f64] = fields;
-        values.par_iter_mut().enumerate().for_each(|(i, val)| {
-            let [a0, b0] = self.starts[i];
-            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
-            let (w1, w2) = wt.split_at(w);
-            let wrap = a0 + w > m1;
-            let mut acc = [0.0; DOF];
-            let mut row = b0;
-            for &wb in w2 {
-                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
-                let mut s = [0.0; DOF];
-                if !wrap {
-                    for (src, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact(DOF).zip(w1) {
-                        for f in 0..DOF {
-                            s[f] += src[f] * wa;
-                        }
-                    }
-                } else {
-                    for (a, &wa) in w1.iter().enumerate() {
-                        let c = if a0 + a >= m1 { a0 + a - m1 } else { a0 + a };
-                        let src = &line[DOF * c..DOF * (c + 1)];
-                        for f in 0..DOF {
-                            s[f] += src[f] * wa;
-                        }
-                    }
-                }
-                for f in 0..DOF {
-                    acc[f] += wb * s[f];
-                }
-                row += 1;
-                if row == m2 {
-                    row = 0;
-                }
-            }
-            *val = acc;
-        });
+        values
+            .par_chunks_mut(INTERP_CHUNK)
+            .enumerate()
+            .for_each(|(k, vals)| self.interpolate(g, k * INTERP_CHUNK, vals));
         y.par_chunks_mut(DOF).zip(self.rank.par_iter()).for_each(|(yp, &i)| {
             for (v, a) in yp.iter_mut().zip(&values[i as usize]) {
                 *v += a;
@@ -454,58 +424,194 @@ impl SpectralMesh {
     /// colour's strips run in parallel. Each mesh point sums its particles' contributions in a
     /// fixed order (by strip colour, then mesh order), whatever the number of threads.
     fn spread(&self, sources: &[[f64; DOF]], g: &mut [f64]) {
-        let [m1, m2] = self.m;
-        let w = self.window.width();
         let strips = self.strips.len() - 1;
         let shared = SharedField(g.as_mut_ptr(), g.len());
-        let spread_strip = |s: usize| {
-            let shared = &shared;
-            for i in self.strips[s]..self.strips[s + 1] {
-                let v = &sources[i];
-                if v.iter().all(|&c| c == 0.0) {
-                    continue;
-                }
-                let [a0, b0] = self.starts[i];
-                let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
-                let (w1, w2) = wt.split_at(w);
-                let mut row = b0;
-                for &wb in w2 {
-                    // SAFETY: row `row` is written only by this strip while its colour runs
-                    // (see above), and lies inside the buffer.
-                    let line = unsafe { shared.row(row, m1) };
-                    let vb: [f64; DOF] = std::array::from_fn(|f| v[f] * wb);
-                    if a0 + w <= m1 {
-                        for (dst, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact_mut(DOF).zip(w1) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                    } else {
-                        let (head, tail) = w1.split_at(m1 - a0);
-                        for (dst, &wa) in line[DOF * a0..].chunks_exact_mut(DOF).zip(head) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                        for (dst, &wa) in line.chunks_exact_mut(DOF).zip(tail) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                    }
-                    row += 1;
-                    if row == m2 {
-                        row = 0;
-                    }
-                }
-            }
-        };
+        let spread_strip = |s: usize| self.spread_range(sources, self.strips[s]..self.strips[s + 1], &shared);
         if strips == 1 {
             spread_strip(0);
             return;
         }
         for colour in 0..2 {
             (colour..strips).into_par_iter().step_by(2).for_each(spread_strip);
+        }
+    }
+
+    /// Spreads the particles `range` (mesh order) of `sources` onto the shared field (the rows
+    /// they touch must be written by no other task meanwhile, see [`Self::spread`]); an AVX2
+    /// build of the same arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    fn spread_range(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.spread_range_avx2(sources, range, shared) };
+                return;
+            }
+        }
+        self.spread_range_any(sources, range, shared);
+    }
+
+    /// [`Self::spread_range_generic`] for the window width (a constant row length for the
+    /// common widths, so the row loops unroll).
+    #[inline(always)]
+    fn spread_range_any(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        match self.window.width() {
+            4 => self.spread_range_generic::<24>(sources, range, shared),
+            5 => self.spread_range_generic::<30>(sources, range, shared),
+            6 => self.spread_range_generic::<36>(sources, range, shared),
+            7 => self.spread_range_generic::<42>(sources, range, shared),
+            8 => self.spread_range_generic::<48>(sources, range, shared),
+            _ => self.spread_range_generic::<0>(sources, range, shared),
+        }
+    }
+
+    /// [`Self::spread_range_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn spread_range_avx2(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        self.spread_range_any(sources, range, shared);
+    }
+
+    /// Per particle: the `6w` products `φ(a) v_f` of its first-axis weights and six moments
+    /// (interleaved as the field is, `p[DOF a + f]`) once, then each of its `w` rows adds
+    /// `φ(b) p` to `6w` consecutive entries of the field (one contiguous vector loop a row).
+    /// `L` is `6w` when known at compile time, else 0.
+    #[inline(always)]
+    fn spread_range_generic<const L: usize>(
+        &self,
+        sources: &[[f64; DOF]],
+        range: std::ops::Range<usize>,
+        shared: &SharedField,
+    ) {
+        let [m1, m2] = self.m;
+        let w = self.window.width();
+        let len = if L == 0 { DOF * w } else { L };
+        let mut prod = [0.0; DOF * MAX_WIDTH];
+        let prod = &mut prod[..len];
+        for i in range {
+            let v = &sources[i];
+            if v.iter().all(|&c| c == 0.0) {
+                continue;
+            }
+            let [a0, b0] = self.starts[i];
+            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+            let (w1, w2) = wt.split_at(w);
+            for (pa, &wa) in prod.chunks_exact_mut(DOF).zip(w1) {
+                for f in 0..DOF {
+                    pa[f] = wa * v[f];
+                }
+            }
+            let split = DOF * (m1 - a0).min(w);
+            let (head, tail) = prod.split_at(split);
+            let mut row = b0;
+            for &wb in w2 {
+                // SAFETY: row `row` is written only by this task while its colour runs (see
+                // `spread`), and lies inside the buffer.
+                let line = unsafe { shared.row(row, m1) };
+                if split == len {
+                    for (d, &p) in line[DOF * a0..DOF * a0 + len].iter_mut().zip(&*prod) {
+                        *d += wb * p;
+                    }
+                } else {
+                    for (d, &p) in line[DOF * a0..DOF * a0 + split].iter_mut().zip(head) {
+                        *d += wb * p;
+                    }
+                    for (d, &p) in line[..tail.len()].iter_mut().zip(tail) {
+                        *d += wb * p;
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+        }
+    }
+
+    /// Interpolates the six fields of `g` at the particles `first .. first + out.len()` (mesh
+    /// order) into `out`; an AVX2 build of the same arithmetic when the CPU has it.
+    fn interpolate(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.interpolate_avx2(g, first, out) };
+                return;
+            }
+        }
+        self.interpolate_any(g, first, out);
+    }
+
+    /// [`Self::interpolate_generic`] for the window width (see [`Self::spread_range_any`]).
+    #[inline(always)]
+    fn interpolate_any(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        match self.window.width() {
+            4 => self.interpolate_generic::<24>(g, first, out),
+            5 => self.interpolate_generic::<30>(g, first, out),
+            6 => self.interpolate_generic::<36>(g, first, out),
+            7 => self.interpolate_generic::<42>(g, first, out),
+            8 => self.interpolate_generic::<48>(g, first, out),
+            _ => self.interpolate_generic::<0>(g, first, out),
+        }
+    }
+
+    /// [`Self::interpolate_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn interpolate_avx2(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        self.interpolate_any(g, first, out);
+    }
+
+    /// Per particle: the `w` rows of its window, weighted by `φ(b)`, summed into `6w` partial
+    /// sums (one contiguous vector loop a row, the transpose of the spreading), then the six
+    /// values `Σ_a φ(a) s[DOF a + f]`. `L` is `6w` when known at compile time, else 0.
+    #[inline(always)]
+    fn interpolate_generic<const L: usize>(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        let [m1, m2] = self.m;
+        let w = self.window.width();
+        let len = if L == 0 { DOF * w } else { L };
+        let mut sums = [0.0; DOF * MAX_WIDTH];
+        let sums = &mut sums[..len];
+        for (i, val) in (first..).zip(out.iter_mut()) {
+            let [a0, b0] = self.starts[i];
+            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+            let (w1, w2) = wt.split_at(w);
+            let split = DOF * (m1 - a0).min(w);
+            sums.fill(0.0);
+            let mut row = b0;
+            for &wb in w2 {
+                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
+                if split == len {
+                    for (s, &v) in sums.iter_mut().zip(&line[DOF * a0..DOF * a0 + len]) {
+                        *s += wb * v;
+                    }
+                } else {
+                    let (head, tail) = sums.split_at_mut(split);
+                    for (s, &v) in head.iter_mut().zip(&line[DOF * a0..DOF * a0 + split]) {
+                        *s += wb * v;
+                    }
+                    for (s, &v) in tail.iter_mut().zip(&line[..len - split]) {
+                        *s += wb * v;
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+            let mut acc = [0.0; DOF];
+            for (sa, &wa) in sums.chunks_exact(DOF).zip(w1) {
+                for f in 0..DOF {
+                    acc[f] += wa * sa[f];
+                }
+            }
+            *val = acc;
         }
     }
 
@@ -604,6 +710,12 @@ impl SpectralMesh {
 /// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
 /// [`SpectralMesh::inverse_rows`].
 const ROW_BLOCK: usize = 16;
+
+/// Widest ES window ([`EsWindow::for_tolerance`] clamps at 16 points).
+const MAX_WIDTH: usize = 16;
+
+/// Particles a task interpolates at a time in [`SpectralMesh::apply_add`].
+const INTERP_CHUNK: usize = 256;
 
 /// Strips of [`SpectralMesh::spread`]: at most this many (even), at least two row bands each.
 const MAX_STRIPS: usize = 64;
