@@ -367,7 +367,7 @@ impl FastFarField {
     /// above `2a`, the exact quadrature below (overlapping pairs).
     fn pair_entry(&self, c: &Candidate, x: [f64; 2], r: f64) -> PairEntry {
         let m = if r >= 2.0 {
-            self.frame_table.eval(r)
+            frame_table_eval(&self.frame_table, r)
         } else {
             self.frame_basis.frame_block(r, &slots_of(&self.ewald.real_derivatives(r)))
         };
@@ -1155,6 +1155,26 @@ fn lanes_frame_multiply<T: Entry, const L: usize>(m: &[[T; L]; 12], u: &[[T; L];
         lanes(|l| m[8][l] * u[2][l] + m[9][l] * u[4][l] - m[11][l] * u[1][l]),
         lanes(|l| m[2][l] * u[3][l] + m[3][l] * u[5][l] - m[5][l] * u[0][l]),
     ]
+}
+
+/// `table.eval(r)` (the pair-frame table, once a pair image at every update), compiled for
+/// AVX2 when the CPU has it (the twelve Clenshaw recurrences in three registers; no fused
+/// multiply-adds: same bits).
+fn frame_table_eval(table: &ChebTable<12>, r: f64) -> [f64; 12] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            /// # Safety
+            /// The CPU must support AVX2.
+            #[target_feature(enable = "avx2")]
+            unsafe fn eval_avx2(table: &ChebTable<12>, r: f64) -> [f64; 12] {
+                table.eval(r)
+            }
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { eval_avx2(table, r) };
+        }
+    }
+    table.eval(r)
 }
 
 /// Upper end and panel count of the real-space tables on `[2, r_c]` (panels of width ≤ 0.25).

@@ -26,7 +26,8 @@
 //! spreading runs in parallel without atomics over strips of rows in two colours; the row
 //! transforms run in parallel over blocks of rows, writing the retained columns straight into
 //! the transposed half spectra (no full-size row buffer); the multiply is one pass over the
-//! retained modes with Hermitian-packed coefficients (21 of 36), in place on the six spectra;
+//! retained modes, each block assembled on the fly from the mode's six scaled radial values and
+//! its `k` (56 bytes a mode), in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
 //!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
@@ -34,7 +35,7 @@
 
 #[cfg(test)]
 use super::q2d::is_imaginary;
-use super::q2d::{BlockCoefficients, Q2dKernel};
+use super::q2d::Q2dKernel;
 use super::window::EsWindow;
 use crate::lattice::Lattice;
 use crate::sector::DOF;
@@ -45,65 +46,61 @@ use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Hermitian-packed block coefficients of one retained mode (21 of the 36 `c[q][p]`): by
-/// symmetry of `M_wave`, `Ĝ(k)` is Hermitian, so the real couplings (`U←F`, `g←D`) are symmetric
-/// and the imaginary ones antisymmetric, `c[p][q] = −c[q][p]` for `q < 2 ≤ p`.
-/// Layout: `[c00, c01, c11 | c[q][p], q ∈ {0,1}, p ∈ 2..6 (row-major) | c[q][p], 2 ≤ q ≤ p]`.
+/// One retained mode: its index `n₁ M₂ + j₂` in the transposed half spectrum and the six radial
+/// values `[A0ᵁᶠ, A1ᵁᶠ, A0ᵁᶜ, A1ᵁᶜ, A0ᴰᶜ, A1ᴰᶜ]` at `|k|` times the deconvolution and area
+/// factor `1/(A φ̂₁² φ̂₂²)` (56 bytes a mode instead of the 176 of the 21 Hermitian-packed block
+/// coefficients: the block is assembled from them and `k` in [`mode_multiply`]).
 #[derive(Clone, Copy, Debug)]
 struct Mode {
     idx: u32,
-    c: [f64; 21],
+    /// `(n₁, n₂)`, `k = n₁g₁ + n₂g₂` (in the padding beside `idx`: no division in the multiply).
+    n: [i16; 2],
+    a: [f64; 6],
 }
 
-fn pack(c: &BlockCoefficients) -> [f64; 21] {
-    let mut o = [0.0; 21];
-    o[0] = c[0][0];
-    o[1] = c[0][1];
-    o[2] = c[1][1];
-    for q in 0..2 {
-        for p in 2..DOF {
-            o[3 + 4 * q + (p - 2)] = c[q][p];
-        }
-    }
-    let mut k = 11;
-    for q in 2..DOF {
-        for p in q..DOF {
-            o[k] = c[q][p];
-            k += 1;
-        }
-    }
-    o
-}
-
-/// `o = Ĝ s` at one mode from the packed coefficients (see [`Mode`]).
+/// `o = Ĝ₂D(k) s` at one mode from its scaled radial values `a` (the formulas of
+/// `crate::mesh::q2d`, applied to the six complex source moments at once instead of assembling
+/// the 6×6 block, `q2d::assemble_block`, first): the in-plane force `F = (s₀, s₁)`, the couplet
+/// `D₂ = s₂ [[0, −½], [½, 0]] + Σ_α s₃₊α Y_α` (2×2 part) with `D_zz = 2 s₅/√6`, and the
+/// projections of the velocity gradient `ĝ` on `Ω_z` and the stresslet basis `Y_α`
+/// (`crate::sector::stresslet_basis`).
 #[inline(always)]
-fn mode_multiply(c: &[f64; 21], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
+fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
     let i_times = |z: Complex<f64>| Complex::new(-z.im, z.re);
-    let ud = |q: usize, p: usize| c[3 + 4 * q + (p - 2)];
-    // g-g part, symmetric
-    let dd = |q: usize, p: usize| {
-        let (a, b) = if q <= p { (q - 2, p - 2) } else { (p - 2, q - 2) };
-        // row offsets of the packed upper triangle of a 4×4 matrix
-        const OFF: [usize; 4] = [0, 4, 7, 9];
-        c[11 + OFF[a] + (b - a)]
-    };
+    let r2 = std::f64::consts::FRAC_1_SQRT_2;
+    let r6 = 1.0 / 6f64.sqrt();
+    let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
+    let k2 = k[0] * k[0] + k[1] * k[1];
+    let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
+    let f = [s[0], s[1]];
+    let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
+    let d00 = y1 * r2 - y3 * r6;
+    let d11 = -(y1 * r2) - y3 * r6;
+    let d01 = t * -0.5 + y2 * r2;
+    let d10 = t * 0.5 + y2 * r2;
+    let dzz = y3 * (2.0 * r6);
+    let kf = f[0] * k[0] + f[1] * k[1];
+    let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
+    let kdk = d2k[0] * k[0] + d2k[1] * k[1];
     let mut o = [Complex::new(0.0, 0.0); DOF];
-    for q in 0..2 {
-        let mut t = Complex::new(0.0, 0.0);
-        for p in 2..DOF {
-            t += s[p] * ud(q, p);
-        }
-        let uf = if q == 0 { s[0] * c[0] + s[1] * c[1] } else { s[0] * c[1] + s[1] * c[2] };
-        o[q] = uf + i_times(t);
+    for i in 0..2 {
+        let uf = f[i] * a0u - kf * (k[i] * a1u);
+        let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
+        o[i] = uf + i_times(ud);
     }
-    for q in 2..DOF {
-        let tf = -(s[0] * ud(0, q) + s[1] * ud(1, q));
-        let mut g = Complex::new(0.0, 0.0);
-        for p in 2..DOF {
-            g += s[p] * dd(q, p);
-        }
-        o[q] = g + i_times(tf);
-    }
+    // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
+    let kk = kdk * a1d + dzz * a2d;
+    let g = |i: usize, m: usize| {
+        let gf = f[i] * (a0c * k[m]) - kf * (k[i] * k[m] * a1c);
+        let gd = d2k[i] * (a0d * k[m]) - kk * (k[i] * k[m]);
+        i_times(gf) + gd
+    };
+    let (g00, g01, g10, g11) = (g(0, 0), g(0, 1), g(1, 0), g(1, 1));
+    // Ω_z = ½(ĝ_yx − ĝ_xy); Y₁ : ĝ, Y₂ : ĝ; Y₃ : ĝ with ĝ_zz = −tr ĝ₂
+    o[2] = (g10 - g01) * 0.5;
+    o[3] = (g00 - g11) * r2;
+    o[4] = (g01 + g10) * r2;
+    o[5] = (g00 + g11) * (-3.0 * r6);
     o
 }
 
@@ -169,8 +166,10 @@ pub struct SpectralMesh {
     window: EsWindow,
     plans: Plans,
     /// Retained modes, sorted by their index `n₁·M₂ + j₂` in the transposed half spectrum, with
-    /// the deconvolved block coefficients.
+    /// their deconvolved radial values.
     modes: Vec<Mode>,
+    /// The reciprocal basis `g₁, g₂` of the reduced lattice (`k = n₁g₁ + n₂g₂`).
+    recip: [[f64; 2]; 2],
     /// Particles in mesh order (sorted by window start, for cache locality): `order[i]` is the
     /// particle at sorted position `i`, `rank[p]` the sorted position of particle `p`.
     order: Vec<u32>,
@@ -207,6 +206,7 @@ impl SpectralMesh {
             window,
             plans,
             modes: Vec::new(),
+            recip: [[0.0; 2]; 2],
             order: Vec::new(),
             rank: Vec::new(),
             starts: Vec::new(),
@@ -224,6 +224,7 @@ impl SpectralMesh {
         let red = lattice.reduced();
         self.lattice = red;
         let (g1, g2) = red.reciprocal_basis();
+        self.recip = [g1, g2];
         let area = red.area();
         let [m1, m2] = self.m;
         let two_pi = 2.0 * std::f64::consts::PI;
@@ -236,6 +237,7 @@ impl SpectralMesh {
             .collect();
         let kmax = self.kmax;
         let h1 = self.h1;
+        assert!(m1.max(m2) < 2 * i16::MAX as usize, "mesh too large for the mode table's indices");
         self.modes = (0..h1)
             .into_par_iter()
             .flat_map_iter(|n1| {
@@ -251,12 +253,22 @@ impl SpectralMesh {
                         return None;
                     }
                     let scale = 1.0 / (area * (ph1[n1] * ph2[j]).powi(2));
-                    let c = kernel.block(k).map(|row| row.map(|v| v * scale));
-                    Some(Mode { idx: (n1 * m2 + j) as u32, c: pack(&c) })
+                    let a = kernel.radial((k[0] * k[0] + k[1] * k[1]).sqrt()).map(|v| v * scale);
+                    let n = [n1 as i16, n2 as i16];
+                    Some(Mode { idx: (n1 * m2 + j) as u32, n, a })
                 })
             })
             .collect();
         self.used1 = self.modes.iter().map(|md| md.idx as usize / m2 + 1).max().unwrap_or(1);
+    }
+
+    /// The wave vector `k = n₁g₁ + n₂g₂` of the mode `n` (the same expression as in
+    /// [`Self::set_lattice`], so the same bits).
+    #[inline(always)]
+    fn wave_vector(&self, n: [i16; 2]) -> [f64; 2] {
+        let (n1, n2) = (n[0] as i64, n[1] as i64);
+        let [g1, g2] = self.recip;
+        [n1 as f64 * g1[0] + n2 as f64 * g2[0], n1 as f64 * g1[1] + n2 as f64 * g2[1]]
     }
 
     /// Mesh size `[M₁, M₂]` (along the reduced basis vectors `b₁`, `b₂`).
@@ -370,27 +382,7 @@ impl SpectralMesh {
                 part.push(piece);
             }
         }
-        parts.into_par_iter().enumerate().for_each(|(k, mut part)| {
-            let lo = k * block;
-            let len = part[0].len();
-            let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
-            let mut cursor = 0;
-            for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
-                let i = md.idx as usize - lo;
-                for piece in part.iter_mut() {
-                    piece[cursor..i].fill(zero);
-                }
-                let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
-                let o = mode_multiply(&md.c, &sv);
-                for (piece, v) in part.iter_mut().zip(o) {
-                    piece[i] = v;
-                }
-                cursor = i + 1;
-            }
-            for piece in part.iter_mut() {
-                piece[cursor..].fill(zero);
-            }
-        });
+        parts.into_par_iter().enumerate().for_each(|(k, mut part)| self.multiply(k * block, &mut part));
         timing.multiply = t0.elapsed().as_secs_f64();
 
         // 4. inverse FFT back into the interleaved real field
@@ -414,6 +406,55 @@ impl SpectralMesh {
         });
         timing.interpolate = t0.elapsed().as_secs_f64();
         timing
+    }
+
+    /// `Ĝ s` in place on the pieces `part` (one a field) of the six spectra that start at index
+    /// `lo`: the retained modes multiplied, every other entry zeroed; an AVX2 build of the same
+    /// arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    fn multiply(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.multiply_avx2(lo, part) };
+                return;
+            }
+        }
+        self.multiply_generic(lo, part);
+    }
+
+    /// [`Self::multiply_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        self.multiply_generic(lo, part);
+    }
+
+    /// See [`Self::multiply`].
+    #[inline(always)]
+    fn multiply_generic(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        let zero = Complex::new(0.0, 0.0);
+        let len = part[0].len();
+        let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
+        let mut cursor = 0;
+        for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
+            let i = md.idx as usize - lo;
+            for piece in part.iter_mut() {
+                piece[cursor..i].fill(zero);
+            }
+            let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
+            let o = mode_multiply(self.wave_vector(md.n), &md.a, &sv);
+            for (piece, v) in part.iter_mut().zip(o) {
+                piece[i] = v;
+            }
+            cursor = i + 1;
+        }
+        for piece in part.iter_mut() {
+            piece[cursor..].fill(zero);
+        }
     }
 
     /// Adds the six moments `sources` (in mesh order) onto the interleaved field `g`
@@ -765,14 +806,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn packed_mode_multiply_matches_the_full_block() {
+    fn mode_multiply_matches_the_full_block() {
         let kern = Q2dKernel::new(0.4, 3.0);
-        for k in [[0.3, -0.1], [1.2, 0.7], [-0.05, 2.1]] {
+        for k in [[0.3, -0.1], [1.2, 0.7], [-0.05, 2.1], [2.0, 0.0], [0.0, -0.9]] {
             let c = kern.block(k);
             let scale = c.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             let s: [Complex<f64>; DOF] =
                 std::array::from_fn(|p| Complex::new(0.3 + p as f64, 1.0 - 0.7 * p as f64 * p as f64));
-            let o = mode_multiply(&pack(&c), &s);
+            let o = mode_multiply(k, &kern.radial((k[0] * k[0] + k[1] * k[1]).sqrt()), &s);
             for q in 0..DOF {
                 let mut r = Complex::new(0.0, 0.0);
                 for p in 0..DOF {
