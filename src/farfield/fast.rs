@@ -19,10 +19,13 @@
 //!   configuration, for one orientation only (`M(−x) = M(x)ᵀ` by reciprocity), in its pair frame:
 //!   the direction `x̂` and the 12 independent entries of the block `M₀(r)` of `x = r ê_x`
 //!   (`PairFrameBasis`: 120 bytes per pair instead of 36 doubles, 64 with the entries and the
-//!   direction in `f32` at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]; the apply is memory-bandwidth
-//!   bound), from which `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly, four pairs at a time in
-//!   vector lanes (structure-of-arrays blocks, an AVX2 build of the kernel chosen at run time;
-//!   no fused multiply-adds, so both builds give the same bits). The blocks are filled in place
+//!   direction in `f32` at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]), from which
+//!   `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly in vector lanes (structure-of-arrays
+//!   blocks): four pairs at a time in `f64` (an AVX2 build of the generic kernel chosen at run
+//!   time), or, at tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`], eight at a time in `f32`
+//!   arithmetic by a hand-written AVX2 kernel (gathers, in-register transposes, sums in `f64`;
+//!   66 instead of 140 instructions a pair); no fused multiply-adds, so every build gives the
+//!   same bits as its generic form. The blocks are filled in place
 //!   into a reused buffer (no second copy at an update). The pairs are found
 //!   with a Verlet list (cutoff `r_c + skin`) built by a cell list in the reduced lattice's
 //!   fractional coordinates, so sheared and strained cells, and cells smaller than `2r_c`
@@ -367,7 +370,7 @@ impl FastFarField {
     /// above `2a`, the exact quadrature below (overlapping pairs).
     fn pair_entry(&self, c: &Candidate, x: [f64; 2], r: f64) -> PairEntry {
         let m = if r >= 2.0 {
-            frame_table_eval(&self.frame_table, r)
+            self.frame_table.eval(r)
         } else {
             self.frame_basis.frame_block(r, &slots_of(&self.ewald.real_derivatives(r)))
         };
@@ -1155,26 +1158,6 @@ fn lanes_frame_multiply<T: Entry, const L: usize>(m: &[[T; L]; 12], u: &[[T; L];
         lanes(|l| m[8][l] * u[2][l] + m[9][l] * u[4][l] - m[11][l] * u[1][l]),
         lanes(|l| m[2][l] * u[3][l] + m[3][l] * u[5][l] - m[5][l] * u[0][l]),
     ]
-}
-
-/// `table.eval(r)` (the pair-frame table, once a pair image at every update), compiled for
-/// AVX2 when the CPU has it (the twelve Clenshaw recurrences in three registers; no fused
-/// multiply-adds: same bits).
-fn frame_table_eval(table: &ChebTable<12>, r: f64) -> [f64; 12] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            /// # Safety
-            /// The CPU must support AVX2.
-            #[target_feature(enable = "avx2")]
-            unsafe fn eval_avx2(table: &ChebTable<12>, r: f64) -> [f64; 12] {
-                table.eval(r)
-            }
-            // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe { eval_avx2(table, r) };
-        }
-    }
-    table.eval(r)
 }
 
 /// Upper end and panel count of the real-space tables on `[2, r_c]` (panels of width ≤ 0.25).
