@@ -553,9 +553,7 @@ impl SpectralMesh {
                 // `spread`), and lies inside the buffer.
                 let line = unsafe { shared.row(row, m1) };
                 if split == len {
-                    for (d, &p) in line[DOF * a0..DOF * a0 + len].iter_mut().zip(&*prod) {
-                        *d += wb * p;
-                    }
+                    add_scaled(&mut line[DOF * a0..DOF * a0 + len], wb, prod);
                 } else {
                     for (d, &p) in line[DOF * a0..DOF * a0 + split].iter_mut().zip(head) {
                         *d += wb * p;
@@ -745,6 +743,22 @@ impl SpectralMesh {
             || vec![zero; plan.get_inplace_scratch_len()],
             |scratch, chunk| plan.process_with_scratch(chunk, scratch),
         );
+    }
+}
+
+/// `d += w p` entry by entry, four at a time (all four loaded before any is stored, so that the
+/// compiler vectorises it: written as one loop it stayed scalar, the field reached through a raw
+/// pointer, see [`SharedField`]).
+#[inline(always)]
+fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
+    let mut dc = d.chunks_exact_mut(4);
+    let mut pc = p.chunks_exact(4);
+    for (d4, p4) in (&mut dc).zip(&mut pc) {
+        let v: [f64; 4] = std::array::from_fn(|i| d4[i] + w * p4[i]);
+        d4.copy_from_slice(&v);
+    }
+    for (x, &y) in dc.into_remainder().iter_mut().zip(pc.remainder()) {
+        *x += w * y;
     }
 }
 
