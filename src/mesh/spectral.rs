@@ -26,7 +26,8 @@
 //! spreading runs in parallel without atomics over strips of rows in two colours; the row
 //! transforms run in parallel over blocks of rows, writing the retained columns straight into
 //! the transposed half spectra (no full-size row buffer); the multiply is one pass over the
-//! retained modes with Hermitian-packed coefficients (21 of 36), in place on the six spectra;
+//! retained modes, each block assembled on the fly from the mode's six scaled radial values and
+//! its `k` (56 bytes a mode), in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
 //!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
@@ -34,7 +35,7 @@
 
 #[cfg(test)]
 use super::q2d::is_imaginary;
-use super::q2d::{BlockCoefficients, Q2dKernel};
+use super::q2d::Q2dKernel;
 use super::window::EsWindow;
 use crate::lattice::Lattice;
 use crate::sector::DOF;
@@ -45,65 +46,61 @@ use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 use std::time::Instant;
 
-/// Hermitian-packed block coefficients of one retained mode (21 of the 36 `c[q][p]`): by
-/// symmetry of `M_wave`, `Ĝ(k)` is Hermitian, so the real couplings (`U←F`, `g←D`) are symmetric
-/// and the imaginary ones antisymmetric, `c[p][q] = −c[q][p]` for `q < 2 ≤ p`.
-/// Layout: `[c00, c01, c11 | c[q][p], q ∈ {0,1}, p ∈ 2..6 (row-major) | c[q][p], 2 ≤ q ≤ p]`.
+/// One retained mode: its index `n₁ M₂ + j₂` in the transposed half spectrum and the six radial
+/// values `[A0ᵁᶠ, A1ᵁᶠ, A0ᵁᶜ, A1ᵁᶜ, A0ᴰᶜ, A1ᴰᶜ]` at `|k|` times the deconvolution and area
+/// factor `1/(A φ̂₁² φ̂₂²)` (56 bytes a mode instead of the 176 of the 21 Hermitian-packed block
+/// coefficients: the block is assembled from them and `k` in [`mode_multiply`]).
 #[derive(Clone, Copy, Debug)]
 struct Mode {
     idx: u32,
-    c: [f64; 21],
+    /// `(n₁, n₂)`, `k = n₁g₁ + n₂g₂` (in the padding beside `idx`: no division in the multiply).
+    n: [i16; 2],
+    a: [f64; 6],
 }
 
-fn pack(c: &BlockCoefficients) -> [f64; 21] {
-    let mut o = [0.0; 21];
-    o[0] = c[0][0];
-    o[1] = c[0][1];
-    o[2] = c[1][1];
-    for q in 0..2 {
-        for p in 2..DOF {
-            o[3 + 4 * q + (p - 2)] = c[q][p];
-        }
-    }
-    let mut k = 11;
-    for q in 2..DOF {
-        for p in q..DOF {
-            o[k] = c[q][p];
-            k += 1;
-        }
-    }
-    o
-}
-
-/// `o = Ĝ s` at one mode from the packed coefficients (see [`Mode`]).
+/// `o = Ĝ₂D(k) s` at one mode from its scaled radial values `a` (the formulas of
+/// `crate::mesh::q2d`, applied to the six complex source moments at once instead of assembling
+/// the 6×6 block, `q2d::assemble_block`, first): the in-plane force `F = (s₀, s₁)`, the couplet
+/// `D₂ = s₂ [[0, −½], [½, 0]] + Σ_α s₃₊α Y_α` (2×2 part) with `D_zz = 2 s₅/√6`, and the
+/// projections of the velocity gradient `ĝ` on `Ω_z` and the stresslet basis `Y_α`
+/// (`crate::sector::stresslet_basis`).
 #[inline(always)]
-fn mode_multiply(c: &[f64; 21], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
+fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
     let i_times = |z: Complex<f64>| Complex::new(-z.im, z.re);
-    let ud = |q: usize, p: usize| c[3 + 4 * q + (p - 2)];
-    // g-g part, symmetric
-    let dd = |q: usize, p: usize| {
-        let (a, b) = if q <= p { (q - 2, p - 2) } else { (p - 2, q - 2) };
-        // row offsets of the packed upper triangle of a 4×4 matrix
-        const OFF: [usize; 4] = [0, 4, 7, 9];
-        c[11 + OFF[a] + (b - a)]
-    };
+    let r2 = std::f64::consts::FRAC_1_SQRT_2;
+    let r6 = 1.0 / 6f64.sqrt();
+    let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
+    let k2 = k[0] * k[0] + k[1] * k[1];
+    let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
+    let f = [s[0], s[1]];
+    let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
+    let d00 = y1 * r2 - y3 * r6;
+    let d11 = -(y1 * r2) - y3 * r6;
+    let d01 = t * -0.5 + y2 * r2;
+    let d10 = t * 0.5 + y2 * r2;
+    let dzz = y3 * (2.0 * r6);
+    let kf = f[0] * k[0] + f[1] * k[1];
+    let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
+    let kdk = d2k[0] * k[0] + d2k[1] * k[1];
     let mut o = [Complex::new(0.0, 0.0); DOF];
-    for q in 0..2 {
-        let mut t = Complex::new(0.0, 0.0);
-        for p in 2..DOF {
-            t += s[p] * ud(q, p);
-        }
-        let uf = if q == 0 { s[0] * c[0] + s[1] * c[1] } else { s[0] * c[1] + s[1] * c[2] };
-        o[q] = uf + i_times(t);
+    for i in 0..2 {
+        let uf = f[i] * a0u - kf * (k[i] * a1u);
+        let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
+        o[i] = uf + i_times(ud);
     }
-    for q in 2..DOF {
-        let tf = -(s[0] * ud(0, q) + s[1] * ud(1, q));
-        let mut g = Complex::new(0.0, 0.0);
-        for p in 2..DOF {
-            g += s[p] * dd(q, p);
-        }
-        o[q] = g + i_times(tf);
-    }
+    // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
+    let kk = kdk * a1d + dzz * a2d;
+    let g = |i: usize, m: usize| {
+        let gf = f[i] * (a0c * k[m]) - kf * (k[i] * k[m] * a1c);
+        let gd = d2k[i] * (a0d * k[m]) - kk * (k[i] * k[m]);
+        i_times(gf) + gd
+    };
+    let (g00, g01, g10, g11) = (g(0, 0), g(0, 1), g(1, 0), g(1, 1));
+    // Ω_z = ½(ĝ_yx − ĝ_xy); Y₁ : ĝ, Y₂ : ĝ; Y₃ : ĝ with ĝ_zz = −tr ĝ₂
+    o[2] = (g10 - g01) * 0.5;
+    o[3] = (g00 - g11) * r2;
+    o[4] = (g01 + g10) * r2;
+    o[5] = (g00 + g11) * (-3.0 * r6);
     o
 }
 
@@ -169,8 +166,10 @@ pub struct SpectralMesh {
     window: EsWindow,
     plans: Plans,
     /// Retained modes, sorted by their index `n₁·M₂ + j₂` in the transposed half spectrum, with
-    /// the deconvolved block coefficients.
+    /// their deconvolved radial values.
     modes: Vec<Mode>,
+    /// The reciprocal basis `g₁, g₂` of the reduced lattice (`k = n₁g₁ + n₂g₂`).
+    recip: [[f64; 2]; 2],
     /// Particles in mesh order (sorted by window start, for cache locality): `order[i]` is the
     /// particle at sorted position `i`, `rank[p]` the sorted position of particle `p`.
     order: Vec<u32>,
@@ -190,6 +189,8 @@ impl SpectralMesh {
     /// inside), window `window`, kernel `kernel`, modes `|k| < kmax`.
     pub fn new(lattice: &Lattice, m: [usize; 2], window: EsWindow, kernel: &Q2dKernel, kmax: f64) -> Self {
         assert!(m[0] % 2 == 0 && m[1] % 2 == 0, "mesh sizes must be even");
+        assert!(window.width() <= MAX_WIDTH, "the ES window is at most {MAX_WIDTH} points wide");
+        assert!(window.width() <= m[0].min(m[1]), "the mesh must be at least one window wide");
         let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
         let plans = Plans {
@@ -205,6 +206,7 @@ impl SpectralMesh {
             window,
             plans,
             modes: Vec::new(),
+            recip: [[0.0; 2]; 2],
             order: Vec::new(),
             rank: Vec::new(),
             starts: Vec::new(),
@@ -222,6 +224,7 @@ impl SpectralMesh {
         let red = lattice.reduced();
         self.lattice = red;
         let (g1, g2) = red.reciprocal_basis();
+        self.recip = [g1, g2];
         let area = red.area();
         let [m1, m2] = self.m;
         let two_pi = 2.0 * std::f64::consts::PI;
@@ -234,6 +237,7 @@ impl SpectralMesh {
             .collect();
         let kmax = self.kmax;
         let h1 = self.h1;
+        assert!(m1.max(m2) < 2 * i16::MAX as usize, "mesh too large for the mode table's indices");
         self.modes = (0..h1)
             .into_par_iter()
             .flat_map_iter(|n1| {
@@ -249,12 +253,22 @@ impl SpectralMesh {
                         return None;
                     }
                     let scale = 1.0 / (area * (ph1[n1] * ph2[j]).powi(2));
-                    let c = kernel.block(k).map(|row| row.map(|v| v * scale));
-                    Some(Mode { idx: (n1 * m2 + j) as u32, c: pack(&c) })
+                    let a = kernel.radial((k[0] * k[0] + k[1] * k[1]).sqrt()).map(|v| v * scale);
+                    let n = [n1 as i16, n2 as i16];
+                    Some(Mode { idx: (n1 * m2 + j) as u32, n, a })
                 })
             })
             .collect();
         self.used1 = self.modes.iter().map(|md| md.idx as usize / m2 + 1).max().unwrap_or(1);
+    }
+
+    /// The wave vector `k = n₁g₁ + n₂g₂` of the mode `n` (the same expression as in
+    /// [`Self::set_lattice`], so the same bits).
+    #[inline(always)]
+    fn wave_vector(&self, n: [i16; 2]) -> [f64; 2] {
+        let (n1, n2) = (n[0] as i64, n[1] as i64);
+        let [g1, g2] = self.recip;
+        [n1 as f64 * g1[0] + n2 as f64 * g2[0], n1 as f64 * g1[1] + n2 as f64 * g2[1]]
     }
 
     /// Mesh size `[M₁, M₂]` (along the reduced basis vectors `b₁`, `b₂`).
@@ -368,27 +382,7 @@ impl SpectralMesh {
                 part.push(piece);
             }
         }
-        parts.into_par_iter().enumerate().for_each(|(k, mut part)| {
-            let lo = k * block;
-            let len = part[0].len();
-            let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
-            let mut cursor = 0;
-            for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
-                let i = md.idx as usize - lo;
-                for piece in part.iter_mut() {
-                    piece[cursor..i].fill(zero);
-                }
-                let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
-                let o = mode_multiply(&md.c, &sv);
-                for (piece, v) in part.iter_mut().zip(o) {
-                    piece[i] = v;
-                }
-                cursor = i + 1;
-            }
-            for piece in part.iter_mut() {
-                piece[cursor..].fill(zero);
-            }
-        });
+        parts.into_par_iter().enumerate().for_each(|(k, mut part)| self.multiply(k * block, &mut part));
         timing.multiply = t0.elapsed().as_secs_f64();
 
         // 4. inverse FFT back into the interleaved real field
@@ -400,43 +394,11 @@ impl SpectralMesh {
         // 5. interpolate the six fields in one pass, in mesh order, then scatter back to
         //    particle order
         let t0 = Instant::now();
-        let w = self.window.width();
         let g: &[f64] = fields;
-        values.par_iter_mut().enumerate().for_each(|(i, val)| {
-            let [a0, b0] = self.starts[i];
-            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
-            let (w1, w2) = wt.split_at(w);
-            let wrap = a0 + w > m1;
-            let mut acc = [0.0; DOF];
-            let mut row = b0;
-            for &wb in w2 {
-                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
-                let mut s = [0.0; DOF];
-                if !wrap {
-                    for (src, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact(DOF).zip(w1) {
-                        for f in 0..DOF {
-                            s[f] += src[f] * wa;
-                        }
-                    }
-                } else {
-                    for (a, &wa) in w1.iter().enumerate() {
-                        let c = if a0 + a >= m1 { a0 + a - m1 } else { a0 + a };
-                        let src = &line[DOF * c..DOF * (c + 1)];
-                        for f in 0..DOF {
-                            s[f] += src[f] * wa;
-                        }
-                    }
-                }
-                for f in 0..DOF {
-                    acc[f] += wb * s[f];
-                }
-                row += 1;
-                if row == m2 {
-                    row = 0;
-                }
-            }
-            *val = acc;
-        });
+        values
+            .par_chunks_mut(INTERP_CHUNK)
+            .enumerate()
+            .for_each(|(k, vals)| self.interpolate(g, k * INTERP_CHUNK, vals));
         y.par_chunks_mut(DOF).zip(self.rank.par_iter()).for_each(|(yp, &i)| {
             for (v, a) in yp.iter_mut().zip(&values[i as usize]) {
                 *v += a;
@@ -444,6 +406,55 @@ impl SpectralMesh {
         });
         timing.interpolate = t0.elapsed().as_secs_f64();
         timing
+    }
+
+    /// `Ĝ s` in place on the pieces `part` (one a field) of the six spectra that start at index
+    /// `lo`: the retained modes multiplied, every other entry zeroed; an AVX2 build of the same
+    /// arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    fn multiply(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.multiply_avx2(lo, part) };
+                return;
+            }
+        }
+        self.multiply_generic(lo, part);
+    }
+
+    /// [`Self::multiply_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        self.multiply_generic(lo, part);
+    }
+
+    /// See [`Self::multiply`].
+    #[inline(always)]
+    fn multiply_generic(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        let zero = Complex::new(0.0, 0.0);
+        let len = part[0].len();
+        let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
+        let mut cursor = 0;
+        for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
+            let i = md.idx as usize - lo;
+            for piece in part.iter_mut() {
+                piece[cursor..i].fill(zero);
+            }
+            let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
+            let o = mode_multiply(self.wave_vector(md.n), &md.a, &sv);
+            for (piece, v) in part.iter_mut().zip(o) {
+                piece[i] = v;
+            }
+            cursor = i + 1;
+        }
+        for piece in part.iter_mut() {
+            piece[cursor..].fill(zero);
+        }
     }
 
     /// Adds the six moments `sources` (in mesh order) onto the interleaved field `g`
@@ -454,58 +465,192 @@ impl SpectralMesh {
     /// colour's strips run in parallel. Each mesh point sums its particles' contributions in a
     /// fixed order (by strip colour, then mesh order), whatever the number of threads.
     fn spread(&self, sources: &[[f64; DOF]], g: &mut [f64]) {
-        let [m1, m2] = self.m;
-        let w = self.window.width();
         let strips = self.strips.len() - 1;
         let shared = SharedField(g.as_mut_ptr(), g.len());
-        let spread_strip = |s: usize| {
-            let shared = &shared;
-            for i in self.strips[s]..self.strips[s + 1] {
-                let v = &sources[i];
-                if v.iter().all(|&c| c == 0.0) {
-                    continue;
-                }
-                let [a0, b0] = self.starts[i];
-                let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
-                let (w1, w2) = wt.split_at(w);
-                let mut row = b0;
-                for &wb in w2 {
-                    // SAFETY: row `row` is written only by this strip while its colour runs
-                    // (see above), and lies inside the buffer.
-                    let line = unsafe { shared.row(row, m1) };
-                    let vb: [f64; DOF] = std::array::from_fn(|f| v[f] * wb);
-                    if a0 + w <= m1 {
-                        for (dst, &wa) in line[DOF * a0..DOF * (a0 + w)].chunks_exact_mut(DOF).zip(w1) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                    } else {
-                        let (head, tail) = w1.split_at(m1 - a0);
-                        for (dst, &wa) in line[DOF * a0..].chunks_exact_mut(DOF).zip(head) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                        for (dst, &wa) in line.chunks_exact_mut(DOF).zip(tail) {
-                            for f in 0..DOF {
-                                dst[f] += vb[f] * wa;
-                            }
-                        }
-                    }
-                    row += 1;
-                    if row == m2 {
-                        row = 0;
-                    }
-                }
-            }
-        };
+        let spread_strip = |s: usize| self.spread_range(sources, self.strips[s]..self.strips[s + 1], &shared);
         if strips == 1 {
             spread_strip(0);
             return;
         }
         for colour in 0..2 {
             (colour..strips).into_par_iter().step_by(2).for_each(spread_strip);
+        }
+    }
+
+    /// Spreads the particles `range` (mesh order) of `sources` onto the shared field (the rows
+    /// they touch must be written by no other task meanwhile, see [`Self::spread`]); an AVX2
+    /// build of the same arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    fn spread_range(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.spread_range_avx2(sources, range, shared) };
+                return;
+            }
+        }
+        self.spread_range_any(sources, range, shared);
+    }
+
+    /// [`Self::spread_range_generic`] for the window width (a constant row length for the
+    /// common widths, so the row loops unroll).
+    #[inline(always)]
+    fn spread_range_any(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        match self.window.width() {
+            4 => self.spread_range_generic::<24>(sources, range, shared),
+            5 => self.spread_range_generic::<30>(sources, range, shared),
+            6 => self.spread_range_generic::<36>(sources, range, shared),
+            7 => self.spread_range_generic::<42>(sources, range, shared),
+            8 => self.spread_range_generic::<48>(sources, range, shared),
+            _ => self.spread_range_generic::<0>(sources, range, shared),
+        }
+    }
+
+    /// [`Self::spread_range_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn spread_range_avx2(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+        self.spread_range_any(sources, range, shared);
+    }
+
+    /// Per particle: the `6w` products `φ(a) v_f` of its first-axis weights and six moments
+    /// (interleaved as the field is, `p[DOF a + f]`) once, then each of its `w` rows adds
+    /// `φ(b) p` to `6w` consecutive entries of the field (one contiguous vector loop a row).
+    /// `L` is `6w` when known at compile time, else 0.
+    #[inline(always)]
+    fn spread_range_generic<const L: usize>(
+        &self,
+        sources: &[[f64; DOF]],
+        range: std::ops::Range<usize>,
+        shared: &SharedField,
+    ) {
+        let [m1, m2] = self.m;
+        let w = self.window.width();
+        let len = if L == 0 { DOF * w } else { L };
+        let mut prod = [0.0; DOF * MAX_WIDTH];
+        let prod = &mut prod[..len];
+        for i in range {
+            let v = &sources[i];
+            if v.iter().all(|&c| c == 0.0) {
+                continue;
+            }
+            let [a0, b0] = self.starts[i];
+            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+            let (w1, w2) = wt.split_at(w);
+            for (pa, &wa) in prod.chunks_exact_mut(DOF).zip(w1) {
+                for f in 0..DOF {
+                    pa[f] = wa * v[f];
+                }
+            }
+            let split = DOF * (m1 - a0).min(w);
+            let (head, tail) = prod.split_at(split);
+            let mut row = b0;
+            for &wb in w2 {
+                // SAFETY: row `row` is written only by this task while its colour runs (see
+                // `spread`), and lies inside the buffer.
+                let line = unsafe { shared.row(row, m1) };
+                if split == len {
+                    add_scaled(&mut line[DOF * a0..DOF * a0 + len], wb, prod);
+                } else {
+                    for (d, &p) in line[DOF * a0..DOF * a0 + split].iter_mut().zip(head) {
+                        *d += wb * p;
+                    }
+                    for (d, &p) in line[..tail.len()].iter_mut().zip(tail) {
+                        *d += wb * p;
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+        }
+    }
+
+    /// Interpolates the six fields of `g` at the particles `first .. first + out.len()` (mesh
+    /// order) into `out`; an AVX2 build of the same arithmetic when the CPU has it.
+    fn interpolate(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.interpolate_avx2(g, first, out) };
+                return;
+            }
+        }
+        self.interpolate_any(g, first, out);
+    }
+
+    /// [`Self::interpolate_generic`] for the window width (see [`Self::spread_range_any`]).
+    #[inline(always)]
+    fn interpolate_any(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        match self.window.width() {
+            4 => self.interpolate_generic::<24>(g, first, out),
+            5 => self.interpolate_generic::<30>(g, first, out),
+            6 => self.interpolate_generic::<36>(g, first, out),
+            7 => self.interpolate_generic::<42>(g, first, out),
+            8 => self.interpolate_generic::<48>(g, first, out),
+            _ => self.interpolate_generic::<0>(g, first, out),
+        }
+    }
+
+    /// [`Self::interpolate_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn interpolate_avx2(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        self.interpolate_any(g, first, out);
+    }
+
+    /// Per particle: the `w` rows of its window, weighted by `φ(b)`, summed into `6w` partial
+    /// sums (one contiguous vector loop a row, the transpose of the spreading), then the six
+    /// values `Σ_a φ(a) s[DOF a + f]`. `L` is `6w` when known at compile time, else 0.
+    #[inline(always)]
+    fn interpolate_generic<const L: usize>(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        let [m1, m2] = self.m;
+        let w = self.window.width();
+        let len = if L == 0 { DOF * w } else { L };
+        let mut sums = [0.0; DOF * MAX_WIDTH];
+        let sums = &mut sums[..len];
+        for (i, val) in (first..).zip(out.iter_mut()) {
+            let [a0, b0] = self.starts[i];
+            let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
+            let (w1, w2) = wt.split_at(w);
+            let split = DOF * (m1 - a0).min(w);
+            sums.fill(0.0);
+            let mut row = b0;
+            for &wb in w2 {
+                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
+                if split == len {
+                    for (s, &v) in sums.iter_mut().zip(&line[DOF * a0..DOF * a0 + len]) {
+                        *s += wb * v;
+                    }
+                } else {
+                    let (head, tail) = sums.split_at_mut(split);
+                    for (s, &v) in head.iter_mut().zip(&line[DOF * a0..DOF * a0 + split]) {
+                        *s += wb * v;
+                    }
+                    for (s, &v) in tail.iter_mut().zip(&line[..len - split]) {
+                        *s += wb * v;
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+            let mut acc = [0.0; DOF];
+            for (sa, &wa) in sums.chunks_exact(DOF).zip(w1) {
+                for f in 0..DOF {
+                    acc[f] += wa * sa[f];
+                }
+            }
+            *val = acc;
         }
     }
 
@@ -601,9 +746,31 @@ impl SpectralMesh {
     }
 }
 
+/// `d += w p` entry by entry, four at a time (all four loaded before any is stored, so that the
+/// compiler vectorises it: written as one loop it stayed scalar, the field reached through a raw
+/// pointer, see [`SharedField`]).
+#[inline(always)]
+fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
+    let mut dc = d.chunks_exact_mut(4);
+    let mut pc = p.chunks_exact(4);
+    for (d4, p4) in (&mut dc).zip(&mut pc) {
+        let v: [f64; 4] = std::array::from_fn(|i| d4[i] + w * p4[i]);
+        d4.copy_from_slice(&v);
+    }
+    for (x, &y) in dc.into_remainder().iter_mut().zip(pc.remainder()) {
+        *x += w * y;
+    }
+}
+
 /// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
 /// [`SpectralMesh::inverse_rows`].
 const ROW_BLOCK: usize = 16;
+
+/// Widest ES window ([`EsWindow::for_tolerance`] clamps at 16 points).
+const MAX_WIDTH: usize = 16;
+
+/// Particles a task interpolates at a time in [`SpectralMesh::apply_add`].
+const INTERP_CHUNK: usize = 256;
 
 /// Strips of [`SpectralMesh::spread`]: at most this many (even), at least two row bands each.
 const MAX_STRIPS: usize = 64;
@@ -653,14 +820,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn packed_mode_multiply_matches_the_full_block() {
+    fn mode_multiply_matches_the_full_block() {
         let kern = Q2dKernel::new(0.4, 3.0);
-        for k in [[0.3, -0.1], [1.2, 0.7], [-0.05, 2.1]] {
+        for k in [[0.3, -0.1], [1.2, 0.7], [-0.05, 2.1], [2.0, 0.0], [0.0, -0.9]] {
             let c = kern.block(k);
             let scale = c.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             let s: [Complex<f64>; DOF] =
                 std::array::from_fn(|p| Complex::new(0.3 + p as f64, 1.0 - 0.7 * p as f64 * p as f64));
-            let o = mode_multiply(&pack(&c), &s);
+            let o = mode_multiply(k, &kern.radial((k[0] * k[0] + k[1] * k[1]).sqrt()), &s);
             for q in 0..DOF {
                 let mut r = Complex::new(0.0, 0.0);
                 for p in 0..DOF {
