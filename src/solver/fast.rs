@@ -201,10 +201,12 @@ pub struct MeshCost {
     /// 0, where no list is kept).
     pub candidates: f64,
     /// Bytes: the mesh (six interleaved real fields, 48 bytes a point, and six transposed half
-    /// spectra of the retained columns, 16 bytes an entry) and its mode table (176 bytes a
-    /// retained mode), per particle its window weights and mesh-order buffers, per pair image its stored block (64 bytes with the entries and direction in `f32`
-    /// at far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else
-    /// 120) and per candidate 16 bytes (twice while the list is collected).
+    /// spectra of the retained columns, 16 bytes an entry) and its mode table (56 bytes a
+    /// retained mode: six scaled radial values and the indices), per particle its window
+    /// weights and mesh-order buffers (and a 24-byte `f32` copy of the sources in `f32` mode),
+    /// per pair image its stored block (64 bytes with the entries and direction in `f32` at
+    /// far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else 120)
+    /// and per candidate 16 bytes (twice while the list is collected).
     pub bytes: f64,
 }
 
@@ -230,13 +232,16 @@ impl MeshCost {
         let used1 =
             (r.wave_cutoff * (b1[0] * b1[0] + b1[1] * b1[1]).sqrt() / (2.0 * std::f64::consts::PI)).floor() + 1.0;
         let mesh = mesh_points * 48.0 + used1.min(r.mesh[0] as f64) * r.mesh[1] as f64 * 6.0 * 16.0;
-        // the mode table: the half disc |k| < k_max (k_max² A/8π modes), 176 bytes a mode
-        let modes = r.wave_cutoff * r.wave_cutoff * area / (8.0 * std::f64::consts::PI) * 176.0;
-        // per particle: 2w window weights, window starts, order and rank, the six values
-        let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0);
+        // the mode table: the half disc |k| < k_max (k_max² A/8π modes), 56 bytes a mode (six
+        // scaled radial values and (n₁, n₂); the block is assembled in the multiply)
+        let modes = r.wave_cutoff * r.wave_cutoff * area / (8.0 * std::f64::consts::PI) * 56.0;
+        let single = params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE;
+        // per particle: 2w window weights, window starts, order and rank, the six values (and
+        // their f32 copy for the f32 pair kernel)
+        let particles = nf * (16.0 * r.window_width as f64 + 16.0 + 8.0 + 48.0 + if single { 24.0 } else { 0.0 });
         // a stored pair image: 12 entries + direction and indices (64 bytes in f32, 120 in f64)
         // (measured: 1.6 GB for 1.8e7 images with their candidates)
-        let pair = if params.tolerance >= crate::farfield::fast::SINGLE_PRECISION_TOLERANCE { 64.0 } else { 120.0 };
+        let pair = if single { 64.0 } else { 120.0 };
         // a candidate: 16 bytes, twice while the list is collected (measured at N = 10⁶, skin 1:
         // 3.88 GB, skin 0: 3.18 GB)
         let bytes = mesh + modes + particles + pair_images * pair + candidates * 32.0;
