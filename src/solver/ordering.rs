@@ -1,15 +1,18 @@
 //! A spatial numbering of the particles: the order of their cell positions along a Hilbert
 //! curve, so that particles close in space are close in memory.
 //!
-//! Seeding (and any run that mixes the particles) gives particles in a random order in space:
-//! every pass over pairs — the far field's real-space pairs, the lubrication pair search and
-//! assembly, the near-field products and the sparse Schur factor's triangular solves — then reads
-//! the data of the partner particle at a random address, a cache miss almost every time at
-//! N ≥ 10⁴. Numbered along a space-filling curve, the partners of a particle are mostly its
-//! neighbours in memory too (the Hilbert curve keeps every run of consecutive indices within a
-//! compact patch, which Morton order does not at its jumps; Bader, *Space-Filling Curves*,
-//! Springer 2013, ch. 2 and 12). [`super::fast::FastSolver`] builds its operators in this order
-//! and permutes the loads in and the answers out, so callers never see it.
+//! Every pass over pairs — the far field's real-space pairs, the lubrication pair search and
+//! assembly, the near-field products — reads the data of the partner particle; numbered along a
+//! space-filling curve, the partners of a particle are mostly its neighbours in memory too (the
+//! Hilbert curve keeps every run of consecutive indices within a compact patch, which Morton
+//! order does not at its jumps; Bader, *Space-Filling Curves*, Springer 2013, ch. 2 and 12).
+//!
+//! **Not used by the solver yet.** Measured (docs/performance.md, "Round 2 (session 5): spatial
+//! numbering of the particles", `examples/ordering_experiment.rs`): seeding already numbers the
+//! particles cell by cell (mean step 4.1 a against 3.1 a along the curve), and renumbering a
+//! seeded scene gains nothing measurable; a scrambled numbering costs 25–40 % at N = 10⁵, and a
+//! shear run's numbering decays with strain (by strain 10 about a third of that loss). This is
+//! the permutation a renumbering inside [`super::fast::FastSolver`] would use for such inputs.
 
 use crate::lattice::Lattice;
 
