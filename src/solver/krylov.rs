@@ -301,12 +301,15 @@ fn basis_dots(v: &[Vec<f64>], w: &[f64]) -> Vec<f64> {
         .par_chunks(CHUNK)
         .enumerate()
         .with_min_len(SERIAL_CHUNKS)
-        .flat_map_iter(|(ci, wc)| {
-            let start = ci * CHUNK;
-            v.iter().map(move |vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
-        })
+        .flat_map_iter(|(ci, wc)| chunk_dots(v, wc, ci * CHUNK))
         .collect();
     sum_chunk_partials(&partial, k)
+}
+
+/// The dot products `v_i[chunk] · w_chunk` of every basis vector with the chunk `wc` of `w`
+/// that starts at `start` (one partial sum per basis vector, in basis order).
+fn chunk_dots<'a>(v: &'a [Vec<f64>], wc: &'a [f64], start: usize) -> impl Iterator<Item = f64> + 'a {
+    v.iter().map(move |vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
 }
 
 /// `Σ_chunks partial[chunk][i]` in chunk order.
@@ -343,10 +346,7 @@ fn cgs2(v: &[Vec<f64>], w: &mut [f64], h: &mut [f64]) {
         .flat_map_iter(|(ci, wc)| {
             let start = ci * CHUNK;
             subtract_basis(v, &c1, wc, start);
-            let wc: &[f64] = wc;
-            v.iter()
-                .map(|vi| vi[start..start + wc.len()].iter().zip(wc).map(|(a, b)| a * b).sum::<f64>())
-                .collect::<Vec<f64>>()
+            chunk_dots(v, wc, start).collect::<Vec<f64>>()
         })
         .collect();
     let c2 = sum_chunk_partials(&partial, k);
