@@ -452,3 +452,22 @@ fn the_readme_example_says_where_its_output_went_and_keeps_it_out_of_the_reposit
         assert!(help.contains(f), "run --help lacks {f}");
     }
 }
+
+#[test]
+fn a_cell_too_elongated_for_the_mesh_is_refused_by_name() {
+    // 400 000 spheres in 70 000 a × 20 a (c ≈ 0.9) at tol 1e-4: mesh points within MAX_MESH_POINTS, but
+    // beyond the mode table's i16 indices along the long side — refused before anything is built,
+    // while a square cell of the same area passes
+    use monolayer_sd::farfield::fast::FastParameters;
+    use monolayer_sd::lattice::Lattice;
+    use monolayer_sd::solver::fast::MeshCost;
+    let params = FastParameters::from_tolerance(1e-4);
+    let long = Lattice::new([7e4, 0.0], [0.0, 20.0]).unwrap();
+    let cost = MeshCost::estimate(&long, 400_000, &params);
+    assert!(cost.mesh[0].max(cost.mesh[1]) > 65_533, "{:?}", cost.mesh);
+    assert!(cost.mesh_points <= monolayer_sd::solver::fast::MAX_MESH_POINTS, "{:?}", cost.mesh);
+    let e = cost.check().unwrap_err().to_string();
+    assert!(e.contains("domain") && e.contains("elongated"), "{e}");
+    let square = Lattice::square((7e4f64 * 20.0).sqrt()).unwrap();
+    MeshCost::estimate(&square, 400_000, &params).check().unwrap();
+}

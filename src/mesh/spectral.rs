@@ -237,7 +237,7 @@ impl SpectralMesh {
             .collect();
         let kmax = self.kmax;
         let h1 = self.h1;
-        assert!(m1.max(m2) < 2 * i16::MAX as usize, "mesh too large for the mode table's indices");
+        assert!(m1.max(m2) <= MAX_MESH_SIDE, "mesh too large for the mode table's indices");
         self.modes = (0..h1)
             .into_par_iter()
             .flat_map_iter(|n1| {
@@ -761,6 +761,11 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
         *x += w * y;
     }
 }
+
+/// Most mesh points along either axis: a mode's `(n₁, n₂)`, `|n| ≤ M/2`, is stored in `i16`
+/// ([`Mode`]), so `M ≤ 2·32767 − 1` (far beyond any square cell: `MAX_MESH_POINTS` of the
+/// solver allows 4096², so only a very elongated cell reaches it; the solver refuses it first).
+pub const MAX_MESH_SIDE: usize = 2 * i16::MAX as usize - 1;
 
 /// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
 /// [`SpectralMesh::inverse_rows`].

@@ -195,6 +195,8 @@ pub struct MeshCost {
     pub real_cutoff: f64,
     /// Mesh points `M₁ M₂`.
     pub mesh_points: f64,
+    /// Mesh points along each reduced basis vector, `[M₁, M₂]`.
+    pub mesh: [usize; 2],
     /// Real-space pair images within `r_c` (≈ `N²π r_c²/2A + N`), each stored as a block.
     pub pair_images: f64,
     /// Candidates of the kept neighbour list: pair images within `r_c` + the skin (none at skin
@@ -245,11 +247,23 @@ impl MeshCost {
         // a candidate: 16 bytes, twice while the list is collected (measured at N = 10⁶, skin 1:
         // 3.88 GB, skin 0: 3.18 GB)
         let bytes = mesh + modes + particles + pair_images * pair + candidates * 32.0;
-        Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, pair_images, candidates, bytes }
+        Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, mesh: r.mesh, pair_images, candidates, bytes }
     }
 
-    /// Refuses a far field too large for memory, with the estimate.
+    /// Refuses a far field too large for memory, with the estimate, and a cell so elongated
+    /// that its mesh is longer than 65 533 points (the mode table's `i16` indices) along one side.
     pub fn check(&self) -> Result<(), InputError> {
+        let side = crate::mesh::spectral::MAX_MESH_SIDE;
+        if self.mesh[0].max(self.mesh[1]) > side {
+            return Err(InputError::new(
+                "domain",
+                format!(
+                    "is too elongated for the fast solver: its mesh would be {} × {} points, at most {side} along \
+                     a side; use a cell closer to square or method = \"dense\"",
+                    self.mesh[0], self.mesh[1]
+                ),
+            ));
+        }
         if self.mesh_points > MAX_MESH_POINTS || self.bytes > MAX_FAST_BYTES || !self.bytes.is_finite() {
             return Err(InputError::new(
                 "ewald_xi",
