@@ -305,29 +305,27 @@ impl FarFieldTrack {
         Self { base: None, products: Vec::new(), spare: Vec::new(), capacity, dropped: capacity == 0 }
     }
 
-    /// Keeps the rigid slots of one far-field output `y` (`d` unknowns per particle).
-    fn keep(&mut self, y: &[f64], d: usize) {
+    /// Keeps the rigid slots of one far-field output `y` (`d` unknowns per particle) and returns
+    /// the kept copy (which the near-field product then reads), or `None` when nothing is kept.
+    fn keep(&mut self, y: &[f64], d: usize) -> Option<&[f64]> {
         if self.dropped {
-            return;
+            return None;
         }
         if self.base.is_some() && self.products.len() >= self.capacity {
             self.drop_all();
-            return;
+            return None;
         }
-        let len = y.len() / d * RIGID_DOF;
         let mut rigid = self.spare.pop().unwrap_or_default();
-        rigid.resize(len, 0.0);
-        if d == RIGID_DOF {
-            rigid.copy_from_slice(y);
-        } else {
-            rigid.par_chunks_mut(RIGID_DOF).zip(y.par_chunks(d)).with_min_len(1024).for_each(|(r, c)| {
-                r.copy_from_slice(&c[..RIGID_DOF]);
-            });
-        }
-        match self.base {
-            None => self.base = Some(rigid),
-            Some(_) => self.products.push(rigid),
-        }
+        rigid.resize(y.len() / d * RIGID_DOF, 0.0);
+        rigid_slots(y, d, &mut rigid);
+        let kept = match self.base {
+            None => self.base.insert(rigid),
+            Some(_) => {
+                self.products.push(rigid);
+                self.products.last_mut().expect("just pushed")
+            }
+        };
+        Some(kept.as_slice())
     }
 
     fn drop_all(&mut self) {
@@ -365,60 +363,84 @@ impl FarFieldTrack {
     }
 }
 
+/// Particles per task of the parallel copies between `dN` and rigid (`3N`) vectors: below
+/// this many a copy stays on the calling thread (a task of 4096 particles moves ~200 kB).
+const PARTICLES_PER_TASK: usize = 4096;
+
+/// `rigid ← ` the rigid slots (the first [`RIGID_DOF`] of every `d`) of `x`, in parallel.
+fn rigid_slots(x: &[f64], d: usize, rigid: &mut [f64]) {
+    if d == RIGID_DOF {
+        rigid.copy_from_slice(x);
+    } else {
+        rigid.par_chunks_mut(RIGID_DOF).zip(x.par_chunks(d)).with_min_len(PARTICLES_PER_TASK).for_each(|(r, c)| {
+            r.copy_from_slice(&c[..RIGID_DOF]);
+        });
+    }
+}
+
 impl PreconditionedForceForm<'_> {
-    /// `A λ` (unpreconditioned) into `y`.
+    /// `A λ` (unpreconditioned) into `y`. The far-field time is that of the `M∞` application
+    /// alone; copying its rigid slots (kept by [`FarFieldTrack`], read by `R_rr`) is near-field
+    /// time.
     fn apply_a(&self, lam: &[f64], y: &mut [f64]) {
-        let (n, d) = (self.n, self.dof);
+        let d = self.dof;
         let t0 = Instant::now();
         if lam.iter().all(|v| *v == 0.0) {
             y.fill(0.0); // M 0 = 0: a cold start's first residual costs no far-field apply
         } else {
             self.m_inf.apply(lam, y); // y = M λ
         }
-        self.track.borrow_mut().keep(y, d);
         self.far_seconds.set(self.far_seconds.get() + t0.elapsed().as_secs_f64());
         let t0 = Instant::now();
+        let mut track = self.track.borrow_mut();
+        let kept = track.keep(y, d);
         if let Some(r) = self.r_nf {
             let mut scratch = self.scratch.borrow_mut();
             let [mr, rm] = &mut *scratch;
-            for p in 0..n {
-                mr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&y[d * p..d * p + RIGID_DOF]);
-            }
-            r.mul_rigid(mr, rm);
-            for p in 0..n {
-                for q in 0..RIGID_DOF {
-                    y[d * p + q] = lam[d * p + q] + rm[RIGID_DOF * p + q];
+            // R_rr reads the kept copy of (M∞ λ)_r, or a scratch copy when none is kept
+            let ur: &[f64] = match kept {
+                Some(k) => k,
+                None => {
+                    rigid_slots(y, d, mr);
+                    mr
                 }
-            }
+            };
+            r.mul_rigid(ur, rm);
+            y.par_chunks_mut(d)
+                .zip(lam.par_chunks(d))
+                .zip(rm.par_chunks(RIGID_DOF))
+                .with_min_len(PARTICLES_PER_TASK)
+                .for_each(|((yp, lp), rp)| {
+                    for q in 0..RIGID_DOF {
+                        yp[q] = lp[q] + rp[q];
+                    }
+                });
         } else {
-            for p in 0..n {
-                for q in 0..RIGID_DOF {
-                    y[d * p + q] = lam[d * p + q];
-                }
-            }
+            y.par_chunks_mut(d).zip(lam.par_chunks(d)).with_min_len(PARTICLES_PER_TASK).for_each(|(yp, lp)| {
+                yp[..RIGID_DOF].copy_from_slice(&lp[..RIGID_DOF]);
+            });
         }
         self.near_seconds.set(self.near_seconds.get() + t0.elapsed().as_secs_f64());
     }
 
     /// `z = Ã⁻¹ g` in place.
     fn precondition(&self, g: &mut [f64]) {
-        let (n, d) = (self.n, self.dof);
+        let d = self.dof;
         let Some(schur) = self.schur else { return };
         let t0 = Instant::now();
         let mut scratch = self.scratch.borrow_mut();
         let gr = &mut scratch[0];
-        for p in 0..n {
-            gr[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF].copy_from_slice(&g[d * p..d * p + RIGID_DOF]);
-        }
+        rigid_slots(g, d, gr);
         schur.solve_in_place(gr);
-        for p in 0..n {
+        let inv_self = &self.inv_self;
+        g.par_chunks_mut(d).zip(gr.par_chunks(RIGID_DOF)).with_min_len(PARTICLES_PER_TASK).for_each(|(gp, rp)| {
             for q in 0..RIGID_DOF {
-                g[d * p + q] = self.inv_self[q] * gr[RIGID_DOF * p + q];
+                gp[q] = inv_self[q] * rp[q];
             }
             for q in RIGID_DOF..d {
-                g[d * p + q] *= self.inv_self[q];
+                gp[q] *= inv_self[q];
             }
-        }
+        });
         self.near_seconds.set(self.near_seconds.get() + t0.elapsed().as_secs_f64());
     }
 }

@@ -294,6 +294,67 @@ fn axpy(alpha: f64, x: &[f64], y: &mut [f64]) {
     });
 }
 
+/// `(v · w, w · w)` in one sweep (each summed per [`CHUNK`], the partial sums in chunk order:
+/// `v · w` is the bits of [`dot`]). The squares are not scaled, so `w · w` may overflow or
+/// underflow; [`norm_from_squares`] falls back to [`norm`] then.
+fn dot_and_squares(v: &[f64], w: &[f64]) -> (f64, f64) {
+    let pair = |v: &[f64], w: &[f64]| -> (f64, f64) {
+        (v.iter().zip(w).map(|(x, y)| x * y).sum(), w.iter().map(|x| x * x).sum())
+    };
+    if w.len() <= CHUNK {
+        return pair(v, w);
+    }
+    let partial: Vec<(f64, f64)> =
+        v.par_chunks(CHUNK).zip(w.par_chunks(CHUNK)).with_min_len(SERIAL_CHUNKS).map(|(v, w)| pair(v, w)).collect();
+    (partial.iter().map(|p| p.0).sum(), partial.iter().map(|p| p.1).sum())
+}
+
+/// `‖w‖₂` from `squares = w · w` summed without scaling when that is safe (finite and far
+/// from underflow: then every entry is finite and the sum is accurate to round-off), else the
+/// scaled [`norm`] (which also is non-finite exactly when an entry is).
+fn norm_from_squares(squares: f64, w: &[f64]) -> f64 {
+    if squares.is_finite() && squares >= 1e-200 {
+        squares.sqrt()
+    } else {
+        norm(w)
+    }
+}
+
+/// One step of modified Gram–Schmidt fused with the next step's dot product, in one parallel
+/// sweep: `w ← w − c v`, then returns `next · w` of the updated `w` (0 without `next`). The
+/// update is element-wise and the dot product is summed per [`CHUNK`] with the partial sums in
+/// chunk order, so this is the same bits as [`axpy`] followed by [`dot`], with one sweep over
+/// `w` and one fork–join instead of two each.
+fn subtract_then_dot(c: f64, v: &[f64], w: &mut [f64], next: Option<&[f64]>) -> f64 {
+    let step = |v: &[f64], w: &mut [f64], next: Option<&[f64]>| -> f64 {
+        w.iter_mut().zip(v).for_each(|(w, v)| *w += -c * v);
+        next.map_or(0.0, |u| w.iter().zip(u).map(|(x, y)| x * y).sum())
+    };
+    if w.len() <= CHUNK {
+        return step(v, w, next);
+    }
+    let partial: Vec<f64> = w
+        .par_chunks_mut(CHUNK)
+        .zip(v.par_chunks(CHUNK))
+        .enumerate()
+        .with_min_len(SERIAL_CHUNKS)
+        .map(|(ci, (wc, vc))| step(vc, wc, next.map(|u| &u[ci * CHUNK..ci * CHUNK + wc.len()])))
+        .collect();
+    partial.iter().sum()
+}
+
+/// One pass of modified Gram–Schmidt against the basis `v`, `w ← Π_i (I − v_i v_iᵀ) w`
+/// (sequential over `i`), given `first = v₀ · w`; calls `coefficient(i, v_i · w)` with each
+/// projection coefficient. `v.len()` fused sweeps ([`subtract_then_dot`]): the bits of the
+/// `dot`–`axpy` loop.
+fn modified_gram_schmidt(v: &[Vec<f64>], w: &mut [f64], first: f64, mut coefficient: impl FnMut(usize, f64)) {
+    let mut c = first;
+    for (i, vi) in v.iter().enumerate() {
+        coefficient(i, c);
+        c = subtract_then_dot(c, vi, w, v.get(i + 1).map(|u| u.as_slice()));
+    }
+}
+
 /// The dot products `Vᵀw` (partial sums per chunk, added in chunk order).
 fn basis_dots(v: &[Vec<f64>], w: &[f64]) -> Vec<f64> {
     let k = v.len();
@@ -368,15 +429,29 @@ pub enum Orthogonalisation {
     /// non-singular Krylov matrices): two passes of `Vᵀw` in three parallel sweeps (the first
     /// update fused with the second pass's dot products).
     ClassicalTwice,
-    /// Modified Gram–Schmidt (sequential over the basis vectors, each dot product and update
-    /// parallel over chunks), reorthogonalised once when the norm drops by more than `1/√2`
-    /// (Daniel, Gragg, Kaufman & Stewart 1976), as before session 4. The default: measured
-    /// (`cargo bench --bench full_solve -- gmres_vector_work`, 2 threads) 0.24 s against CGS2's
-    /// 0.35 s at 6·10⁵ unknowns (10⁵ spheres, 14 iterations: a vector fits the 32 MB L3, which
-    /// favours MGS's many passes over `w`), 5.5 s against 5.1 s at 6·10⁶ (10⁶, 18 iterations).
+    /// Modified Gram–Schmidt (sequential over the basis vectors; each step's update fused with
+    /// the next step's dot product in one parallel sweep), reorthogonalised once when the norm
+    /// drops below [`MGS_REORTHOGONALISE_BELOW`] of its value (most of `w` cancelled). The
+    /// default: measured (`cargo bench --bench full_solve -- gmres_vector_work`, 2 threads)
+    /// 0.24 s against CGS2's 0.35 s at 6·10⁵ unknowns (10⁵ spheres, 14 iterations: a vector fits
+    /// the 32 MB L3, which favours MGS's many passes over `w`), 5.5 s against 5.1 s at 6·10⁶
+    /// (10⁶, 18 iterations) — both with the former criterion `1/√2`.
     #[default]
     Modified,
 }
+
+/// [`Orthogonalisation::Modified`] reorthogonalises when the norm of the new Krylov vector
+/// after one pass is below this fraction of its norm before (0.1: more than 90 % of `w`
+/// cancelled). One pass of modified Gram–Schmidt amplifies the rounding errors of the
+/// projection by at most `‖w‖/‖w − VVᵀw‖`, so the basis stays orthogonal to ~`10 k ε`, and
+/// MGS-GMRES is backward stable without any reorthogonalisation (Paige, Rozložník & Strakoš
+/// 2006, SIAM J. Matrix Anal. Appl. 28, 264). Until session 6 the criterion was `1/√2`
+/// (Daniel, Gragg, Kaufman & Stewart 1976, which keeps orthogonality to working precision):
+/// in the force form, whose preconditioned operator is the identity plus a bounded
+/// perturbation, `A v_j ≈ v_j + …` loses 60–75 % of its norm to `v_j` at every iteration
+/// (measured: norm ratios 0.24–0.41 at N = 10⁴ and 10⁵, 0.25–1 in the hard case of 786
+/// iterations), so every iteration paid a second pass; none does at 0.1.
+pub const MGS_REORTHOGONALISE_BELOW: f64 = 0.1;
 
 fn check_finite_input(v: &[f64], what: &str) -> Result<(), SolveError> {
     if let Some(i) = v.iter().position(|x| !x.is_finite()) {
@@ -550,27 +625,30 @@ pub fn gmres_with(
                 &z
             };
             a.apply(zj, &mut w);
-            check_finite_output(&w, || format!("{METHOD}: the operator output at iteration {it}"))?;
             let hcol = &mut h[j * (m + 1)..(j + 1) * (m + 1)];
-            let w0 = norm(&w);
+            let output_error = || format!("{METHOD}: the operator output at iteration {it}");
+            let w0;
             match orthogonalisation {
                 Orthogonalisation::ClassicalTwice => {
+                    check_finite_output(&w, output_error)?;
+                    w0 = norm(&w);
                     cgs2(&v, &mut w, &mut hcol[..=j]);
                     wn = norm(&w);
                 }
                 Orthogonalisation::Modified => {
-                    for (i, vi) in v.iter().enumerate() {
-                        let hij = dot(&w, vi);
-                        axpy(-hij, vi, &mut w);
-                        hcol[i] = hij;
+                    // ‖w‖ with the first projection's dot product, in one sweep; a finite,
+                    // non-zero ‖w‖ means every entry is finite (see `norm_from_squares`), so
+                    // only otherwise is `w` scanned for the entry to name
+                    let (h0, squares) = dot_and_squares(&v[0], &w);
+                    w0 = norm_from_squares(squares, &w);
+                    if !(w0.is_finite() && w0 > 0.0) {
+                        check_finite_output(&w, output_error)?;
                     }
+                    modified_gram_schmidt(&v, &mut w, h0, |i, c| hcol[i] = c);
                     wn = norm(&w);
-                    if wn < std::f64::consts::FRAC_1_SQRT_2 * w0 {
-                        for (i, vi) in v.iter().enumerate() {
-                            let c = dot(&w, vi);
-                            axpy(-c, vi, &mut w);
-                            hcol[i] += c;
-                        }
+                    if wn < MGS_REORTHOGONALISE_BELOW * w0 {
+                        let c0 = dot(&w, &v[0]);
+                        modified_gram_schmidt(&v, &mut w, c0, |i, c| hcol[i] += c);
                         wn = norm(&w);
                     }
                 }
@@ -650,7 +728,10 @@ pub fn gmres_with(
         a.iterate_moved(&y);
         let previous = beta;
         beta = norm(&r);
-        check_finite_output(&r, || format!("{METHOD}: the residual after a cycle"))?;
+        // a finite, non-zero norm means every entry is finite (`norm`); scan only otherwise
+        if !(beta.is_finite() && beta > 0.0) {
+            check_finite_output(&r, || format!("{METHOD}: the residual after a cycle"))?;
+        }
         if beta > opts.tol * bnorm && report.iterations < opts.max_iterations {
             report.restarts += 1;
             report.history.push(beta / bnorm);
@@ -808,5 +889,106 @@ impl LinearOperator for crate::lubrication::LubricationMatrix {
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         self.mul_vec(x, y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vector(n: usize, seed: usize) -> Vec<f64> {
+        (0..n).map(|i| (((i * 7919 + seed * 104_729) % 1013) as f64 / 1013.0 - 0.5) * (1.0 + seed as f64)).collect()
+    }
+
+    /// The fused sweeps of modified Gram–Schmidt give the bits of the `dot`–`axpy` loop they
+    /// replace, on one chunk, on the serial chunked path and on the parallel one (with 1 and 3
+    /// threads), and `dot_and_squares` the bits of `dot`.
+    #[test]
+    fn fused_modified_gram_schmidt_is_the_bits_of_dot_then_axpy() {
+        for n in [1000, 5 * CHUNK + 17, (SERIAL_CHUNKS + 3) * CHUNK * 2 + 5] {
+            let v: Vec<Vec<f64>> = (0..5).map(|s| vector(n, s + 1)).collect();
+            let w0 = vector(n, 9);
+            let mut plain = w0.clone();
+            let mut h_plain = Vec::new();
+            for vi in &v {
+                let c = dot(&plain, vi);
+                axpy(-c, vi, &mut plain);
+                h_plain.push(c);
+            }
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (fused, h_fused, first) = pool.install(|| {
+                    let mut w = w0.clone();
+                    let (first, squares) = dot_and_squares(&v[0], &w);
+                    assert_eq!(squares.to_bits(), dot(&w, &w).to_bits());
+                    let mut h = vec![0.0; v.len()];
+                    modified_gram_schmidt(&v, &mut w, first, |i, c| h[i] = c);
+                    (w, h, first)
+                });
+                assert_eq!(first.to_bits(), dot(&w0, &v[0]).to_bits(), "n = {n}");
+                assert!(
+                    fused.iter().zip(&plain).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "n = {n}, {threads} threads"
+                );
+                assert!(h_fused.iter().zip(&h_plain).all(|(a, b)| a.to_bits() == b.to_bits()), "n = {n}");
+            }
+        }
+    }
+
+    /// `norm_from_squares` is the norm of ordinary vectors to round-off, and falls back to the
+    /// scaled norm where the unscaled squares overflow or underflow; it is non-finite exactly
+    /// when an entry is (so GMRES may skip its scan for non-finite output when it is finite).
+    #[test]
+    fn norm_from_squares_is_safe_at_the_extremes() {
+        let n = 3 * CHUNK;
+        for scale in [1.0, 1e200, 1e-200, 1e-310] {
+            let w: Vec<f64> = vector(n, 2).iter().map(|x| x * scale).collect();
+            let (_, squares) = dot_and_squares(&w, &w);
+            let (fast, exact) = (norm_from_squares(squares, &w), norm(&w));
+            assert!(fast.is_finite() && fast > 0.0, "scale {scale}: {fast}");
+            assert!((fast - exact).abs() <= 1e-14 * exact, "scale {scale}: {fast} against {exact}");
+        }
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut w = vector(n, 3);
+            w[n - 5] = bad;
+            let (_, squares) = dot_and_squares(&w, &w);
+            assert!(!norm_from_squares(squares, &w).is_finite(), "{bad}");
+            // the residual's check: `norm` alone is non-finite too
+            assert!(!norm(&w).is_finite(), "{bad}");
+        }
+        // all NaN: the scaled norm is 0 (the maximum skips NaN), which GMRES treats as "scan"
+        let w = vec![f64::NAN; n];
+        let (_, squares) = dot_and_squares(&w, &w);
+        let r = norm_from_squares(squares, &w);
+        assert!(!(r.is_finite() && r > 0.0), "{r}");
+    }
+
+    /// A non-finite operator output inside a cycle (not at the initial residual) is still
+    /// reported, naming the iteration, now that GMRES scans only when the norm is not finite.
+    #[test]
+    fn gmres_reports_a_non_finite_operator_output_inside_a_cycle() {
+        let n = (SERIAL_CHUNKS + 1) * CHUNK * 2;
+        let b = vector(n, 4);
+        for (bad, everywhere) in [(f64::NAN, false), (f64::INFINITY, false), (f64::NAN, true)] {
+            let calls = std::cell::Cell::new(0);
+            let op = FnOperator::new(n, |x: &[f64], y: &mut [f64]| {
+                calls.set(calls.get() + 1);
+                y.iter_mut().zip(x).enumerate().for_each(|(i, (y, x))| *y = (2.0 + (i % 7) as f64) * x);
+                if calls.get() == 4 {
+                    if everywhere {
+                        y.fill(bad);
+                    } else {
+                        y[n - 3] = bad;
+                    }
+                }
+            });
+            let mut x = vec![0.0; n];
+            let opts = KrylovOptions { tol: 1e-14, max_iterations: 50, restart: 50 };
+            let err = gmres(&op, &IdentityPreconditioner::new(n), &b, &mut x, &opts).unwrap_err();
+            assert!(
+                matches!(&err, SolveError::NonFinite(m) if m.contains("operator output at iteration 3")),
+                "{bad} (everywhere: {everywhere}): {err}"
+            );
+        }
     }
 }
