@@ -123,9 +123,10 @@ pub struct ForceFormSolution {
     pub factorisation_seconds: f64,
     /// Wall time of the GMRES iterations and of recovering `v = (M∞ λ)_r` at the end (s), of which
     pub iteration_seconds: f64,
-    /// in far-field applications (s) and
+    /// in far-field applications `M∞ λ` alone (s) and
     pub far_field_seconds: f64,
-    /// in near-field products and Schur solves (s); the rest is GMRES's own vector work.
+    /// in near-field products and Schur solves, with the copies of the rigid slots they read and
+    /// write (s); the rest is GMRES's own vector work.
     pub near_field_seconds: f64,
 }
 
