@@ -72,14 +72,47 @@ impl<const NF: usize> ChebTable<NF> {
         self.lo + self.panels as f64 / self.inv_h
     }
 
+    /// Chebyshev nodes per panel (the degree plus one).
+    pub fn degree(&self) -> usize {
+        self.degree
+    }
+
     /// The interpolant at `x` (clamped to the tabulated panels; callers stay inside `[lo, hi]`).
+    ///
+    /// Compiled for AVX2 when the CPU has it (chosen at run time): the `NF` functions' Clenshaw
+    /// steps then run four to a register instead of one or two. The operations and their order
+    /// are the same in both builds (no fused multiply-adds), so both give the same bits.
     #[inline]
     pub fn eval(&self, x: f64) -> [f64; NF] {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                return unsafe { self.eval_avx2(x) };
+            }
+        }
+        self.eval_generic(x)
+    }
+
+    /// [`Self::eval_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn eval_avx2(&self, x: f64) -> [f64; NF] {
+        self.eval_generic(x)
+    }
+
+    /// Clenshaw's recurrence on the panel of `x`, `f = Σ c_k T_k(t)`.
+    #[inline(always)]
+    fn eval_generic(&self, x: f64) -> [f64; NF] {
         let u = (x - self.lo) * self.inv_h;
-        let p = (u.floor().max(0.0) as usize).min(self.panels - 1);
+        // `as usize` saturates (negative and NaN give 0), so for the clamped index it is
+        // `⌊u⌋` without a call to `floor` (not an instruction of the baseline x86-64 target)
+        let p = (u as usize).min(self.panels - 1);
         let t = 2.0 * (u - p as f64) - 1.0;
         let c = &self.coef[p * self.degree..(p + 1) * self.degree];
-        // Clenshaw: f = Σ c_k T_k(t)
         let mut b1 = [0.0; NF];
         let mut b2 = [0.0; NF];
         for ck in c.iter().skip(1).rev() {

@@ -17,7 +17,7 @@ use monolayer_sd::output::plots;
 use monolayer_sd::scene::Scene;
 use monolayer_sd::seeding::{seed, squeeze_close_pairs, Rng, SeedOptions};
 use monolayer_sd::solver::dense::dense_solver_with;
-use monolayer_sd::solver::fast::{FastReport, FastSolver, WarmStart};
+use monolayer_sd::solver::fast::{FastReport, FastSettings, FastSolver, WarmStart};
 use monolayer_sd::solver::schur::Preconditioning;
 use monolayer_sd::solver::{relative_errors, HydrodynamicSolver, Method, Solution};
 use monolayer_sd::system::Domain;
@@ -44,6 +44,9 @@ pub struct BenchOptions {
     /// Directory for `scaling.png`, `error_vs_time.png`, `error_vs_tolerance.png` (`None`: no
     /// plots).
     pub plot_dir: Option<PathBuf>,
+    /// Ewald splitting parameter ξ (1/a) of every fast solve of the tables, overriding the
+    /// far field's rule (`FastSettings::ewald_xi`, scene key `ewald_xi`; `None`: the rule).
+    pub xi: Option<f64>,
 }
 
 /// Peak resident memory of this process so far (MB, Linux `VmHWM`; NaN elsewhere).
@@ -76,9 +79,14 @@ fn random_sheared(n: usize, c: f64, seed_value: u64) -> anyhow::Result<Suspensio
     sheared(lat, pos)
 }
 
-fn timed_fast(tol: f64, s: &Suspension, p: Preconditioning) -> anyhow::Result<(Solution, FastReport, f64)> {
+fn timed_fast(
+    tol: f64,
+    xi: Option<f64>,
+    s: &Suspension,
+    p: Preconditioning,
+) -> anyhow::Result<(Solution, FastReport, f64)> {
     let t0 = Instant::now();
-    let (sol, rep) = FastSolver::new(tol)?
+    let (sol, rep) = FastSolver::from_settings(FastSettings::new(tol, xi)?)
         .with_lubrication(LubricationParameters::default())
         .with_preconditioning(p)
         .solve_with_report(s)?;
@@ -122,14 +130,16 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
     if !o.sizes.is_empty() {
         writeln!(
             out,
-            "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a\n",
-            o.area_fraction, o.tolerance
+            "## Scaling: random monolayers in shear, c = {}, tol {:.0e}, lubrication cut-off 4a{}\n",
+            o.area_fraction,
+            o.tolerance,
+            o.xi.map_or(String::new(), |xi| format!(", ξ = {xi}"))
         )?;
         out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
-        let (fast, rep, tf) = timed_fast(o.tolerance, &s, Preconditioning::SparseCholesky)?;
+        let (fast, rep, tf) = timed_fast(o.tolerance, o.xi, &s, Preconditioning::SparseCholesky)?;
         fast_points.push((n as f64, tf));
         apply_points.push((n as f64, rep.apply_seconds));
         let (td, eu, es) = if n <= o.dense_max {
@@ -184,9 +194,9 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
         for k in 2..=8 {
             let tol = 10f64.powi(-k);
             // best of three: single solves of a few ms are at the mercy of the machine
-            let (fast, rep, mut tf) = timed_fast(tol, &s, Preconditioning::SparseCholesky)?;
+            let (fast, rep, mut tf) = timed_fast(tol, o.xi, &s, Preconditioning::SparseCholesky)?;
             for _ in 0..2 {
-                tf = tf.min(timed_fast(tol, &s, Preconditioning::SparseCholesky)?.2);
+                tf = tf.min(timed_fast(tol, o.xi, &s, Preconditioning::SparseCholesky)?.2);
             }
             let (eu, es) = relative_errors(&fast, &dense, &s);
             err_time_u.push((tf, eu));
@@ -221,7 +231,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             ("block Jacobi of S", Preconditioning::BlockJacobi),
             ("none", Preconditioning::None),
         ] {
-            match timed_fast(o.tolerance, &s, p) {
+            match timed_fast(o.tolerance, o.xi, &s, p) {
                 Ok((_, rep, _)) => writeln!(
                     out,
                     "| {name} | {} | yes | {:.3} | {:.3} |",

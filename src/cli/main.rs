@@ -140,6 +140,10 @@ enum Command {
         /// Write scaling.png, error_vs_time.png and error_vs_tolerance.png into this directory.
         #[arg(long)]
         plots: Option<PathBuf>,
+        /// Ewald splitting parameter ξ (1/a) of every fast solve of the tables (default: the
+        /// far field's rule, 0.35 √(c/0.4)).
+        #[arg(long)]
+        xi: Option<f64>,
         /// Instead: time this scene's run (time stepping, no outputs) by phase per evaluation,
         /// the fast solver's plan reused and not (the other tables are skipped).
         #[arg(long, value_name = "SCENE")]
@@ -281,7 +285,18 @@ fn run() -> anyhow::Result<i32> {
             print_stdout(&report::report(&dir, &out)?)?;
         }
         Command::Bench { run: Some(scene), strain, .. } => print_stdout(&on_pool(|| bench_run(&scene, strain))?)?,
-        Command::Bench { sizes, area_fraction, tolerance, dense_max, accuracy, hard, plots, run: None, strain: _ } => {
+        Command::Bench {
+            sizes,
+            area_fraction,
+            tolerance,
+            dense_max,
+            accuracy,
+            hard,
+            plots,
+            xi,
+            run: None,
+            strain: _,
+        } => {
             let o = BenchOptions {
                 sizes,
                 area_fraction,
@@ -290,6 +305,7 @@ fn run() -> anyhow::Result<i32> {
                 accuracy_n: accuracy,
                 hard_n: hard,
                 plot_dir: plots,
+                xi,
             };
             print_stdout(&on_pool(|| bench(&o))?)?;
         }

@@ -256,7 +256,9 @@ impl FastFarField {
         let ewald = QuasiTwoDEwald::new(*lattice, EwaldParameters { xi, real_cutoff: rc, wave_cutoff: 0.0 });
         let real_table = real_space_table(&ewald, rc);
         let frame_basis = PairFrameBasis::new();
-        let frame_table = frame_space_table(&real_table, &frame_basis);
+        let single = params.tolerance >= SINGLE_PRECISION_TOLERANCE;
+        let nodes = if single { FRAME_NODES_SINGLE } else { FRAME_NODES_DOUBLE };
+        let frame_table = frame_space_table(&real_table, &frame_basis, nodes);
         let kernel = Q2dKernel::new(xi, resolved.wave_cutoff * 1.001);
         let window = EsWindow::new(resolved.window_width, resolved.window_beta);
         let mesh = SpectralMesh::new(lattice, resolved.mesh, window, &kernel, resolved.wave_cutoff);
@@ -268,7 +270,6 @@ impl FastFarField {
             }
         }
         let k0 = k0_finite_part(xi) / lattice.area();
-        let single = params.tolerance >= SINGLE_PRECISION_TOLERANCE;
         let mut me = Self {
             params,
             resolved,
@@ -378,9 +379,9 @@ impl FastFarField {
     }
 
     /// Evaluates the pair blocks of every candidate image within `rc` (positions `pos`, images
-    /// mapped by `map`) into the reused block buffer, in place: one counting pass per chunk of
-    /// candidates, then each chunk writes its own disjoint run of blocks (padded with empty
-    /// lanes to a whole block), so no second copy of the pair store is ever held.
+    /// mapped by `map`) into the reused runs of the pair store, one pass: each chunk of
+    /// candidates writes its own run of blocks (padded with empty lanes to a whole block), the
+    /// runs' buffers kept from the last update.
     fn fill_pairs(&mut self, pos: &[[f64; 2]], map: Option<&Mat2>, rc: f64) {
         let mut blocks = std::mem::replace(&mut self.blocks, PairStore::Double(Vec::new()));
         let red = &self.reference_reduced;
@@ -397,70 +398,69 @@ impl FastFarField {
         };
         let cands = &self.candidates;
         let chunk = cands.len().div_ceil(16 * rayon::current_num_threads().max(1)).max(1024);
-        let counts: Vec<usize> =
-            cands.par_chunks(chunk).map(|ch| ch.iter().filter(|c| image(c).is_some()).count()).collect();
+        let chunks = cands.len().div_ceil(chunk);
+        let range = |k: usize| k * chunk..((k + 1) * chunk).min(cands.len());
+        // the candidates lie within r_c + skin: about (r_c/(r_c + skin))² of them are kept
+        let kept = (rc / (rc + self.params.skin.max(0.0))).powi(2);
+        let estimate = |k: usize| (range(k).len() as f64 * kept * 1.03) as usize + 8;
         let this = &*self;
         let entries = |k: usize, emit: &mut dyn FnMut(PairEntry)| {
-            for c in &cands[k * chunk..((k + 1) * chunk).min(cands.len())] {
+            for c in &cands[range(k)] {
                 if let Some((x, r)) = image(c) {
                     emit(this.pair_entry(c, x, r));
                 }
             }
         };
-        match &mut blocks {
-            PairStore::Double(b) => write_blocks(b, &counts, entries),
-            PairStore::Single(b) => write_blocks(b, &counts, entries),
-        }
+        self.pair_count = match &mut blocks {
+            PairStore::Double(b) => write_runs(b, chunks, estimate, entries),
+            PairStore::Single(b) => write_runs(b, chunks, estimate, entries),
+        };
         self.blocks = blocks;
-        self.pair_count = counts.iter().sum();
     }
 
-    /// The pair blocks of every image within `rc` found afresh (no list kept, skin 0): the cell
-    /// list is searched twice per chunk of cells, once to count the chunk's pairs and once to
-    /// write them into its own run of blocks, so no candidate list is ever held (16 bytes a pair
-    /// image less at the peak). Pair order as a list built at these positions.
+    /// The pair blocks of every image within `rc` found afresh (no list kept, skin 0), in one
+    /// pass over the cell list: each chunk of cells writes the pairs it finds straight into its
+    /// own run of blocks, so no candidate list is ever held (16 bytes a pair image less at the
+    /// peak) and the cell list is searched once. Pair order as a list built at these positions.
     fn fill_pairs_afresh(&mut self, positions: &[[f64; 2]], lattice: &Lattice, rc: f64) {
         self.reference_reduced = lattice.reduced();
         let mut blocks = std::mem::replace(&mut self.blocks, PairStore::Double(Vec::new()));
         let search = PairSearch::new(positions, lattice, rc);
         let red = &self.reference_reduced;
-        let image = |c: &Candidate| -> Option<([f64; 2], f64)> {
+        let image = |c: &Candidate| -> ([f64; 2], f64) {
             let (pa, pb) = (positions[c.a as usize], positions[c.b as usize]);
             let v = red.vector(c.n[0] as i64, c.n[1] as i64);
             let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
-            let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-            (r < rc).then_some((x, r))
+            (x, (x[0] * x[0] + x[1] * x[1]).sqrt())
         };
         let ncells = search.cells.cells();
         let per = ncells.div_ceil(16 * rayon::current_num_threads().max(1)).max(1);
         let chunks = ncells.div_ceil(per);
         let range = |k: usize| k * per..((k + 1) * per).min(ncells);
-        let counts: Vec<usize> = (0..chunks)
-            .into_par_iter()
-            .map(|k| {
-                let mut count = 0;
-                for c in range(k) {
-                    search.visit_cell(c, |cand| count += usize::from(image(&cand).is_some()));
-                }
-                count
-            })
-            .collect();
+        // each pair image once: about π r_c² n / 2A a particle
+        let per_particle = PI * rc * rc * positions.len() as f64 / (2.0 * lattice.area());
+        let estimate = |k: usize| {
+            let members: usize = range(k).map(|c| search.cells.members(c).count()).sum();
+            (members as f64 * per_particle * 1.03) as usize + 8
+        };
         let this = &*self;
         let entries = |k: usize, emit: &mut dyn FnMut(PairEntry)| {
             for c in range(k) {
                 search.visit_cell(c, |cand| {
-                    if let Some((x, r)) = image(&cand) {
+                    // the search tested |x| < r_c in the fractional frame; the image here is the
+                    // same vector in Cartesian form (round-off apart: tested again)
+                    let (x, r) = image(&cand);
+                    if r < rc {
                         emit(this.pair_entry(&cand, x, r));
                     }
                 });
             }
         };
-        match &mut blocks {
-            PairStore::Double(b) => write_blocks(b, &counts, entries),
-            PairStore::Single(b) => write_blocks(b, &counts, entries),
-        }
+        self.pair_count = match &mut blocks {
+            PairStore::Double(b) => write_runs(b, chunks, estimate, entries),
+            PairStore::Single(b) => write_runs(b, chunks, estimate, entries),
+        };
         self.blocks = blocks;
-        self.pair_count = counts.iter().sum();
     }
 
     /// Radial derivatives of the real-space generating functions at `2 ≤ r ≤ r_c`, interpolated.
@@ -653,10 +653,12 @@ struct PairBlock<T: Entry, const L: usize> {
     b: [u32; L],
 }
 
-/// The pair store of one precision.
+/// The pair store of one precision: the blocks in runs, one a work chunk of the fill (each run
+/// padded with empty lanes to whole blocks), applied as one sequence in run order. Runs let the
+/// fill write every chunk's blocks in one pass without counting them first.
 enum PairStore {
-    Double(Vec<PairBlock<f64, LANES>>),
-    Single(Vec<PairBlock<f32, LANES_SINGLE>>),
+    Double(Vec<Vec<PairBlock<f64, LANES>>>),
+    Single(Vec<Vec<PairBlock<f32, LANES_SINGLE>>>),
 }
 
 impl<T: Entry, const L: usize> PairBlock<T, L> {
@@ -680,41 +682,55 @@ impl<T: Entry, const L: usize> PairBlock<T, L> {
 /// One pair image's block entries: its particles, `(cos θ, sin θ)` and `M₀`.
 type PairEntry = (u32, u32, f64, f64, [f64; 12]);
 
-/// Writes the blocks of the pair images within `r_c` into the reused `blocks`, in place: work
-/// chunk `i` (of `counts.len()`), which emits exactly `counts[i]` entries through
-/// `chunk_entries(i, emit)`, owns its own run of `⌈counts[i]/L⌉` blocks, padded with empty lanes.
-fn write_blocks<T: Entry, const L: usize>(
-    blocks: &mut Vec<PairBlock<T, L>>,
-    counts: &[usize],
+/// Writes the blocks of the pair images within `r_c` into the reused runs `runs`, one run per
+/// work chunk `k` (of `chunks`), in parallel: chunk `k` emits its entries through
+/// `chunk_entries(k, emit)` into its own run, padded with empty lanes to a whole block, with
+/// room for `estimate(k)` pairs reserved first (the run's buffer is kept from the last fill when
+/// it is large enough; more than 1/16 of slack is given back). Returns the number of pairs.
+fn write_runs<T: Entry, const L: usize>(
+    runs: &mut Vec<Vec<PairBlock<T, L>>>,
+    chunks: usize,
+    estimate: impl Fn(usize) -> usize + Sync,
     chunk_entries: impl Fn(usize, &mut dyn FnMut(PairEntry)) + Sync,
-) {
-    let total: usize = counts.iter().map(|c| c.div_ceil(L)).sum();
-    blocks.resize(total, PairBlock::EMPTY);
-    let mut pieces: Vec<&mut [PairBlock<T, L>]> = Vec::with_capacity(counts.len());
-    let mut rest = blocks.as_mut_slice();
-    for c in counts {
-        let (head, tail) = rest.split_at_mut(c.div_ceil(L));
-        pieces.push(head);
-        rest = tail;
-    }
-    pieces.into_par_iter().enumerate().for_each(|(k, out)| {
-        let mut i = 0;
-        chunk_entries(k, &mut |(a, b, cs, sn, m)| {
-            out[i / L].set_lane(i % L, a, b, cs, sn, &m);
-            i += 1;
-        });
-        assert_eq!(i, counts[k], "a chunk emitted another number of pairs than counted");
-        while i % L != 0 {
-            out[i / L].clear_lane(i % L);
-            i += 1;
-        }
-    });
+) -> usize {
+    runs.truncate(chunks);
+    runs.resize_with(chunks, Vec::new);
+    runs.par_iter_mut()
+        .enumerate()
+        .map(|(k, run)| {
+            run.clear();
+            let want = estimate(k).div_ceil(L);
+            if run.capacity() < want {
+                run.reserve_exact(want);
+            }
+            let mut block = PairBlock::EMPTY;
+            let mut i = 0;
+            chunk_entries(k, &mut |(a, b, cs, sn, m)| {
+                block.set_lane(i % L, a, b, cs, sn, &m);
+                i += 1;
+                if i % L == 0 {
+                    run.push(block);
+                }
+            });
+            if i % L != 0 {
+                for l in i % L..L {
+                    block.clear_lane(l);
+                }
+                run.push(block);
+            }
+            if run.capacity() > run.len() + run.len() / 16 + 1 {
+                run.shrink_to_fit();
+            }
+            i
+        })
+        .sum()
 }
 
-/// `y += Σ_pairs` of the real-space blocks, split in one contiguous range per thread; the first
-/// range adds into `y`, the others into the reusable accumulators `bufs`, summed at the end.
+/// `y += Σ_pairs` of the real-space blocks (the runs' blocks in order, as one sequence), split
+/// in one contiguous range of blocks per thread; the first range adds into `y`, the others into
+/// the reusable accumulators `bufs`, summed at the end.
 fn real_space_apply<T: Entry, const L: usize>(
-    blocks: &[PairBlock<T, L>],
+    runs: &[Vec<PairBlock<T, L>>],
     pairs: usize,
     x: &[T],
     y: &mut [f64],
@@ -723,12 +739,15 @@ fn real_space_apply<T: Entry, const L: usize>(
 ) {
     let threads = rayon::current_num_threads().max(1);
     if threads == 1 || pairs < 1000 {
-        kernel(blocks, x, y);
+        for run in runs {
+            kernel(run, x, y);
+        }
         return;
     }
     let len = y.len();
-    let chunk = blocks.len().div_ceil(threads);
-    let used = blocks.len().div_ceil(chunk) - 1;
+    let total: usize = runs.iter().map(Vec::len).sum();
+    let chunk = total.div_ceil(threads);
+    let used = total.div_ceil(chunk) - 1;
     bufs.resize_with(used.max(bufs.len()), Vec::new);
     bufs[..used].par_iter_mut().for_each(|b| {
         b.clear();
@@ -737,7 +756,18 @@ fn real_space_apply<T: Entry, const L: usize>(
     let mut outs: Vec<&mut [f64]> = Vec::with_capacity(used + 1);
     outs.push(&mut *y);
     outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
-    blocks.par_chunks(chunk).zip(outs).for_each(|(pc, acc)| kernel(pc, x, acc));
+    outs.into_par_iter().enumerate().for_each(|(t, acc)| {
+        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
+        let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
+        let mut start = 0;
+        for run in runs {
+            let end = start + run.len();
+            if end > lo && start < hi {
+                kernel(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
+            }
+            start = end;
+        }
+    });
     let parts = &bufs[..used];
     y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
         for p in parts {
@@ -1166,18 +1196,31 @@ fn real_space_panels(rc: f64) -> (f64, usize) {
     (hi, (((hi - 2.0) / 0.25).ceil() as usize).max(1))
 }
 
+/// Chebyshev nodes a panel of the pair-frame table when the pair store is `f64`: error
+/// ≲ 1e-15 relative (below).
+const FRAME_NODES_DOUBLE: usize = 8;
+
+/// Chebyshev nodes a panel of the pair-frame table when the pair store is `f32` (far-field
+/// tolerance ≥ [`SINGLE_PRECISION_TOLERANCE`]): 6 nodes on panels of width 1/16 err by 4e-11
+/// (ξ ≤ 0.35) … 9e-11 (ξ = 0.45) … 2e-10 (ξ = 1) relative to the block scale (test
+/// `frame_table_matches_the_exact_pair_frame_block`, which prints 4 … 8 nodes — 5 nodes: 3e-9 …
+/// 2e-8 — and asserts ≤ 1e-9), ≥ 300× below the `f32` rounding of the stored entries (6e-8) and
+/// so below any tolerance it serves; five Clenshaw steps a pair image instead of seven.
+const FRAME_NODES_SINGLE: usize = 6;
+
 /// The pair-frame entries `M₀(r)` tabulated on `[2, r_c]` from the interpolated derivatives of
 /// `real` (a fit of a smooth function, error as the derivative table's: the test
-/// `frame_table_matches_the_exact_pair_frame_block`). This table is evaluated once per pair image
+/// `frame_table_matches_the_exact_pair_frame_block`), with `nodes` Chebyshev nodes a panel
+/// ([`FRAME_NODES_DOUBLE`], [`FRAME_NODES_SINGLE`]). This table is evaluated once per pair image
 /// at every update (it was the largest single cost of the set-up), so it trades memory for
-/// work: panels of width ≤ 1/16 with 8 nodes (≈ 120 kB at `r_c` = 11.7) instead of width 1/4
-/// with 16 — half the Clenshaw steps. Chebyshev interpolation of degree `n − 1` on a panel of
-/// width `h` errs by ≈ `2 (h/4)ⁿ max|f⁽ⁿ⁾|/n!`; for the `1/rᵏ` parts at `r ≥ 2` that is
-/// ≲ `(h/8)ⁿ` ≈ 1e-17 and for the Gaussian parts (`ξ ≤ 1`) ≲ 1e-15 relative.
-fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis) -> ChebTable<12> {
+/// work: panels of width ≤ 1/16 (≈ 120 kB at `r_c` = 11.7 with 8 nodes) instead of width 1/4
+/// with 16 — half the Clenshaw steps or fewer. Chebyshev interpolation of degree `n − 1` on a
+/// panel of width `h` errs by ≈ `2 (h/4)ⁿ max|f⁽ⁿ⁾|/n!`; for the `1/rᵏ` parts at `r ≥ 2` that is
+/// ≲ `(h/8)ⁿ` (1e-17 at 8 nodes) and for the Gaussian parts (`ξ ≤ 1`) ≲ 1e-15 relative.
+fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis, nodes: usize) -> ChebTable<12> {
     let hi = real.hi();
     let panels = (((hi - 2.0) * 16.0).ceil() as usize).max(1);
-    ChebTable::new(2.0, hi, panels, 8, |r| basis.frame_block(r, &real.eval(r)))
+    ChebTable::new(2.0, hi, panels, nodes, |r| basis.frame_block(r, &real.eval(r)))
 }
 
 /// Chebyshev table of the 12 real-space radial derivatives on `[2, r_c]`: panels of width ≤ 0.25,
@@ -1282,22 +1325,47 @@ mod tests {
     fn frame_table_matches_the_exact_pair_frame_block() {
         let l = Lattice::square(40.0).unwrap();
         let pos: Vec<[f64; 2]> = (0..20).map(|i| [8.0 * (i % 5) as f64, 8.0 * (i / 5) as f64]).collect();
-        for (tol, xi) in [(1e-4, None), (1e-8, None), (1e-11, None), (1e-8, Some(0.45)), (1e-11, Some(1.0))] {
+        for (tol, xi) in [
+            (1e-2, None),
+            (1e-4, None),
+            (1e-6, None),
+            (1e-4, Some(0.25)),
+            (1e-4, Some(0.45)),
+            (1e-3, Some(1.0)),
+            (1e-8, None),
+            (1e-11, None),
+            (1e-8, Some(0.45)),
+            (1e-11, Some(1.0)),
+        ] {
             let mut p = FastParameters::from_tolerance(tol);
             p.xi = xi;
             let ff = FastFarField::new(&pos, &l, p);
             let rc = ff.real_cutoff();
             let exact = |r: f64| ff.frame_basis.frame_block(r, &slots_of(&ff.ewald.real_derivatives(r)));
             let scale = exact(2.0).iter().fold(0.0f64, |m, v| m.max(v.abs()));
-            let mut worst: f64 = 0.0;
-            for i in 0..=400 {
-                let r = 2.0 + (rc - 2.0) * i as f64 / 400.0;
-                for (a, b) in ff.frame_table.eval(r).iter().zip(exact(r)) {
-                    worst = worst.max((a - b).abs() / scale);
+            let error = |t: &ChebTable<12>| {
+                let mut worst: f64 = 0.0;
+                for i in 0..=2000 {
+                    let r = 2.0 + (rc - 2.0) * i as f64 / 2000.0;
+                    for (a, b) in t.eval(r).iter().zip(exact(r)) {
+                        worst = worst.max((a - b).abs() / scale);
+                    }
                 }
-            }
-            println!("tol {tol:.0e}: frame table error (max |ΔM₀| / max|M₀(2a)|) {worst:.2e}");
-            assert!(worst < 1e-12, "tol {tol:e}: frame table error {worst:e}");
+                worst
+            };
+            let by_nodes: Vec<String> = (4..=8)
+                .map(|k| format!("{k}: {:.1e}", error(&frame_space_table(&ff.real_table, &ff.frame_basis, k))))
+                .collect();
+            println!("tol {tol:.0e} ξ {:.3}: error by nodes {}", ff.xi(), by_nodes.join(", "));
+            let worst = error(&ff.frame_table);
+            let nodes = ff.frame_table.degree();
+            println!(
+                "tol {tol:.0e} ξ {:.3}: frame table ({nodes} nodes) error (max |ΔM₀| / max|M₀(2a)|) {worst:.2e}",
+                ff.xi()
+            );
+            // f64 store: at the table's round-off; f32 store: far below its 6e-8 rounding
+            let bound = if tol >= SINGLE_PRECISION_TOLERANCE { 1e-9 } else { 1e-12 };
+            assert!(worst < bound, "tol {tol:e}: frame table error {worst:e}");
         }
     }
 
