@@ -115,9 +115,22 @@ impl<const NF: usize> ChebTable<NF> {
         let c = &self.coef[p * self.degree..(p + 1) * self.degree];
         let mut b1 = [0.0; NF];
         let mut b2 = [0.0; NF];
-        for ck in c.iter().skip(1).rev() {
+        let t2 = 2.0 * t;
+        // b_k = c_k + 2t b_{k+1} − b_{k+2}, two steps at a time with the roles of the two
+        // buffers swapped in between (no copies; the same operations in the same order)
+        let steps = &c[1..];
+        let odd = steps.len() % 2;
+        for pair in steps[odd..].chunks_exact(2).rev() {
             for q in 0..NF {
-                let b0 = ck[q] + 2.0 * t * b1[q] - b2[q];
+                b2[q] = pair[1][q] + t2 * b1[q] - b2[q];
+            }
+            for q in 0..NF {
+                b1[q] = pair[0][q] + t2 * b2[q] - b1[q];
+            }
+        }
+        if odd == 1 {
+            for q in 0..NF {
+                let b0 = steps[0][q] + t2 * b1[q] - b2[q];
                 b2[q] = b1[q];
                 b1[q] = b0;
             }

@@ -520,7 +520,10 @@ fn vm_hwm_mb() -> f64 {
 }
 
 /// Timing report for one configuration (one process, so VmHWM is meaningful):
-/// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer.
+/// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer;
+/// `FF_XI`, `FF_SKIN`, `FF_SIGMA` override ξ, the skin and the oversampling; `FF_REF=1` also
+/// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
+/// the timings, so VmHWM stays the operator's own).
 #[test]
 #[ignore]
 fn perf_report() {
@@ -566,7 +569,7 @@ fn perf_report() {
     }
     best.total = best.real + best.mesh.spread + best.mesh.fft + best.mesh.multiply + best.mesh.interpolate;
     tot.sort_by(f64::total_cmp);
-    let rp = ff.resolved();
+    let rp = *ff.resolved();
     let setup_min = setups.iter().cloned().fold(f64::INFINITY, f64::min);
     println!(
         "PERF N={n} tol={tol:.0e}: setup {:.3} s (min of {:?}) update {:.3} s | apply min {:.2} med {:.2} ms | component minima: sum {:.2} real {:.2} spread {:.2} fft {:.2} mult {:.2} interp {:.2} ms | apply/fft {:.2} | VmHWM {:.0} MB (before ff {:.0}) | ξ {:.3} r_c {:.2} mesh {}x{} w {} pairs {} | checksum {:.12e}",
@@ -592,4 +595,11 @@ fn perf_report() {
         ff.neighbour_count(),
         y.iter().map(|v| v * v).sum::<f64>().sqrt()
     );
+    if std::env::var("FF_REF").is_ok() {
+        drop(ff);
+        let reference = FastFarField::new(&pos, &l, FastParameters::from_tolerance(1e-11));
+        let mut yr = vec![0.0; 6 * n];
+        reference.apply(&x, &mut yr);
+        println!("ERROR N={n} tol={tol:.0e} ξ {:.3}: {:.2e} against tol 1e-11", rp.xi, rel_err(&y, &yr));
+    }
 }

@@ -433,16 +433,13 @@ impl FastFarField {
             let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
             (x, (x[0] * x[0] + x[1] * x[1]).sqrt())
         };
-        let ncells = search.cells.cells();
+        let ncells = search.cell_count();
         let per = ncells.div_ceil(16 * rayon::current_num_threads().max(1)).max(1);
         let chunks = ncells.div_ceil(per);
         let range = |k: usize| k * per..((k + 1) * per).min(ncells);
         // each pair image once: about π r_c² n / 2A a particle
         let per_particle = PI * rc * rc * positions.len() as f64 / (2.0 * lattice.area());
-        let estimate = |k: usize| {
-            let members: usize = range(k).map(|c| search.cells.members(c).count()).sum();
-            (members as f64 * per_particle * 1.03) as usize + 8
-        };
+        let estimate = |k: usize| (search.members_in(range(k)) as f64 * per_particle * 1.03) as usize + 8;
         let this = &*self;
         let entries = |k: usize, emit: &mut dyn FnMut(PairEntry)| {
             for c in range(k) {
@@ -1233,11 +1230,17 @@ fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {
     })
 }
 
-/// The cell list of one pair search: the positions' fractional coordinates in the reduced basis
-/// (wrapped into the cell, with their cell offsets) and the shared cell list
-/// ([`crate::geometry::CellList`]) on them.
+/// The cell list of one pair search: the shared cell list ([`crate::geometry::CellList`]) on
+/// the positions' fractional coordinates in the reduced basis (wrapped into the cell), and the
+/// points packed cell by cell (members by increasing index, as the list visits them) with their
+/// coordinates and cell offsets, so a search reads each neighbour cell as one contiguous run.
 struct PairSearch {
-    frac: Vec<([f64; 2], [i64; 2])>,
+    /// `start[c]..start[c + 1]`: the packed points of cell `c`.
+    start: Vec<usize>,
+    /// Packed: particle index, wrapped fractional coordinates, cell offset.
+    index: Vec<u32>,
+    frac: Vec<[f64; 2]>,
+    offset: Vec<[i64; 2]>,
     cells: CellList,
     red: Lattice,
     r2: f64,
@@ -1246,7 +1249,7 @@ struct PairSearch {
 impl PairSearch {
     fn new(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Self {
         let red = lattice.reduced();
-        let frac: Vec<([f64; 2], [i64; 2])> = positions
+        let split: Vec<([f64; 2], [i64; 2])> = positions
             .iter()
             .map(|&x| {
                 let s = red.fractional(x);
@@ -1254,30 +1257,54 @@ impl PairSearch {
                 ([s[0] - o[0], s[1] - o[1]], [o[0] as i64, o[1] as i64])
             })
             .collect();
-        let wrapped: Vec<[f64; 2]> = frac.iter().map(|f| f.0).collect();
+        let wrapped: Vec<[f64; 2]> = split.iter().map(|f| f.0).collect();
         let cells = CellList::build(Torus::new(lattice).widths(), &wrapped, radius, true, Insertion::Reverse);
-        Self { frac, cells, red, r2: radius * radius }
+        let n = positions.len();
+        let (mut start, mut index) = (Vec::with_capacity(cells.cells() + 1), Vec::with_capacity(n));
+        start.push(0);
+        for c in 0..cells.cells() {
+            index.extend(cells.members(c).map(|j| u32::try_from(j).expect("more particles than u32 indices")));
+            start.push(index.len());
+        }
+        let frac = index.iter().map(|&j| split[j as usize].0).collect();
+        let offset = index.iter().map(|&j| split[j as usize].1).collect();
+        Self { start, index, frac, offset, cells, red, r2: radius * radius }
+    }
+
+    /// Number of cells.
+    fn cell_count(&self) -> usize {
+        self.start.len() - 1
+    }
+
+    /// Number of points in the cells `range`.
+    fn members_in(&self, range: std::ops::Range<usize>) -> usize {
+        self.start[range.end] - self.start[range.start]
     }
 
     /// Calls `visit` with every pair image `(a, b, n)` within the radius whose `a` is in cell
     /// `c` (members by increasing index), each unordered image pair once over all cells (`a < b`,
-    /// or `a = b` with `n` in a half plane).
+    /// or `a = b` with `n` in a half plane). The neighbours of a cell are in increasing index, so
+    /// those below `a` are skipped by a binary search.
     fn visit_cell(&self, c: usize, mut visit: impl FnMut(Candidate)) {
-        for a in self.cells.members(c) {
-            let (sa, oa) = self.frac[a];
-            self.cells.for_each_candidate(sa, |bu, q| {
-                if bu < a || (bu == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0))) {
-                    return false;
+        for ia in self.start[c]..self.start[c + 1] {
+            let (a, sa, oa) = (self.index[ia], self.frac[ia], self.offset[ia]);
+            self.cells.for_each_neighbour_cell(sa, |cell, q| {
+                let run = self.start[cell]..self.start[cell + 1];
+                let first = run.start + self.index[run.clone()].partition_point(|&b| b < a);
+                let (index, frac, offset) =
+                    (&self.index[first..run.end], &self.frac[first..run.end], &self.offset[first..run.end]);
+                for ((&bu, sb), ob) in index.iter().zip(frac).zip(offset) {
+                    if bu == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0)) {
+                        continue;
+                    }
+                    let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
+                    let x = self.red.cartesian(ds);
+                    if x[0] * x[0] + x[1] * x[1] < self.r2 {
+                        let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
+                            .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
+                        visit(Candidate { a, b: bu, n });
+                    }
                 }
-                let (sb, ob) = self.frac[bu];
-                let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
-                let x = self.red.cartesian(ds);
-                if x[0] * x[0] + x[1] * x[1] < self.r2 {
-                    let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
-                        .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
-                    visit(Candidate { a: a as u32, b: bu as u32, n });
-                }
-                false
             });
         }
     }
@@ -1291,7 +1318,7 @@ impl PairSearch {
 /// time.
 fn candidate_pairs(positions: &[[f64; 2]], lattice: &Lattice, radius: f64) -> Vec<Candidate> {
     let search = PairSearch::new(positions, lattice, radius);
-    (0..search.cells.cells())
+    (0..search.cell_count())
         .into_par_iter()
         .flat_map_iter(|c| {
             let mut out = Vec::new();

@@ -180,6 +180,30 @@ impl CellList {
         (0..self.cells()).flat_map(|c| self.members(c)).map(|j| frac[j]).collect()
     }
 
+    /// Calls `f(cell, k)` for every cell within reach of the cell of `s`, with its image shift
+    /// `k ∈ Z²` (as in [`CellList::for_each_candidate`], in the same order: row-major in the
+    /// offsets; a cell is visited once per image when the torus is thinner than the reach).
+    /// For callers that keep the members in their own, packed order.
+    pub fn for_each_neighbour_cell(&self, s: [f64; 2], mut f: impl FnMut(usize, [i64; 2])) {
+        let c = self.coords(s);
+        let (n0, n1) = (self.dims[0] as i64, self.dims[1] as i64);
+        for d0 in -self.reach[0]..=self.reach[0] {
+            let raw0 = c[0] + d0;
+            if !self.periodic && !(0..n0).contains(&raw0) {
+                continue;
+            }
+            let (w0, k0) = (raw0.rem_euclid(n0), raw0.div_euclid(n0));
+            for d1 in -self.reach[1]..=self.reach[1] {
+                let raw1 = c[1] + d1;
+                if !self.periodic && !(0..n1).contains(&raw1) {
+                    continue;
+                }
+                let (w1, k1) = (raw1.rem_euclid(n1), raw1.div_euclid(n1));
+                f((w0 * n1 + w1) as usize, [k0, k1]);
+            }
+        }
+    }
+
     /// Calls `f(j, k)` for every stored point `j` in the cells within reach of the cell of `s`,
     /// with the image shift `k ∈ Z²` of the neighbour cell (its image of `j` is at `s_j + k`;
     /// always `[0, 0]` when not periodic). Neighbour cells in row-major order of their offsets,
