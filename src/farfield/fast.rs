@@ -25,8 +25,9 @@
 //!   time), or, at tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`], eight at a time in `f32`
 //!   arithmetic by a hand-written AVX2 kernel (gathers, in-register transposes, sums in `f64`;
 //!   66 instead of 140 instructions a pair); no fused multiply-adds, so every build gives the
-//!   same bits as its generic form. The blocks are filled in place
-//!   into a reused buffer (no second copy at an update). The pairs are found
+//!   same bits as its generic form. The blocks are written in one pass,
+//!   each work chunk into its own run of the store (reused at an update: no second copy, no
+//!   counting pass). The pairs are found
 //!   with a Verlet list (cutoff `r_c + skin`) built by a cell list in the reduced lattice's
 //!   fractional coordinates, so sheared and strained cells, and cells smaller than `2r_c`
 //!   (several images of one pair) are handled; they are ordered cell by cell, so the apply works
@@ -683,7 +684,7 @@ type PairEntry = (u32, u32, f64, f64, [f64; 12]);
 /// work chunk `k` (of `chunks`), in parallel: chunk `k` emits its entries through
 /// `chunk_entries(k, emit)` into its own run, padded with empty lanes to a whole block, with
 /// room for `estimate(k)` pairs reserved first (the run's buffer is kept from the last fill when
-/// it is large enough; more than 1/16 of slack is given back). Returns the number of pairs.
+/// it is large enough; unused room is given back at the end). Returns the number of pairs.
 fn write_runs<T: Entry, const L: usize>(
     runs: &mut Vec<Vec<PairBlock<T, L>>>,
     chunks: usize,
@@ -715,7 +716,8 @@ fn write_runs<T: Entry, const L: usize>(
                 }
                 run.push(block);
             }
-            if run.capacity() > run.len() + run.len() / 16 + 1 {
+            // the store holds no slack (giving back the tail of a large buffer is a cheap realloc)
+            if run.capacity() > run.len() {
                 run.shrink_to_fit();
             }
             i
