@@ -40,8 +40,7 @@ use super::window::EsWindow;
 use crate::lattice::Lattice;
 use crate::sector::DOF;
 use rayon::prelude::*;
-use realfft::num_complex::Complex;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 use std::time::Instant;
@@ -149,9 +148,11 @@ pub struct MeshTiming {
     pub interpolate: f64,
 }
 
+/// The four FFT plans of one mesh: complex transforms of length `M₁` (rows, two real fields
+/// packed in one line) and `M₂` (columns), forward and inverse.
 struct Plans {
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
+    fwd1: Arc<dyn Fft<f64>>,
+    inv1: Arc<dyn Fft<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
 }
@@ -191,11 +192,10 @@ impl SpectralMesh {
         assert!(m[0] % 2 == 0 && m[1] % 2 == 0, "mesh sizes must be even");
         assert!(window.width() <= MAX_WIDTH, "the ES window is at most {MAX_WIDTH} points wide");
         assert!(window.width() <= m[0].min(m[1]), "the mesh must be at least one window wide");
-        let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
         let plans = Plans {
-            r2c: rp.plan_fft_forward(m[0]),
-            c2r: rp.plan_fft_inverse(m[0]),
+            fwd1: cp.plan_fft_forward(m[0]),
+            inv1: cp.plan_fft_inverse(m[0]),
             fwd: cp.plan_fft_forward(m[1]),
             inv: cp.plan_fft_inverse(m[1]),
         };
@@ -356,8 +356,9 @@ impl SpectralMesh {
         values.par_iter_mut().zip(self.order.par_iter()).for_each(|(v, &p)| {
             v.copy_from_slice(&x[DOF * p as usize..DOF * (p as usize + 1)]);
         });
-        fields.clear();
+        // zeroed in parallel (the whole field is spread into at any useful density)
         fields.resize(DOF * m1 * m2, 0.0);
+        fields.par_chunks_mut(DOF * m1 * ROW_BLOCK).for_each(|rows| rows.fill(0.0));
         self.spread(values, fields);
         timing.spread = t0.elapsed().as_secs_f64();
 
@@ -654,40 +655,53 @@ impl SpectralMesh {
         }
     }
 
-    /// The r2c transforms of every row of the six interleaved fields `g`, written transposed into
-    /// the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows: each row is
-    /// split into its six fields in one pass, transformed into a per-task tile, and the tile's
-    /// retained columns copied out in runs of the block's rows.
+    /// The forward transforms of every row of the six interleaved fields `g`, written transposed
+    /// into the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows. The
+    /// fields are transformed in pairs `(2p, 2p + 1)`, packed as one complex line
+    /// `z = g_{2p} + i g_{2p+1}` (the pair is adjacent in the interleaved field, so the packing is
+    /// one 16-byte move a point): one length-`M₁` complex FFT gives both real transforms,
+    /// `Ĝ_{2p}(n) = (Z(n) + Z̄(−n))/2`, `Ĝ_{2p+1}(n) = −i (Z(n) − Z̄(−n))/2`, unpacked for the
+    /// retained columns `n₁ < used1` only, straight into the transposed spectra. (Three complex
+    /// transforms a row instead of six real ones with realfft's twiddled post-processing, which
+    /// is scalar and cost a third of the row transforms' instructions.)
     fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
         let [m1, m2] = self.m;
-        let (h1, used1) = (self.h1, self.used1);
+        let used1 = self.used1;
         let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.fwd1;
         let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
         let outs = &outs;
         g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.r2c.get_scratch_len()]),
-            |(lines, tile, scratch), (k, block)| {
+            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
+            |(lines, scratch), (k, block)| {
                 let j0 = k * ROW_BLOCK;
                 let rows = block.len() / (DOF * m1);
-                for (r, src) in block.chunks_exact(DOF * m1).enumerate() {
+                let lines = &mut lines[..PAIRS * rows * m1];
+                // lines[(PAIRS r + p) M₁ + j₁] = g_{2p} + i g_{2p+1} at (j₁, j₀ + r)
+                for (src, line3) in block.chunks_exact(DOF * m1).zip(lines.chunks_exact_mut(PAIRS * m1)) {
+                    let (l0, rest) = line3.split_at_mut(m1);
+                    let (l1, l2) = rest.split_at_mut(m1);
                     for (c, point) in src.chunks_exact(DOF).enumerate() {
-                        for f in 0..DOF {
-                            lines[f * m1 + c] = point[f];
-                        }
-                    }
-                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
-                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
-                        self.plans.r2c.process_with_scratch(line, spec, scratch).expect("r2c sizes");
+                        l0[c] = Complex::new(point[0], point[1]);
+                        l1[c] = Complex::new(point[2], point[3]);
+                        l2[c] = Complex::new(point[4], point[5]);
                     }
                 }
-                for (f, out) in outs.iter().enumerate() {
-                    let t = &tile[f * ROW_BLOCK * h1..];
-                    for n1 in 0..used1 {
+                plan.process_with_scratch(lines, scratch);
+                for n1 in 0..used1 {
+                    let nm = (m1 - n1) % m1;
+                    for p in 0..PAIRS {
                         // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
                         // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
-                        let col = unsafe { out.range(n1 * m2 + j0, rows) };
-                        for (r, c) in col.iter_mut().enumerate() {
-                            *c = t[h1 * r + n1];
+                        let (ca, cb) = unsafe {
+                            (outs[2 * p].range(n1 * m2 + j0, rows), outs[2 * p + 1].range(n1 * m2 + j0, rows))
+                        };
+                        for (r, (a, b)) in ca.iter_mut().zip(cb.iter_mut()).enumerate() {
+                            let line = &lines[(PAIRS * r + p) * m1..(PAIRS * r + p + 1) * m1];
+                            let (z, w) = (line[n1], line[nm].conj());
+                            *a = (z + w) * 0.5;
+                            let d = (z - w) * 0.5;
+                            *b = Complex::new(d.im, -d.re);
                         }
                     }
                 }
@@ -695,39 +709,47 @@ impl SpectralMesh {
         );
     }
 
-    /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the retained columns
-    /// of the transposed spectra copied into a tile (the pruned columns `n₁ ≥ used1` are zero),
-    /// the c2r transforms of its rows, and the six fields interleaved into `g` in one pass a row.
+    /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the two real fields
+    /// of a pair packed as `Z(n) = Ĝ_{2p}(n) + i Ĝ_{2p+1}(n)` over the whole row (`Z(−n)` from
+    /// the Hermitian symmetry of a real field's transform, the pruned columns `n₁ ≥ used1` zero,
+    /// the `n₁ = 0` entries taken real), one complex inverse FFT a pair, and its real and
+    /// imaginary parts stored as the pair of interleaved fields in `g` (one 16-byte move a point).
     fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
         let [m1, m2] = self.m;
-        let (h1, used1) = (self.h1, self.used1);
+        let used1 = self.used1;
         let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.inv1;
         g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.c2r.get_scratch_len()]),
-            |(lines, tile, scratch), (k, block)| {
+            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
+            |(lines, scratch), (k, block)| {
                 let j0 = k * ROW_BLOCK;
                 let rows = block.len() / (DOF * m1);
-                for (f, t) in spectra.iter().enumerate() {
-                    let tf = &mut tile[f * ROW_BLOCK * h1..(f + 1) * ROW_BLOCK * h1];
-                    for n1 in 0..used1 {
-                        for (r, v) in t[n1 * m2 + j0..n1 * m2 + j0 + rows].iter().enumerate() {
-                            tf[h1 * r + n1] = *v;
+                let lines = &mut lines[..PAIRS * rows * m1];
+                for line in lines.chunks_exact_mut(m1) {
+                    line[used1..m1 + 1 - used1].fill(zero);
+                }
+                for n1 in 0..used1 {
+                    for p in 0..PAIRS {
+                        let ca = &spectra[2 * p][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                        let cb = &spectra[2 * p + 1][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                        for (r, (&a, &b)) in ca.iter().zip(cb).enumerate() {
+                            let line = &mut lines[(PAIRS * r + p) * m1..(PAIRS * r + p + 1) * m1];
+                            if n1 == 0 {
+                                // the n₁ = 0 entries of a real signal are real (round-off aside)
+                                line[0] = Complex::new(a.re, b.re);
+                            } else {
+                                line[n1] = Complex::new(a.re - b.im, a.im + b.re);
+                                line[m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
+                            }
                         }
                     }
                 }
-                for (r, dst) in block.chunks_exact_mut(DOF * m1).enumerate() {
-                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
-                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
-                        spec[used1..].fill(zero);
-                        // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
-                        spec[0].im = 0.0;
-                        spec[h1 - 1].im = 0.0;
-                        self.plans.c2r.process_with_scratch(spec, line, scratch).expect("c2r sizes");
-                    }
+                plan.process_with_scratch(lines, scratch);
+                for (dst, line3) in block.chunks_exact_mut(DOF * m1).zip(lines.chunks_exact(PAIRS * m1)) {
+                    let (l0, rest) = line3.split_at(m1);
+                    let (l1, l2) = rest.split_at(m1);
                     for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
-                        for f in 0..DOF {
-                            point[f] = lines[f * m1 + c];
-                        }
+                        point.copy_from_slice(&[l0[c].re, l0[c].im, l1[c].re, l1[c].im, l2[c].re, l2[c].im]);
                     }
                 }
             },
@@ -766,6 +788,9 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
 /// ([`Mode`]), so `M ≤ 2·32767 − 1` (far beyond any square cell: `MAX_MESH_POINTS` of the
 /// solver allows 4096², so only a very elongated cell reaches it; the solver refuses it first).
 pub const MAX_MESH_SIDE: usize = 2 * i16::MAX as usize - 1;
+
+/// Pairs of real fields packed into one complex row transform (`DOF / 2`).
+const PAIRS: usize = DOF / 2;
 
 /// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
 /// [`SpectralMesh::inverse_rows`].
