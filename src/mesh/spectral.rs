@@ -697,8 +697,8 @@ impl SpectralMesh {
                             (outs[2 * p].range(n1 * m2 + j0, rows), outs[2 * p + 1].range(n1 * m2 + j0, rows))
                         };
                         for (r, (a, b)) in ca.iter_mut().zip(cb.iter_mut()).enumerate() {
-                            let line = &lines[(PAIRS * r + p) * m1..(PAIRS * r + p + 1) * m1];
-                            let (z, w) = (line[n1], line[nm].conj());
+                            let o = (PAIRS * r + p) * m1;
+                            let (z, w) = (lines[o + n1], lines[o + nm].conj());
                             *a = (z + w) * 0.5;
                             let d = (z - w) * 0.5;
                             *b = Complex::new(d.im, -d.re);
@@ -733,13 +733,13 @@ impl SpectralMesh {
                         let ca = &spectra[2 * p][n1 * m2 + j0..n1 * m2 + j0 + rows];
                         let cb = &spectra[2 * p + 1][n1 * m2 + j0..n1 * m2 + j0 + rows];
                         for (r, (&a, &b)) in ca.iter().zip(cb).enumerate() {
-                            let line = &mut lines[(PAIRS * r + p) * m1..(PAIRS * r + p + 1) * m1];
+                            let o = (PAIRS * r + p) * m1;
                             if n1 == 0 {
                                 // the n₁ = 0 entries of a real signal are real (round-off aside)
-                                line[0] = Complex::new(a.re, b.re);
+                                lines[o] = Complex::new(a.re, b.re);
                             } else {
-                                line[n1] = Complex::new(a.re - b.im, a.im + b.re);
-                                line[m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
+                                lines[o + n1] = Complex::new(a.re - b.im, a.im + b.re);
+                                lines[o + m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
                             }
                         }
                     }
