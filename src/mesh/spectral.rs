@@ -57,17 +57,204 @@ struct Mode {
     a: [f64; 6],
 }
 
+/// `N / 2` complex numbers stored as `N` reals `(re, im, re, im, …)`, with lane-wise
+/// arithmetic, so that [`mode_multiply_lanes`] runs one mode (`N = 2`) or two (`N = 4`, one AVX2
+/// register) through the same expressions, hence to the same bits. Real coefficients are
+/// broadcast over a number's two lanes.
+#[derive(Clone, Copy, Debug)]
+struct Lanes<const N: usize>([f64; N]);
+
+impl<const N: usize> Lanes<N> {
+    /// Every lane `c`.
+    #[inline(always)]
+    fn splat(c: f64) -> Self {
+        Self([c; N])
+    }
+
+    /// `i z` for each complex number `z`.
+    #[inline(always)]
+    fn i_times(self) -> Self {
+        let mut o = [0.0; N];
+        for l in (0..N).step_by(2) {
+            o[l] = -self.0[l + 1];
+            o[l + 1] = self.0[l];
+        }
+        Self(o)
+    }
+}
+
+impl<const N: usize> std::ops::Add for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] + r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Sub for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] - r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Mul for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] * r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Neg for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(std::array::from_fn(|l| -self.0[l]))
+    }
+}
+
+/// Lane-wise arithmetic on two modes' complex numbers at once (`(re, im, re, im)`, coefficients
+/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the generic [`Lanes<4>`]
+/// and, with AVX2, one `__m256d` register ([`Avx4`]). Every operation is one IEEE operation a
+/// lane (no fused multiply-adds), so both give the same bits.
+trait PairLanes:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    /// Every lane `c`.
+    fn splat(c: f64) -> Self;
+    /// `i z` for both complex numbers.
+    fn i_times(self) -> Self;
+    /// From four reals.
+    fn from_array(v: [f64; 4]) -> Self;
+    /// To four reals.
+    fn to_array(self) -> [f64; 4];
+}
+
+impl<const N: usize> PairLanes for Lanes<N> {
+    #[inline(always)]
+    fn splat(c: f64) -> Self {
+        Lanes::splat(c)
+    }
+    #[inline(always)]
+    fn i_times(self) -> Self {
+        Lanes::i_times(self)
+    }
+    /// The first `N` of `v` (all four for the pair, `N = 4`).
+    #[inline(always)]
+    fn from_array(v: [f64; 4]) -> Self {
+        Self(std::array::from_fn(|l| v[l]))
+    }
+    /// The `N` lanes, then zeros.
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        std::array::from_fn(|l| if l < N { self.0[l] } else { 0.0 })
+    }
+}
+
+/// Two modes' complex numbers in one AVX2 register (see [`PairLanes`]). Values exist only inside
+/// [`SpectralMesh::multiply_avx2`], which runs only on CPUs with AVX2 (the `unsafe` blocks of
+/// the operations rely on that).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx4(std::arch::x86_64::__m256d);
+
+#[cfg(target_arch = "x86_64")]
+mod avx4_ops {
+    use super::{Avx4, PairLanes};
+    use std::arch::x86_64::*;
+
+    impl std::ops::Add for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, r: Self) -> Self {
+            // SAFETY: AVX2 is present wherever an `Avx4` exists (see `Avx4`).
+            Self(unsafe { _mm256_add_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Sub for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_sub_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Mul for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_mul_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Neg for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: as in `add`. Negation flips the sign bit, as the scalar `-x` does.
+            Self(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl PairLanes for Avx4 {
+        #[inline(always)]
+        fn splat(c: f64) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_set1_pd(c) })
+        }
+        #[inline(always)]
+        fn i_times(self) -> Self {
+            // (re, im) → (−im, re) in each 128-bit half: swap, then flip the sign of lanes 0, 2
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_xor_pd(_mm256_permute_pd(self.0, 0b0101), _mm256_set_pd(0.0, -0.0, 0.0, -0.0)) })
+        }
+        #[inline(always)]
+        fn from_array(v: [f64; 4]) -> Self {
+            // SAFETY: as in `add`; `v` holds four f64.
+            Self(unsafe { _mm256_loadu_pd(v.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut v = [0.0; 4];
+            // SAFETY: as in `add`; `v` holds four f64.
+            unsafe { _mm256_storeu_pd(v.as_mut_ptr(), self.0) };
+            v
+        }
+    }
+}
+
 /// `o = Ĝ₂D(k) s` at one mode from its scaled radial values `a` (the formulas of
 /// `crate::mesh::q2d`, applied to the six complex source moments at once instead of assembling
 /// the 6×6 block, `q2d::assemble_block`, first): the in-plane force `F = (s₀, s₁)`, the couplet
 /// `D₂ = s₂ [[0, −½], [½, 0]] + Σ_α s₃₊α Y_α` (2×2 part) with `D_zz = 2 s₅/√6`, and the
 /// projections of the velocity gradient `ĝ` on `Ω_z` and the stresslet basis `Y_α`
-/// (`crate::sector::stresslet_basis`).
-#[inline(always)]
+/// (`crate::sector::stresslet_basis`). One mode (see [`mode_multiply_lanes`]).
+#[cfg(test)]
 fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
-    let i_times = |z: Complex<f64>| Complex::new(-z.im, z.re);
-    let r2 = std::f64::consts::FRAC_1_SQRT_2;
-    let r6 = 1.0 / 6f64.sqrt();
+    let k = k.map(Lanes::<2>::splat);
+    let a = a.map(Lanes::<2>::splat);
+    let s = s.map(|z| Lanes([z.re, z.im]));
+    mode_multiply_lanes(k, &a, &s).map(|v| Complex::new(v.0[0], v.0[1]))
+}
+
+/// The mode multiply of [`mode_multiply`] for one mode or two at once (`k`, `a` broadcast over
+/// each mode's two lanes; see [`Lanes`], [`PairLanes`]); every lane goes through the same
+/// operations in the same order (no fused multiply-adds), so one mode and a pair give the same
+/// bits.
+#[inline(always)]
+fn mode_multiply_lanes<V: PairLanes>(k: [V; 2], a: &[V; 6], s: &[V; DOF]) -> [V; DOF] {
+    let c = V::splat;
+    let r2 = c(std::f64::consts::FRAC_1_SQRT_2);
+    let r6 = c(1.0 / 6f64.sqrt());
     let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
     let k2 = k[0] * k[0] + k[1] * k[1];
     let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
@@ -75,31 +262,34 @@ fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex
     let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
     let d00 = y1 * r2 - y3 * r6;
     let d11 = -(y1 * r2) - y3 * r6;
-    let d01 = t * -0.5 + y2 * r2;
-    let d10 = t * 0.5 + y2 * r2;
-    let dzz = y3 * (2.0 * r6);
+    let d01 = t * c(-0.5) + y2 * r2;
+    let d10 = t * c(0.5) + y2 * r2;
+    let dzz = y3 * (c(2.0) * r6);
     let kf = f[0] * k[0] + f[1] * k[1];
     let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
     let kdk = d2k[0] * k[0] + d2k[1] * k[1];
-    let mut o = [Complex::new(0.0, 0.0); DOF];
+    let mut o = [c(0.0); DOF];
     for i in 0..2 {
         let uf = f[i] * a0u - kf * (k[i] * a1u);
         let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
-        o[i] = uf + i_times(ud);
+        o[i] = uf + ud.i_times();
     }
     // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
     let kk = kdk * a1d + dzz * a2d;
-    let g = |i: usize, m: usize| {
-        let gf = f[i] * (a0c * k[m]) - kf * (k[i] * k[m] * a1c);
-        let gd = d2k[i] * (a0d * k[m]) - kk * (k[i] * k[m]);
-        i_times(gf) + gd
-    };
-    let (g00, g01, g10, g11) = (g(0, 0), g(0, 1), g(1, 0), g(1, 1));
+    // (a macro, not a closure: a closure was not inlined into the AVX2 build)
+    macro_rules! g {
+        ($i:expr, $m:expr) => {{
+            let gf = f[$i] * (a0c * k[$m]) - kf * (k[$i] * k[$m] * a1c);
+            let gd = d2k[$i] * (a0d * k[$m]) - kk * (k[$i] * k[$m]);
+            gf.i_times() + gd
+        }};
+    }
+    let (g00, g01, g10, g11) = (g!(0, 0), g!(0, 1), g!(1, 0), g!(1, 1));
     // Ω_z = ½(ĝ_yx − ĝ_xy); Y₁ : ĝ, Y₂ : ĝ; Y₃ : ĝ with ĝ_zz = −tr ĝ₂
-    o[2] = (g10 - g01) * 0.5;
+    o[2] = (g10 - g01) * c(0.5);
     o[3] = (g00 - g11) * r2;
     o[4] = (g01 + g10) * r2;
-    o[5] = (g00 + g11) * (-3.0 * r6);
+    o[5] = (g00 + g11) * (c(-3.0) * r6);
     o
 }
 
@@ -421,37 +611,67 @@ impl SpectralMesh {
                 return;
             }
         }
-        self.multiply_generic(lo, part);
+        self.multiply_generic::<Lanes<4>>(lo, part);
     }
 
-    /// [`Self::multiply_generic`] compiled for AVX2.
+    /// [`Self::multiply_generic`] compiled for AVX2, the pairs of modes in one register.
     ///
     /// # Safety
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
-        self.multiply_generic(lo, part);
+        self.multiply_generic::<Avx4>(lo, part);
     }
 
-    /// See [`Self::multiply`].
+    /// See [`Self::multiply`]. Modes adjacent in the spectrum (most: a column's retained modes
+    /// are two runs of consecutive `j₂`) are multiplied two at a time, four lanes wide
+    /// ([`mode_multiply_lanes`]), with the same bits as one at a time.
     #[inline(always)]
-    fn multiply_generic(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+    fn multiply_generic<V: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         let zero = Complex::new(0.0, 0.0);
         let len = part[0].len();
         let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
+        let last = self.modes.partition_point(|md| (md.idx as usize) < lo + len);
+        let modes = &self.modes[first..last];
         let mut cursor = 0;
-        for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
+        let mut m = 0;
+        while m < modes.len() {
+            let md = &modes[m];
             let i = md.idx as usize - lo;
             for piece in part.iter_mut() {
                 piece[cursor..i].fill(zero);
             }
-            let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
-            let o = mode_multiply(self.wave_vector(md.n), &md.a, &sv);
-            for (piece, v) in part.iter_mut().zip(o) {
-                piece[i] = v;
+            match modes.get(m + 1) {
+                Some(me) if me.idx == md.idx + 1 => {
+                    let (ka, kb) = (self.wave_vector(md.n), self.wave_vector(me.n));
+                    let k = [0, 1].map(|d| V::from_array([ka[d], ka[d], kb[d], kb[d]]));
+                    let a = std::array::from_fn(|c| V::from_array([md.a[c], md.a[c], me.a[c], me.a[c]]));
+                    let sv = std::array::from_fn(|f| {
+                        let (u, v) = (part[f][i], part[f][i + 1]);
+                        V::from_array([u.re, u.im, v.re, v.im])
+                    });
+                    let o = mode_multiply_lanes(k, &a, &sv);
+                    for (piece, v) in part.iter_mut().zip(o) {
+                        let v = v.to_array();
+                        piece[i] = Complex::new(v[0], v[1]);
+                        piece[i + 1] = Complex::new(v[2], v[3]);
+                    }
+                    cursor = i + 2;
+                    m += 2;
+                }
+                _ => {
+                    let k = self.wave_vector(md.n).map(Lanes::<2>::splat);
+                    let a = md.a.map(Lanes::<2>::splat);
+                    let sv = std::array::from_fn(|f| Lanes([part[f][i].re, part[f][i].im]));
+                    let o = mode_multiply_lanes(k, &a, &sv);
+                    for (piece, v) in part.iter_mut().zip(o) {
+                        piece[i] = Complex::new(v.0[0], v.0[1]);
+                    }
+                    cursor = i + 1;
+                    m += 1;
+                }
             }
-            cursor = i + 1;
         }
         for piece in part.iter_mut() {
             piece[cursor..].fill(zero);
@@ -848,6 +1068,35 @@ impl SharedSpectrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_modes_at_once_give_the_bits_of_one_at_a_time() {
+        let kern = Q2dKernel::new(0.4, 3.0);
+        let (ka, kb) = ([0.31, -0.17], [-1.2, 0.45]);
+        let (aa, ab) = (kern.radial(0.35), kern.radial(1.28));
+        let sa: [Complex<f64>; DOF] = std::array::from_fn(|p| Complex::new(0.3 + p as f64, 1.0 - 0.7 * p as f64));
+        let sb: [Complex<f64>; DOF] = std::array::from_fn(|p| Complex::new(-0.2 * p as f64, 0.9 + 0.1 * p as f64));
+        let k = [0, 1].map(|d| [ka[d], ka[d], kb[d], kb[d]]);
+        let a: [[f64; 4]; 6] = std::array::from_fn(|c| [aa[c], aa[c], ab[c], ab[c]]);
+        let s: [[f64; 4]; DOF] = std::array::from_fn(|f| [sa[f].re, sa[f].im, sb[f].re, sb[f].im]);
+        let (oa, ob) = (mode_multiply(ka, &aa, &sa), mode_multiply(kb, &ab, &sb));
+        let check = |o: [[f64; 4]; DOF], path: &str| {
+            for f in 0..DOF {
+                assert_eq!([o[f][0], o[f][1]], [oa[f].re, oa[f].im], "{path}: field {f}, first mode");
+                assert_eq!([o[f][2], o[f][3]], [ob[f].re, ob[f].im], "{path}: field {f}, second mode");
+            }
+        };
+        let o = mode_multiply_lanes(k.map(Lanes::<4>), &a.map(Lanes::<4>), &s.map(Lanes::<4>));
+        check(o.map(|v| v.0), "generic");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let o =
+                    mode_multiply_lanes(k.map(Avx4::from_array), &a.map(Avx4::from_array), &s.map(Avx4::from_array));
+                check(o.map(Avx4::to_array), "AVX2");
+            }
+        }
+    }
 
     #[test]
     fn mode_multiply_matches_the_full_block() {
