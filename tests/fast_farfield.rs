@@ -592,4 +592,19 @@ fn perf_report() {
         ff.neighbour_count(),
         y.iter().map(|v| v * v).sum::<f64>().sqrt()
     );
+    // FF_REF=file: the first run writes `y` there, a later one (another build) compares with it
+    if let Ok(path) = std::env::var("FF_REF") {
+        match std::fs::read(&path) {
+            Ok(bytes) => {
+                let r: Vec<f64> = bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+                assert_eq!(r.len(), y.len(), "reference of another size");
+                let ymax = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let dmax = y.iter().zip(&r).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                let d2 = y.iter().zip(&r).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                let r2 = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+                println!("AGAINST {path}: max |Δy| / max |y| {:.2e}, ‖Δy‖ / ‖y‖ {:.2e}", dmax / ymax, d2 / r2);
+            }
+            Err(_) => std::fs::write(&path, y.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()).unwrap(),
+        }
+    }
 }
