@@ -14,7 +14,8 @@
 //! 124116), but with the ES window of FINUFFT (Barnett, Magland & af Klinteberg 2019) instead of a
 //! Gaussian: each of the six even-sector source moments is spread as a scalar field onto an
 //! `M₁ × M₂` mesh with the tensor-product window `φ(m₁ − M₁s₁)φ(m₂ − M₂s₂)`, transformed
-//! (real-to-complex along `s₁`, complex along `s₂`), multiplied at every retained mode by
+//! (along `s₁` two real fields packed into one complex transform, then complex along `s₂`,
+//! keeping the half spectrum `n₁ ≥ 0`), multiplied at every retained mode by
 //! `Ĝ₂D(k)/(A φ̂₁(n₁)² φ̂₂(n₂)²)` (deconvolution of both the spreading and the interpolation),
 //! transformed back and interpolated with the same window. `Ĝ₂D` already contains the `ik`
 //! factors of the couplet couplings, so no derivative windows are needed, and the operator is
@@ -24,10 +25,12 @@
 //! cache locality; the six fields are interleaved on one mesh, so spreading and interpolation
 //! are one pass over the particles each (one window product per mesh point for all six), and
 //! spreading runs in parallel without atomics over strips of rows in two colours; the row
-//! transforms run in parallel over blocks of rows, writing the retained columns straight into
-//! the transposed half spectra (no full-size row buffer); the multiply is one pass over the
-//! retained modes, each block assembled on the fly from the mode's six scaled radial values and
-//! its `k` (56 bytes a mode), in place on the six spectra;
+//! transforms run in parallel over blocks of rows, the field pairs `(0,1), (2,3), (4,5)` packed
+//! as one complex line each (three complex FFTs a row), unpacked for the retained columns only,
+//! straight into the transposed half spectra (no full-size row buffer); the multiply is one pass
+//! over the retained modes, two adjacent modes at a time (one AVX2 register), each block
+//! assembled on the fly from the mode's six scaled radial values and its `k` (56 bytes a mode),
+//! in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
 //!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
@@ -306,7 +309,8 @@ pub struct MeshWorkspace {
     values: Vec<[f64; DOF]>,
 }
 
-/// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (for the real-to-complex FFT).
+/// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (mesh sides: the even size keeps the
+/// Nyquist column out of the retained modes).
 pub fn next_smooth_even(n: usize) -> usize {
     let mut m = n.max(2);
     loop {
@@ -885,48 +889,98 @@ impl SpectralMesh {
     /// transforms a row instead of six real ones with realfft's twiddled post-processing, which
     /// is scalar and cost a third of the row transforms' instructions.)
     fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
-        let [m1, m2] = self.m;
-        let used1 = self.used1;
+        let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
         let plan = &self.plans.fwd1;
         let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
         let outs = &outs;
         g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
             || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
-            |(lines, scratch), (k, block)| {
-                let j0 = k * ROW_BLOCK;
-                let rows = block.len() / (DOF * m1);
-                let lines = &mut lines[..PAIRS * rows * m1];
-                // lines[(PAIRS r + p) M₁ + j₁] = g_{2p} + i g_{2p+1} at (j₁, j₀ + r)
-                for (src, line3) in block.chunks_exact(DOF * m1).zip(lines.chunks_exact_mut(PAIRS * m1)) {
-                    let (l0, rest) = line3.split_at_mut(m1);
-                    let (l1, l2) = rest.split_at_mut(m1);
-                    for (c, point) in src.chunks_exact(DOF).enumerate() {
-                        l0[c] = Complex::new(point[0], point[1]);
-                        l1[c] = Complex::new(point[2], point[3]);
-                        l2[c] = Complex::new(point[4], point[5]);
-                    }
-                }
-                plan.process_with_scratch(lines, scratch);
-                for n1 in 0..used1 {
-                    let nm = (m1 - n1) % m1;
-                    for p in 0..PAIRS {
-                        // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
-                        // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
-                        let (ca, cb) = unsafe {
-                            (outs[2 * p].range(n1 * m2 + j0, rows), outs[2 * p + 1].range(n1 * m2 + j0, rows))
-                        };
-                        for (r, (a, b)) in ca.iter_mut().zip(cb.iter_mut()).enumerate() {
-                            let o = (PAIRS * r + p) * m1;
-                            let (z, w) = (lines[o + n1], lines[o + nm].conj());
-                            *a = (z + w) * 0.5;
-                            let d = (z - w) * 0.5;
-                            *b = Complex::new(d.im, -d.re);
-                        }
-                    }
-                }
-            },
+            |(lines, scratch), (k, block)| self.forward_block(block, k * ROW_BLOCK, lines, scratch, outs),
         );
+    }
+
+    /// One block of rows of [`Self::forward_rows`] (rows `j0 ..` of the field in `block`; `outs`
+    /// the six spectra); an AVX2 build of the same arithmetic when the CPU has it (moves,
+    /// additions and halvings only: same bits).
+    fn forward_block(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.forward_block_avx2(block, j0, lines, scratch, outs) };
+                return;
+            }
+        }
+        self.forward_block_any(block, j0, lines, scratch, outs);
+    }
+
+    /// [`Self::forward_block_any`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn forward_block_avx2(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
+        self.forward_block_any(block, j0, lines, scratch, outs);
+    }
+
+    /// See [`Self::forward_block`].
+    #[inline(always)]
+    fn forward_block_any(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
+        let [m1, m2] = self.m;
+        let used1 = self.used1;
+        let plan = &self.plans.fwd1;
+        let rows = block.len() / (DOF * m1);
+        let lines = &mut lines[..PAIRS * rows * m1];
+        // lines[(PAIRS r + p) M₁ + j₁] = g_{2p} + i g_{2p+1} at (j₁, j₀ + r)
+        for (src, line3) in block.chunks_exact(DOF * m1).zip(lines.chunks_exact_mut(PAIRS * m1)) {
+            let (l0, rest) = line3.split_at_mut(m1);
+            let (l1, l2) = rest.split_at_mut(m1);
+            for (c, point) in src.chunks_exact(DOF).enumerate() {
+                l0[c] = Complex::new(point[0], point[1]);
+                l1[c] = Complex::new(point[2], point[3]);
+                l2[c] = Complex::new(point[4], point[5]);
+            }
+        }
+        plan.process_with_scratch(lines, scratch);
+        for n1 in 0..used1 {
+            let nm = (m1 - n1) % m1;
+            for p in 0..PAIRS {
+                // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
+                // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
+                let (ca, cb) =
+                    unsafe { (outs[2 * p].range(n1 * m2 + j0, rows), outs[2 * p + 1].range(n1 * m2 + j0, rows)) };
+                for (r, (a, b)) in ca.iter_mut().zip(cb.iter_mut()).enumerate() {
+                    let o = (PAIRS * r + p) * m1;
+                    let (z, w) = (lines[o + n1], lines[o + nm].conj());
+                    *a = (z + w) * 0.5;
+                    let d = (z - w) * 0.5;
+                    *b = Complex::new(d.im, -d.re);
+                }
+            }
+        }
     }
 
     /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the two real fields
@@ -935,45 +989,97 @@ impl SpectralMesh {
     /// the `n₁ = 0` entries taken real), one complex inverse FFT a pair, and its real and
     /// imaginary parts stored as the pair of interleaved fields in `g` (one 16-byte move a point).
     fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
-        let [m1, m2] = self.m;
-        let used1 = self.used1;
+        let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
         let plan = &self.plans.inv1;
         g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
             || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
-            |(lines, scratch), (k, block)| {
-                let j0 = k * ROW_BLOCK;
-                let rows = block.len() / (DOF * m1);
-                let lines = &mut lines[..PAIRS * rows * m1];
-                for line in lines.chunks_exact_mut(m1) {
-                    line[used1..m1 + 1 - used1].fill(zero);
-                }
-                for n1 in 0..used1 {
-                    for p in 0..PAIRS {
-                        let ca = &spectra[2 * p][n1 * m2 + j0..n1 * m2 + j0 + rows];
-                        let cb = &spectra[2 * p + 1][n1 * m2 + j0..n1 * m2 + j0 + rows];
-                        for (r, (&a, &b)) in ca.iter().zip(cb).enumerate() {
-                            let o = (PAIRS * r + p) * m1;
-                            if n1 == 0 {
-                                // the n₁ = 0 entries of a real signal are real (round-off aside)
-                                lines[o] = Complex::new(a.re, b.re);
-                            } else {
-                                lines[o + n1] = Complex::new(a.re - b.im, a.im + b.re);
-                                lines[o + m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
-                            }
-                        }
-                    }
-                }
-                plan.process_with_scratch(lines, scratch);
-                for (dst, line3) in block.chunks_exact_mut(DOF * m1).zip(lines.chunks_exact(PAIRS * m1)) {
-                    let (l0, rest) = line3.split_at(m1);
-                    let (l1, l2) = rest.split_at(m1);
-                    for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
-                        point.copy_from_slice(&[l0[c].re, l0[c].im, l1[c].re, l1[c].im, l2[c].re, l2[c].im]);
-                    }
-                }
-            },
+            |(lines, scratch), (k, block)| self.inverse_block(spectra, k * ROW_BLOCK, lines, scratch, block),
         );
+    }
+
+    /// One block of rows of [`Self::inverse_rows`] (rows `j0 ..` of the field, into `block`); an
+    /// AVX2 build of the same arithmetic when the CPU has it (moves and additions only: same
+    /// bits).
+    fn inverse_block(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.inverse_block_avx2(spectra, j0, lines, scratch, block) };
+                return;
+            }
+        }
+        self.inverse_block_any(spectra, j0, lines, scratch, block);
+    }
+
+    /// [`Self::inverse_block_any`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn inverse_block_avx2(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        self.inverse_block_any(spectra, j0, lines, scratch, block);
+    }
+
+    /// See [`Self::inverse_block`].
+    #[inline(always)]
+    fn inverse_block_any(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        let [m1, m2] = self.m;
+        let used1 = self.used1;
+        let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.inv1;
+        let rows = block.len() / (DOF * m1);
+        let lines = &mut lines[..PAIRS * rows * m1];
+        for line in lines.chunks_exact_mut(m1) {
+            line[used1..m1 + 1 - used1].fill(zero);
+        }
+        for n1 in 0..used1 {
+            for p in 0..PAIRS {
+                let ca = &spectra[2 * p][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                let cb = &spectra[2 * p + 1][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                for (r, (&a, &b)) in ca.iter().zip(cb).enumerate() {
+                    let o = (PAIRS * r + p) * m1;
+                    if n1 == 0 {
+                        // the n₁ = 0 entries of a real signal are real (round-off aside)
+                        lines[o] = Complex::new(a.re, b.re);
+                    } else {
+                        lines[o + n1] = Complex::new(a.re - b.im, a.im + b.re);
+                        lines[o + m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
+                    }
+                }
+            }
+        }
+        plan.process_with_scratch(lines, scratch);
+        for (dst, line3) in block.chunks_exact_mut(DOF * m1).zip(lines.chunks_exact(PAIRS * m1)) {
+            let (l0, rest) = line3.split_at(m1);
+            let (l1, l2) = rest.split_at(m1);
+            for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
+                point.copy_from_slice(&[l0[c].re, l0[c].im, l1[c].re, l1[c].im, l2[c].re, l2[c].im]);
+            }
+        }
     }
 
     /// The length-`M₂` FFTs of `plan` over the `used1` columns of every spectrum, in parallel.
