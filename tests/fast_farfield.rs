@@ -521,9 +521,10 @@ fn vm_hwm_mb() -> f64 {
 
 /// Timing report for one configuration (one process, so VmHWM is meaningful):
 /// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer;
-/// `FF_XI`, `FF_SKIN`, `FF_SIGMA` override ξ, the skin and the oversampling; `FF_REF=1` also
+/// `FF_XI`, `FF_SKIN`, `FF_SIGMA` override ξ, the skin and the oversampling; `FF_TOL_REF=1` also
 /// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
-/// the timings, so VmHWM stays the operator's own).
+/// the timings, so VmHWM stays the operator's own); `FF_REF=file` writes `M∞ x` to `file`, or,
+/// when it exists (written by another build), prints the difference from it.
 #[test]
 #[ignore]
 fn perf_report() {
@@ -595,11 +596,26 @@ fn perf_report() {
         ff.neighbour_count(),
         y.iter().map(|v| v * v).sum::<f64>().sqrt()
     );
-    if std::env::var("FF_REF").is_ok() {
+    if std::env::var("FF_TOL_REF").is_ok() {
         drop(ff);
         let reference = FastFarField::new(&pos, &l, FastParameters::from_tolerance(1e-11));
         let mut yr = vec![0.0; 6 * n];
         reference.apply(&x, &mut yr);
         println!("ERROR N={n} tol={tol:.0e} ξ {:.3}: {:.2e} against tol 1e-11", rp.xi, rel_err(&y, &yr));
+    }
+    // FF_REF=file: the first run writes `y` there, a later one (another build) compares with it
+    if let Ok(path) = std::env::var("FF_REF") {
+        match std::fs::read(&path) {
+            Ok(bytes) => {
+                let r: Vec<f64> = bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().unwrap())).collect();
+                assert_eq!(r.len(), y.len(), "reference of another size");
+                let ymax = r.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let dmax = y.iter().zip(&r).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                let d2 = y.iter().zip(&r).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+                let r2 = r.iter().map(|v| v * v).sum::<f64>().sqrt();
+                println!("AGAINST {path}: max |Δy| / max |y| {:.2e}, ‖Δy‖ / ‖y‖ {:.2e}", dmax / ymax, d2 / r2);
+            }
+            Err(_) => std::fs::write(&path, y.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>()).unwrap(),
+        }
     }
 }

@@ -14,7 +14,8 @@
 //! 124116), but with the ES window of FINUFFT (Barnett, Magland & af Klinteberg 2019) instead of a
 //! Gaussian: each of the six even-sector source moments is spread as a scalar field onto an
 //! `M₁ × M₂` mesh with the tensor-product window `φ(m₁ − M₁s₁)φ(m₂ − M₂s₂)`, transformed
-//! (real-to-complex along `s₁`, complex along `s₂`), multiplied at every retained mode by
+//! (along `s₁` two real fields packed into one complex transform, then complex along `s₂`,
+//! keeping the half spectrum `n₁ ≥ 0`), multiplied at every retained mode by
 //! `Ĝ₂D(k)/(A φ̂₁(n₁)² φ̂₂(n₂)²)` (deconvolution of both the spreading and the interpolation),
 //! transformed back and interpolated with the same window. `Ĝ₂D` already contains the `ik`
 //! factors of the couplet couplings, so no derivative windows are needed, and the operator is
@@ -24,10 +25,12 @@
 //! cache locality; the six fields are interleaved on one mesh, so spreading and interpolation
 //! are one pass over the particles each (one window product per mesh point for all six), and
 //! spreading runs in parallel without atomics over strips of rows in two colours; the row
-//! transforms run in parallel over blocks of rows, writing the retained columns straight into
-//! the transposed half spectra (no full-size row buffer); the multiply is one pass over the
-//! retained modes, each block assembled on the fly from the mode's six scaled radial values and
-//! its `k` (56 bytes a mode), in place on the six spectra;
+//! transforms run in parallel over blocks of rows, the field pairs `(0,1), (2,3), (4,5)` packed
+//! as one complex line each (three complex FFTs a row), unpacked for the retained columns only,
+//! straight into the transposed half spectra (no full-size row buffer); the multiply is one pass
+//! over the retained modes, two adjacent modes at a time (one AVX2 register), each block
+//! assembled on the fly from the mode's six scaled radial values and its `k` (56 bytes a mode),
+//! in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
 //!
 //! Retained modes: `|k| < k_max`, `k ≠ 0` (the `k = 0` term is handled by the caller). The mesh
@@ -40,8 +43,7 @@ use super::window::EsWindow;
 use crate::lattice::Lattice;
 use crate::sector::DOF;
 use rayon::prelude::*;
-use realfft::num_complex::Complex;
-use realfft::{ComplexToReal, RealFftPlanner, RealToComplex};
+use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 use std::time::Instant;
@@ -58,17 +60,204 @@ struct Mode {
     a: [f64; 6],
 }
 
+/// `N / 2` complex numbers stored as `N` reals `(re, im, re, im, …)`, with lane-wise
+/// arithmetic, so that [`mode_multiply_lanes`] runs one mode (`N = 2`) or two (`N = 4`, one AVX2
+/// register) through the same expressions, hence to the same bits. Real coefficients are
+/// broadcast over a number's two lanes.
+#[derive(Clone, Copy, Debug)]
+struct Lanes<const N: usize>([f64; N]);
+
+impl<const N: usize> Lanes<N> {
+    /// Every lane `c`.
+    #[inline(always)]
+    fn splat(c: f64) -> Self {
+        Self([c; N])
+    }
+
+    /// `i z` for each complex number `z`.
+    #[inline(always)]
+    fn i_times(self) -> Self {
+        let mut o = [0.0; N];
+        for l in (0..N).step_by(2) {
+            o[l] = -self.0[l + 1];
+            o[l + 1] = self.0[l];
+        }
+        Self(o)
+    }
+}
+
+impl<const N: usize> std::ops::Add for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] + r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Sub for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn sub(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] - r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Mul for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, r: Self) -> Self {
+        Self(std::array::from_fn(|l| self.0[l] * r.0[l]))
+    }
+}
+
+impl<const N: usize> std::ops::Neg for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Self(std::array::from_fn(|l| -self.0[l]))
+    }
+}
+
+/// Lane-wise arithmetic on two modes' complex numbers at once (`(re, im, re, im)`, coefficients
+/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the generic [`Lanes<4>`]
+/// and, with AVX2, one `__m256d` register ([`Avx4`]). Every operation is one IEEE operation a
+/// lane (no fused multiply-adds), so both give the same bits.
+trait PairLanes:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    /// Every lane `c`.
+    fn splat(c: f64) -> Self;
+    /// `i z` for both complex numbers.
+    fn i_times(self) -> Self;
+    /// From four reals.
+    fn from_array(v: [f64; 4]) -> Self;
+    /// To four reals.
+    fn to_array(self) -> [f64; 4];
+}
+
+impl<const N: usize> PairLanes for Lanes<N> {
+    #[inline(always)]
+    fn splat(c: f64) -> Self {
+        Lanes::splat(c)
+    }
+    #[inline(always)]
+    fn i_times(self) -> Self {
+        Lanes::i_times(self)
+    }
+    /// The first `N` of `v` (all four for the pair, `N = 4`).
+    #[inline(always)]
+    fn from_array(v: [f64; 4]) -> Self {
+        Self(std::array::from_fn(|l| v[l]))
+    }
+    /// The `N` lanes, then zeros.
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        std::array::from_fn(|l| if l < N { self.0[l] } else { 0.0 })
+    }
+}
+
+/// Two modes' complex numbers in one AVX2 register (see [`PairLanes`]). Values exist only inside
+/// [`SpectralMesh::multiply_avx2`], which runs only on CPUs with AVX2 (the `unsafe` blocks of
+/// the operations rely on that).
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Avx4(std::arch::x86_64::__m256d);
+
+#[cfg(target_arch = "x86_64")]
+mod avx4_ops {
+    use super::{Avx4, PairLanes};
+    use std::arch::x86_64::*;
+
+    impl std::ops::Add for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, r: Self) -> Self {
+            // SAFETY: AVX2 is present wherever an `Avx4` exists (see `Avx4`).
+            Self(unsafe { _mm256_add_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Sub for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_sub_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Mul for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_mul_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Neg for Avx4 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: as in `add`. Negation flips the sign bit, as the scalar `-x` does.
+            Self(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl PairLanes for Avx4 {
+        #[inline(always)]
+        fn splat(c: f64) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_set1_pd(c) })
+        }
+        #[inline(always)]
+        fn i_times(self) -> Self {
+            // (re, im) → (−im, re) in each 128-bit half: swap, then flip the sign of lanes 0, 2
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_xor_pd(_mm256_permute_pd(self.0, 0b0101), _mm256_set_pd(0.0, -0.0, 0.0, -0.0)) })
+        }
+        #[inline(always)]
+        fn from_array(v: [f64; 4]) -> Self {
+            // SAFETY: as in `add`; `v` holds four f64.
+            Self(unsafe { _mm256_loadu_pd(v.as_ptr()) })
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut v = [0.0; 4];
+            // SAFETY: as in `add`; `v` holds four f64.
+            unsafe { _mm256_storeu_pd(v.as_mut_ptr(), self.0) };
+            v
+        }
+    }
+}
+
 /// `o = Ĝ₂D(k) s` at one mode from its scaled radial values `a` (the formulas of
 /// `crate::mesh::q2d`, applied to the six complex source moments at once instead of assembling
 /// the 6×6 block, `q2d::assemble_block`, first): the in-plane force `F = (s₀, s₁)`, the couplet
 /// `D₂ = s₂ [[0, −½], [½, 0]] + Σ_α s₃₊α Y_α` (2×2 part) with `D_zz = 2 s₅/√6`, and the
 /// projections of the velocity gradient `ĝ` on `Ω_z` and the stresslet basis `Y_α`
-/// (`crate::sector::stresslet_basis`).
-#[inline(always)]
+/// (`crate::sector::stresslet_basis`). One mode (see [`mode_multiply_lanes`]).
+#[cfg(test)]
 fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex<f64>; DOF] {
-    let i_times = |z: Complex<f64>| Complex::new(-z.im, z.re);
-    let r2 = std::f64::consts::FRAC_1_SQRT_2;
-    let r6 = 1.0 / 6f64.sqrt();
+    let k = k.map(Lanes::<2>::splat);
+    let a = a.map(Lanes::<2>::splat);
+    let s = s.map(|z| Lanes([z.re, z.im]));
+    mode_multiply_lanes(k, &a, &s).map(|v| Complex::new(v.0[0], v.0[1]))
+}
+
+/// The mode multiply of [`mode_multiply`] for one mode or two at once (`k`, `a` broadcast over
+/// each mode's two lanes; see [`Lanes`], [`PairLanes`]); every lane goes through the same
+/// operations in the same order (no fused multiply-adds), so one mode and a pair give the same
+/// bits.
+#[inline(always)]
+fn mode_multiply_lanes<V: PairLanes>(k: [V; 2], a: &[V; 6], s: &[V; DOF]) -> [V; DOF] {
+    let c = V::splat;
+    let r2 = c(std::f64::consts::FRAC_1_SQRT_2);
+    let r6 = c(1.0 / 6f64.sqrt());
     let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
     let k2 = k[0] * k[0] + k[1] * k[1];
     let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
@@ -76,31 +265,34 @@ fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex
     let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
     let d00 = y1 * r2 - y3 * r6;
     let d11 = -(y1 * r2) - y3 * r6;
-    let d01 = t * -0.5 + y2 * r2;
-    let d10 = t * 0.5 + y2 * r2;
-    let dzz = y3 * (2.0 * r6);
+    let d01 = t * c(-0.5) + y2 * r2;
+    let d10 = t * c(0.5) + y2 * r2;
+    let dzz = y3 * (c(2.0) * r6);
     let kf = f[0] * k[0] + f[1] * k[1];
     let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
     let kdk = d2k[0] * k[0] + d2k[1] * k[1];
-    let mut o = [Complex::new(0.0, 0.0); DOF];
+    let mut o = [c(0.0); DOF];
     for i in 0..2 {
         let uf = f[i] * a0u - kf * (k[i] * a1u);
         let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
-        o[i] = uf + i_times(ud);
+        o[i] = uf + ud.i_times();
     }
     // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
     let kk = kdk * a1d + dzz * a2d;
-    let g = |i: usize, m: usize| {
-        let gf = f[i] * (a0c * k[m]) - kf * (k[i] * k[m] * a1c);
-        let gd = d2k[i] * (a0d * k[m]) - kk * (k[i] * k[m]);
-        i_times(gf) + gd
-    };
-    let (g00, g01, g10, g11) = (g(0, 0), g(0, 1), g(1, 0), g(1, 1));
+    // (a macro, not a closure: a closure was not inlined into the AVX2 build)
+    macro_rules! g {
+        ($i:expr, $m:expr) => {{
+            let gf = f[$i] * (a0c * k[$m]) - kf * (k[$i] * k[$m] * a1c);
+            let gd = d2k[$i] * (a0d * k[$m]) - kk * (k[$i] * k[$m]);
+            gf.i_times() + gd
+        }};
+    }
+    let (g00, g01, g10, g11) = (g!(0, 0), g!(0, 1), g!(1, 0), g!(1, 1));
     // Ω_z = ½(ĝ_yx − ĝ_xy); Y₁ : ĝ, Y₂ : ĝ; Y₃ : ĝ with ĝ_zz = −tr ĝ₂
-    o[2] = (g10 - g01) * 0.5;
+    o[2] = (g10 - g01) * c(0.5);
     o[3] = (g00 - g11) * r2;
     o[4] = (g01 + g10) * r2;
-    o[5] = (g00 + g11) * (-3.0 * r6);
+    o[5] = (g00 + g11) * (c(-3.0) * r6);
     o
 }
 
@@ -117,7 +309,8 @@ pub struct MeshWorkspace {
     values: Vec<[f64; DOF]>,
 }
 
-/// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (for the real-to-complex FFT).
+/// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (mesh sides: the even size keeps the
+/// Nyquist column out of the retained modes).
 pub fn next_smooth_even(n: usize) -> usize {
     let mut m = n.max(2);
     loop {
@@ -149,9 +342,11 @@ pub struct MeshTiming {
     pub interpolate: f64,
 }
 
+/// The four FFT plans of one mesh: complex transforms of length `M₁` (rows, two real fields
+/// packed in one line) and `M₂` (columns), forward and inverse.
 struct Plans {
-    r2c: Arc<dyn RealToComplex<f64>>,
-    c2r: Arc<dyn ComplexToReal<f64>>,
+    fwd1: Arc<dyn Fft<f64>>,
+    inv1: Arc<dyn Fft<f64>>,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
 }
@@ -191,11 +386,10 @@ impl SpectralMesh {
         assert!(m[0] % 2 == 0 && m[1] % 2 == 0, "mesh sizes must be even");
         assert!(window.width() <= MAX_WIDTH, "the ES window is at most {MAX_WIDTH} points wide");
         assert!(window.width() <= m[0].min(m[1]), "the mesh must be at least one window wide");
-        let mut rp = RealFftPlanner::<f64>::new();
         let mut cp = FftPlanner::<f64>::new();
         let plans = Plans {
-            r2c: rp.plan_fft_forward(m[0]),
-            c2r: rp.plan_fft_inverse(m[0]),
+            fwd1: cp.plan_fft_forward(m[0]),
+            inv1: cp.plan_fft_inverse(m[0]),
             fwd: cp.plan_fft_forward(m[1]),
             inv: cp.plan_fft_inverse(m[1]),
         };
@@ -356,8 +550,9 @@ impl SpectralMesh {
         values.par_iter_mut().zip(self.order.par_iter()).for_each(|(v, &p)| {
             v.copy_from_slice(&x[DOF * p as usize..DOF * (p as usize + 1)]);
         });
-        fields.clear();
+        // zeroed in parallel (the whole field is spread into at any useful density)
         fields.resize(DOF * m1 * m2, 0.0);
+        fields.par_chunks_mut(DOF * m1 * ROW_BLOCK).for_each(|rows| rows.fill(0.0));
         self.spread(values, fields);
         timing.spread = t0.elapsed().as_secs_f64();
 
@@ -420,37 +615,67 @@ impl SpectralMesh {
                 return;
             }
         }
-        self.multiply_generic(lo, part);
+        self.multiply_generic::<Lanes<4>>(lo, part);
     }
 
-    /// [`Self::multiply_generic`] compiled for AVX2.
+    /// [`Self::multiply_generic`] compiled for AVX2, the pairs of modes in one register.
     ///
     /// # Safety
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
-        self.multiply_generic(lo, part);
+        self.multiply_generic::<Avx4>(lo, part);
     }
 
-    /// See [`Self::multiply`].
+    /// See [`Self::multiply`]. Modes adjacent in the spectrum (most: a column's retained modes
+    /// are two runs of consecutive `j₂`) are multiplied two at a time, four lanes wide
+    /// ([`mode_multiply_lanes`]), with the same bits as one at a time.
     #[inline(always)]
-    fn multiply_generic(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+    fn multiply_generic<V: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         let zero = Complex::new(0.0, 0.0);
         let len = part[0].len();
         let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
+        let last = self.modes.partition_point(|md| (md.idx as usize) < lo + len);
+        let modes = &self.modes[first..last];
         let mut cursor = 0;
-        for md in self.modes[first..].iter().take_while(|md| (md.idx as usize) < lo + len) {
+        let mut m = 0;
+        while m < modes.len() {
+            let md = &modes[m];
             let i = md.idx as usize - lo;
             for piece in part.iter_mut() {
                 piece[cursor..i].fill(zero);
             }
-            let sv: [Complex<f64>; DOF] = std::array::from_fn(|f| part[f][i]);
-            let o = mode_multiply(self.wave_vector(md.n), &md.a, &sv);
-            for (piece, v) in part.iter_mut().zip(o) {
-                piece[i] = v;
+            match modes.get(m + 1) {
+                Some(me) if me.idx == md.idx + 1 => {
+                    let (ka, kb) = (self.wave_vector(md.n), self.wave_vector(me.n));
+                    let k = [0, 1].map(|d| V::from_array([ka[d], ka[d], kb[d], kb[d]]));
+                    let a = std::array::from_fn(|c| V::from_array([md.a[c], md.a[c], me.a[c], me.a[c]]));
+                    let sv = std::array::from_fn(|f| {
+                        let (u, v) = (part[f][i], part[f][i + 1]);
+                        V::from_array([u.re, u.im, v.re, v.im])
+                    });
+                    let o = mode_multiply_lanes(k, &a, &sv);
+                    for (piece, v) in part.iter_mut().zip(o) {
+                        let v = v.to_array();
+                        piece[i] = Complex::new(v[0], v[1]);
+                        piece[i + 1] = Complex::new(v[2], v[3]);
+                    }
+                    cursor = i + 2;
+                    m += 2;
+                }
+                _ => {
+                    let k = self.wave_vector(md.n).map(Lanes::<2>::splat);
+                    let a = md.a.map(Lanes::<2>::splat);
+                    let sv = std::array::from_fn(|f| Lanes([part[f][i].re, part[f][i].im]));
+                    let o = mode_multiply_lanes(k, &a, &sv);
+                    for (piece, v) in part.iter_mut().zip(o) {
+                        piece[i] = Complex::new(v.0[0], v.0[1]);
+                    }
+                    cursor = i + 1;
+                    m += 1;
+                }
             }
-            cursor = i + 1;
         }
         for piece in part.iter_mut() {
             piece[cursor..].fill(zero);
@@ -654,84 +879,207 @@ impl SpectralMesh {
         }
     }
 
-    /// The r2c transforms of every row of the six interleaved fields `g`, written transposed into
-    /// the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows: each row is
-    /// split into its six fields in one pass, transformed into a per-task tile, and the tile's
-    /// retained columns copied out in runs of the block's rows.
+    /// The forward transforms of every row of the six interleaved fields `g`, written transposed
+    /// into the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows. The
+    /// fields are transformed in pairs `(2p, 2p + 1)`, packed as one complex line
+    /// `z = g_{2p} + i g_{2p+1}` (the pair is adjacent in the interleaved field, so the packing is
+    /// one 16-byte move a point): one length-`M₁` complex FFT gives both real transforms,
+    /// `Ĝ_{2p}(n) = (Z(n) + Z̄(−n))/2`, `Ĝ_{2p+1}(n) = −i (Z(n) − Z̄(−n))/2`, unpacked for the
+    /// retained columns `n₁ < used1` only, straight into the transposed spectra. (Three complex
+    /// transforms a row instead of six real ones with realfft's twiddled post-processing, which
+    /// is scalar and cost a third of the row transforms' instructions.)
     fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
-        let [m1, m2] = self.m;
-        let (h1, used1) = (self.h1, self.used1);
+        let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.fwd1;
         let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
         let outs = &outs;
         g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.r2c.get_scratch_len()]),
-            |(lines, tile, scratch), (k, block)| {
-                let j0 = k * ROW_BLOCK;
-                let rows = block.len() / (DOF * m1);
-                for (r, src) in block.chunks_exact(DOF * m1).enumerate() {
-                    for (c, point) in src.chunks_exact(DOF).enumerate() {
-                        for f in 0..DOF {
-                            lines[f * m1 + c] = point[f];
-                        }
-                    }
-                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
-                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
-                        self.plans.r2c.process_with_scratch(line, spec, scratch).expect("r2c sizes");
-                    }
-                }
-                for (f, out) in outs.iter().enumerate() {
-                    let t = &tile[f * ROW_BLOCK * h1..];
-                    for n1 in 0..used1 {
-                        // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
-                        // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
-                        let col = unsafe { out.range(n1 * m2 + j0, rows) };
-                        for (r, c) in col.iter_mut().enumerate() {
-                            *c = t[h1 * r + n1];
-                        }
-                    }
-                }
-            },
+            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
+            |(lines, scratch), (k, block)| self.forward_block(block, k * ROW_BLOCK, lines, scratch, outs),
         );
     }
 
-    /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the retained columns
-    /// of the transposed spectra copied into a tile (the pruned columns `n₁ ≥ used1` are zero),
-    /// the c2r transforms of its rows, and the six fields interleaved into `g` in one pass a row.
-    fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
+    /// One block of rows of [`Self::forward_rows`] (rows `j0 ..` of the field in `block`; `outs`
+    /// the six spectra); an AVX2 build of the same arithmetic when the CPU has it (moves,
+    /// additions and halvings only: same bits).
+    fn forward_block(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.forward_block_avx2(block, j0, lines, scratch, outs) };
+                return;
+            }
+        }
+        self.forward_block_any(block, j0, lines, scratch, outs);
+    }
+
+    /// [`Self::forward_block_any`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn forward_block_avx2(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
+        self.forward_block_any(block, j0, lines, scratch, outs);
+    }
+
+    /// See [`Self::forward_block`].
+    #[inline(always)]
+    fn forward_block_any(
+        &self,
+        block: &[f64],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        outs: &[SharedSpectrum],
+    ) {
         let [m1, m2] = self.m;
-        let (h1, used1) = (self.h1, self.used1);
+        let used1 = self.used1;
+        let plan = &self.plans.fwd1;
+        let rows = block.len() / (DOF * m1);
+        let lines = &mut lines[..PAIRS * rows * m1];
+        // lines[(PAIRS r + p) M₁ + j₁] = g_{2p} + i g_{2p+1} at (j₁, j₀ + r)
+        for (src, line3) in block.chunks_exact(DOF * m1).zip(lines.chunks_exact_mut(PAIRS * m1)) {
+            let (l0, rest) = line3.split_at_mut(m1);
+            let (l1, l2) = rest.split_at_mut(m1);
+            for (c, point) in src.chunks_exact(DOF).enumerate() {
+                l0[c] = Complex::new(point[0], point[1]);
+                l1[c] = Complex::new(point[2], point[3]);
+                l2[c] = Complex::new(point[4], point[5]);
+            }
+        }
+        plan.process_with_scratch(lines, scratch);
+        for n1 in 0..used1 {
+            let nm = (m1 - n1) % m1;
+            for p in 0..PAIRS {
+                // SAFETY: entries j₂ ∈ [j0, j0 + rows) of every column belong to this
+                // block of rows only; they lie inside the spectrum (n₁ < used1, j₂ < M₂).
+                let (ca, cb) =
+                    unsafe { (outs[2 * p].range(n1 * m2 + j0, rows), outs[2 * p + 1].range(n1 * m2 + j0, rows)) };
+                for (r, (a, b)) in ca.iter_mut().zip(cb.iter_mut()).enumerate() {
+                    let o = (PAIRS * r + p) * m1;
+                    let (z, w) = (lines[o + n1], lines[o + nm].conj());
+                    *a = (z + w) * 0.5;
+                    let d = (z - w) * 0.5;
+                    *b = Complex::new(d.im, -d.re);
+                }
+            }
+        }
+    }
+
+    /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the two real fields
+    /// of a pair packed as `Z(n) = Ĝ_{2p}(n) + i Ĝ_{2p+1}(n)` over the whole row (`Z(−n)` from
+    /// the Hermitian symmetry of a real field's transform, the pruned columns `n₁ ≥ used1` zero,
+    /// the `n₁ = 0` entries taken real), one complex inverse FFT a pair, and its real and
+    /// imaginary parts stored as the pair of interleaved fields in `g` (one 16-byte move a point).
+    fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
+        let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.inv1;
         g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![0.0; DOF * m1], vec![zero; DOF * ROW_BLOCK * h1], vec![zero; self.plans.c2r.get_scratch_len()]),
-            |(lines, tile, scratch), (k, block)| {
-                let j0 = k * ROW_BLOCK;
-                let rows = block.len() / (DOF * m1);
-                for (f, t) in spectra.iter().enumerate() {
-                    let tf = &mut tile[f * ROW_BLOCK * h1..(f + 1) * ROW_BLOCK * h1];
-                    for n1 in 0..used1 {
-                        for (r, v) in t[n1 * m2 + j0..n1 * m2 + j0 + rows].iter().enumerate() {
-                            tf[h1 * r + n1] = *v;
-                        }
-                    }
-                }
-                for (r, dst) in block.chunks_exact_mut(DOF * m1).enumerate() {
-                    for (f, line) in lines.chunks_exact_mut(m1).enumerate() {
-                        let spec = &mut tile[(f * ROW_BLOCK + r) * h1..(f * ROW_BLOCK + r + 1) * h1];
-                        spec[used1..].fill(zero);
-                        // the n₁ = 0 and Nyquist entries of a real signal are real (round-off aside)
-                        spec[0].im = 0.0;
-                        spec[h1 - 1].im = 0.0;
-                        self.plans.c2r.process_with_scratch(spec, line, scratch).expect("c2r sizes");
-                    }
-                    for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
-                        for f in 0..DOF {
-                            point[f] = lines[f * m1 + c];
-                        }
-                    }
-                }
-            },
+            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
+            |(lines, scratch), (k, block)| self.inverse_block(spectra, k * ROW_BLOCK, lines, scratch, block),
         );
+    }
+
+    /// One block of rows of [`Self::inverse_rows`] (rows `j0 ..` of the field, into `block`); an
+    /// AVX2 build of the same arithmetic when the CPU has it (moves and additions only: same
+    /// bits).
+    fn inverse_block(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                unsafe { self.inverse_block_avx2(spectra, j0, lines, scratch, block) };
+                return;
+            }
+        }
+        self.inverse_block_any(spectra, j0, lines, scratch, block);
+    }
+
+    /// [`Self::inverse_block_any`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn inverse_block_avx2(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        self.inverse_block_any(spectra, j0, lines, scratch, block);
+    }
+
+    /// See [`Self::inverse_block`].
+    #[inline(always)]
+    fn inverse_block_any(
+        &self,
+        spectra: &[Vec<Complex<f64>>],
+        j0: usize,
+        lines: &mut [Complex<f64>],
+        scratch: &mut [Complex<f64>],
+        block: &mut [f64],
+    ) {
+        let [m1, m2] = self.m;
+        let used1 = self.used1;
+        let zero = Complex::new(0.0, 0.0);
+        let plan = &self.plans.inv1;
+        let rows = block.len() / (DOF * m1);
+        let lines = &mut lines[..PAIRS * rows * m1];
+        for line in lines.chunks_exact_mut(m1) {
+            line[used1..m1 + 1 - used1].fill(zero);
+        }
+        for n1 in 0..used1 {
+            for p in 0..PAIRS {
+                let ca = &spectra[2 * p][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                let cb = &spectra[2 * p + 1][n1 * m2 + j0..n1 * m2 + j0 + rows];
+                for (r, (&a, &b)) in ca.iter().zip(cb).enumerate() {
+                    let o = (PAIRS * r + p) * m1;
+                    if n1 == 0 {
+                        // the n₁ = 0 entries of a real signal are real (round-off aside)
+                        lines[o] = Complex::new(a.re, b.re);
+                    } else {
+                        lines[o + n1] = Complex::new(a.re - b.im, a.im + b.re);
+                        lines[o + m1 - n1] = Complex::new(a.re + b.im, b.re - a.im);
+                    }
+                }
+            }
+        }
+        plan.process_with_scratch(lines, scratch);
+        for (dst, line3) in block.chunks_exact_mut(DOF * m1).zip(lines.chunks_exact(PAIRS * m1)) {
+            let (l0, rest) = line3.split_at(m1);
+            let (l1, l2) = rest.split_at(m1);
+            for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
+                point.copy_from_slice(&[l0[c].re, l0[c].im, l1[c].re, l1[c].im, l2[c].re, l2[c].im]);
+            }
+        }
     }
 
     /// The length-`M₂` FFTs of `plan` over the `used1` columns of every spectrum, in parallel.
@@ -766,6 +1114,9 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
 /// ([`Mode`]), so `M ≤ 2·32767 − 1` (far beyond any square cell: `MAX_MESH_POINTS` of the
 /// solver allows 4096², so only a very elongated cell reaches it; the solver refuses it first).
 pub const MAX_MESH_SIDE: usize = 2 * i16::MAX as usize - 1;
+
+/// Pairs of real fields packed into one complex row transform (`DOF / 2`).
+const PAIRS: usize = DOF / 2;
 
 /// Rows a task transforms at a time in [`SpectralMesh::forward_rows`] and
 /// [`SpectralMesh::inverse_rows`].
@@ -823,6 +1174,35 @@ impl SharedSpectrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_modes_at_once_give_the_bits_of_one_at_a_time() {
+        let kern = Q2dKernel::new(0.4, 3.0);
+        let (ka, kb) = ([0.31, -0.17], [-1.2, 0.45]);
+        let (aa, ab) = (kern.radial(0.35), kern.radial(1.28));
+        let sa: [Complex<f64>; DOF] = std::array::from_fn(|p| Complex::new(0.3 + p as f64, 1.0 - 0.7 * p as f64));
+        let sb: [Complex<f64>; DOF] = std::array::from_fn(|p| Complex::new(-0.2 * p as f64, 0.9 + 0.1 * p as f64));
+        let k = [0, 1].map(|d| [ka[d], ka[d], kb[d], kb[d]]);
+        let a: [[f64; 4]; 6] = std::array::from_fn(|c| [aa[c], aa[c], ab[c], ab[c]]);
+        let s: [[f64; 4]; DOF] = std::array::from_fn(|f| [sa[f].re, sa[f].im, sb[f].re, sb[f].im]);
+        let (oa, ob) = (mode_multiply(ka, &aa, &sa), mode_multiply(kb, &ab, &sb));
+        let check = |o: [[f64; 4]; DOF], path: &str| {
+            for f in 0..DOF {
+                assert_eq!([o[f][0], o[f][1]], [oa[f].re, oa[f].im], "{path}: field {f}, first mode");
+                assert_eq!([o[f][2], o[f][3]], [ob[f].re, ob[f].im], "{path}: field {f}, second mode");
+            }
+        };
+        let o = mode_multiply_lanes(k.map(Lanes::<4>), &a.map(Lanes::<4>), &s.map(Lanes::<4>));
+        check(o.map(|v| v.0), "generic");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                let o =
+                    mode_multiply_lanes(k.map(Avx4::from_array), &a.map(Avx4::from_array), &s.map(Avx4::from_array));
+                check(o.map(Avx4::to_array), "AVX2");
+            }
+        }
+    }
 
     #[test]
     fn mode_multiply_matches_the_full_block() {
