@@ -185,6 +185,16 @@ impl CellList {
     /// offsets; a cell is visited once per image when the torus is thinner than the reach).
     /// For callers that keep the members in their own, packed order.
     pub fn for_each_neighbour_cell(&self, s: [f64; 2], mut f: impl FnMut(usize, [i64; 2])) {
+        self.visit_cells(s, |cell, k| {
+            f(cell, k);
+            false
+        });
+    }
+
+    /// The cells within reach of the cell of `s` with their image shifts, in the order of
+    /// [`CellList::for_each_neighbour_cell`]; stops early, returning true, when `f` does.
+    #[inline]
+    fn visit_cells(&self, s: [f64; 2], mut f: impl FnMut(usize, [i64; 2]) -> bool) -> bool {
         let c = self.coords(s);
         let (n0, n1) = (self.dims[0] as i64, self.dims[1] as i64);
         for d0 in -self.reach[0]..=self.reach[0] {
@@ -199,9 +209,12 @@ impl CellList {
                     continue;
                 }
                 let (w1, k1) = (raw1.rem_euclid(n1), raw1.div_euclid(n1));
-                f((w0 * n1 + w1) as usize, [k0, k1]);
+                if f((w0 * n1 + w1) as usize, [k0, k1]) {
+                    return true;
+                }
             }
         }
+        false
     }
 
     /// Calls `f(j, k)` for every stored point `j` in the cells within reach of the cell of `s`,
@@ -210,30 +223,16 @@ impl CellList {
     /// members as in [`CellList::members`]. Every point within `rc` of `s` (every image of it) is
     /// among the candidates; no distance is tested. Stops early, returning true, when `f` does.
     pub fn for_each_candidate(&self, s: [f64; 2], mut f: impl FnMut(usize, [i64; 2]) -> bool) -> bool {
-        let c = self.coords(s);
-        let (n0, n1) = (self.dims[0] as i64, self.dims[1] as i64);
-        for d0 in -self.reach[0]..=self.reach[0] {
-            let raw0 = c[0] + d0;
-            if !self.periodic && !(0..n0).contains(&raw0) {
-                continue;
-            }
-            let (w0, k0) = (raw0.rem_euclid(n0), raw0.div_euclid(n0));
-            for d1 in -self.reach[1]..=self.reach[1] {
-                let raw1 = c[1] + d1;
-                if !self.periodic && !(0..n1).contains(&raw1) {
-                    continue;
+        self.visit_cells(s, |cell, k| {
+            let mut j = self.head[cell];
+            while j != NONE {
+                if f(j, k) {
+                    return true;
                 }
-                let (w1, k1) = (raw1.rem_euclid(n1), raw1.div_euclid(n1));
-                let mut j = self.head[(w0 * n1 + w1) as usize];
-                while j != NONE {
-                    if f(j, [k0, k1]) {
-                        return true;
-                    }
-                    j = self.next[j];
-                }
+                j = self.next[j];
             }
-        }
-        false
+            false
+        })
     }
 
     /// Calls `f(j, d, k)` for every stored point `j` and image shift `k` with
