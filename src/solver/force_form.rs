@@ -623,8 +623,8 @@ impl ForceFormPlan {
         drop(r_e);
         // the rigid part of b, kept for the velocity correction; b itself becomes Ã⁻¹ b (fewer
         // vectors of dN held through GMRES)
-        let b_rigid: Vec<f64> =
-            (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| b[d * p + q]).collect();
+        let mut b_rigid = vec![0.0; RIGID_DOF * n];
+        rigid_slots(&b, d, &mut b_rigid);
         let op = PreconditionedForceForm {
             m_inf,
             r_nf,
@@ -668,7 +668,9 @@ impl ForceFormPlan {
                 let mut eps = vec![0.0; d * n];
                 m_inf.apply(&lam, &mut eps);
                 op.far_seconds.set(op.far_seconds.get() + t1.elapsed().as_secs_f64());
-                (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| eps[d * p + q]).collect()
+                let mut v = vec![0.0; RIGID_DOF * n];
+                rigid_slots(&eps, d, &mut v);
+                v
             }
         };
         // the GMRES iterations and, in place of its former closing true residual, v
