@@ -96,7 +96,7 @@ fn main() {
                 .sum::<f64>()
         });
         let (t_frames, _, _) = timed(reps, || {
-            pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).b11[0][0]).sum::<f64>()
+            pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).values[0]).sum::<f64>()
         });
         println!(
             "  per pair: two-body scalars {:.0} ns, pair frame {:.0} ns, with the rotation {:.0} ns (thread-seconds)",

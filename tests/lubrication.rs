@@ -12,8 +12,8 @@ use faer::{Mat, Side};
 use monolayer_sd::flow::LinearFlow;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::lubrication::pair::{
-    cutoff_truncation_error, exact_pair_resistance, far_field_pair_resistance, frame_table_bytes, near_field_pair,
-    near_field_pair_exact, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
+    cutoff_truncation_error, exact_pair_resistance, exact_pair_resistance_with, far_field_pair_resistance,
+    frame_table_bytes, near_field_pair, near_field_pair_exact, single_sphere_resistance_diagonal, PairMatrix, PAIR_DOF,
 };
 use monolayer_sd::lubrication::{
     near_pairs, overlapping_pairs, LubricationMatrix, LubricationParameters, NearPairList, OverlapPolicy,
@@ -242,6 +242,60 @@ fn fast_pair_route_matches_the_direct_one() {
             "fast pair route off: {rel_in:.2e} relative, {abs_all:.2e} absolute"
         );
     }
+}
+
+#[test]
+fn tabulated_pair_has_the_error_of_the_two_body_table() {
+    // Truth: R2B from the untabulated twin-multipole scalars (`resistance_scalars_exact`, the
+    // tensor forms of `exact_pair_resistance_with`) minus R2B∞ by the 12×12 inversion. Against
+    // it, the fast route (the two-body table with the scalars → pair-frame map folded into its
+    // nodes, R2B∞ from its Chebyshev table, one rotation) and the direct route with the tabulated
+    // scalars (`near_field_pair_exact`: interpolated scalars, then the tensor forms). Both carry
+    // the Hermite table's error; folding the map into the nodes must not add to it beyond
+    // round-off. Errors in scaled units, relative to the pair's largest scaled entry of R2B.
+    let d = single_sphere_resistance_diagonal();
+    let err = |a: &PairMatrix, b: &PairMatrix, scale: f64| {
+        let mut e = 0.0f64;
+        for i in 0..PAIR_DOF {
+            for j in 0..PAIR_DOF {
+                e = e.max((a[i][j] - b[i][j]).abs() / (d[i % DOF] * d[j % DOF]).sqrt());
+            }
+        }
+        e / scale
+    };
+    let mut rng = Rng(23);
+    let (mut worst_fast, mut worst_direct, mut worst_gap, mut at) = (0.0f64, 0.0f64, 0.0f64, 0.0);
+    for k in 0..300 {
+        let theta = 2.0 * PI * rng.next_f64();
+        // gaps log-uniform over the table, 1e-6 … 8 (r = 10), and a few held below it
+        let xi = if k % 30 == 0 { 1e-7 } else { (1e-6f64.ln() + rng.next_f64() * (8.0f64.ln() - 1e-6f64.ln())).exp() };
+        let x = dir(theta, 2.0 + xi);
+        let r = 2.0 + xi;
+        let r2b = exact_pair_resistance_with(x, &resistance_scalars_exact(r.max(2.0 + DEFAULT_MIN_GAP)));
+        let far = far_field_pair_resistance(x);
+        let mut truth = r2b;
+        let mut scale = 0.0f64;
+        for i in 0..PAIR_DOF {
+            for j in 0..PAIR_DOF {
+                truth[i][j] -= far[i][j];
+                scale = scale.max(r2b[i][j].abs() / (d[i % DOF] * d[j % DOF]).sqrt());
+            }
+        }
+        let fast = err(&near_field_pair(x, DEFAULT_MIN_GAP), &truth, scale);
+        let direct = err(&near_field_pair_exact(x, DEFAULT_MIN_GAP), &truth, scale);
+        if fast > worst_fast {
+            (worst_fast, at) = (fast, r);
+        }
+        worst_direct = worst_direct.max(direct);
+        worst_gap = worst_gap.max(fast - direct);
+    }
+    println!(
+        "against the untabulated pair, largest entry error relative to the largest of R2B: fast route \
+         {worst_fast:.2e} (at r = {at:.6}), tabulated scalars + tensor forms {worst_direct:.2e}; fast − direct at \
+         most {worst_gap:.1e}"
+    );
+    assert!(worst_fast < 1e-8, "the fast pair is off the untabulated one by {worst_fast:.2e}");
+    assert!(worst_gap < 1e-14, "the fast pair adds {worst_gap:.1e} to the table's error");
 }
 
 /// Largest difference between two near-field matrices of the same pattern, block by block, in

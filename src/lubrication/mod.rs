@@ -532,8 +532,9 @@ impl LubricationMatrix {
                 if j == i {
                     continue;
                 }
-                let (mut s11, mut s12) = (zero, zero);
-                for p in &pairs[gs[g]..gs[g + 1]] {
+                // the first image's blocks start the sums (`0 + b` is `b`: the same values)
+                let (mut s11, mut s12) = blocks_of(&pairs[gs[g]]);
+                for p in &pairs[gs[g] + 1..gs[g + 1]] {
                     let (b11, b12) = blocks_of(p);
                     add(&mut s12, &b12);
                     add(&mut s11, &b11);

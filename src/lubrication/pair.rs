@@ -41,15 +41,21 @@
 //! `y → −y` leaves 18 non-zero entries per block, 12 independent ones in each of the blocks (1,1)
 //! and (1,2); the blocks (2,2), (2,1) follow by the half-turn ([`parity_conjugate`]) and by
 //! symmetry. [`pair_frame`] evaluates these 24 functions: `R2B` as a fixed linear map of the 22
-//! tabulated scalars (read off the tensor forms once), `R2B∞` from a piecewise-Chebyshev table in
+//! tabulated scalars (read off the tensor forms once and folded into the nodes of the two-body
+//! Hermite table, so that one interpolation gives the 24 functions; outside the table's range,
+//! the map of the scalars), `R2B∞` from a piecewise-Chebyshev table in
 //! `r` on `[2, 10]` ([`FAR_TABLE_PANELS`] panels of degree [`FAR_TABLE_DEGREE`], built once from
-//! the 12×12 inversions, ~150 kB; direct inversion beyond `r = 10`). About 0.3 µs per pair
-//! against ~10 µs for the direct [`near_field_pair_exact`], which stays as the reference.
+//! the 12×12 inversions, ~150 kB; direct inversion beyond `r = 10`). About 0.1 µs per pair, 0.2
+//! µs with the rotation, against ~5 µs for the direct [`near_field_pair_exact`], which stays as
+//! the reference.
 
 use crate::chebyshev::ChebTable;
 use crate::farfield::kernel::{free_space_derivatives, pair_block, self_block};
-use crate::sector::{stresslet_basis, SectorRotation, DOF};
-use crate::twobody::{resistance_scalars, resistance_scalars_exact, ResistanceScalars, DEFAULT_MIN_GAP};
+use crate::sector::{stresslet_basis, DOF};
+use crate::twobody::{
+    mapped_table, resistance_scalars, resistance_scalars_exact, MappedTable, ResistanceScalars, DEFAULT_MIN_GAP, NFUN,
+    TABLE_XI_MAX,
+};
 use std::f64::consts::PI;
 use std::sync::OnceLock;
 
@@ -356,11 +362,13 @@ fn invert(mut a: PairMatrix) -> PairMatrix {
 /// evaluated at the held distance `2 + min_gap` along `x` (the far-field polynomial forms are not
 /// valid there).
 ///
-/// Fast route ([`pair_frame`]): both parts in the pair frame (`d = x̂`), `R2B` from the 22 scalars
-/// by a fixed linear map, `R2B∞` from a piecewise-Chebyshev table in `r`, then an in-plane
-/// rotation. Agrees with the direct [`near_field_pair_exact`] to round-off: largest entry
-/// difference ≤ 1e-14 of the parts `R2B`, `R2B∞` (isolated-sphere scaling) and ≤ 1e-12 of the
-/// largest entry of `R_nf` itself inside the default cutoff (tests/lubrication.rs).
+/// Fast route ([`pair_frame`]): both parts in the pair frame (`d = x̂`), `R2B` from the two-body
+/// table with the map of its 22 scalars folded in, `R2B∞` from a piecewise-Chebyshev table in
+/// `r`, then an in-plane rotation. Agrees with the direct [`near_field_pair_exact`] to
+/// round-off: largest entry difference ≤ 1e-14 of the parts `R2B`, `R2B∞` (isolated-sphere
+/// scaling) and ≈ 1e-12 of the largest entry of `R_nf` itself inside the default cutoff; both
+/// are off the untabulated pair by the table's own error, 1.5e-9 of the largest entry of `R2B`
+/// (tests/lubrication.rs).
 pub fn near_field_pair(x: [f64; 2], min_gap: f64) -> PairMatrix {
     let f = pair_frame(x, min_gap);
     let (b11, b12) = f.rotated();
@@ -453,17 +461,17 @@ fn parity(p: usize) -> f64 {
     }
 }
 
-/// Number of tabulated pair-frame functions (the independent non-zero entries of blocks (1,1)
-/// and (1,2)).
-const N_FRAME: usize = 2 * FRAME_NZ.len();
+/// Number of pair-frame functions (the independent non-zero entries of blocks (1,1) and (1,2),
+/// [`PairFrame::values`]).
+pub const N_FRAME: usize = 2 * FRAME_NZ.len();
 
-/// Blocks (1,1) and (1,2) of a pair matrix in the pair frame, with the direction of the pair.
+/// Blocks (1,1) and (1,2) of a pair matrix in the pair frame, by their independent entries, with
+/// the direction of the pair.
 #[derive(Clone, Copy, Debug)]
 pub struct PairFrame {
-    /// Block (1,1) in the pair frame (`d = x̂`).
-    pub b11: Block6,
-    /// Block (1,2) in the pair frame.
-    pub b12: Block6,
+    /// The entries `(p, q)` of [`FRAME_NZ`] of block (1,1) (`d = x̂`), then those of block (1,2)
+    /// (reduced units `a = μ = 1`, layout of [`PairMatrix`]).
+    pub values: [f64; N_FRAME],
     /// `cos θ` of the pair direction `d = (cos θ, sin θ)`.
     pub cos: f64,
     /// `sin θ`.
@@ -471,14 +479,69 @@ pub struct PairFrame {
 }
 
 impl PairFrame {
+    /// Blocks (1,1) and (1,2) in the pair frame (`d = x̂`): block (1,1) symmetric, block (1,2)
+    /// with `B¹²_qp = σ_p σ_q B¹²_pq` ([`FRAME_NZ`]), the entries coupling `(U_x, e1, e3)` to
+    /// `(U_y, Ω_z, e2)` zero.
+    pub fn blocks(&self) -> (Block6, Block6) {
+        let mut b11 = [[0.0; DOF]; DOF];
+        let mut b12 = [[0.0; DOF]; DOF];
+        let nz = FRAME_NZ.len();
+        for (k, &(p, q)) in FRAME_NZ.iter().enumerate() {
+            let (v11, v12) = (self.values[k], self.values[nz + k]);
+            b11[p][q] = v11;
+            b11[q][p] = v11;
+            b12[p][q] = v12;
+            b12[q][p] = parity(p) * parity(q) * v12;
+        }
+        (b11, b12)
+    }
+
     /// Blocks (1,1) and (1,2) rotated to the pair's direction: `Q B Q^T` with `Q` rotating
     /// `(U_x, U_y)` by θ, `(e1, e2)` by 2θ (the spin-2 pair `Y1, Y2` of [`crate::sector`]) and
-    /// leaving `Ω_z`, `e3` alone. The other blocks: (2,2) = [`parity_conjugate`] of (1,1),
-    /// (2,1) = transpose of (1,2).
+    /// leaving `Ω_z`, `e3` alone ([`crate::sector::SectorRotation::conjugate`], skipping the products with the
+    /// frame blocks' zeros: the same values). The other blocks: (2,2) = [`parity_conjugate`] of
+    /// (1,1), (2,1) = transpose of (1,2).
     pub fn rotated(&self) -> (Block6, Block6) {
-        let q = SectorRotation::new(self.cos, self.sin);
-        (q.conjugate(&self.b11), q.conjugate(&self.b12))
+        let (b11, b12) = self.blocks();
+        (conjugate_frame_block(self.cos, self.sin, &b11), conjugate_frame_block(self.cos, self.sin, &b12))
     }
+}
+
+/// `Q B Qᵀ` ([`crate::sector::SectorRotation::conjugate`] at the angle of `(c, s)`) of a pair-frame block `B`,
+/// whose entries coupling the even slots `(U_x, e1, e3)` to the odd ones `(U_y, Ω_z, e2)` are zero
+/// ([`FRAME_NZ`]). The rows are rotated first, reading of each pair of rows only the one that is
+/// not zero in the column (`c·a − s·0` is `c·a`): the same values as the dense conjugation with
+/// a third of its products on the rows; then the columns, as there.
+fn conjugate_frame_block(c: f64, s: f64, b: &Block6) -> Block6 {
+    let (c2, s2) = (c * c - s * s, 2.0 * c * s);
+    let mut t = [[0.0; DOF]; DOF];
+    for col in 0..DOF {
+        // even columns 0, 3, 5; odd 1, 2, 4
+        if matches!(col, 0 | 3 | 5) {
+            let (a0, a3) = (b[0][col], b[3][col]);
+            t[0][col] = c * a0;
+            t[1][col] = s * a0;
+            t[3][col] = c2 * a3;
+            t[4][col] = s2 * a3;
+            t[5][col] = b[5][col];
+        } else {
+            let (a1, a4) = (b[1][col], b[4][col]);
+            t[0][col] = -(s * a1);
+            t[1][col] = c * a1;
+            t[2][col] = b[2][col];
+            t[3][col] = -(s2 * a4);
+            t[4][col] = c2 * a4;
+        }
+    }
+    for row in t.iter_mut() {
+        let (a0, a1) = (row[0], row[1]);
+        row[0] = c * a0 - s * a1;
+        row[1] = s * a0 + c * a1;
+        let (a3, a4) = (row[3], row[4]);
+        row[3] = c2 * a3 - s2 * a4;
+        row[4] = s2 * a3 + c2 * a4;
+    }
+    t
 }
 
 /// `P B P` with `P = diag(−1, −1, 1, 1, 1, 1)`: the block (2,2) of a pair matrix from its block
@@ -559,9 +622,10 @@ fn far_table() -> &'static ChebTable<N_FRAME> {
     })
 }
 
-/// Memory of the fast route's tables in bytes (the `R2B∞` Chebyshev table and the `R2B` map).
+/// Memory of the fast route's tables in bytes (the `R2B∞` Chebyshev table, the `R2B` map and
+/// the two-body table with the map folded in).
 pub fn frame_table_bytes() -> usize {
-    far_table().coefficient_bytes() + std::mem::size_of_val(r2b_terms())
+    far_table().coefficient_bytes() + std::mem::size_of_val(r2b_terms()) + r2b_table().bytes()
 }
 
 /// The pair-frame `R2B∞` functions at centre distance `r`: table in its range, direct inversion
@@ -574,9 +638,9 @@ fn far_frame(r: f64) -> [f64; N_FRAME] {
     }
 }
 
-/// The pair-frame `R2B` functions from the scalars.
-fn exact_frame(sc: &ResistanceScalars) -> [f64; N_FRAME] {
-    let v = sc.to_array();
+/// The pair-frame `R2B` functions of the 22 scalars (storage order of
+/// [`ResistanceScalars::to_array`]): the linear map [`r2b_terms`].
+fn map_r2b(v: &[f64; NFUN]) -> [f64; N_FRAME] {
     let mut out = [0.0; N_FRAME];
     for t in r2b_terms() {
         out[t.entry as usize] += t.coef * v[t.scalar as usize];
@@ -584,24 +648,84 @@ fn exact_frame(sc: &ResistanceScalars) -> [f64; N_FRAME] {
     out
 }
 
+/// The pair-frame `R2B` functions from the scalars.
+fn exact_frame(sc: &ResistanceScalars) -> [f64; N_FRAME] {
+    map_r2b(&sc.to_array())
+}
+
+/// The two-body table with the map [`map_r2b`] folded into its nodes (built once a process
+/// from the embedded table: 640 nodes × 48 values, 246 kB): one Hermite interpolation gives
+/// the 24 pair-frame `R2B` functions, instead of the 22 scalars and then the map.
+fn r2b_table() -> &'static MappedTable<N_FRAME> {
+    static TABLE: OnceLock<MappedTable<N_FRAME>> = OnceLock::new();
+    TABLE.get_or_init(|| mapped_table(map_r2b))
+}
+
+/// The pair-frame `R2B` functions at centre distance `r`, held at `2 + min_gap` below it (the
+/// rules of [`held_scalars`]): from [`r2b_table`] where [`held_scalars`] interpolates the
+/// two-body table, else the map of [`held_scalars`]. Equal to `exact_frame(&held_scalars(r,
+/// min_gap))` up to round-off (tests/lubrication.rs and the unit tests below).
+fn r2b_frame(r: f64, min_gap: f64) -> [f64; N_FRAME] {
+    let xi = r.max(2.0 + min_gap) - 2.0;
+    if (DEFAULT_MIN_GAP..=TABLE_XI_MAX).contains(&xi) {
+        r2b_table().interpolate(xi)
+    } else {
+        exact_frame(&held_scalars(r, min_gap))
+    }
+}
+
 /// `R_nf = R2B − R2B∞` of the pair at separation `x = x² − x¹` in the pair frame (blocks (1,1),
 /// (1,2)) and its direction; same holding rules as [`near_field_pair_exact`].
 pub fn pair_frame(x: [f64; 2], min_gap: f64) -> PairFrame {
     let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
-    let e = exact_frame(&held_scalars(r, min_gap));
+    let e = r2b_frame(r, min_gap);
     let rf = if r < 2.0 { 2.0 + min_gap } else { r };
     let f = far_frame(rf);
-    let mut b11 = [[0.0; DOF]; DOF];
-    let mut b12 = [[0.0; DOF]; DOF];
-    let nz = FRAME_NZ.len();
-    for (k, &(p, q)) in FRAME_NZ.iter().enumerate() {
-        let (v11, v12) = (e[k] - f[k], e[nz + k] - f[nz + k]);
-        b11[p][q] = v11;
-        b11[q][p] = v11;
-        b12[p][q] = v12;
-        b12[q][p] = parity(p) * parity(q) * v12;
+    PairFrame { values: std::array::from_fn(|k| e[k] - f[k]), cos: x[0] / r, sin: x[1] / r }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sector::SectorRotation;
+
+    #[test]
+    fn frame_rotation_equals_the_dense_conjugation() {
+        // the rotation that skips the frame blocks' zeros against the dense one: equal values
+        for k in 0..200 {
+            let theta = 0.1 + 0.7 * k as f64;
+            let r = 2.0 + 1e-6 + 0.02 * k as f64;
+            let f = pair_frame([r * theta.cos(), r * theta.sin()], DEFAULT_MIN_GAP);
+            let (b11, b12) = f.blocks();
+            let q = SectorRotation::new(f.cos, f.sin);
+            let (r11, r12) = f.rotated();
+            for (fast, dense) in [(r11, q.conjugate(&b11)), (r12, q.conjugate(&b12))] {
+                for p in 0..DOF {
+                    for c in 0..DOF {
+                        assert_eq!(fast[p][c], dense[p][c], "entry ({p}, {c}) at r = {r}, θ = {theta}");
+                    }
+                }
+            }
+        }
     }
-    PairFrame { b11, b12, cos: x[0] / r, sin: x[1] / r }
+
+    #[test]
+    fn folded_table_equals_the_map_of_the_interpolated_scalars() {
+        // the table with the map in its nodes against the map of the 22 interpolated scalars:
+        // round-off of the O(1)…O(1/ξ) entries, relative to the largest entry of the pair
+        let mut worst = 0.0f64;
+        for k in 0..2000 {
+            let xi = (1e-7f64.ln() + (k as f64 + 0.5) / 2000.0 * (12.0f64.ln() - 1e-7f64.ln())).exp();
+            let folded = r2b_frame(2.0 + xi, DEFAULT_MIN_GAP);
+            let mapped = exact_frame(&held_scalars(2.0 + xi, DEFAULT_MIN_GAP));
+            let big = mapped.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (a, b) in folded.iter().zip(&mapped) {
+                worst = worst.max((a - b).abs() / big);
+            }
+        }
+        println!("folded table against the map of the scalars: {worst:.2e} of the largest entry");
+        assert!(worst < 1e-14, "folded table off by {worst:.2e}");
+    }
 }
 
 #[cfg(test)]
@@ -627,7 +751,8 @@ mod timing {
             time("held_scalars", &|r| held_scalars(r, 1e-6).xa11);
             time("held+exact_frame", &|r| exact_frame(&held_scalars(r, 1e-6))[3]);
             time("far_frame", &|r| far_frame(r)[5]);
-            time("pair_frame", &|r| pair_frame([r * 0.6, r * 0.8], 1e-6).b11[0][0]);
+            time("r2b_frame", &|r| r2b_frame(r, 1e-6)[3]);
+            time("pair_frame", &|r| pair_frame([r * 0.6, r * 0.8], 1e-6).values[0]);
             time("pair_frame+rotated", &|r| pair_frame([r * 0.6, r * 0.8], 1e-6).rotated().0[1][0]);
             time("near_field_pair_exact", &|r| near_field_pair_exact([r * 0.6, r * 0.8], 1e-6)[1][0]);
         }

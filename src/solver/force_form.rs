@@ -242,15 +242,24 @@ impl<'a> RigidNearField<'a> {
     /// is [`ForceFormOptions::schur_coupling`] · 6π). Dropping a coupling keeps `S` SPD
     /// ([`ForceFormOptions::schur_coupling`]).
     pub fn schur_mask(&self, threshold: f64) -> Vec<bool> {
+        self.schur_masks(threshold, threshold).0
+    }
+
+    /// The masks of [`Self::schur_mask`] at two thresholds, with each block's norm computed once
+    /// (the kept blocks of `S` and those of a pattern made with a margin).
+    pub fn schur_masks(&self, first: f64, second: f64) -> (Vec<bool>, Vec<bool>) {
         let n = self.row_ptr.len() - 1;
-        let mut mask = vec![false; self.col.len()];
+        let mut a = vec![false; self.col.len()];
+        let mut b = vec![false; self.col.len()];
         for i in 0..n {
             for k in self.row_ptr[i]..self.row_ptr[i + 1] {
                 let norm = self.blocks[k].iter().flatten().map(|v| v * v).sum::<f64>().sqrt();
-                mask[k] = self.col[k] == i || norm >= threshold;
+                let diagonal = self.col[k] == i;
+                a[k] = diagonal || norm >= first;
+                b[k] = diagonal || norm >= second;
             }
         }
-        mask
+        (a, b)
     }
 }
 
@@ -536,8 +545,7 @@ impl ForceFormPlan {
             (Preconditioning::None, _, _) => (None, SchurSolver::Identity),
             (Preconditioning::SparseCholesky, Some(r), Some(cache)) => {
                 // which blocks enter S, decided on block (i, j), i ≤ j, for both triangles
-                let keep_mask = r.schur_mask(keep);
-                let pattern_mask = r.schur_mask(cache.margin * keep);
+                let (keep_mask, pattern_mask) = r.schur_masks(keep, cache.margin * keep);
                 let blocks = SchurBlocks {
                     row_ptr: r.row_ptr(),
                     col: r.col(),

@@ -106,6 +106,7 @@ pub(crate) mod table;
 mod tests;
 
 pub use functions::{NAMES, NFUN};
+pub(crate) use table::MappedTable;
 
 /// Default minimum gap ξ = s − 2 of the table; for smaller gaps
 /// [`resistance_scalars`] returns the value at this gap.
@@ -224,6 +225,18 @@ pub fn resistance_scalars(s: f64) -> ResistanceScalars {
     let v = if xi > table::XI_MAX { exact::far_series(s) } else { data::table().interpolate(xi.max(DEFAULT_MIN_GAP)) };
     ResistanceScalars::from_array(v)
 }
+
+/// The embedded table ([`resistance_scalars`]) composed with the fixed linear map `map` of the
+/// 22 functions (in [`NAMES`] order) to `M` others, for `2 + DEFAULT_MIN_GAP ≤ s ≤ 2 +
+/// TABLE_XI_MAX`: one interpolation gives the mapped functions (equal to `map` of
+/// [`resistance_scalars`] up to round-off).
+pub(crate) fn mapped_table<const M: usize>(map: impl Fn(&[f64; NFUN]) -> [f64; M]) -> MappedTable<M> {
+    data::table().mapped(map)
+}
+
+/// Largest gap ξ = s − 2 at which [`resistance_scalars`] interpolates its table (beyond it the
+/// series is summed).
+pub const TABLE_XI_MAX: f64 = table::XI_MAX;
 
 /// Direct ("exact") evaluation at s = r/a > 2 from the twin-multipole series
 /// (slow; used to build and test the table): plain series for s ≥ 3,

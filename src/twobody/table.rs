@@ -88,7 +88,9 @@ impl Table {
     pub fn interpolate(&self, xi: f64) -> [f64; NFUN] {
         let t = xi.clamp(XI_MIN, XI_MAX).ln();
         let x = ((t - self.t0) / self.h).max(0.0);
-        let j = (x.floor() as usize).min(N_NODES - 2);
+        // `as usize` truncates, which for x ≥ 0 is `⌊x⌋` without a call to `floor` (not an
+        // instruction of the baseline x86-64 target)
+        let j = (x as usize).min(N_NODES - 2);
         let r = (x - j as f64).clamp(0.0, 1.0);
         let r2 = r * r;
         let r3 = r2 * r;
@@ -102,5 +104,88 @@ impl Table {
             out[i] = h00 * v0[i] + h10 * self.h * d0[i] + h01 * v1[i] + h11 * self.h * d1[i];
         }
         out
+    }
+}
+
+/// The table composed with a fixed linear map of its 22 functions to `M` others (e.g. the
+/// entries of a pair matrix in the pair frame, `crate::lubrication::pair`): node values and
+/// derivatives mapped once, so that one Hermite interpolation gives the `M` mapped functions
+/// directly. Hermite interpolation is linear in the node data, so this equals the map applied
+/// to [`Table::interpolate`] up to round-off (the sums are taken in another order).
+pub struct MappedTable<const M: usize> {
+    t0: f64,
+    inv_h: f64,
+    /// Per node: the mapped values and the mapped t-derivatives times the node spacing.
+    nodes: Vec<[[f64; M]; 2]>,
+}
+
+impl Table {
+    /// The table of `map` applied to the 22 functions ([`MappedTable`]); `map` must be linear.
+    pub(crate) fn mapped<const M: usize>(&self, map: impl Fn(&[f64; NFUN]) -> [f64; M]) -> MappedTable<M> {
+        let nodes = self
+            .val
+            .iter()
+            .zip(&self.der)
+            .map(|(v, d)| {
+                let hd: [f64; NFUN] = std::array::from_fn(|i| self.h * d[i]);
+                [map(v), map(&hd)]
+            })
+            .collect();
+        MappedTable { t0: self.t0, inv_h: 1.0 / self.h, nodes }
+    }
+}
+
+impl<const M: usize> MappedTable<M> {
+    /// Cubic Hermite interpolation of the mapped functions at gap ξ (clamped to the table
+    /// range), the basis of [`Table::interpolate`].
+    ///
+    /// Compiled for AVX2 when the CPU has it (chosen at run time), four functions to a
+    /// register; the same operations in the same order in both builds (no fused
+    /// multiply-adds), so both give the same bits.
+    #[inline]
+    pub fn interpolate(&self, xi: f64) -> [f64; M] {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU has AVX2 (checked just above).
+                return unsafe { self.interpolate_avx2(xi) };
+            }
+        }
+        self.interpolate_generic(xi)
+    }
+
+    /// [`Self::interpolate_generic`] compiled for AVX2.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn interpolate_avx2(&self, xi: f64) -> [f64; M] {
+        self.interpolate_generic(xi)
+    }
+
+    #[inline(always)]
+    fn interpolate_generic(&self, xi: f64) -> [f64; M] {
+        let t = xi.clamp(XI_MIN, XI_MAX).ln();
+        let x = ((t - self.t0) * self.inv_h).max(0.0);
+        let j = (x as usize).min(N_NODES - 2);
+        let r = (x - j as f64).clamp(0.0, 1.0);
+        let r2 = r * r;
+        let r3 = r2 * r;
+        let h00 = 2.0 * r3 - 3.0 * r2 + 1.0;
+        let h10 = r3 - 2.0 * r2 + r;
+        let h01 = -2.0 * r3 + 3.0 * r2;
+        let h11 = r3 - r2;
+        let ([v0, d0], [v1, d1]) = (&self.nodes[j], &self.nodes[j + 1]);
+        let mut out = [0.0; M];
+        for i in 0..M {
+            out[i] = h00 * v0[i] + h10 * d0[i] + h01 * v1[i] + h11 * d1[i];
+        }
+        out
+    }
+
+    /// Memory held by the node data (bytes).
+    pub fn bytes(&self) -> usize {
+        std::mem::size_of_val(self.nodes.as_slice())
     }
 }
