@@ -54,7 +54,56 @@ pub enum SchurSolver {
 
 enum Factor {
     Cholesky(CholeskyFactor),
+    Split(SplitFactor),
     BlockJacobi(Vec<[[f64; 3]; 3]>),
+}
+
+/// `S⁻¹` of an `S` none of whose off-diagonal blocks touch some of the particles (most of them
+/// in a monolayer: `S` keeps only the strongest couplings, ~0.26 a particle at c = 0.4): `S` is
+/// then block-diagonal between those particles and the others, so its inverse is, exactly, the
+/// inverses of their 3×3 diagonal blocks and the sparse Cholesky factor of `S` restricted to the
+/// coupled particles — an ordering, a symbolic and a numeric factorisation, and triangular
+/// solves on the coupled particles alone.
+struct SplitFactor {
+    /// The particles no off-diagonal block of the pattern touches, ascending.
+    isolated: Arc<[usize]>,
+    /// The inverses of their 3×3 diagonal blocks of `S`.
+    isolated_inv: Vec<[[f64; 3]; 3]>,
+    /// The other particles, ascending: the unknowns `3k + q` of the factor are `3 coupled[k] + q`.
+    coupled: Arc<[usize]>,
+    /// The sparse Cholesky factor of `S` on the coupled particles (`None` if there are none).
+    factor: Option<CholeskyFactor>,
+}
+
+impl SplitFactor {
+    fn solve_in_place(&self, x: &mut [f64]) {
+        for (b, &p) in self.isolated_inv.iter().zip(self.isolated.iter()) {
+            let r = [x[3 * p], x[3 * p + 1], x[3 * p + 2]];
+            for i in 0..3 {
+                x[3 * p + i] = b[i][0] * r[0] + b[i][1] * r[1] + b[i][2] * r[2];
+            }
+        }
+        if let Some(f) = &self.factor {
+            let mut y: Vec<f64> = self.coupled.iter().flat_map(|&p| [x[3 * p], x[3 * p + 1], x[3 * p + 2]]).collect();
+            f.solve_in_place(&mut y);
+            for (k, &p) in self.coupled.iter().enumerate() {
+                x[3 * p..3 * p + 3].copy_from_slice(&y[3 * k..3 * k + 3]);
+            }
+        }
+    }
+
+    /// The factor's sizes with the isolated particles' blocks counted as a factor of their own
+    /// (6 entries of a 3×3 lower triangle each).
+    fn stats(&self) -> FactorStats {
+        let own = 6 * self.isolated.len();
+        match &self.factor {
+            Some(f) => {
+                let s = f.stats();
+                FactorStats { l_entries: s.l_entries + own, s_lower_entries: s.s_lower_entries + own, ..s }
+            }
+            None => FactorStats { kind: "block-diagonal", l_entries: own, s_lower_entries: own, supernodes: None },
+        }
+    }
 }
 
 /// The storage layout of the sparse Cholesky factor (faer's two kinds).
@@ -94,10 +143,10 @@ impl Default for CholeskyOptions {
 /// Sizes of a sparse Cholesky factor of `S` (for reports and benches).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FactorStats {
-    /// `"simplicial"` or `"supernodal"`.
+    /// `"simplicial"` or `"supernodal"` (`"block-diagonal"` when `S` couples no particles).
     pub kind: &'static str,
     /// Values stored for `L` (its entries; for a supernodal factor, with the zeros of the
-    /// dense supernode blocks).
+    /// dense supernode blocks; 6 for each particle that `S` couples to none).
     pub l_entries: usize,
     /// Stored entries of the lower triangle of `S` (with the diagonal).
     pub s_lower_entries: usize,
@@ -316,7 +365,10 @@ impl NearFieldSchur {
     /// symbolic factorisation (pattern and AMD ordering) in `cache` when every kept block lies
     /// in its pattern; otherwise the pattern is made anew from the blocks `blocks.pattern`
     /// marks (a superset of the kept ones, held as explicit zeros while not kept) and kept in
-    /// `cache`. `S` is assembled directly in compressed columns (lower triangle, the only one
+    /// `cache`. The particles that no off-diagonal block of the pattern touches are solved by
+    /// the inverses of their 3×3 blocks, the others by the sparse Cholesky factor of `S`
+    /// restricted to them (exact: `S` is block-diagonal between the two sets; [`SplitFactor`]).
+    /// `S` is assembled directly in compressed columns (lower triangle, the only one
     /// the factorisation reads), with the same values as [`NearFieldSchur::new`]; the factor
     /// differs from that of [`NearFieldSchur::new`] only in round-off (the explicit zeros of
     /// the pattern change the elimination order). Falls back to block Jacobi, as
@@ -341,11 +393,22 @@ impl NearFieldSchur {
         }
         cache.symbolic_seconds += if reusable { 0.0 } else { t0.elapsed().as_secs_f64() };
         let p = cache.pattern.as_ref().expect("made above");
-        let values = p.values(blocks, self_rigid);
-        let nnz = values.len();
-        let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
-        match CholeskyFactor::new(p.symbolic.clone(), mat, nnz) {
-            Ok(f) => (Self { factor: Factor::Cholesky(f) }, SchurSolver::SparseCholesky { nnz: 2 * nnz - 3 * n }),
+        let (values, isolated_blocks) = p.values(blocks, self_rigid);
+        let nnz = values.len() + 6 * isolated_blocks.len();
+        let factor = match (isolated_blocks.iter().map(invert_spd3).collect::<Option<Vec<_>>>(), &p.symbolic) {
+            (None, _) => Err("a diagonal block of S is not positive definite".to_string()),
+            (Some(inv), None) => Ok((inv, None)),
+            (Some(inv), Some(symbolic)) => {
+                let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
+                CholeskyFactor::new(symbolic.clone(), mat, values.len()).map(|f| (inv, Some(f)))
+            }
+        };
+        match factor {
+            Ok((isolated_inv, factor)) => {
+                let split =
+                    SplitFactor { isolated: p.isolated.clone(), isolated_inv, coupled: p.coupled.clone(), factor };
+                (Self { factor: Factor::Split(split) }, SchurSolver::SparseCholesky { nnz: 2 * nnz - 3 * n })
+            }
             Err(e) => {
                 cache.pattern = None;
                 Self::block_jacobi_from(blocks, self_rigid, Some(format!("sparse Cholesky of S failed: {e}")))
@@ -387,6 +450,7 @@ impl NearFieldSchur {
     pub fn factor_stats(&self) -> Option<FactorStats> {
         match &self.factor {
             Factor::Cholesky(f) => Some(f.stats()),
+            Factor::Split(f) => Some(f.stats()),
             Factor::BlockJacobi(_) => None,
         }
     }
@@ -395,6 +459,7 @@ impl NearFieldSchur {
     pub fn solve_in_place(&self, x: &mut [f64]) {
         match &self.factor {
             Factor::Cholesky(f) => f.solve_in_place(x),
+            Factor::Split(f) => f.solve_in_place(x),
             Factor::BlockJacobi(inv) => {
                 for (p, b) in inv.iter().enumerate() {
                     let r = [x[3 * p], x[3 * p + 1], x[3 * p + 2]];
@@ -478,13 +543,17 @@ impl SchurCache {
 }
 
 /// The block pattern of the lower triangle of `S` (for block column `j`, the block rows
-/// `i > j`, ascending), its compressed-column form (`3N`) and symbolic factorisation.
+/// `i > j`, ascending), the particles it couples to none (`isolated`) and the others
+/// (`coupled`), and the compressed-column form (`3 · coupled`) and symbolic factorisation of `S`
+/// restricted to the coupled particles ([`SplitFactor`]; `None` if there are none).
 struct BlockPattern {
     n: usize,
     ptr: Vec<usize>,
     rows: Vec<usize>,
+    isolated: Arc<[usize]>,
+    coupled: Arc<[usize]>,
     csc: SymbolicSparseColMat<usize>,
-    symbolic: Arc<SymbolicCholesky<usize>>,
+    symbolic: Option<Arc<SymbolicCholesky<usize>>>,
 }
 
 impl BlockPattern {
@@ -501,23 +570,54 @@ impl BlockPattern {
             }
             ptr.push(rows.len());
         }
-        let mut col_ptr = Vec::with_capacity(3 * n + 1);
-        let mut row_idx = Vec::with_capacity(3 * (3 * n + 3 * rows.len()));
-        col_ptr.push(0);
+        // the particles some off-diagonal block touches, numbered in order
+        let mut linked = vec![false; n];
         for j in 0..n {
+            linked[j] |= ptr[j + 1] > ptr[j];
+            for &i in &rows[ptr[j]..ptr[j + 1]] {
+                linked[i] = true;
+            }
+        }
+        let mut index = vec![usize::MAX; n];
+        let (mut coupled, mut isolated) = (Vec::new(), Vec::new());
+        for (i, &l) in linked.iter().enumerate() {
+            if l {
+                index[i] = coupled.len();
+                coupled.push(i);
+            } else {
+                isolated.push(i);
+            }
+        }
+        // the pattern on the coupled particles (numbering in order keeps the rows ascending)
+        let m = coupled.len();
+        let mut rptr = Vec::with_capacity(m + 1);
+        let mut rrows = Vec::with_capacity(rows.len());
+        rptr.push(0);
+        for &j in &coupled {
+            rrows.extend(rows[ptr[j]..ptr[j + 1]].iter().map(|&i| index[i]));
+            rptr.push(rrows.len());
+        }
+        let mut col_ptr = Vec::with_capacity(3 * m + 1);
+        let mut row_idx = Vec::with_capacity(3 * (3 * m + 3 * rrows.len()));
+        col_ptr.push(0);
+        for j in 0..m {
             for s in 0..3 {
                 for q in s..3 {
                     row_idx.push(3 * j + q);
                 }
-                for &i in &rows[ptr[j]..ptr[j + 1]] {
+                for &i in &rrows[rptr[j]..rptr[j + 1]] {
                     row_idx.extend([3 * i, 3 * i + 1, 3 * i + 2]);
                 }
                 col_ptr.push(row_idx.len());
             }
         }
-        let csc = SymbolicSparseColMat::new_checked(3 * n, 3 * n, col_ptr, None, row_idx);
-        let symbolic = Arc::new(symbolic_cholesky(csc.as_ref(), Some((&ptr, &rows)), options)?);
-        Ok(Self { n, ptr, rows, csc, symbolic })
+        let csc = SymbolicSparseColMat::new_checked(3 * m, 3 * m, col_ptr, None, row_idx);
+        let symbolic = if m == 0 {
+            None
+        } else {
+            Some(Arc::new(symbolic_cholesky(csc.as_ref(), Some((&rptr, &rrows)), options)?))
+        };
+        Ok(Self { n, ptr, rows, isolated: isolated.into(), coupled: coupled.into(), csc, symbolic })
     }
 
     /// Whether every kept off-diagonal block `(j, i)`, `i > j`, is in the pattern.
@@ -534,12 +634,30 @@ impl BlockPattern {
         })
     }
 
-    /// The values of the lower triangle of `S = D_r⁻¹ + R_rr` on this pattern (blocks not kept:
-    /// explicit zeros). Entry `(3i+q, 3j+s)`, `i > j`, is `(R_rr)_{ji}[s][q]` (row `j`).
-    fn values(&self, b: &SchurBlocks<'_>, self_rigid: &[f64; 3]) -> Vec<f64> {
+    /// The values of the lower triangle of `S = D_r⁻¹ + R_rr` on the coupled particles, in the
+    /// order of this pattern's compressed columns (blocks not kept: explicit zeros; entry
+    /// `(3i+q, 3j+s)`, `i > j`, is `(R_rr)_{ji}[s][q]`, row `j`), and the 3×3 diagonal blocks of
+    /// `S` of the isolated particles.
+    fn values(&self, b: &SchurBlocks<'_>, self_rigid: &[f64; 3]) -> (Vec<f64>, Vec<[[f64; 3]; 3]>) {
+        let isolated = self
+            .isolated
+            .iter()
+            .map(|&j| {
+                let mut d = [[0.0; 3]; 3];
+                for k in b.row_ptr[j]..b.row_ptr[j + 1] {
+                    if b.col[k] == j {
+                        d = b.blocks[k];
+                    }
+                }
+                for (q, row) in d.iter_mut().enumerate() {
+                    row[q] += 1.0 / self_rigid[q];
+                }
+                d
+            })
+            .collect();
         let mut v = Vec::with_capacity(self.csc.compute_nnz());
         let mut row_blocks: Vec<Option<&[[f64; 3]; 3]>> = Vec::new();
-        for j in 0..self.n {
+        for &j in self.coupled.iter() {
             let pat = &self.rows[self.ptr[j]..self.ptr[j + 1]];
             row_blocks.clear();
             row_blocks.resize(pat.len(), None);
@@ -568,6 +686,6 @@ impl BlockPattern {
                 }
             }
         }
-        v
+        (v, isolated)
     }
 }
