@@ -260,10 +260,10 @@ fn transposed(b: &Block) -> Block {
 /// of its transposed positions: for block row `i`, the blocks `(k, i)`, `k < i`, by `k` — the
 /// particle `k` and the place of block `(k, i)` in the store. Products read the matrix row by
 /// row through both (each output row written by one task: no atomics, and the same sums in the
-/// same order at any number of threads). 312 bytes a pair of particles (one 288-byte block and
-/// three indices) and 312 a particle (its diagonal block and three indices): 425 bytes a pair
-/// image in a random monolayer at area fraction 0.4 with the 4a cut-off, against 702 with both
-/// triangles stored.
+/// same order at any number of threads). 304 bytes a pair of particles (one 288-byte block, its
+/// column and the two `u32` of the lower index) and 312 a particle (its diagonal block and three
+/// indices): 417 bytes a pair image in a random monolayer at area fraction 0.4 with the 4a
+/// cut-off (425 with `usize` lower indices), against 702 with both triangles stored.
 #[derive(Clone, Debug)]
 pub struct LubricationMatrix {
     n: usize,
@@ -273,10 +273,11 @@ pub struct LubricationMatrix {
     rigid: Vec<Corner>,
     outer: Vec<OuterCorners>,
     /// Lower triangle: row `i`'s blocks `(k, i)`, `k < i`, at `lower_ptr[i]..lower_ptr[i + 1]`
-    /// of `lower_col` (`k`) and `lower_slot` (place of block `(k, i)` in the store).
+    /// of `lower_col` (`k`) and `lower_slot` (place of block `(k, i)` in the store), as `u32`
+    /// (half the bytes of `usize`, read by every product: [`LowerIndex`]).
     lower_ptr: Vec<usize>,
-    lower_col: Vec<usize>,
-    lower_slot: Vec<usize>,
+    lower_col: Vec<LowerIndex>,
+    lower_slot: Vec<LowerIndex>,
     pairs: usize,
 }
 
@@ -377,15 +378,15 @@ impl LubricationMatrix {
         for i in 0..n {
             lower_ptr[i + 1] += lower_ptr[i];
         }
-        let mut lower_col = vec![0usize; lower_ptr[n]];
-        let mut lower_slot = vec![0usize; lower_ptr[n]];
+        let mut lower_col = vec![0; lower_ptr[n]];
+        let mut lower_slot = vec![0; lower_ptr[n]];
         let mut fill = lower_ptr.clone();
         for i in 0..n {
             for k in row_ptr[i]..row_ptr[i + 1] {
                 let j = col[k];
                 if j > i {
-                    lower_col[fill[j]] = i;
-                    lower_slot[fill[j]] = k;
+                    lower_col[fill[j]] = lower_index(i);
+                    lower_slot[fill[j]] = lower_index(k);
                     fill[j] += 1;
                 }
             }
@@ -489,8 +490,9 @@ impl LubricationMatrix {
             });
         }
         // the lower triangle's index (kept) and the parked Σ B¹¹ of each group (transient)
-        let lower_col: Vec<usize> = low.par_iter().with_min_len(4096).map(|&g| key(g).0).collect();
-        let lower_slot: Vec<usize> = low.par_iter().with_min_len(4096).map(|&g| upper_slot(g)).collect();
+        let lower_col: Vec<LowerIndex> = low.par_iter().with_min_len(4096).map(|&g| lower_index(key(g).0)).collect();
+        let lower_slot: Vec<LowerIndex> =
+            low.par_iter().with_min_len(4096).map(|&g| lower_index(upper_slot(g))).collect();
         drop(low);
         let mut rigid: Vec<Corner> = vec![[[0.0; 3]; 3]; total];
         let mut outer: Vec<OuterCorners> = vec![[[[0.0; 3]; 3]; 3]; total];
@@ -617,7 +619,8 @@ impl LubricationMatrix {
         use std::mem::size_of;
         size_of::<usize>() * (self.row_ptr.len() + self.col.len())
             + (size_of::<Corner>() + size_of::<OuterCorners>()) * self.rigid.len()
-            + size_of::<usize>() * (self.lower_ptr.len() + self.lower_col.len() + self.lower_slot.len())
+            + size_of::<usize>() * self.lower_ptr.len()
+            + size_of::<LowerIndex>() * (self.lower_col.len() + self.lower_slot.len())
     }
 
     /// The 6×6 block at place `k` of the store.
@@ -634,7 +637,7 @@ impl LubricationMatrix {
         let lower = self.lower_col[lower.clone()]
             .iter()
             .zip(&self.lower_slot[lower])
-            .map(|(&k, &slot)| (k, transposed(&self.stored_block(slot))));
+            .map(|(&k, &slot)| (k as usize, transposed(&self.stored_block(slot as usize))));
         lower.chain(upper.map(|k| (self.col[k], self.stored_block(k))))
     }
 
@@ -655,9 +658,9 @@ impl LubricationMatrix {
             let mut acc = [0.0; DOF];
             for t in self.lower_ptr[i]..self.lower_ptr[i + 1] {
                 // block (i, k) = (block (k, i))ᵀ
-                let c = self.lower_col[t];
+                let c = self.lower_col[t] as usize;
                 let xb = &x[DOF * c..DOF * c + DOF];
-                let b = self.stored_block(self.lower_slot[t]);
+                let b = self.stored_block(self.lower_slot[t] as usize);
                 for q in 0..DOF {
                     let mut s = 0.0;
                     for r in 0..DOF {
@@ -691,8 +694,8 @@ impl LubricationMatrix {
         y.par_chunks_mut(3).enumerate().with_min_len(512).for_each(|(i, yi)| {
             let mut acc = [0.0; 3];
             for t in self.lower_ptr[i]..self.lower_ptr[i + 1] {
-                let c = self.lower_col[t];
-                let b = &self.rigid[self.lower_slot[t]];
+                let c = self.lower_col[t] as usize;
+                let b = &self.rigid[self.lower_slot[t] as usize];
                 for q in 0..3 {
                     acc[q] += b[0][q] * x[3 * c] + b[1][q] * x[3 * c + 1] + b[2][q] * x[3 * c + 2];
                 }
@@ -739,6 +742,15 @@ impl LubricationMatrix {
         SparseColMat::try_new_from_triplets(DOF * self.n, DOF * self.n, &trip)
             .expect("block-CSR indices are in range and unique")
     }
+}
+
+/// The index type of the lower triangle's index of a [`LubricationMatrix`] (particles and places
+/// in the store): `u32`, so at most 2³² − 1 particles and stored blocks (a store of 1.2 TB).
+type LowerIndex = u32;
+
+/// `v` as a [`LowerIndex`]; panics past its range (see there).
+fn lower_index(v: usize) -> LowerIndex {
+    LowerIndex::try_from(v).expect("a near-field matrix of fewer than 2³² particles and stored blocks")
 }
 
 /// A buffer under assembly, shared by the tasks of one pass of [`LubricationMatrix::assemble`],

@@ -498,41 +498,49 @@ impl PairFrame {
 
     /// Blocks (1,1) and (1,2) rotated to the pair's direction: `Q B Q^T` with `Q` rotating
     /// `(U_x, U_y)` by θ, `(e1, e2)` by 2θ (the spin-2 pair `Y1, Y2` of [`crate::sector`]) and
-    /// leaving `Ω_z`, `e3` alone ([`crate::sector::SectorRotation::conjugate`], skipping the products with the
-    /// frame blocks' zeros: the same values). The other blocks: (2,2) = [`parity_conjugate`] of
-    /// (1,1), (2,1) = transpose of (1,2).
+    /// leaving `Ω_z`, `e3` alone ([`crate::sector::SectorRotation::conjugate`] of [`Self::blocks`],
+    /// from the 24 values without the products with the frame blocks' zeros: the same values).
+    /// The other blocks: (2,2) = [`parity_conjugate`] of (1,1), (2,1) = transpose of (1,2).
+    #[inline]
     pub fn rotated(&self) -> (Block6, Block6) {
-        let (b11, b12) = self.blocks();
-        (conjugate_frame_block(self.cos, self.sin, &b11), conjugate_frame_block(self.cos, self.sin, &b12))
+        let nz = FRAME_NZ.len();
+        let (v11, v12) = self.values.split_at(nz);
+        (rotate_frame_block(self.cos, self.sin, v11, 1.0), rotate_frame_block(self.cos, self.sin, v12, -1.0))
     }
 }
 
-/// `Q B Qᵀ` ([`crate::sector::SectorRotation::conjugate`] at the angle of `(c, s)`) of a pair-frame block `B`,
-/// whose entries coupling the even slots `(U_x, e1, e3)` to the odd ones `(U_y, Ω_z, e2)` are zero
-/// ([`FRAME_NZ`]). The rows are rotated first, reading of each pair of rows only the one that is
-/// not zero in the column (`c·a − s·0` is `c·a`): the same values as the dense conjugation with
-/// a third of its products on the rows; then the columns, as there.
-fn conjugate_frame_block(c: f64, s: f64, b: &Block6) -> Block6 {
+/// `Q B Qᵀ` ([`crate::sector::SectorRotation::conjugate`] at the angle of `(c, s)`) of the
+/// pair-frame block `B` with the entries `v` at [`FRAME_NZ`] (`p ≤ q`) and `B_qp = B_pq`, but
+/// `B_qp = sign · B_pq` where `p` is a velocity slot and `q` not (`sign = −1` for block (1,2):
+/// [`PairFrame::blocks`]). The entries coupling the even slots `(U_x, e1, e3)` to the odd ones
+/// `(U_y, Ω_z, e2)` are zero, so of each pair of rows rotated only the one not zero in the
+/// column is read (`c·a − s·0` is `c·a`): the rows' rotation costs a third of the dense one's
+/// products, with the same values; then the columns' rotation, as there.
+#[inline(always)]
+fn rotate_frame_block(c: f64, s: f64, v: &[f64], sign: f64) -> Block6 {
     let (c2, s2) = (c * c - s * s, 2.0 * c * s);
+    // FRAME_NZ: (0,0) (0,3) (0,5) (3,3) (3,5) (5,5) | (1,1) (1,2) (1,4) (2,2) (2,4) (4,4)
+    let (f00, f03, f05, f33, f35, f55) = (v[0], v[1], v[2], v[3], v[4], v[5]);
+    let (f11, f12, f14, f22, f24, f44) = (v[6], v[7], v[8], v[9], v[10], v[11]);
+    let (f30, f50, f21, f41) = (sign * f03, sign * f05, sign * f12, sign * f14);
+    // rows rotated: t = Q B, column by column (even columns 0, 3, 5 read rows 0, 3, 5; odd
+    // columns 1, 2, 4 read rows 1, 2, 4)
     let mut t = [[0.0; DOF]; DOF];
-    for col in 0..DOF {
-        // even columns 0, 3, 5; odd 1, 2, 4
-        if matches!(col, 0 | 3 | 5) {
-            let (a0, a3) = (b[0][col], b[3][col]);
-            t[0][col] = c * a0;
-            t[1][col] = s * a0;
-            t[3][col] = c2 * a3;
-            t[4][col] = s2 * a3;
-            t[5][col] = b[5][col];
-        } else {
-            let (a1, a4) = (b[1][col], b[4][col]);
-            t[0][col] = -(s * a1);
-            t[1][col] = c * a1;
-            t[2][col] = b[2][col];
-            t[3][col] = -(s2 * a4);
-            t[4][col] = c2 * a4;
-        }
+    for (col, a0, a3, a5) in [(0, f00, f30, f50), (3, f03, f33, f35), (5, f05, f35, f55)] {
+        t[0][col] = c * a0;
+        t[1][col] = s * a0;
+        t[3][col] = c2 * a3;
+        t[4][col] = s2 * a3;
+        t[5][col] = a5;
     }
+    for (col, a1, a2, a4) in [(1, f11, f21, f41), (2, f12, f22, f24), (4, f14, f24, f44)] {
+        t[0][col] = -(s * a1);
+        t[1][col] = c * a1;
+        t[2][col] = a2;
+        t[3][col] = -(s2 * a4);
+        t[4][col] = c2 * a4;
+    }
+    // columns rotated: t Qᵀ
     for row in t.iter_mut() {
         let (a0, a1) = (row[0], row[1]);
         row[0] = c * a0 - s * a1;
