@@ -183,7 +183,8 @@ fn main() {
                 f.l_entries,
                 f.l_entries as f64 / f.s_lower_entries as f64,
                 (f.l_entries * 8) as f64 / 1e6,
-                f.supernodes.map_or(String::new(), |s| format!(", {s} supernodes")),
+                f.supernodes.map_or(String::new(), |s| format!(", {s} supernodes"))
+                    + &format!(", {} particles coupled to none", f.isolated),
             );
         }
         let (r0, h0) = rss_mb();

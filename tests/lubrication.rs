@@ -865,7 +865,9 @@ fn schur_factor_variants_solve_s_to_round_off() {
     let (row_ptr, col, rr) = (rigid.row_ptr(), rigid.col(), rigid.blocks());
     let self_rigid = [1.0 / (6.0 * PI), 1.0 / (6.0 * PI), 1.0 / (8.0 * PI)];
     let b: Vec<f64> = (0..3 * n).map(|i| (0.7 * i as f64).sin() + 0.3).collect();
-    for threshold in [0.0, 6.0 * PI] {
+    // every coupling kept; the strong ones (most particles then coupled to none: the split
+    // factor's 3×3 inverses and a Cholesky factor of the rest); none (S block-diagonal)
+    for threshold in [0.0, 6.0 * PI, f64::INFINITY] {
         let keep = rigid.schur_mask(threshold);
         // S explicitly: both triangles of every kept block (i, j), j ≥ i
         let mut s = Mat::<f64>::zeros(3 * n, 3 * n);
@@ -912,6 +914,7 @@ fn schur_factor_variants_solve_s_to_round_off() {
                     stats.kind, stats.l_entries, stats.s_lower_entries
                 );
                 assert!(rel < 1e-14, "residual {rel:e}");
+                assert_eq!(stats.kind == "block-diagonal", threshold.is_infinite(), "{stats:?}");
                 if layout == FactorLayout::Simplicial && threshold > 0.0 {
                     assert!(stats.l_entries <= 2 * stats.s_lower_entries, "{stats:?}");
                 }

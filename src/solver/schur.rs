@@ -99,9 +99,20 @@ impl SplitFactor {
         match &self.factor {
             Some(f) => {
                 let s = f.stats();
-                FactorStats { l_entries: s.l_entries + own, s_lower_entries: s.s_lower_entries + own, ..s }
+                FactorStats {
+                    l_entries: s.l_entries + own,
+                    s_lower_entries: s.s_lower_entries + own,
+                    isolated: self.isolated.len(),
+                    ..s
+                }
             }
-            None => FactorStats { kind: "block-diagonal", l_entries: own, s_lower_entries: own, supernodes: None },
+            None => FactorStats {
+                kind: "block-diagonal",
+                l_entries: own,
+                s_lower_entries: own,
+                supernodes: None,
+                isolated: self.isolated.len(),
+            },
         }
     }
 }
@@ -152,6 +163,9 @@ pub struct FactorStats {
     pub s_lower_entries: usize,
     /// Number of supernodes (supernodal factors only).
     pub supernodes: Option<usize>,
+    /// Particles that `S` couples to none, solved by the inverses of their 3×3 blocks outside
+    /// the sparse factor ([`NearFieldSchur::with_cache`]).
+    pub isolated: usize,
 }
 
 /// A numeric sparse Cholesky factor `S = L Lᵀ` (faer, permuted by the symbolic ordering).
@@ -205,7 +219,13 @@ impl CholeskyFactor {
             SymbolicCholeskyRaw::Simplicial(_) => ("simplicial", None),
             SymbolicCholeskyRaw::Supernodal(s) => ("supernodal", Some(s.n_supernodes())),
         };
-        FactorStats { kind, l_entries: self.values.len(), s_lower_entries: self.s_lower_entries, supernodes }
+        FactorStats {
+            kind,
+            l_entries: self.values.len(),
+            s_lower_entries: self.s_lower_entries,
+            supernodes,
+            isolated: 0,
+        }
     }
 }
 
