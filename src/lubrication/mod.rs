@@ -48,9 +48,9 @@
 //! Pair search by cell list ([`search`]), the pair blocks by the pair-frame route
 //! ([`pair::pair_frame`]: one table look-up and one rotation per pair) in parallel, then every
 //! block row of the upper triangle written in parallel from the pairs it takes part in. At N = 10⁴, area fraction
-//! 0.4, cutoff 4a (27 600 pairs) ≈ 20 ms on 2 threads (the direct pair route with a sorted
-//! assembly, [`LubricationMatrix::new_direct`], ≈ 0.3 s); N = 10⁵ ≈ 0.37 s, bound by memory
-//! (the 190 MB of blocks). Over a sequence of configurations the pair search is skipped while a
+//! 0.4, cutoff 4a (27 600 pairs) ≈ 11 ms on 2 threads, ~1 800 instructions a pair (the direct
+//! pair route with a sorted assembly, [`LubricationMatrix::new_direct`], ≈ 0.3 s); N = 10⁵
+//! ≈ 0.11 s, bound by memory (the 115 MB of blocks; session 7, docs/performance.md). Over a sequence of configurations the pair search is skipped while a
 //! list of the pairs within `cutoff + skin` still holds them all ([`NearPairList`]).
 
 pub mod pair;
