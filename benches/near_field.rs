@@ -96,7 +96,7 @@ fn main() {
                 .sum::<f64>()
         });
         let (t_frames, _, _) = timed(reps, || {
-            pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).b11[0][0]).sum::<f64>()
+            pairs.par_iter().with_min_len(64).map(|p| pair_frame(p.x, params.min_gap()).values[0]).sum::<f64>()
         });
         println!(
             "  per pair: two-body scalars {:.0} ns, pair frame {:.0} ns, with the rotation {:.0} ns (thread-seconds)",
@@ -183,7 +183,8 @@ fn main() {
                 f.l_entries,
                 f.l_entries as f64 / f.s_lower_entries as f64,
                 (f.l_entries * 8) as f64 / 1e6,
-                f.supernodes.map_or(String::new(), |s| format!(", {s} supernodes")),
+                f.supernodes.map_or(String::new(), |s| format!(", {s} supernodes"))
+                    + &format!(", {} particles coupled to none", f.isolated),
             );
         }
         let (r0, h0) = rss_mb();
