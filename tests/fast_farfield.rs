@@ -144,7 +144,9 @@ fn real_space_table_interpolation_error() {
             "tol {tol:.0e}: ξ = {:.3}, r_c = {rc:.2}, table error (max |Δblock| / max|block(2a)|) {worst:.2e}",
             ff.xi()
         );
-        assert!(worst < 1e-12, "table error {worst:e}");
+        // the f32 store's table is matched to its rounding (6e-8): far below, not at round-off
+        let bound = if tol >= monolayer_sd::farfield::fast::SINGLE_PRECISION_TOLERANCE { 1e-9 } else { 1e-12 };
+        assert!(worst < bound, "table error {worst:e}");
     }
 }
 

@@ -150,8 +150,18 @@ pub struct AssemblyTimes {
 }
 
 impl QuasiTwoDEwald {
-    /// Precomputes the radial quadrature, the reciprocal-space blocks and the `k = 0` term.
+    /// Precomputes the radial quadrature, the reciprocal-space blocks and the `k = 0` term; the
+    /// real-space table with [`REAL_TABLE_DEGREE`] nodes a panel (≈ 1e-15, for the dense reference).
     pub fn new(lattice: Lattice, params: EwaldParameters) -> Self {
+        Self::with_real_table_degree(lattice, params, REAL_TABLE_DEGREE)
+    }
+
+    /// [`Self::new`] with `degree` Chebyshev nodes a panel of the real-space table instead of
+    /// [`REAL_TABLE_DEGREE`]: a cheaper, less accurate table for callers that need less (each
+    /// node is one radial quadrature, the set-up's cost). The matrix-free far field takes 10 at
+    /// far-field tolerances ≥ 1e-6 (its `f32` store), whose error `farfield::fast` measures
+    /// against [`Self::real_derivatives_exact`].
+    pub fn with_real_table_degree(lattice: Lattice, params: EwaldParameters, degree: usize) -> Self {
         let xi = params.xi;
         let kmax = 16.0 * xi;
         // panels resolve the oscillation of j_m(K r) up to r = r_c and of sinc(K a)
@@ -185,7 +195,7 @@ impl QuasiTwoDEwald {
         let rc = params.real_cutoff;
         let wave_table = (rc > REAL_TABLE_R_MIN).then(|| {
             let panels = ((rc - REAL_TABLE_R_MIN) / real_table_panel_width(xi)).ceil().max(1.0) as usize;
-            ChebTable::new(REAL_TABLE_R_MIN, rc, panels, REAL_TABLE_DEGREE, |r| {
+            ChebTable::new(REAL_TABLE_R_MIN, rc, panels, degree, |r| {
                 pack(&wave_quadrature(&rule.nodes, &radial_weights, r))
             })
         });

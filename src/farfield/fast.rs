@@ -40,7 +40,7 @@
 //! each controlled from one tolerance by [`FastParameters::from_tolerance`]; the tests measure the
 //! achieved relative 2-norm error against the dense matrix.
 
-use super::ewald::{k0_finite_part, EwaldParameters, QuasiTwoDEwald};
+use super::ewald::{k0_finite_part, EwaldParameters, QuasiTwoDEwald, REAL_TABLE_DEGREE};
 use super::kernel::{pair_block, self_block, KernelDerivatives};
 use crate::chebyshev::ChebTable;
 use crate::geometry::verlet::{follow, mat_vec, Mat2};
@@ -207,9 +207,13 @@ struct Candidate {
 /// a lock, and the result never depends on what they held. Empty when made.
 #[derive(Default)]
 pub struct FarFieldScratch {
+    /// Per-thread accumulators of the `f64` pair kernel (all threads but the first).
     pairs: Vec<Vec<f64>>,
-    /// `x` in `f32`, for the single-precision pair kernel.
-    single: Vec<f32>,
+    /// `x` in `f32`, one [`Lane8`] a particle, for the single-precision pair kernel.
+    single: Vec<Lane8>,
+    /// Per-thread `f32` accumulators of the single-precision pair kernel, one [`Lane8`] a
+    /// particle (zeroed by their thread before use).
+    single_sums: Vec<Vec<Lane8>>,
     mesh: MeshWorkspace,
 }
 
@@ -253,11 +257,15 @@ impl FastFarField {
         let resolved = params.resolve(positions.len(), lattice);
         let xi = resolved.xi;
         let rc = resolved.real_cutoff;
+        let single = params.tolerance >= SINGLE_PRECISION_TOLERANCE;
         // the wave-vector list of the direct Ewald sum is not needed: wave_cutoff = 0
-        let ewald = QuasiTwoDEwald::new(*lattice, EwaldParameters { xi, real_cutoff: rc, wave_cutoff: 0.0 });
+        let ewald = QuasiTwoDEwald::with_real_table_degree(
+            *lattice,
+            EwaldParameters { xi, real_cutoff: rc, wave_cutoff: 0.0 },
+            if single { WAVE_TABLE_NODES_SINGLE } else { REAL_TABLE_DEGREE },
+        );
         let real_table = real_space_table(&ewald, rc);
         let frame_basis = PairFrameBasis::new();
-        let single = params.tolerance >= SINGLE_PRECISION_TOLERANCE;
         let nodes = if single { FRAME_NODES_SINGLE } else { FRAME_NODES_DOUBLE };
         let frame_table = frame_space_table(&real_table, &frame_basis, nodes);
         let kernel = Q2dKernel::new(xi, resolved.wave_cutoff * 1.001);
@@ -473,7 +481,7 @@ impl FastFarField {
 
     /// The exact (quadrature) real-space radial derivatives, for comparison with the table.
     pub fn exact_derivatives(&self, r: f64) -> KernelDerivatives {
-        self.ewald.real_derivatives(r)
+        self.ewald.real_derivatives_exact(r)
     }
 
     /// `y = M∞ x` (`x`, `y` of length 6N, units `a = μ = 1`), in fresh buffers (one-off use;
@@ -487,24 +495,46 @@ impl FastFarField {
         let n = self.positions.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n, "apply: vectors must have length 6N");
         let t0 = Instant::now();
-        // self term and k = 0 finite part
+        // self term and k = 0 finite part: `y_a = [M_self − M_wave3D(0)] x_a + X (F_x, F_y)`
         let (fx, fy) = x.chunks(DOF).fold((0.0, 0.0), |acc, c| (acc.0 + c[0], acc.1 + c[1]));
-        y.par_chunks_mut(DOF).zip(x.par_chunks(DOF)).for_each(|(yp, xp)| {
-            for (yq, row) in yp.iter_mut().zip(&self.self_real) {
-                *yq = row.iter().zip(xp).map(|(m, v)| m * v).sum();
+        let self_term = |xp: &[f64], q: usize| -> f64 {
+            let v: f64 = self.self_real[q].iter().zip(xp).map(|(m, v)| m * v).sum();
+            match q {
+                0 => v + self.k0 * fx,
+                1 => v + self.k0 * fy,
+                _ => v,
             }
-            yp[0] += self.k0 * fx;
-            yp[1] += self.k0 * fy;
-        });
-        // real-space pairs, split in one contiguous range per thread; the first range adds into
-        // `y`, the others into the reusable accumulators, summed at the end
+        };
         match &self.blocks {
-            PairStore::Double(b) => real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs, blocks_apply),
+            PairStore::Double(b) => {
+                y.par_chunks_mut(DOF).zip(x.par_chunks(DOF)).for_each(|(yp, xp)| {
+                    for (q, yq) in yp.iter_mut().enumerate() {
+                        *yq = self_term(xp, q);
+                    }
+                });
+                // real-space pairs, split in one contiguous range per thread; the first range
+                // adds into `y`, the others into the reusable accumulators, summed at the end
+                real_space_apply(b, self.pair_count, x, y, &mut scratch.pairs, blocks_apply)
+            }
             PairStore::Single(b) => {
-                // the single-precision kernel reads `x` rounded to `f32` once
-                scratch.single.clear();
-                scratch.single.par_extend(x.par_iter().map(|&v| v as f32));
-                real_space_apply(b, self.pair_count, &scratch.single, y, &mut scratch.pairs, blocks_apply_single)
+                // the single-precision kernel reads `x` rounded to `f32` once, eight floats a
+                // particle, and sums into its threads' `f32` accumulators; one pass then writes
+                // `y` = self term + the accumulators (no pass over `y` before the pairs)
+                scratch.single.resize(n, Lane8::ZERO);
+                scratch.single.par_iter_mut().zip(x.par_chunks(DOF)).for_each(|(s, xp)| {
+                    *s = Lane8::of(xp);
+                });
+                let used = real_space_apply_single(b, &scratch.single, &mut scratch.single_sums);
+                let sums = &scratch.single_sums[..used];
+                y.par_chunks_mut(DOF).zip(x.par_chunks(DOF)).enumerate().for_each(|(i, (yp, xp))| {
+                    for (q, yq) in yp.iter_mut().enumerate() {
+                        let mut v = self_term(xp, q);
+                        for part in sums {
+                            v += part[i].0[q] as f64;
+                        }
+                        *yq = v;
+                    }
+                });
             }
         }
         let real = t0.elapsed().as_secs_f64();
@@ -640,7 +670,7 @@ impl Entry for f32 {
 /// and the 12 independent entries of the block in the pair frame (see [`PairFrameBasis`]); 120
 /// bytes a pair (`f64`, four lanes) or 64 (`f32`, eight lanes) instead of 36 doubles, laid out
 /// so that the arithmetic of the `L` pairs runs in vector lanes. An empty lane (padding) has
-/// zero entries, `a = b = 0`: it adds exact zeros.
+/// zero entries, `b = 0` and the `a` of the lane before it: it adds exact zeros.
 #[derive(Clone, Copy, Debug)]
 #[repr(C, align(32))]
 struct PairBlock<T: Entry, const L: usize> {
@@ -672,8 +702,9 @@ impl<T: Entry, const L: usize> PairBlock<T, L> {
         }
     }
 
-    fn clear_lane(&mut self, l: usize) {
-        self.set_lane(l, 0, 0, 1.0, 0.0, &[0.0; 12]);
+    /// Makes lane `l` empty (zero entries, `b = 0`) with particle `a`.
+    fn clear_lane(&mut self, l: usize, a: u32) {
+        self.set_lane(l, a, 0, 1.0, 0.0, &[0.0; 12]);
     }
 }
 
@@ -711,8 +742,10 @@ fn write_runs<T: Entry, const L: usize>(
                 }
             });
             if i % L != 0 {
+                // padding lanes take the last pair's `a` (so the block's lanes still share it)
+                let a = block.a[i % L - 1];
                 for l in i % L..L {
-                    block.clear_lane(l);
+                    block.clear_lane(l, a);
                 }
                 run.push(block);
             }
@@ -893,38 +926,206 @@ fn blocks_apply<T: Entry, const L: usize>(blocks: &[PairBlock<T, L>], x: &[T], y
     blocks_apply_generic(blocks, x, y);
 }
 
-/// The single-precision kernel ([`blocks_apply_generic`] on eight-lane `f32` blocks), by hand
-/// with AVX2 intrinsics when the CPU has them (the same operations in the same order: the same
-/// bits as the generic path, test `single_precision_kernel_paths_agree`).
-fn blocks_apply_single(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[f32], y: &mut [f64]) {
+/// Eight `f32`, 32-byte aligned (one AVX2 register): one particle's six components and two
+/// zeros, the layout of `x` and of the sums of the single-precision pair kernel (whole aligned
+/// registers a particle: one load, one add, one store, no partial overlaps between particles).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(32))]
+struct Lane8([f32; 8]);
+
+impl Lane8 {
+    const ZERO: Self = Lane8([0.0; 8]);
+
+    /// The six components of `v` rounded to `f32`, then two zeros.
+    #[inline(always)]
+    fn of(v: &[f64]) -> Self {
+        let mut out = [0.0f32; 8];
+        for (o, &x) in out.iter_mut().zip(&v[..DOF]) {
+            *o = x as f32;
+        }
+        Lane8(out)
+    }
+}
+
+/// `sums[t] = Σ_pairs` of the single-precision blocks (the runs' blocks in order, as one
+/// sequence), split in one contiguous range of blocks per thread `t`, each thread's sums in its
+/// own `f32` accumulator (zeroed by that thread first; reused across applies). Returns the
+/// number of accumulators written.
+fn real_space_apply_single(runs: &[Vec<PairBlock<f32, LANES_SINGLE>>], x: &[Lane8], sums: &mut Vec<Vec<Lane8>>) -> usize {
+    let n = x.len();
+    let total: usize = runs.iter().map(Vec::len).sum();
+    let threads = if total * LANES_SINGLE < 1000 { 1 } else { rayon::current_num_threads().max(1) };
+    let chunk = total.div_ceil(threads).max(1);
+    let used = total.div_ceil(chunk).max(1);
+    if sums.len() < used {
+        sums.resize_with(used, Vec::new);
+    }
+    sums[..used].par_iter_mut().enumerate().for_each(|(t, acc)| {
+        acc.clear();
+        acc.resize(n, Lane8::ZERO);
+        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
+        let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
+        let mut start = 0;
+        for run in runs {
+            let end = start + run.len();
+            if end > lo && start < hi {
+                blocks_apply_single(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
+            }
+            start = end;
+        }
+    });
+    used
+}
+
+/// The single-precision pair kernel: `acc_a += M(x) x_b`, `acc_b += M(x)ᵀ x_a` for every pair
+/// image of `blocks`, in `f32` (`x` and `acc` one [`Lane8`] a particle), by hand with AVX2 and
+/// FMA intrinsics when the CPU has them, else the generic form [`blocks_apply_single_generic`]
+/// (the same operations in the same order, fused multiply-adds included: the same bits, test
+/// `single_precision_kernel_paths_agree`).
+fn blocks_apply_single(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lane8], acc: &mut [Lane8]) {
+    assert!(x.len() == acc.len() && x.len() <= i32::MAX as usize / 8, "pair kernel: vectors of one length");
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2 (checked just above).
-            unsafe { blocks_apply_single_avx2(blocks, x, y) };
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            unsafe { blocks_apply_single_avx2(blocks, x, acc) };
             return;
         }
     }
-    blocks_apply_generic(blocks, x, y);
+    blocks_apply_single_generic(blocks, x, acc);
 }
 
-/// [`blocks_apply_generic`] for eight-lane `f32` blocks in AVX2 intrinsics. Written by hand
-/// because the compiler's vectorisation of the generic form leaves the gathers and the
-/// scatter-adds lane by lane (≈ 140 instructions a pair, two thirds of them moving data): here
-/// the `x` of the lanes are gathered (`vgatherdps`), the results transposed in registers (8×8)
-/// and added to `y` six `f64` at a time.
+/// `M₀ u` (or, with `m₄, m₅, m₁₀, m₁₁` negated, `M₀ᵀ u`) in the pair frame, `f32` with fused
+/// multiply-adds, in the order the AVX2 kernel uses (see [`PairFrameBasis`] for the entries).
+#[inline(always)]
+fn frame_multiply_fused(m: &[f32; 12], u: &[f32; DOF]) -> [f32; DOF] {
+    [
+        m[0].mul_add(u[0], m[4].mul_add(u[3], m[5] * u[5])),
+        m[6].mul_add(u[1], m[10].mul_add(u[2], m[11] * u[4])),
+        m[7].mul_add(u[2], m[8].mul_add(u[4], -(m[10] * u[1]))),
+        m[1].mul_add(u[3], m[2].mul_add(u[5], -(m[4] * u[0]))),
+        m[8].mul_add(u[2], m[9].mul_add(u[4], -(m[11] * u[1]))),
+        m[2].mul_add(u[3], m[3].mul_add(u[5], -(m[5] * u[0]))),
+    ]
+}
+
+/// The single-precision pair kernel in plain Rust (the reference of the AVX2 form, and the
+/// path of CPUs without AVX2 and FMA; `mul_add` is exact there too, in software). Per pair:
+/// rotate `x_b` and `x_a` into the pair frame, multiply by `M₀` and `M₀ᵀ`, rotate back; the
+/// results for `a` are summed lane by lane in a running sum of the block sequence's current
+/// particle `a` (the pairs are stored particle by particle, so most blocks continue it) and added
+/// to `acc_a` once the sequence moves on (lanes summed as a tree, `((0+1)+(2+3))+((4+5)+(6+7))`),
+/// those for `b` added to `acc_b` lane by lane.
+fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lane8], acc: &mut [Lane8]) {
+    const L: usize = LANES_SINGLE;
+    let mut cur = u32::MAX;
+    let mut run = [[0.0f32; L]; DOF];
+    let flush = |acc: &mut [Lane8], cur: u32, run: &[[f32; L]; DOF]| {
+        for (q, r) in run.iter().enumerate() {
+            acc[cur as usize].0[q] += ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        }
+    };
+    for p in blocks {
+        let mut wa = [[0.0f32; L]; DOF];
+        let mut wb = [[0.0f32; L]; DOF];
+        for l in 0..L {
+            let (xa, xb) = (&x[p.a[l] as usize].0, &x[p.b[l] as usize].0);
+            let (c, s) = (p.c[l], p.s[l]);
+            let c2 = c.mul_add(c, -(s * s));
+            let s2 = (2.0 * c) * s;
+            let to_frame = |v: &[f32; 8]| -> [f32; DOF] {
+                [
+                    c.mul_add(v[0], s * v[1]),
+                    c.mul_add(v[1], -(s * v[0])),
+                    v[2],
+                    c2.mul_add(v[3], s2 * v[4]),
+                    c2.mul_add(v[4], -(s2 * v[3])),
+                    v[5],
+                ]
+            };
+            let back = |w: [f32; DOF]| -> [f32; DOF] {
+                [
+                    c.mul_add(w[0], -(s * w[1])),
+                    s.mul_add(w[0], c * w[1]),
+                    w[2],
+                    c2.mul_add(w[3], -(s2 * w[4])),
+                    s2.mul_add(w[3], c2 * w[4]),
+                    w[5],
+                ]
+            };
+            let m: [f32; 12] = std::array::from_fn(|j| p.m[j][l]);
+            let mut mt = m;
+            for j in [4, 5, 10, 11] {
+                mt[j] = -m[j];
+            }
+            let ya = back(frame_multiply_fused(&m, &to_frame(xb)));
+            let yb = back(frame_multiply_fused(&mt, &to_frame(xa)));
+            for q in 0..DOF {
+                wa[q][l] = ya[q];
+                wb[q][l] = yb[q];
+            }
+        }
+        // the lanes' results for `a` into the running sums, particle by particle
+        let mut rem: u32 = (1 << L) - 1;
+        loop {
+            let eq = (0..L).filter(|&l| p.a[l] == cur).fold(0u32, |m, l| m | 1 << l) & rem;
+            if eq == rem && rem == (1 << L) - 1 {
+                for q in 0..DOF {
+                    for l in 0..L {
+                        run[q][l] += wa[q][l];
+                    }
+                }
+            } else if eq != 0 {
+                for q in 0..DOF {
+                    for l in 0..L {
+                        run[q][l] += if eq >> l & 1 == 1 { wa[q][l] } else { 0.0 };
+                    }
+                }
+            }
+            rem &= !eq;
+            if rem == 0 {
+                break;
+            }
+            if cur != u32::MAX {
+                flush(acc, cur, &run);
+            }
+            run = [[0.0; L]; DOF];
+            cur = p.a[rem.trailing_zeros() as usize];
+        }
+        for l in 0..L {
+            let t = &mut acc[p.b[l] as usize].0;
+            for q in 0..DOF {
+                t[q] += wb[q][l];
+            }
+        }
+    }
+    if cur != u32::MAX {
+        flush(acc, cur, &run);
+    }
+}
+
+/// [`blocks_apply_single_generic`] in AVX2 and FMA intrinsics, eight pairs a register. Written
+/// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
+/// scatter-adds lane by lane: here the `x` of the lanes are gathered (`vgatherdps`; one
+/// broadcast for `x_a` when the block's lanes share `a`, as most do), the running sums of the
+/// current `a` stay in six registers across blocks (one horizontal sum a particle instead of a
+/// transpose and eight additions a block), and the results for `b` are transposed in registers
+/// (8×8) and added to `acc_b` one aligned register a lane.
 ///
 /// # Safety
-/// The CPU must support AVX2.
+/// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the
+/// caller).
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[f32], y: &mut [f64]) {
+#[target_feature(enable = "avx2,fma")]
+unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lane8], acc: &mut [Lane8]) {
     use std::arch::x86_64::*;
-    assert!(x.len() == y.len() && x.len() % DOF == 0 && x.len() < i32::MAX as usize);
-    let n = (x.len() / DOF) as u32;
-    let xp = x.as_ptr();
-    let yp = y.as_mut_ptr();
-    let six = _mm256_set1_epi32(DOF as i32);
+    if blocks.is_empty() {
+        return;
+    }
+    assert!(!x.is_empty(), "pair index beyond the vector");
+    let last = _mm256_set1_epi32((x.len() - 1) as i32);
+    let xp = x.as_ptr() as *const f32;
+    let yp = acc.as_mut_ptr() as *mut f32;
     /// 8×8 transpose of `r` (rows: the six components, then two zero rows) into lanes.
     #[inline(always)]
     unsafe fn transpose(r: &[__m256; DOF]) -> [__m256; 8] {
@@ -952,101 +1153,113 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
             _mm256_permute2f128_ps::<0x31>(u3, u7),
         ]
     }
-    /// `y[6i .. 6i + 6] += v[0..6]` in `f64` (the first six `f32` of `v`).
+    /// `acc_i += ((r₀ + r₁) + (r₂ + r₃)) + ((r₄ + r₅) + (r₆ + r₇))`, lanes `r` of each component.
     #[inline(always)]
-    unsafe fn add_to(yp: *mut f64, i: u32, v: __m256) {
-        let d = yp.add(DOF * i as usize);
-        let lo = _mm256_add_pd(_mm256_loadu_pd(d), _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
-        let hi = _mm_add_pd(_mm_loadu_pd(d.add(4)), _mm_cvtps_pd(_mm256_extractf128_ps::<1>(v)));
-        _mm256_storeu_pd(d, lo);
-        _mm_storeu_pd(d.add(4), hi);
+    unsafe fn flush(yp: *mut f32, i: u32, r: &[__m256; DOF]) {
+        let h01 = _mm256_hadd_ps(r[0], r[1]);
+        let h23 = _mm256_hadd_ps(r[2], r[3]);
+        let h45 = _mm256_hadd_ps(r[4], r[5]);
+        let q0 = _mm256_hadd_ps(h01, h23);
+        let q1 = _mm256_hadd_ps(h45, _mm256_setzero_ps());
+        let lo = _mm_add_ps(_mm256_castps256_ps128(q0), _mm256_extractf128_ps::<1>(q0));
+        let hi = _mm_add_ps(_mm256_castps256_ps128(q1), _mm256_extractf128_ps::<1>(q1));
+        let d = yp.add(8 * i as usize);
+        _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), _mm256_set_m128(hi, lo)));
     }
-    let (mul, add, sub) = (_mm256_mul_ps, _mm256_add_ps, _mm256_sub_ps);
+    let (mul, fma, fms) = (_mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps);
+    let sign = _mm256_set1_ps(-0.0);
+    let lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    let mut cur = u32::MAX;
+    let mut run = [_mm256_setzero_ps(); DOF];
     for p in blocks {
-        assert!(p.a.iter().chain(&p.b).all(|&i| i < n), "pair index beyond the vector");
+        let av = _mm256_loadu_si256(p.a.as_ptr() as *const __m256i);
+        let bv = _mm256_loadu_si256(p.b.as_ptr() as *const __m256i);
+        // every index ≤ n − 1 (unsigned), or the gathers below would read outside `x`
+        let top = _mm256_max_epu32(av, bv);
+        let inside = _mm256_cmpeq_epi32(_mm256_min_epu32(top, last), top);
+        assert!(_mm256_movemask_epi8(inside) == -1, "pair index beyond the vector");
         let a0 = p.a[0];
-        let shared_a = p.a.iter().all(|&a| a == a0) && p.b.iter().all(|&b| b != a0);
-        let bidx = _mm256_mullo_epi32(_mm256_loadu_si256(p.b.as_ptr() as *const __m256i), six);
+        let shared = _mm256_movemask_epi8(_mm256_cmpeq_epi32(av, _mm256_set1_epi32(a0 as i32))) == -1;
+        let bidx = _mm256_slli_epi32::<3>(bv);
         let mut xb = [_mm256_setzero_ps(); DOF];
         let mut xa = [_mm256_setzero_ps(); DOF];
         for q in 0..DOF {
             xb[q] = _mm256_i32gather_ps::<4>(xp.add(q), bidx);
         }
-        if shared_a {
+        if shared {
             for q in 0..DOF {
-                xa[q] = _mm256_set1_ps(*xp.add(DOF * a0 as usize + q));
+                xa[q] = _mm256_broadcast_ss(&*xp.add(8 * a0 as usize + q));
             }
         } else {
-            let aidx = _mm256_mullo_epi32(_mm256_loadu_si256(p.a.as_ptr() as *const __m256i), six);
+            let aidx = _mm256_slli_epi32::<3>(av);
             for q in 0..DOF {
                 xa[q] = _mm256_i32gather_ps::<4>(xp.add(q), aidx);
             }
         }
         let mut m = [_mm256_setzero_ps(); 12];
         for j in 0..12 {
-            m[j] = _mm256_loadu_ps(p.m[j].as_ptr());
+            m[j] = _mm256_load_ps(p.m[j].as_ptr());
         }
-        let c = _mm256_loadu_ps(p.c.as_ptr());
-        let s = _mm256_loadu_ps(p.s.as_ptr());
-        let c2 = sub(mul(c, c), mul(s, s));
+        let c = _mm256_load_ps(p.c.as_ptr());
+        let s = _mm256_load_ps(p.s.as_ptr());
+        let c2 = fms(c, c, mul(s, s));
         let s2 = mul(mul(_mm256_set1_ps(2.0), c), s);
         let to_frame = |v: &[__m256; DOF]| -> [__m256; DOF] {
-            [
-                add(mul(c, v[0]), mul(s, v[1])),
-                sub(mul(c, v[1]), mul(s, v[0])),
-                v[2],
-                add(mul(c2, v[3]), mul(s2, v[4])),
-                sub(mul(c2, v[4]), mul(s2, v[3])),
-                v[5],
-            ]
+            [fma(c, v[0], mul(s, v[1])), fms(c, v[1], mul(s, v[0])), v[2], fma(c2, v[3], mul(s2, v[4])), fms(c2, v[4], mul(s2, v[3])), v[5]]
         };
-        let back = |w: &[__m256; DOF]| -> [__m256; DOF] {
-            [
-                sub(mul(c, w[0]), mul(s, w[1])),
-                add(mul(s, w[0]), mul(c, w[1])),
-                w[2],
-                sub(mul(c2, w[3]), mul(s2, w[4])),
-                add(mul(s2, w[3]), mul(c2, w[4])),
-                w[5],
-            ]
+        let back = |w: [__m256; DOF]| -> [__m256; DOF] {
+            [fms(c, w[0], mul(s, w[1])), fma(s, w[0], mul(c, w[1])), w[2], fms(c2, w[3], mul(s2, w[4])), fma(s2, w[3], mul(c2, w[4])), w[5]]
         };
         let multiply = |m: &[__m256; 12], u: &[__m256; DOF]| -> [__m256; DOF] {
             [
-                add(add(mul(m[0], u[0]), mul(m[4], u[3])), mul(m[5], u[5])),
-                add(add(mul(m[6], u[1]), mul(m[10], u[2])), mul(m[11], u[4])),
-                sub(add(mul(m[7], u[2]), mul(m[8], u[4])), mul(m[10], u[1])),
-                sub(add(mul(m[1], u[3]), mul(m[2], u[5])), mul(m[4], u[0])),
-                sub(add(mul(m[8], u[2]), mul(m[9], u[4])), mul(m[11], u[1])),
-                sub(add(mul(m[2], u[3]), mul(m[3], u[5])), mul(m[5], u[0])),
+                fma(m[0], u[0], fma(m[4], u[3], mul(m[5], u[5]))),
+                fma(m[6], u[1], fma(m[10], u[2], mul(m[11], u[4]))),
+                fma(m[7], u[2], fms(m[8], u[4], mul(m[10], u[1]))),
+                fma(m[1], u[3], fms(m[2], u[5], mul(m[4], u[0]))),
+                fma(m[8], u[2], fms(m[9], u[4], mul(m[11], u[1]))),
+                fma(m[2], u[3], fms(m[3], u[5], mul(m[5], u[0]))),
             ]
         };
         // M₀ᵀ: the U–g entries change sign (exactly, as `Neg` does)
-        let sign = _mm256_set1_ps(-0.0);
         let mut mt = m;
         for j in [4, 5, 10, 11] {
             mt[j] = _mm256_xor_ps(m[j], sign);
         }
-        let ya = transpose(&back(&multiply(&m, &to_frame(&xb))));
-        let yb = transpose(&back(&multiply(&mt, &to_frame(&xa))));
-        if shared_a {
-            let d = yp.add(DOF * a0 as usize);
-            let mut lo = _mm256_loadu_pd(d);
-            let mut hi = _mm_loadu_pd(d.add(4));
-            for v in &ya {
-                lo = _mm256_add_pd(lo, _mm256_cvtps_pd(_mm256_castps256_ps128(*v)));
-                hi = _mm_add_pd(hi, _mm_cvtps_pd(_mm256_extractf128_ps::<1>(*v)));
+        let wa = back(multiply(&m, &to_frame(&xb)));
+        let wb = back(multiply(&mt, &to_frame(&xa)));
+        // the lanes' results for `a` into the running sums, particle by particle
+        let mut rem: i32 = 0xFF;
+        loop {
+            let same = _mm256_castsi256_ps(_mm256_cmpeq_epi32(av, _mm256_set1_epi32(cur as i32)));
+            let eq = _mm256_movemask_ps(same) & rem;
+            if eq == 0xFF {
+                for q in 0..DOF {
+                    run[q] = _mm256_add_ps(run[q], wa[q]);
+                }
+            } else if eq != 0 {
+                let bits = _mm256_and_si256(_mm256_set1_epi32(eq), lane_bits);
+                let mask = _mm256_castsi256_ps(_mm256_cmpeq_epi32(bits, lane_bits));
+                for q in 0..DOF {
+                    run[q] = _mm256_add_ps(run[q], _mm256_and_ps(wa[q], mask));
+                }
             }
-            _mm256_storeu_pd(d, lo);
-            _mm_storeu_pd(d.add(4), hi);
-            for (l, v) in yb.iter().enumerate() {
-                add_to(yp, p.b[l], *v);
+            rem &= !eq;
+            if rem == 0 {
+                break;
             }
-        } else {
-            for l in 0..LANES_SINGLE {
-                add_to(yp, p.a[l], ya[l]);
-                add_to(yp, p.b[l], yb[l]);
+            if cur != u32::MAX {
+                flush(yp, cur, &run);
             }
+            run = [_mm256_setzero_ps(); DOF];
+            cur = p.a[rem.trailing_zeros() as usize];
         }
+        for (l, v) in transpose(&wb).iter().enumerate() {
+            let d = yp.add(8 * p.b[l] as usize);
+            _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), *v));
+        }
+    }
+    if cur != u32::MAX {
+        flush(yp, cur, &run);
     }
 }
 
@@ -1194,6 +1407,15 @@ fn real_space_panels(rc: f64) -> (f64, usize) {
     let hi = rc.max(2.5);
     (hi, (((hi - 2.0) / 0.25).ceil() as usize).max(1))
 }
+
+/// Chebyshev nodes a panel of the wave part of the real-space derivatives
+/// (`QuasiTwoDEwald::with_real_table_degree`, panels of width `0.4/ξ`) when the pair store is
+/// `f32` (far-field tolerance ≥ [`SINGLE_PRECISION_TOLERANCE`]) instead of the dense
+/// reference's 20: each node is one radial quadrature of the set-up. The frame table built on it
+/// errs by ≤ 1e-9 relative to the block scale against the exact quadrature (test
+/// `frame_table_matches_the_exact_pair_frame_block`, which prints 8 … 20 nodes), far below the
+/// `f32` rounding of the stored entries (6e-8) and so below any tolerance it serves.
+const WAVE_TABLE_NODES_SINGLE: usize = 10;
 
 /// Chebyshev nodes a panel of the pair-frame table when the pair store is `f64`: error
 /// ≲ 1e-15 relative (below).
@@ -1370,7 +1592,7 @@ mod tests {
             p.xi = xi;
             let ff = FastFarField::new(&pos, &l, p);
             let rc = ff.real_cutoff();
-            let exact = |r: f64| ff.frame_basis.frame_block(r, &slots_of(&ff.ewald.real_derivatives(r)));
+            let exact = |r: f64| ff.frame_basis.frame_block(r, &slots_of(&ff.ewald.real_derivatives_exact(r)));
             let scale = exact(2.0).iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let error = |t: &ChebTable<12>| {
                 let mut worst: f64 = 0.0;
@@ -1386,6 +1608,18 @@ mod tests {
                 .map(|k| format!("{k}: {:.1e}", error(&frame_space_table(&ff.real_table, &ff.frame_basis, k))))
                 .collect();
             println!("tol {tol:.0e} ξ {:.3}: error by nodes {}", ff.xi(), by_nodes.join(", "));
+            if tol >= SINGLE_PRECISION_TOLERANCE {
+                // the frame table on a wave table of fewer nodes a panel (the f32 store's choice)
+                let by_wave: Vec<String> = [8, 10, 12, 14, 20]
+                    .iter()
+                    .map(|&d| {
+                        let e = QuasiTwoDEwald::with_real_table_degree(l, *ff.ewald.parameters(), d);
+                        let t = frame_space_table(&real_space_table(&e, rc), &ff.frame_basis, FRAME_NODES_SINGLE);
+                        format!("{d}: {:.1e}", error(&t))
+                    })
+                    .collect();
+                println!("tol {tol:.0e} ξ {:.3}: error by wave-table nodes {}", ff.xi(), by_wave.join(", "));
+            }
             let worst = error(&ff.frame_table);
             let nodes = ff.frame_table.degree();
             println!(
@@ -1400,9 +1634,11 @@ mod tests {
 
     #[test]
     fn single_precision_kernel_paths_agree() {
-        // blocks that share their `a` and blocks that do not (a self image `a = b` among them),
-        // padded lanes too: the dispatched kernel (AVX2 intrinsics here) and the generic form
-        // give the same bits
+        // runs of blocks that share their `a` (continued across blocks), blocks whose lanes
+        // change `a` once or several times (back to an earlier `a` too), a self image `a = b`,
+        // padded lanes: the dispatched kernel (AVX2 + FMA intrinsics here) and the generic form
+        // give the same bits, and both agree with the `f64` kernel on the same pairs within the
+        // `f32` rounding
         let basis = PairFrameBasis::new();
         let mut seed = 0.71f64;
         let mut rnd = || {
@@ -1411,26 +1647,52 @@ mod tests {
         };
         let n = 40u32;
         let mut blocks = Vec::new();
-        for k in 0..30 {
+        let mut doubles = Vec::new();
+        for k in 0..40 {
             let mut blk = PairBlock::<f32, LANES_SINGLE>::EMPTY;
-            for l in 0..LANES_SINGLE - (k % 3) {
-                let a = if k % 2 == 0 { (k % 7) as u32 } else { ((k + 3 * l) % 40) as u32 };
+            let mut dbl = [PairBlock::<f64, LANES>::EMPTY; 2];
+            let lanes = LANES_SINGLE - (k % 3);
+            for l in 0..lanes {
+                let a = match k % 4 {
+                    0 | 1 => (k / 4 % 7) as u32,
+                    2 => (k / 4 % 7 + usize::from(l >= 5)) as u32,
+                    _ => ((k + 3 * l) % 40) as u32,
+                };
                 let b = if k == 5 && l == 0 { a } else { ((k * 11 + 5 * l + 1) % 40) as u32 };
-                let b = if k % 2 == 0 && b == a { (b + 1) % n } else { b };
+                let b = if k % 4 != 3 && b == a && k != 5 { (b + 1) % n } else { b };
                 let x = [6.0 * rnd() + 2.5, 6.0 * rnd()];
                 let r = (x[0] * x[0] + x[1] * x[1]).sqrt();
                 let slots: [f64; 12] = std::array::from_fn(|_| rnd() / r.powi(3));
-                blk.set_lane(l, a, b, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
+                let m = basis.frame_block(r, &slots);
+                blk.set_lane(l, a, b, x[0] / r, x[1] / r, &m);
+                // the f64 twin from the rounded entries (the f64 kernel's own arithmetic)
+                let m32 = m.map(|v| v as f32 as f64);
+                let (c, sn) = ((x[0] / r) as f32 as f64, (x[1] / r) as f32 as f64);
+                dbl[l / LANES].set_lane(l % LANES, a, b, c, sn, &m32);
+            }
+            for l in lanes..LANES_SINGLE {
+                blk.clear_lane(l, blk.a[lanes - 1]);
             }
             blocks.push(blk);
+            doubles.extend(dbl);
         }
-        let x: Vec<f32> = (0..DOF * n as usize).map(|_| rnd() as f32).collect();
-        let y0: Vec<f64> = (0..DOF * n as usize).map(|_| rnd()).collect();
+        let x: Vec<Lane8> = (0..n).map(|_| Lane8::of(&std::array::from_fn::<f64, DOF, _>(|_| rnd()))).collect();
+        let y0: Vec<Lane8> = (0..n).map(|_| Lane8::of(&std::array::from_fn::<f64, DOF, _>(|_| rnd()))).collect();
         let (mut y1, mut y2) = (y0.clone(), y0.clone());
         blocks_apply_single(&blocks, &x, &mut y1);
-        blocks_apply_generic(&blocks, &x, &mut y2);
-        assert!(y1.iter().zip(&y2).all(|(a, b)| a.to_bits() == b.to_bits()));
-        assert!(y1.iter().zip(&y0).any(|(a, b)| a != b));
+        blocks_apply_single_generic(&blocks, &x, &mut y2);
+        let bits = |v: &[Lane8]| v.iter().flat_map(|l| l.0.map(f32::to_bits)).collect::<Vec<_>>();
+        assert_eq!(bits(&y1), bits(&y2));
+        let xd: Vec<f64> = x.iter().flat_map(|l| l.0[..DOF].iter().map(|&v| v as f64)).collect();
+        let mut yd: Vec<f64> = y0.iter().flat_map(|l| l.0[..DOF].iter().map(|&v| v as f64)).collect();
+        blocks_apply_generic(&doubles, &xd, &mut yd);
+        let scale = yd.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let single: Vec<f64> = y1.iter().flat_map(|l| l.0[..DOF].iter().map(|&v| v as f64)).collect();
+        let worst = single.iter().zip(&yd).fold(0.0f64, |m, (a, b)| m.max((a - b).abs())) / scale;
+        println!("f32 kernel against f64 on the same pairs: max |Δy| / max |y| {worst:.1e}");
+        assert!(worst < 1e-6, "f32 kernel off the f64 one by {worst:e}");
+        assert!(y1.iter().zip(&y0).filter(|(a, b)| a != b).count() > (n as usize) / 2);
+        assert!(y1.iter().all(|l| l.0[6] == 0.0 && l.0[7] == 0.0));
     }
 
     #[test]
@@ -1477,10 +1739,11 @@ mod tests {
             // `x` and of the arithmetic
             let mut e32 = PairBlock::<f32, LANES_SINGLE>::EMPTY;
             e32.set_lane(1, 0, 1, x[0] / r, x[1] / r, &basis.frame_block(r, &slots));
-            let mut y32 = vec![0.0; 2 * DOF];
-            let xv32: Vec<f32> = xv.iter().map(|&v| v as f32).collect();
-            blocks_apply(&[e32], &xv32, &mut y32);
-            for (a, b) in y.iter().zip(&y32) {
+            let mut y32 = vec![Lane8::ZERO; 2];
+            let xv32: Vec<Lane8> = xv.chunks(DOF).map(Lane8::of).collect();
+            blocks_apply_single(&[e32], &xv32, &mut y32);
+            for (i, a) in y.iter().enumerate() {
+                let b = y32[i / DOF].0[i % DOF] as f64;
                 assert!((a - b).abs() < 1e-6 * scale, "f32 store: {a} vs {b}");
             }
             for q in 0..DOF {
