@@ -233,10 +233,28 @@ fn result_does_not_depend_on_the_lattice_basis() {
 
 #[test]
 fn position_updates_match_a_fresh_operator() {
+    // the f32 store (tol 1e-6) and the f64 one (1e-7)
+    for tol in [1e-6, 1e-7] {
+        position_updates_match_a_fresh_operator_at(tol);
+    }
+}
+
+/// The bound on the relative difference of two operators holding the same pair images in
+/// another order: round-off of the real-space sums, `f64` below the single-precision tolerance,
+/// `f32` (its sums included) from it on.
+fn reordering_bound(tol: f64) -> f64 {
+    if tol >= monolayer_sd::farfield::fast::SINGLE_PRECISION_TOLERANCE {
+        1e-7
+    } else {
+        1e-13
+    }
+}
+
+fn position_updates_match_a_fresh_operator_at(tol: f64) {
     let n = 100;
     let l = cell_with_area("square", n as f64 * std::f64::consts::PI / 0.3);
     let mut pos = positions_in(&l, n, 31);
-    let p = FastParameters::from_tolerance(1e-6);
+    let p = FastParameters::from_tolerance(tol);
     let mut ff = FastFarField::new(&pos, &l, p.clone());
     let x = random_vector(6 * n, 2);
     let mut rng = Rng(77);
@@ -253,7 +271,8 @@ fn position_updates_match_a_fresh_operator() {
         ff.apply(&x, &mut y1);
         fresh.apply(&x, &mut y2);
         let e = rel_err(&y1, &y2);
-        assert!(e < 1e-13, "step {step}: {e:e}");
+        println!("tol {tol:.0e} step {step}: kept list against a fresh operator {e:.1e}");
+        assert!(e < reordering_bound(tol), "step {step}: {e:e}");
     }
     // two small moves reuse the list; the change of cell rebuilds it
     assert_eq!(ff.neighbour_list_builds(), 2);
@@ -264,10 +283,16 @@ fn position_updates_match_a_fresh_operator() {
 /// a list, before and after a move and a change of cell.
 #[test]
 fn no_skin_gives_the_same_operator_as_a_kept_list() {
+    for tol in [1e-4, 1e-7] {
+        no_skin_gives_the_same_operator_as_a_kept_list_at(tol);
+    }
+}
+
+fn no_skin_gives_the_same_operator_as_a_kept_list_at(tol: f64) {
     let n = 150;
     let l = cell_with_area("square", n as f64 * std::f64::consts::PI / 0.4);
     let mut pos = positions_in(&l, n, 17);
-    let with_list = FastParameters::from_tolerance(1e-4);
+    let with_list = FastParameters::from_tolerance(tol);
     let mut no_list = with_list.clone();
     no_list.skin = 0.0;
     let mut a = FastFarField::new(&pos, &l, with_list);
@@ -289,7 +314,8 @@ fn no_skin_gives_the_same_operator_as_a_kept_list() {
         a.apply(&x, &mut ya);
         b.apply(&x, &mut yb);
         let e = rel_err(&ya, &yb);
-        assert!(e < 1e-13, "step {step}: {e:e}");
+        println!("tol {tol:.0e} step {step}: no list against a kept list {e:.1e}");
+        assert!(e < reordering_bound(tol), "step {step}: {e:e}");
     }
     assert_eq!(b.neighbour_list_builds(), 3, "skin 0: a fresh search at every update");
 }
@@ -299,13 +325,19 @@ fn no_skin_gives_the_same_operator_as_a_kept_list() {
 /// equals a fresh one; a shear beyond what the skin covers rebuilds it.
 #[test]
 fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles() {
+    for tol in [1e-6, 1e-7] {
+        neighbour_list_follows_a_shearing_cell_and_wrapped_particles_at(tol);
+    }
+}
+
+fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles_at(tol: f64) {
     let n = 200;
     let l0 = cell_with_area("square", n as f64 * std::f64::consts::PI / 0.4);
     let (b1, b2) = l0.basis();
     // built from positions half a cell off the fundamental one: wrapping moves most of them
     let pos0: Vec<[f64; 2]> =
         positions_in(&l0, n, 41).iter().map(|q| [q[0] + 0.5 * (b1[0] + b2[0]), q[1] + 0.5 * (b1[1] + b2[1])]).collect();
-    let p = FastParameters::from_tolerance(1e-6);
+    let p = FastParameters::from_tolerance(tol);
     let mut ff = FastFarField::new(&pos0, &l0, p.clone());
     let x = random_vector(6 * n, 5);
     let mut rng = Rng(3);
@@ -333,7 +365,8 @@ fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles() {
         ff.apply(&x, &mut y1);
         fresh.apply(&x, &mut y2);
         let e = rel_err(&y1, &y2);
-        assert!(e < 1e-13, "γ = {gamma}: {e:e}");
+        println!("tol {tol:.0e} γ = {gamma}: kept list against a fresh operator {e:.1e}");
+        assert!(e < reordering_bound(tol), "γ = {gamma}: {e:e}");
         let expected = if gamma < 0.1 { 1 } else { 2 };
         assert_eq!(ff.neighbour_list_builds(), expected, "γ = {gamma}");
     }

@@ -520,19 +520,26 @@ impl FastFarField {
                 // the single-precision kernel reads `x` rounded to `f32` once, eight floats a
                 // particle, and sums into its threads' `f32` accumulators; one pass then writes
                 // `y` = self term + the accumulators (no pass over `y` before the pairs)
+                // (both passes in chunks of particles: one closure call a chunk, not a particle)
+                const CHUNK: usize = 1024;
                 scratch.single.resize(n, Lane8::ZERO);
-                scratch.single.par_iter_mut().zip(x.par_chunks(DOF)).for_each(|(s, xp)| {
-                    *s = Lane8::of(xp);
+                scratch.single.par_chunks_mut(CHUNK).zip(x.par_chunks(DOF * CHUNK)).for_each(|(s, xc)| {
+                    for (s, xp) in s.iter_mut().zip(xc.chunks_exact(DOF)) {
+                        *s = Lane8::of(xp);
+                    }
                 });
                 let used = real_space_apply_single(b, &scratch.single, &mut scratch.single_sums);
                 let sums = &scratch.single_sums[..used];
-                y.par_chunks_mut(DOF).zip(x.par_chunks(DOF)).enumerate().for_each(|(i, (yp, xp))| {
-                    for (q, yq) in yp.iter_mut().enumerate() {
-                        let mut v = self_term(xp, q);
+                y.par_chunks_mut(DOF * CHUNK).zip(x.par_chunks(DOF * CHUNK)).enumerate().for_each(|(k, (yc, xc))| {
+                    for (j, (yp, xp)) in yc.chunks_exact_mut(DOF).zip(xc.chunks_exact(DOF)).enumerate() {
+                        let mut v: [f64; DOF] = std::array::from_fn(|q| self_term(xp, q));
                         for part in sums {
-                            v += part[i].0[q] as f64;
+                            let s = &part[k * CHUNK + j].0;
+                            for q in 0..DOF {
+                                v[q] += s[q] as f64;
+                            }
                         }
-                        *yq = v;
+                        yp.copy_from_slice(&v);
                     }
                 });
             }
@@ -951,7 +958,11 @@ impl Lane8 {
 /// sequence), split in one contiguous range of blocks per thread `t`, each thread's sums in its
 /// own `f32` accumulator (zeroed by that thread first; reused across applies). Returns the
 /// number of accumulators written.
-fn real_space_apply_single(runs: &[Vec<PairBlock<f32, LANES_SINGLE>>], x: &[Lane8], sums: &mut Vec<Vec<Lane8>>) -> usize {
+fn real_space_apply_single(
+    runs: &[Vec<PairBlock<f32, LANES_SINGLE>>],
+    x: &[Lane8],
+    sums: &mut Vec<Vec<Lane8>>,
+) -> usize {
     let n = x.len();
     let total: usize = runs.iter().map(Vec::len).sum();
     let threads = if total * LANES_SINGLE < 1000 { 1 } else { rayon::current_num_threads().max(1) };
@@ -961,8 +972,11 @@ fn real_space_apply_single(runs: &[Vec<PairBlock<f32, LANES_SINGLE>>], x: &[Lane
         sums.resize_with(used, Vec::new);
     }
     sums[..used].par_iter_mut().enumerate().for_each(|(t, acc)| {
-        acc.clear();
-        acc.resize(n, Lane8::ZERO);
+        if acc.len() == n {
+            acc.fill(Lane8::ZERO);
+        } else {
+            *acc = vec![Lane8::ZERO; n];
+        }
         // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
         let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
         let mut start = 0;
@@ -1106,8 +1120,9 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
 
 /// [`blocks_apply_single_generic`] in AVX2 and FMA intrinsics, eight pairs a register. Written
 /// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
-/// scatter-adds lane by lane: here the `x` of the lanes are gathered (`vgatherdps`; one
-/// broadcast for `x_a` when the block's lanes share `a`, as most do), the running sums of the
+/// scatter-adds lane by lane: here the `x` of the lanes are loaded a particle a register and
+/// transposed (one broadcast for `x_a` when the block's lanes share `a`, as most do), the
+/// running sums of the
 /// current `a` stay in six registers across blocks (one horizontal sum a particle instead of a
 /// transpose and eight additions a block), and the results for `b` are transposed in registers
 /// (8×8) and added to `acc_b` one aligned register a lane.
@@ -1153,6 +1168,34 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
             _mm256_permute2f128_ps::<0x31>(u3, u7),
         ]
     }
+    /// The six components of the particles `idx` as lanes: their eight rows (one aligned load
+    /// each) transposed in registers (8×8, the six columns needed) — cheaper than six
+    /// `vgatherdps` of eight loads each on this machine (AMD Zen 3), and a particle's `x` is
+    /// then read as one half cache line.
+    #[inline(always)]
+    unsafe fn load_lanes(xp: *const f32, idx: &[u32; 8]) -> [__m256; DOF] {
+        let r: [__m256; 8] = std::array::from_fn(|l| _mm256_load_ps(xp.add(8 * idx[l] as usize)));
+        let (t0, t1) = (_mm256_unpacklo_ps(r[0], r[1]), _mm256_unpackhi_ps(r[0], r[1]));
+        let (t2, t3) = (_mm256_unpacklo_ps(r[2], r[3]), _mm256_unpackhi_ps(r[2], r[3]));
+        let (t4, t5) = (_mm256_unpacklo_ps(r[4], r[5]), _mm256_unpackhi_ps(r[4], r[5]));
+        let (t6, t7) = (_mm256_unpacklo_ps(r[6], r[7]), _mm256_unpackhi_ps(r[6], r[7]));
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+        ]
+    }
     /// `acc_i += ((r₀ + r₁) + (r₂ + r₃)) + ((r₄ + r₅) + (r₆ + r₇))`, lanes `r` of each component.
     #[inline(always)]
     unsafe fn flush(yp: *mut f32, i: u32, r: &[__m256; DOF]) {
@@ -1180,22 +1223,12 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         assert!(_mm256_movemask_epi8(inside) == -1, "pair index beyond the vector");
         let a0 = p.a[0];
         let shared = _mm256_movemask_epi8(_mm256_cmpeq_epi32(av, _mm256_set1_epi32(a0 as i32))) == -1;
-        let bidx = _mm256_slli_epi32::<3>(bv);
-        let mut xb = [_mm256_setzero_ps(); DOF];
-        let mut xa = [_mm256_setzero_ps(); DOF];
-        for q in 0..DOF {
-            xb[q] = _mm256_i32gather_ps::<4>(xp.add(q), bidx);
-        }
-        if shared {
-            for q in 0..DOF {
-                xa[q] = _mm256_broadcast_ss(&*xp.add(8 * a0 as usize + q));
-            }
+        let xb = load_lanes(xp, &p.b);
+        let xa = if shared {
+            std::array::from_fn(|q| _mm256_broadcast_ss(&*xp.add(8 * a0 as usize + q)))
         } else {
-            let aidx = _mm256_slli_epi32::<3>(av);
-            for q in 0..DOF {
-                xa[q] = _mm256_i32gather_ps::<4>(xp.add(q), aidx);
-            }
-        }
+            load_lanes(xp, &p.a)
+        };
         let mut m = [_mm256_setzero_ps(); 12];
         for j in 0..12 {
             m[j] = _mm256_load_ps(p.m[j].as_ptr());
@@ -1205,10 +1238,24 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         let c2 = fms(c, c, mul(s, s));
         let s2 = mul(mul(_mm256_set1_ps(2.0), c), s);
         let to_frame = |v: &[__m256; DOF]| -> [__m256; DOF] {
-            [fma(c, v[0], mul(s, v[1])), fms(c, v[1], mul(s, v[0])), v[2], fma(c2, v[3], mul(s2, v[4])), fms(c2, v[4], mul(s2, v[3])), v[5]]
+            [
+                fma(c, v[0], mul(s, v[1])),
+                fms(c, v[1], mul(s, v[0])),
+                v[2],
+                fma(c2, v[3], mul(s2, v[4])),
+                fms(c2, v[4], mul(s2, v[3])),
+                v[5],
+            ]
         };
         let back = |w: [__m256; DOF]| -> [__m256; DOF] {
-            [fms(c, w[0], mul(s, w[1])), fma(s, w[0], mul(c, w[1])), w[2], fms(c2, w[3], mul(s2, w[4])), fma(s2, w[3], mul(c2, w[4])), w[5]]
+            [
+                fms(c, w[0], mul(s, w[1])),
+                fma(s, w[0], mul(c, w[1])),
+                w[2],
+                fms(c2, w[3], mul(s2, w[4])),
+                fma(s2, w[3], mul(c2, w[4])),
+                w[5],
+            ]
         };
         let multiply = |m: &[__m256; 12], u: &[__m256; DOF]| -> [__m256; DOF] {
             [
