@@ -22,10 +22,12 @@
 //!   direction in `f32` at far-field tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`]), from which
 //!   `M(x) = R(θ) M₀(r) R(θ)ᵀ` is applied on the fly in vector lanes (structure-of-arrays
 //!   blocks): four pairs at a time in `f64` (an AVX2 build of the generic kernel chosen at run
-//!   time), or, at tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`], eight at a time in `f32`
-//!   arithmetic by a hand-written AVX2 kernel (gathers, in-register transposes, sums in `f64`;
-//!   66 instead of 140 instructions a pair); no fused multiply-adds, so every build gives the
-//!   same bits as its generic form. The blocks are written in one pass,
+//!   time; no fused multiply-adds), or, at tolerances ≥ [`SINGLE_PRECISION_TOLERANCE`], eight
+//!   at a time in `f32` arithmetic by a hand-written AVX2 + FMA kernel (`x` read a particle a
+//!   register and transposed in registers, the sums for a particle `a` kept in registers across
+//!   its blocks, per-thread `f32` sums; 40 instructions a pair, 140 for the compiler's
+//!   vectorisation of the generic form); each kernel gives the same bits as its generic form
+//!   (fused multiply-adds by `mul_add` there). The blocks are written in one pass,
 //!   each work chunk into its own run of the store (reused at an update: no second copy, no
 //!   counting pass). The pairs are found
 //!   with a Verlet list (cutoff `r_c + skin`) built by a cell list in the reduced lattice's
@@ -621,8 +623,10 @@ const LANES_SINGLE: usize = 8;
 /// pair image instead of 120; at N = 10⁶, 1.7 GB instead of 3.2 GB) and the pair kernel's
 /// arithmetic (rotations and `M₀` products) runs in `f32` too, eight pairs to an AVX2 register
 /// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance: docs/performance.md,
-/// "Round 2 (session 5)", measures the far-field error against dense before and after); the
-/// sums over the pairs of a particle are `f64`. Tighter tolerances keep `f64` throughout.
+/// "Round 2 (session 5)", measures the far-field error against dense before and after); so are
+/// the sums over the pairs of a particle (per-thread `f32` accumulators, added to the `f64`
+/// result once: "Round 2 (session 7)" measures that change, 2e-8 relative). Tighter tolerances
+/// keep `f64` throughout.
 pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
 
 /// Storage and arithmetic type of the pair kernel (`f64`, or `f32` above
@@ -1122,10 +1126,9 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
 /// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
 /// scatter-adds lane by lane: here the `x` of the lanes are loaded a particle a register and
 /// transposed (one broadcast for `x_a` when the block's lanes share `a`, as most do), the
-/// running sums of the
-/// current `a` stay in six registers across blocks (one horizontal sum a particle instead of a
-/// transpose and eight additions a block), and the results for `b` are transposed in registers
-/// (8×8) and added to `acc_b` one aligned register a lane.
+/// running sums of the current `a` stay in six registers across blocks (one horizontal sum a
+/// particle instead of a transpose and eight additions a block), and the results for `b` are
+/// transposed in registers (8×8) and added to `acc_b` one aligned register a lane.
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the
