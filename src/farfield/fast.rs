@@ -1029,11 +1029,11 @@ fn frame_multiply_fused(m: &[f32; 12], u: &[f32; DOF]) -> [f32; DOF] {
 
 /// The single-precision pair kernel in plain Rust (the reference of the AVX2 form, and the
 /// path of CPUs without AVX2 and FMA; `mul_add` is exact there too, in software). Per pair:
-/// rotate `x_b` and `x_a` into the pair frame, multiply by `M₀` and `M₀ᵀ`, rotate back; the
-/// results for `a` are summed lane by lane in a running sum of the block sequence's current
-/// particle `a` (the pairs are stored particle by particle, so most blocks continue it) and added
-/// to `acc_a` once the sequence moves on (lanes summed as a tree, `((0+1)+(2+3))+((4+5)+(6+7))`),
-/// those for `b` added to `acc_b` lane by lane.
+/// rotate `x_b` and `x_a` into the pair frame, multiply by `M₀` and `M₀ᵀ`, rotate back; a
+/// block's results for `b` are added to `acc_b` lane by lane, then its results for `a` summed
+/// lane by lane in a running sum of the block sequence's current particle `a` (the pairs are
+/// stored particle by particle, so most blocks continue it), added to `acc_a` once the sequence
+/// moves on (lanes summed as a tree, `((0+1)+(2+3))+((4+5)+(6+7))`).
 fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lane8], acc: &mut [Lane8]) {
     const L: usize = LANES_SINGLE;
     let mut cur = u32::MAX;
@@ -1083,6 +1083,12 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
                 wb[q][l] = yb[q];
             }
         }
+        for l in 0..L {
+            let t = &mut acc[p.b[l] as usize].0;
+            for q in 0..DOF {
+                t[q] += wb[q][l];
+            }
+        }
         // the lanes' results for `a` into the running sums, particle by particle
         let mut rem: u32 = (1 << L) - 1;
         loop {
@@ -1109,12 +1115,6 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
             }
             run = [[0.0; L]; DOF];
             cur = p.a[rem.trailing_zeros() as usize];
-        }
-        for l in 0..L {
-            let t = &mut acc[p.b[l] as usize].0;
-            for q in 0..DOF {
-                t[q] += wb[q][l];
-            }
         }
     }
     if cur != u32::MAX {
@@ -1226,7 +1226,6 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         assert!(_mm256_movemask_epi8(inside) == -1, "pair index beyond the vector");
         let a0 = p.a[0];
         let shared = _mm256_movemask_epi8(_mm256_cmpeq_epi32(av, _mm256_set1_epi32(a0 as i32))) == -1;
-        let xb = load_lanes(xp, &p.b);
         let xa = if shared {
             std::array::from_fn(|q| _mm256_broadcast_ss(&*xp.add(8 * a0 as usize + q)))
         } else {
@@ -1275,8 +1274,13 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         for j in [4, 5, 10, 11] {
             mt[j] = _mm256_xor_ps(m[j], sign);
         }
-        let wa = back(multiply(&m, &to_frame(&xb)));
+        // the results for `b` first (fewer registers live at a time), then those for `a`
         let wb = back(multiply(&mt, &to_frame(&xa)));
+        for (l, v) in transpose(&wb).iter().enumerate() {
+            let d = yp.add(8 * p.b[l] as usize);
+            _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), *v));
+        }
+        let wa = back(multiply(&m, &to_frame(&load_lanes(xp, &p.b))));
         // the lanes' results for `a` into the running sums, particle by particle
         let mut rem: i32 = 0xFF;
         loop {
@@ -1302,10 +1306,6 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
             }
             run = [_mm256_setzero_ps(); DOF];
             cur = p.a[rem.trailing_zeros() as usize];
-        }
-        for (l, v) in transpose(&wb).iter().enumerate() {
-            let d = yp.add(8 * p.b[l] as usize);
-            _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), *v));
         }
     }
     if cur != u32::MAX {
