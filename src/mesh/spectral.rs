@@ -21,14 +21,18 @@
 //! factors of the couplet couplings, so no derivative windows are needed, and the operator is
 //! symmetric by construction (interpolation is the adjoint of spreading).
 //!
-//! Implementation notes: particles are processed in mesh order (sorted by window position) for
-//! cache locality; the six fields are interleaved on one mesh, so spreading and interpolation
-//! are one pass over the particles each (one window product per mesh point for all six), and
-//! spreading runs in parallel without atomics over strips of rows in two colours; the row
-//! transforms run in parallel over blocks of rows, the field pairs `(0,1), (2,3), (4,5)` packed
-//! as one complex line each (three complex FFTs a row), unpacked for the retained columns only,
-//! straight into the transposed half spectra (no full-size row buffer); the multiply is one pass
-//! over the retained modes, two adjacent modes at a time (one AVX2 register), each block
+//! Implementation notes: particles are processed in mesh order (a counting sort by mesh cell of
+//! the window's row band, then column) for cache locality, their sources read from and their
+//! results added to the particle-ordered vectors through that permutation (no gathered copy);
+//! the six fields live on one mesh, each row stored as the three complex lines
+//! `g_{2p} + i g_{2p+1}` the row transforms take, so spreading and interpolation are one pass
+//! over the particles each (one window product per mesh point for all six), spreading runs in
+//! parallel without atomics over strips of rows in two colours and zeroes each row when it first
+//! spreads into it (no separate zeroing pass); the row transforms run in place on the field in
+//! parallel over blocks of rows (three complex FFTs a row, no packing copy), unpacked for the
+//! retained columns only, straight into the transposed half spectra; the inverse packs the
+//! spectra straight into the field's lines and transforms them in place; the multiply is one
+//! pass over the retained modes, two adjacent modes at a time (one AVX2 register), each block
 //! assembled on the fly from the mode's six scaled radial values and its `k` (56 bytes a mode),
 //! in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
@@ -301,12 +305,14 @@ fn mode_multiply_lanes<V: PairLanes>(k: [V; 2], a: &[V; 6], s: &[V; DOF]) -> [V;
 /// memory) without any lock. Empty when made; sized on first use.
 #[derive(Default)]
 pub struct MeshWorkspace {
-    /// The six real fields, interleaved: `fields[DOF (j₂ M₁ + j₁) + f]` (48 bytes a mesh point).
-    fields: Vec<f64>,
+    /// The six real fields, two to a complex number, row by row as the row transforms take
+    /// them: `fields[M₁ (PAIRS j₂ + p) + j₁] = g_{2p} + i g_{2p+1}` at `(j₁, j₂)` (48 bytes a
+    /// mesh point). The row FFTs run in place on it (no packing copy).
+    fields: Vec<Complex<f64>>,
     /// The six half spectra, transposed, retained columns only (`used1 M₂` entries each).
     spectra: Vec<Vec<Complex<f64>>>,
-    /// Per particle in mesh order: its six sources, then its six interpolated values.
-    values: Vec<[f64; DOF]>,
+    /// Per mesh row: whether the spreading has zeroed it yet in this apply (see [`SharedField`]).
+    zeroed: Vec<bool>,
 }
 
 /// Smallest `m ≥ n` of the form `2^a 3^b 5^c` that is even (mesh sides: the even size keeps the
@@ -366,9 +372,9 @@ pub struct SpectralMesh {
     /// The reciprocal basis `g₁, g₂` of the reduced lattice (`k = n₁g₁ + n₂g₂`).
     recip: [[f64; 2]; 2],
     /// Particles in mesh order (sorted by window start, for cache locality): `order[i]` is the
-    /// particle at sorted position `i`, `rank[p]` the sorted position of particle `p`.
+    /// particle at sorted position `i` (a permutation: spreading reads and interpolation adds
+    /// straight through it, no gathered copy).
     order: Vec<u32>,
-    rank: Vec<u32>,
     /// Per sorted position: window start indices (wrapped) and the `2w` weights.
     starts: Vec<[usize; 2]>,
     /// Boundaries (in mesh order) of the spreading strips, `S + 1` of them, `S` = 1 or even
@@ -402,7 +408,6 @@ impl SpectralMesh {
             modes: Vec::new(),
             recip: [[0.0; 2]; 2],
             order: Vec::new(),
-            rank: Vec::new(),
             starts: Vec::new(),
             strips: vec![0, 0],
             weights: Vec::new(),
@@ -489,17 +494,35 @@ impl SpectralMesh {
                 [s[0] - s[0].floor(), s[1] - s[1].floor()]
             })
             .collect();
-        // mesh order: by row band of width w, then along the row
+        // mesh order: by row band of width w, then along the row, i.e. by the mesh cell
+        // `(band, column)`; a counting sort over the cells (O(N + cells), particles of one cell
+        // in index order) instead of a comparison sort (O(N log N), the key recomputed at
+        // every comparison)
+        let bands = m2.div_ceil(w);
+        let cells = bands * m1;
+        assert!(cells < u32::MAX as usize && n < u32::MAX as usize, "mesh or particle count too large");
         let key = |s: &[f64; 2]| {
-            let row = ((s[1] * m2 as f64) as usize).min(m2 - 1) / w;
-            (row * m1 + ((s[0] * m1 as f64) as usize).min(m1 - 1)) as u64
+            let band = ((s[1] * m2 as f64) as usize).min(m2 - 1) / w;
+            (band * m1 + ((s[0] * m1 as f64) as usize).min(m1 - 1)) as u32
         };
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        order.par_sort_unstable_by_key(|&p| key(&frac[p as usize]));
-        let mut rank = vec![0u32; n];
-        for (i, &p) in order.iter().enumerate() {
-            rank[p as usize] = i as u32;
+        let keys: Vec<u32> = frac.par_iter().map(key).collect();
+        // begin[c + 1] counts cell c, then (prefix sums) begin[c] is its first position; the
+        // scatter advances begin[c] to the cell's end, i.e. to the start of cell c + 1
+        let mut begin = vec![0u32; cells + 1];
+        for &k in &keys {
+            begin[k as usize + 1] += 1;
         }
+        for c in 0..cells {
+            begin[c + 1] += begin[c];
+        }
+        let mut order = vec![0u32; n];
+        for (p, &k) in keys.iter().enumerate() {
+            let at = &mut begin[k as usize];
+            order[*at as usize] = p as u32;
+            *at += 1;
+        }
+        // start of the cells of band `b` in mesh order
+        let band_start = |b: usize| if b == 0 { 0 } else { begin[b * m1 - 1] as usize };
         let mut starts = vec![[0usize; 2]; n];
         let mut weights = vec![0.0; n * 2 * w];
         starts.par_iter_mut().zip(weights.par_chunks_mut(2 * w)).zip(order.par_iter()).for_each(|((st, wt), &p)| {
@@ -511,21 +534,10 @@ impl SpectralMesh {
         });
         // strips of whole row bands: S even with at least two bands a strip (or one strip);
         // S depends on the mesh only, so the sums do not depend on the number of threads
-        let bands = m2.div_ceil(w);
         let s = (bands / 2).min(MAX_STRIPS) & !1;
-        let strips = if s < 2 {
-            vec![0, n]
-        } else {
-            (0..=s)
-                .map(|k| {
-                    let band = k * bands / s;
-                    order.partition_point(|&p| key(&frac[p as usize]) < (band * m1) as u64)
-                })
-                .collect()
-        };
+        let strips = if s < 2 { vec![0, n] } else { (0..=s).map(|k| band_start(k * bands / s)).collect() };
         self.strips = strips;
         self.order = order;
-        self.rank = rank;
         self.starts = starts;
         self.weights = weights;
     }
@@ -541,23 +553,26 @@ impl SpectralMesh {
         let mut timing = MeshTiming::default();
         let zero = Complex::new(0.0, 0.0);
         ws.spectra.resize_with(DOF, Vec::new);
-        let MeshWorkspace { fields, spectra, values } = ws;
+        let MeshWorkspace { fields, spectra, zeroed } = ws;
 
-        // 1. spread the six moments in one pass (interleaved field), particles in mesh order
-        //    (sources gathered into that order first), strip by strip in two colours
+        // 1. spread the six moments in one pass (two fields to a complex point), particles in
+        //    mesh order (read straight from `x` through `order`), strip by strip in two
+        //    colours; each row is zeroed when first spread into (while in cache), the rows no
+        //    window touches afterwards
         let t0 = Instant::now();
-        values.resize(n, [0.0; DOF]);
-        values.par_iter_mut().zip(self.order.par_iter()).for_each(|(v, &p)| {
-            v.copy_from_slice(&x[DOF * p as usize..DOF * (p as usize + 1)]);
+        fields.resize(PAIRS * m1 * m2, zero);
+        zeroed.clear();
+        zeroed.resize(m2, false);
+        self.spread(x, fields, zeroed);
+        fields.par_chunks_mut(PAIRS * m1).zip(zeroed.par_iter()).for_each(|(row, &z)| {
+            if !z {
+                row.fill(zero);
+            }
         });
-        // zeroed in parallel (the whole field is spread into at any useful density)
-        fields.resize(DOF * m1 * m2, 0.0);
-        fields.par_chunks_mut(DOF * m1 * ROW_BLOCK).for_each(|rows| rows.fill(0.0));
-        self.spread(values, fields);
         timing.spread = t0.elapsed().as_secs_f64();
 
-        // 2. forward FFT: rows (r2c, the six fields of a block of rows) then columns, stored
-        //    transposed as [n1][j2], columns n1 < used1 only
+        // 2. forward FFT: rows (in place, three complex lines a row, a block of rows a task)
+        //    then columns, stored transposed as [n1][j2], columns n1 < used1 only
         let t0 = Instant::now();
         for t in spectra.iter_mut() {
             t.resize(used1 * m2, zero);
@@ -580,23 +595,34 @@ impl SpectralMesh {
         parts.into_par_iter().enumerate().for_each(|(k, mut part)| self.multiply(k * block, &mut part));
         timing.multiply = t0.elapsed().as_secs_f64();
 
-        // 4. inverse FFT back into the interleaved real field
+        // 4. inverse FFT back into the field (in place on its rows)
         let t0 = Instant::now();
         self.columns(spectra, &self.plans.inv);
         self.inverse_rows(spectra, fields);
         timing.fft += t0.elapsed().as_secs_f64();
 
-        // 5. interpolate the six fields in one pass, in mesh order, then scatter back to
-        //    particle order
+        // 5. interpolate the six fields in one pass, in mesh order, a chunk of particles a
+        //    task, each chunk's values added to `y` through `order` (a permutation: the chunks
+        //    write disjoint particles)
         let t0 = Instant::now();
-        let g: &[f64] = fields;
-        values
-            .par_chunks_mut(INTERP_CHUNK)
-            .enumerate()
-            .for_each(|(k, vals)| self.interpolate(g, k * INTERP_CHUNK, vals));
-        y.par_chunks_mut(DOF).zip(self.rank.par_iter()).for_each(|(yp, &i)| {
-            for (v, a) in yp.iter_mut().zip(&values[i as usize]) {
-                *v += a;
+        let g = reals(fields);
+        let out = SharedTargets(y.as_mut_ptr(), y.len());
+        let chunks = n.div_ceil(INTERP_CHUNK);
+        (0..chunks).into_par_iter().for_each(|k| {
+            let first = k * INTERP_CHUNK;
+            let count = INTERP_CHUNK.min(n - first);
+            let mut vals = [[0.0; DOF]; INTERP_CHUNK];
+            self.interpolate(g, first, &mut vals[..count]);
+            let ahead = self.order.get(first + PREFETCH_AHEAD..).unwrap_or(&[]);
+            for (j, (&p, v)) in self.order[first..first + count].iter().zip(&vals).enumerate() {
+                if let Some(&q) = ahead.get(j) {
+                    prefetch_particle(out.0, q as usize);
+                }
+                // SAFETY: `order` is a permutation, so particle `p` belongs to this chunk only.
+                let yp = unsafe { out.particle(p as usize) };
+                for (t, a) in yp.iter_mut().zip(v) {
+                    *t += a;
+                }
             }
         });
         timing.interpolate = t0.elapsed().as_secs_f64();
@@ -689,10 +715,13 @@ impl SpectralMesh {
     /// the other colour apart, never write the same row (the wrap included, `S` even), and each
     /// colour's strips run in parallel. Each mesh point sums its particles' contributions in a
     /// fixed order (by strip colour, then mesh order), whatever the number of threads.
-    fn spread(&self, sources: &[[f64; DOF]], g: &mut [f64]) {
+    ///
+    /// `x` holds the moments in particle order (read through `order`); the rows of `g` are
+    /// zeroed when first written and marked in `zeroed` (see [`SharedField::row`]).
+    fn spread(&self, x: &[f64], g: &mut [Complex<f64>], zeroed: &mut [bool]) {
         let strips = self.strips.len() - 1;
-        let shared = SharedField(g.as_mut_ptr(), g.len());
-        let spread_strip = |s: usize| self.spread_range(sources, self.strips[s]..self.strips[s + 1], &shared);
+        let shared = SharedField::new(g, zeroed, self.m[0]);
+        let spread_strip = |s: usize| self.spread_range(x, self.strips[s]..self.strips[s + 1], &shared);
         if strips == 1 {
             spread_strip(0);
             return;
@@ -705,29 +734,29 @@ impl SpectralMesh {
     /// Spreads the particles `range` (mesh order) of `sources` onto the shared field (the rows
     /// they touch must be written by no other task meanwhile, see [`Self::spread`]); an AVX2
     /// build of the same arithmetic when the CPU has it (no fused multiply-adds: same bits).
-    fn spread_range(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+    fn spread_range(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.spread_range_avx2(sources, range, shared) };
+                unsafe { self.spread_range_avx2(x, range, shared) };
                 return;
             }
         }
-        self.spread_range_any(sources, range, shared);
+        self.spread_range_any(x, range, shared);
     }
 
     /// [`Self::spread_range_generic`] for the window width (a constant row length for the
     /// common widths, so the row loops unroll).
     #[inline(always)]
-    fn spread_range_any(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
+    fn spread_range_any(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
         match self.window.width() {
-            4 => self.spread_range_generic::<24>(sources, range, shared),
-            5 => self.spread_range_generic::<30>(sources, range, shared),
-            6 => self.spread_range_generic::<36>(sources, range, shared),
-            7 => self.spread_range_generic::<42>(sources, range, shared),
-            8 => self.spread_range_generic::<48>(sources, range, shared),
-            _ => self.spread_range_generic::<0>(sources, range, shared),
+            4 => self.spread_range_generic::<8>(x, range, shared),
+            5 => self.spread_range_generic::<10>(x, range, shared),
+            6 => self.spread_range_generic::<12>(x, range, shared),
+            7 => self.spread_range_generic::<14>(x, range, shared),
+            8 => self.spread_range_generic::<16>(x, range, shared),
+            _ => self.spread_range_generic::<0>(x, range, shared),
         }
     }
 
@@ -737,55 +766,60 @@ impl SpectralMesh {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn spread_range_avx2(&self, sources: &[[f64; DOF]], range: std::ops::Range<usize>, shared: &SharedField) {
-        self.spread_range_any(sources, range, shared);
+    unsafe fn spread_range_avx2(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
+        self.spread_range_any(x, range, shared);
     }
 
     /// Per particle: the `6w` products `φ(a) v_f` of its first-axis weights and six moments
-    /// (interleaved as the field is, `p[DOF a + f]`) once, then each of its `w` rows adds
-    /// `φ(b) p` to `6w` consecutive entries of the field (one contiguous vector loop a row).
-    /// `L` is `6w` when known at compile time, else 0.
+    /// (laid out as the field's three complex lines are, `p[2w q + 2a + c]` for `f = 2q + c`)
+    /// once, then each of its `w` rows adds `φ(b) p` to three runs of `2w` consecutive entries
+    /// of the field (one contiguous vector loop a line). `L` is `2w` when known at compile
+    /// time, else 0.
     #[inline(always)]
-    fn spread_range_generic<const L: usize>(
-        &self,
-        sources: &[[f64; DOF]],
-        range: std::ops::Range<usize>,
-        shared: &SharedField,
-    ) {
+    fn spread_range_generic<const L: usize>(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
         let [m1, m2] = self.m;
-        let w = self.window.width();
-        let len = if L == 0 { DOF * w } else { L };
+        let (w, len) = if L == 0 { (self.window.width(), 2 * self.window.width()) } else { (L / 2, L) };
         let mut prod = [0.0; DOF * MAX_WIDTH];
-        let prod = &mut prod[..len];
+        let prod = &mut prod[..PAIRS * len];
         for i in range {
-            let v = &sources[i];
+            // the sources are read in mesh order, scattered in `x`: fetch ahead
+            if let Some(&q) = self.order.get(i + PREFETCH_AHEAD) {
+                prefetch_particle(x.as_ptr(), q as usize);
+            }
+            let p = self.order[i] as usize;
+            let v: &[f64; DOF] = x[DOF * p..DOF * (p + 1)].try_into().unwrap();
             if v.iter().all(|&c| c == 0.0) {
                 continue;
             }
             let [a0, b0] = self.starts[i];
             let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
             let (w1, w2) = wt.split_at(w);
-            for (pa, &wa) in prod.chunks_exact_mut(DOF).zip(w1) {
-                for f in 0..DOF {
-                    pa[f] = wa * v[f];
+            // φ(a) twice (for the two fields of a complex point), then each line's products
+            // as one elementwise loop (written per (a, f) the compiler built them scalar)
+            let mut wdup = [0.0; 2 * MAX_WIDTH];
+            for (j, d) in wdup[..len].iter_mut().enumerate() {
+                *d = w1[j / 2];
+            }
+            for q in 0..PAIRS {
+                let vq = [v[2 * q], v[2 * q + 1]];
+                for (j, pq) in prod[len * q..len * (q + 1)].iter_mut().enumerate() {
+                    *pq = wdup[j] * vq[j & 1];
                 }
             }
-            let split = DOF * (m1 - a0).min(w);
-            let (head, tail) = prod.split_at(split);
+            if a0 + w > m1 {
+                // the window wraps around the row's end (a few particles in M₁/w)
+                spread_wrapped(shared, prod, a0, b0, w2, m2);
+                continue;
+            }
             let mut row = b0;
             for &wb in w2 {
                 // SAFETY: row `row` is written only by this task while its colour runs (see
                 // `spread`), and lies inside the buffer.
-                let line = unsafe { shared.row(row, m1) };
-                if split == len {
-                    add_scaled(&mut line[DOF * a0..DOF * a0 + len], wb, prod);
-                } else {
-                    for (d, &p) in line[DOF * a0..DOF * a0 + split].iter_mut().zip(head) {
-                        *d += wb * p;
-                    }
-                    for (d, &p) in line[..tail.len()].iter_mut().zip(tail) {
-                        *d += wb * p;
-                    }
+                let line = unsafe { shared.row(row) };
+                // (the three lines by index: a loop over chunks of the row was not unrolled)
+                for q in 0..PAIRS {
+                    let lo = 2 * (m1 * q + a0);
+                    add_scaled(&mut line[lo..lo + len], wb, &prod[len * q..len * (q + 1)]);
                 }
                 row += 1;
                 if row == m2 {
@@ -813,11 +847,11 @@ impl SpectralMesh {
     #[inline(always)]
     fn interpolate_any(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
         match self.window.width() {
-            4 => self.interpolate_generic::<24>(g, first, out),
-            5 => self.interpolate_generic::<30>(g, first, out),
-            6 => self.interpolate_generic::<36>(g, first, out),
-            7 => self.interpolate_generic::<42>(g, first, out),
-            8 => self.interpolate_generic::<48>(g, first, out),
+            4 => self.interpolate_generic::<8>(g, first, out),
+            5 => self.interpolate_generic::<10>(g, first, out),
+            6 => self.interpolate_generic::<12>(g, first, out),
+            7 => self.interpolate_generic::<14>(g, first, out),
+            8 => self.interpolate_generic::<16>(g, first, out),
             _ => self.interpolate_generic::<0>(g, first, out),
         }
     }
@@ -833,70 +867,68 @@ impl SpectralMesh {
     }
 
     /// Per particle: the `w` rows of its window, weighted by `φ(b)`, summed into `6w` partial
-    /// sums (one contiguous vector loop a row, the transpose of the spreading), then the six
-    /// values `Σ_a φ(a) s[DOF a + f]`. `L` is `6w` when known at compile time, else 0.
+    /// sums (three contiguous vector loops a row, one a complex line: the transpose of the
+    /// spreading), then the six values `Σ_a φ(a) s[2w q + 2a + c]`, `f = 2q + c`. `L` is `2w`
+    /// when known at compile time, else 0.
     #[inline(always)]
     fn interpolate_generic<const L: usize>(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
         let [m1, m2] = self.m;
-        let w = self.window.width();
-        let len = if L == 0 { DOF * w } else { L };
+        let (w, len) = if L == 0 { (self.window.width(), 2 * self.window.width()) } else { (L / 2, L) };
         let mut sums = [0.0; DOF * MAX_WIDTH];
-        let sums = &mut sums[..len];
+        let sums = &mut sums[..PAIRS * len];
         for (i, val) in (first..).zip(out.iter_mut()) {
             let [a0, b0] = self.starts[i];
             let wt = &self.weights[2 * w * i..2 * w * (i + 1)];
             let (w1, w2) = wt.split_at(w);
-            let split = DOF * (m1 - a0).min(w);
-            sums.fill(0.0);
-            let mut row = b0;
-            for &wb in w2 {
-                let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
-                if split == len {
-                    for (s, &v) in sums.iter_mut().zip(&line[DOF * a0..DOF * a0 + len]) {
-                        *s += wb * v;
+            if a0 + w > m1 {
+                // the window wraps around the row's end (a few particles in M₁/w)
+                interpolate_wrapped(g, sums, a0, b0, w2, [m1, m2]);
+            } else {
+                sums.fill(0.0);
+                let mut row = b0;
+                for &wb in w2 {
+                    let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
+                    for q in 0..PAIRS {
+                        let (lo, sq) = (2 * (m1 * q + a0), &mut sums[len * q..len * (q + 1)]);
+                        for (s, &v) in sq.iter_mut().zip(&line[lo..lo + len]) {
+                            *s += wb * v;
+                        }
                     }
-                } else {
-                    let (head, tail) = sums.split_at_mut(split);
-                    for (s, &v) in head.iter_mut().zip(&line[DOF * a0..DOF * a0 + split]) {
-                        *s += wb * v;
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
                     }
-                    for (s, &v) in tail.iter_mut().zip(&line[..len - split]) {
-                        *s += wb * v;
-                    }
-                }
-                row += 1;
-                if row == m2 {
-                    row = 0;
                 }
             }
             let mut acc = [0.0; DOF];
-            for (sa, &wa) in sums.chunks_exact(DOF).zip(w1) {
-                for f in 0..DOF {
-                    acc[f] += wa * sa[f];
+            for (q, sq) in sums.chunks_exact(len).enumerate() {
+                for (sa, &wa) in sq.chunks_exact(2).zip(w1) {
+                    acc[2 * q] += wa * sa[0];
+                    acc[2 * q + 1] += wa * sa[1];
                 }
             }
             *val = acc;
         }
     }
 
-    /// The forward transforms of every row of the six interleaved fields `g`, written transposed
-    /// into the spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows. The
-    /// fields are transformed in pairs `(2p, 2p + 1)`, packed as one complex line
-    /// `z = g_{2p} + i g_{2p+1}` (the pair is adjacent in the interleaved field, so the packing is
-    /// one 16-byte move a point): one length-`M₁` complex FFT gives both real transforms,
-    /// `Ĝ_{2p}(n) = (Z(n) + Z̄(−n))/2`, `Ĝ_{2p+1}(n) = −i (Z(n) − Z̄(−n))/2`, unpacked for the
-    /// retained columns `n₁ < used1` only, straight into the transposed spectra. (Three complex
-    /// transforms a row instead of six real ones with realfft's twiddled post-processing, which
-    /// is scalar and cost a third of the row transforms' instructions.)
-    fn forward_rows(&self, g: &[f64], spectra: &mut [Vec<Complex<f64>>]) {
+    /// The forward transforms of every row of the six fields `g`, written transposed into the
+    /// spectra (`t[n₁ M₂ + j₂]`, `n₁ < used1`), in parallel over blocks of rows. The fields are
+    /// transformed in pairs `(2p, 2p + 1)`, stored as one complex line `z = g_{2p} + i g_{2p+1}`
+    /// (the field's layout, so the length-`M₁` complex FFT runs in place on it, no packing):
+    /// one FFT gives both real transforms, `Ĝ_{2p}(n) = (Z(n) + Z̄(−n))/2`,
+    /// `Ĝ_{2p+1}(n) = −i (Z(n) − Z̄(−n))/2`, unpacked for the retained columns `n₁ < used1`
+    /// only, straight into the transposed spectra. (Three complex transforms a row instead of
+    /// six real ones with realfft's twiddled post-processing, which is scalar and cost a third
+    /// of the row transforms' instructions.) The field is overwritten by its row transforms.
+    fn forward_rows(&self, g: &mut [Complex<f64>], spectra: &mut [Vec<Complex<f64>>]) {
         let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
         let plan = &self.plans.fwd1;
         let outs: Vec<SharedSpectrum> = spectra.iter_mut().map(|t| SharedSpectrum(t.as_mut_ptr(), t.len())).collect();
         let outs = &outs;
-        g.par_chunks(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
-            |(lines, scratch), (k, block)| self.forward_block(block, k * ROW_BLOCK, lines, scratch, outs),
+        g.par_chunks_mut(PAIRS * m1 * ROW_BLOCK).enumerate().for_each_init(
+            || vec![zero; plan.get_inplace_scratch_len()],
+            |scratch, (k, block)| self.forward_block(block, k * ROW_BLOCK, scratch, outs),
         );
     }
 
@@ -905,9 +937,8 @@ impl SpectralMesh {
     /// additions and halvings only: same bits).
     fn forward_block(
         &self,
-        block: &[f64],
+        block: &mut [Complex<f64>],
         j0: usize,
-        lines: &mut [Complex<f64>],
         scratch: &mut [Complex<f64>],
         outs: &[SharedSpectrum],
     ) {
@@ -915,11 +946,11 @@ impl SpectralMesh {
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.forward_block_avx2(block, j0, lines, scratch, outs) };
+                unsafe { self.forward_block_avx2(block, j0, scratch, outs) };
                 return;
             }
         }
-        self.forward_block_any(block, j0, lines, scratch, outs);
+        self.forward_block_any(block, j0, scratch, outs);
     }
 
     /// [`Self::forward_block_any`] compiled for AVX2.
@@ -930,40 +961,28 @@ impl SpectralMesh {
     #[target_feature(enable = "avx2")]
     unsafe fn forward_block_avx2(
         &self,
-        block: &[f64],
+        block: &mut [Complex<f64>],
         j0: usize,
-        lines: &mut [Complex<f64>],
         scratch: &mut [Complex<f64>],
         outs: &[SharedSpectrum],
     ) {
-        self.forward_block_any(block, j0, lines, scratch, outs);
+        self.forward_block_any(block, j0, scratch, outs);
     }
 
     /// See [`Self::forward_block`].
     #[inline(always)]
     fn forward_block_any(
         &self,
-        block: &[f64],
-        j0: usize,
         lines: &mut [Complex<f64>],
+        j0: usize,
         scratch: &mut [Complex<f64>],
         outs: &[SharedSpectrum],
     ) {
         let [m1, m2] = self.m;
         let used1 = self.used1;
         let plan = &self.plans.fwd1;
-        let rows = block.len() / (DOF * m1);
-        let lines = &mut lines[..PAIRS * rows * m1];
+        let rows = lines.len() / (PAIRS * m1);
         // lines[(PAIRS r + p) M₁ + j₁] = g_{2p} + i g_{2p+1} at (j₁, j₀ + r)
-        for (src, line3) in block.chunks_exact(DOF * m1).zip(lines.chunks_exact_mut(PAIRS * m1)) {
-            let (l0, rest) = line3.split_at_mut(m1);
-            let (l1, l2) = rest.split_at_mut(m1);
-            for (c, point) in src.chunks_exact(DOF).enumerate() {
-                l0[c] = Complex::new(point[0], point[1]);
-                l1[c] = Complex::new(point[2], point[3]);
-                l2[c] = Complex::new(point[4], point[5]);
-            }
-        }
         plan.process_with_scratch(lines, scratch);
         for n1 in 0..used1 {
             let nm = (m1 - n1) % m1;
@@ -986,15 +1005,15 @@ impl SpectralMesh {
     /// Inverse of [`Self::forward_rows`] (unnormalised): per block of rows, the two real fields
     /// of a pair packed as `Z(n) = Ĝ_{2p}(n) + i Ĝ_{2p+1}(n)` over the whole row (`Z(−n)` from
     /// the Hermitian symmetry of a real field's transform, the pruned columns `n₁ ≥ used1` zero,
-    /// the `n₁ = 0` entries taken real), one complex inverse FFT a pair, and its real and
-    /// imaginary parts stored as the pair of interleaved fields in `g` (one 16-byte move a point).
-    fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [f64]) {
+    /// the `n₁ = 0` entries taken real) straight into the field's line, and one complex inverse
+    /// FFT a pair in place there: its real and imaginary parts are the pair of fields.
+    fn inverse_rows(&self, spectra: &[Vec<Complex<f64>>], g: &mut [Complex<f64>]) {
         let m1 = self.m[0];
         let zero = Complex::new(0.0, 0.0);
         let plan = &self.plans.inv1;
-        g.par_chunks_mut(DOF * m1 * ROW_BLOCK).enumerate().for_each_init(
-            || (vec![zero; PAIRS * ROW_BLOCK * m1], vec![zero; plan.get_inplace_scratch_len()]),
-            |(lines, scratch), (k, block)| self.inverse_block(spectra, k * ROW_BLOCK, lines, scratch, block),
+        g.par_chunks_mut(PAIRS * m1 * ROW_BLOCK).enumerate().for_each_init(
+            || vec![zero; plan.get_inplace_scratch_len()],
+            |scratch, (k, block)| self.inverse_block(spectra, k * ROW_BLOCK, scratch, block),
         );
     }
 
@@ -1005,19 +1024,18 @@ impl SpectralMesh {
         &self,
         spectra: &[Vec<Complex<f64>>],
         j0: usize,
-        lines: &mut [Complex<f64>],
         scratch: &mut [Complex<f64>],
-        block: &mut [f64],
+        block: &mut [Complex<f64>],
     ) {
         #[cfg(target_arch = "x86_64")]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.inverse_block_avx2(spectra, j0, lines, scratch, block) };
+                unsafe { self.inverse_block_avx2(spectra, j0, scratch, block) };
                 return;
             }
         }
-        self.inverse_block_any(spectra, j0, lines, scratch, block);
+        self.inverse_block_any(spectra, j0, scratch, block);
     }
 
     /// [`Self::inverse_block_any`] compiled for AVX2.
@@ -1030,11 +1048,10 @@ impl SpectralMesh {
         &self,
         spectra: &[Vec<Complex<f64>>],
         j0: usize,
-        lines: &mut [Complex<f64>],
         scratch: &mut [Complex<f64>],
-        block: &mut [f64],
+        block: &mut [Complex<f64>],
     ) {
-        self.inverse_block_any(spectra, j0, lines, scratch, block);
+        self.inverse_block_any(spectra, j0, scratch, block);
     }
 
     /// See [`Self::inverse_block`].
@@ -1043,16 +1060,14 @@ impl SpectralMesh {
         &self,
         spectra: &[Vec<Complex<f64>>],
         j0: usize,
-        lines: &mut [Complex<f64>],
         scratch: &mut [Complex<f64>],
-        block: &mut [f64],
+        lines: &mut [Complex<f64>],
     ) {
         let [m1, m2] = self.m;
         let used1 = self.used1;
         let zero = Complex::new(0.0, 0.0);
         let plan = &self.plans.inv1;
-        let rows = block.len() / (DOF * m1);
-        let lines = &mut lines[..PAIRS * rows * m1];
+        let rows = lines.len() / (PAIRS * m1);
         for line in lines.chunks_exact_mut(m1) {
             line[used1..m1 + 1 - used1].fill(zero);
         }
@@ -1073,13 +1088,6 @@ impl SpectralMesh {
             }
         }
         plan.process_with_scratch(lines, scratch);
-        for (dst, line3) in block.chunks_exact_mut(DOF * m1).zip(lines.chunks_exact(PAIRS * m1)) {
-            let (l0, rest) = line3.split_at(m1);
-            let (l1, l2) = rest.split_at(m1);
-            for (c, point) in dst.chunks_exact_mut(DOF).enumerate() {
-                point.copy_from_slice(&[l0[c].re, l0[c].im, l1[c].re, l1[c].im, l2[c].re, l2[c].im]);
-            }
-        }
     }
 
     /// The length-`M₂` FFTs of `plan` over the `used1` columns of every spectrum, in parallel.
@@ -1110,6 +1118,82 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
     }
 }
 
+/// The rows of [`SpectralMesh::spread_range_generic`] for a window that wraps around the end of
+/// the rows (start `a0`, first row `b0`, row weights `w2`, products `prod` of the three lines,
+/// `M₂` rows): the same additions entry by entry, the column index wrapped. Kept out of line so
+/// that the common path is not burdened with its set-up.
+#[inline(never)]
+fn spread_wrapped(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: &[f64], m2: usize) {
+    let m1 = shared.m1;
+    let len = prod.len() / PAIRS;
+    let mut row = b0;
+    for &wb in w2 {
+        // SAFETY: as in `spread_range_generic`.
+        let line = unsafe { shared.row(row) };
+        for (q, pq) in prod.chunks_exact(len).enumerate() {
+            let lq = &mut line[2 * m1 * q..2 * m1 * (q + 1)];
+            let (head, tail) = pq.split_at(2 * (m1 - a0));
+            for (d, &p) in lq[2 * a0..].iter_mut().zip(head) {
+                *d += wb * p;
+            }
+            for (d, &p) in lq.iter_mut().zip(tail) {
+                *d += wb * p;
+            }
+        }
+        row = if row + 1 == m2 { 0 } else { row + 1 };
+    }
+}
+
+/// The partial sums of [`SpectralMesh::interpolate_generic`] for a window that wraps around the
+/// end of the rows (see [`spread_wrapped`]): `sums` set to `Σ_b φ(b) g(b, a)` line by line, in
+/// the same order as the common path.
+#[inline(never)]
+fn interpolate_wrapped(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[f64], m: [usize; 2]) {
+    let [m1, m2] = m;
+    let len = sums.len() / PAIRS;
+    sums.fill(0.0);
+    let mut row = b0;
+    for &wb in w2 {
+        let line = &g[DOF * row * m1..DOF * (row + 1) * m1];
+        for (q, sq) in sums.chunks_exact_mut(len).enumerate() {
+            let lq = &line[2 * m1 * q..2 * m1 * (q + 1)];
+            let (head, tail) = sq.split_at_mut(2 * (m1 - a0));
+            for (s, &v) in head.iter_mut().zip(&lq[2 * a0..]) {
+                *s += wb * v;
+            }
+            for (s, &v) in tail.iter_mut().zip(lq) {
+                *s += wb * v;
+            }
+        }
+        row = if row + 1 == m2 { 0 } else { row + 1 };
+    }
+}
+
+/// Particles ahead (in mesh order) whose entries of the particle-ordered `x` or `y` are
+/// prefetched while spreading or adding the interpolated values (the mesh order visits `x`, `y`
+/// in a scattered order, and at N = 10⁵ two thirds of the spreading's time was that load's miss).
+const PREFETCH_AHEAD: usize = 8;
+
+/// Hints the CPU to fetch the six entries of particle `p` of the 6N-vector at `base` into the
+/// cache (both cache lines they may span). No effect on any value: a prefetch never faults and
+/// the address is only computed (wrapping), never dereferenced.
+#[inline(always)]
+fn prefetch_particle(base: *const f64, p: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let at = base.wrapping_add(DOF * p);
+        // SAFETY: `_mm_prefetch` (SSE, part of x86_64) is a hint; it has no architectural
+        // effect and does not fault on any address.
+        unsafe {
+            _mm_prefetch(at.cast::<i8>(), _MM_HINT_T0);
+            _mm_prefetch(at.wrapping_add(DOF - 1).cast::<i8>(), _MM_HINT_T0);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (base, p);
+}
+
 /// Most mesh points along either axis: a mode's `(n₁, n₂)`, `|n| ≤ M/2`, is stored in `i16`
 /// ([`Mode`]), so `M ≤ 2·32767 − 1` (far beyond any square cell: `MAX_MESH_POINTS` of the
 /// solver allows 4096², so only a very elongated cell reaches it; the solver refuses it first).
@@ -1131,24 +1215,77 @@ const INTERP_CHUNK: usize = 256;
 /// Strips of [`SpectralMesh::spread`]: at most this many (even), at least two row bands each.
 const MAX_STRIPS: usize = 64;
 
-/// The interleaved field shared by the strips of one colour in [`SpectralMesh::spread`] (they
-/// write disjoint rows: the borrow checker cannot see that the rows of a strip, wrapped, are
-/// disjoint from another's, so the rows are handed out through a raw pointer).
-struct SharedField(*mut f64, usize);
+/// The field shared by the strips of one colour in [`SpectralMesh::spread`] (they write
+/// disjoint rows: the borrow checker cannot see that the rows of a strip, wrapped, are disjoint
+/// from another's, so the rows are handed out through a raw pointer), with the per-row flags of
+/// the rows zeroed so far in this apply (a row is zeroed when first handed out: spreading needs
+/// no separate zeroing pass over the whole field, and the row is in cache when the windows add
+/// into it).
+struct SharedField {
+    /// The field's reals (`2 PAIRS M₁` a row).
+    data: *mut f64,
+    /// Rows `M₂`.
+    rows: usize,
+    /// Points a row `M₁`.
+    m1: usize,
+    /// `M₂` flags: row zeroed yet.
+    zeroed: *mut bool,
+}
 
-// SAFETY: the pointer is used only for disjoint rows by concurrent tasks (see `spread`).
+// SAFETY: the pointers are used only for disjoint rows by concurrent tasks (see `spread`).
 unsafe impl Sync for SharedField {}
 
 impl SharedField {
-    /// Row `row` (of `m1` interleaved points) as a mutable slice.
+    /// Shares the field `g` (`PAIRS M₁` complex points a row) and its row flags `zeroed`.
+    fn new(g: &mut [Complex<f64>], zeroed: &mut [bool], m1: usize) -> Self {
+        let rows = zeroed.len();
+        assert_eq!(g.len(), PAIRS * m1 * rows);
+        Self { data: g.as_mut_ptr().cast::<f64>(), rows, m1, zeroed: zeroed.as_mut_ptr() }
+    }
+
+    /// Row `row` (`DOF M₁` reals: three complex lines) as a mutable slice, zeroed first if this
+    /// is the first time it is handed out.
     ///
     /// # Safety
-    /// No other live reference may cover the row.
+    /// No other live reference may cover the row or its flag.
     #[allow(clippy::mut_from_ref)]
-    unsafe fn row(&self, row: usize, m1: usize) -> &mut [f64] {
-        let lo = DOF * m1 * row;
-        assert!(lo + DOF * m1 <= self.1);
-        std::slice::from_raw_parts_mut(self.0.add(lo), DOF * m1)
+    unsafe fn row(&self, row: usize) -> &mut [f64] {
+        assert!(row < self.rows);
+        let len = DOF * self.m1;
+        // `Complex<f64>` is `#[repr(C)]` `{ re, im }`: the field is `2 PAIRS M₁ M₂` reals
+        let line = std::slice::from_raw_parts_mut(self.data.add(len * row), len);
+        let zeroed = &mut *self.zeroed.add(row);
+        if !*zeroed {
+            line.fill(0.0);
+            *zeroed = true;
+        }
+        line
+    }
+}
+
+/// The reals `(re, im, re, im, …)` of complex numbers.
+fn reals(z: &[Complex<f64>]) -> &[f64] {
+    // SAFETY: `Complex<f64>` is `#[repr(C)]` `{ re: f64, im: f64 }` (num-complex documents it),
+    // so `z` is `2 len` contiguous, aligned `f64`, borrowed for as long as `z`.
+    unsafe { std::slice::from_raw_parts(z.as_ptr().cast::<f64>(), 2 * z.len()) }
+}
+
+/// The 6N-vector `y` of [`SpectralMesh::apply_add`] shared by the interpolation's chunks (each
+/// adds to the particles of its chunk of mesh order, disjoint since `order` is a permutation).
+struct SharedTargets(*mut f64, usize);
+
+// SAFETY: the pointer is used only for disjoint particles by concurrent tasks (see `apply_add`).
+unsafe impl Sync for SharedTargets {}
+
+impl SharedTargets {
+    /// The six entries of particle `p`.
+    ///
+    /// # Safety
+    /// No other live reference may cover them.
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn particle(&self, p: usize) -> &mut [f64] {
+        assert!(DOF * (p + 1) <= self.1);
+        std::slice::from_raw_parts_mut(self.0.add(DOF * p), DOF)
     }
 }
 
@@ -1174,6 +1311,51 @@ impl SharedSpectrum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A sparse scene on a sheared cell (most mesh rows touched by no window, one particle at
+    /// each wrap of the rows and columns): an apply in a workspace that holds the fields of an
+    /// earlier apply gives the bits of one in a fresh workspace (the rows no window touches are
+    /// zeroed, the rows are zeroed when first spread into), and renumbering the particles
+    /// renumbers the result (the sources are read, the results added, through `order`) up to
+    /// the round-off of the changed order of the sums.
+    #[test]
+    fn reused_workspace_and_renumbering_give_the_same_result() {
+        let lattice = Lattice::new([24.0, 0.0], [5.0, 22.0]).unwrap();
+        let kernel = Q2dKernel::new(0.35, 3.0);
+        let window = EsWindow::for_tolerance(1e-5, 2.0);
+        let mesh_of = |pos: &[[f64; 2]]| {
+            let mut mesh = SpectralMesh::new(&lattice, [64, 60], window.clone(), &kernel, 3.0);
+            mesh.set_positions(pos);
+            mesh
+        };
+        // fractional (0.999, 0.5), (0.3, 0.9995), (0.0004, 0.0002), (0.5, 0.25), (0.52, 0.26)
+        let pos: Vec<[f64; 2]> = [[0.999, 0.5], [0.3, 0.9995], [0.0004, 0.0002], [0.5, 0.25], [0.52, 0.26]]
+            .iter()
+            .map(|s| [s[0] * 24.0 + s[1] * 5.0, s[1] * 22.0])
+            .collect();
+        let n = pos.len();
+        let x: Vec<f64> = (0..DOF * n).map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.4).collect();
+        let x_other: Vec<f64> = x.iter().map(|v| 3.0 - 2.0 * v).collect();
+        let mesh = mesh_of(&pos);
+        let mut fresh = vec![0.0; DOF * n];
+        mesh.apply_add(&x, &mut fresh, &mut MeshWorkspace::default());
+        assert!(fresh.iter().all(|v| v.is_finite()) && fresh.iter().any(|&v| v != 0.0));
+        let mut ws = MeshWorkspace::default();
+        let mut scrap = vec![0.0; DOF * n];
+        mesh.apply_add(&x_other, &mut scrap, &mut ws);
+        let mut reused = vec![0.0; DOF * n];
+        mesh.apply_add(&x, &mut reused, &mut ws);
+        assert_eq!(fresh, reused);
+        // the particles numbered backwards
+        let rev: Vec<[f64; 2]> = pos.iter().rev().copied().collect();
+        let x_rev: Vec<f64> = x.chunks(DOF).rev().flatten().copied().collect();
+        let mut y_rev = vec![0.0; DOF * n];
+        mesh_of(&rev).apply_add(&x_rev, &mut y_rev, &mut MeshWorkspace::default());
+        let scale = fresh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (a, b) in fresh.chunks(DOF).rev().flatten().zip(&y_rev) {
+            assert!((a - b).abs() <= 1e-14 * scale, "{a} vs {b}");
+        }
+    }
 
     #[test]
     fn two_modes_at_once_give_the_bits_of_one_at_a_time() {
