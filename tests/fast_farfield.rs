@@ -521,7 +521,8 @@ fn vm_hwm_mb() -> f64 {
 
 /// Timing report for one configuration (one process, so VmHWM is meaningful):
 /// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer;
-/// `FF_XI`, `FF_SKIN`, `FF_SIGMA` override ξ, the skin and the oversampling; `FF_TOL_REF=1` also
+/// `FF_XI`, `FF_SKIN`, `FF_SIGMA`, `FF_MESH` (`M1xM2`) override ξ, the skin, the oversampling and
+/// the mesh; `FF_TOL_REF=1` also
 /// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
 /// the timings, so VmHWM stays the operator's own); `FF_REF=file` writes `M∞ x` to `file`, or,
 /// when it exists (written by another build), prints the difference from it.
@@ -541,6 +542,10 @@ fn perf_report() {
     }
     params.skin = env("FF_SKIN", params.skin);
     params.oversampling = env("FF_SIGMA", params.oversampling);
+    if let Ok(m) = std::env::var("FF_MESH") {
+        let m: Vec<usize> = m.split('x').map(|v| v.parse().unwrap()).collect();
+        params = params.with_mesh([m[0], m[1]]);
+    }
     let mut setups = Vec::new();
     let mut ff = FastFarField::new(&pos, &l, params.clone());
     setups.push(ff.setup_time());
