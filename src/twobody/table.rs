@@ -87,17 +87,7 @@ impl Table {
     /// Cubic Hermite interpolation at gap ξ (clamped to the table range).
     pub fn interpolate(&self, xi: f64) -> [f64; NFUN] {
         let t = xi.clamp(XI_MIN, XI_MAX).ln();
-        let x = ((t - self.t0) / self.h).max(0.0);
-        // `as usize` truncates, which for x ≥ 0 is `⌊x⌋` without a call to `floor` (not an
-        // instruction of the baseline x86-64 target)
-        let j = (x as usize).min(N_NODES - 2);
-        let r = (x - j as f64).clamp(0.0, 1.0);
-        let r2 = r * r;
-        let r3 = r2 * r;
-        let h00 = 2.0 * r3 - 3.0 * r2 + 1.0;
-        let h10 = r3 - 2.0 * r2 + r;
-        let h01 = -2.0 * r3 + 3.0 * r2;
-        let h11 = r3 - r2;
+        let (j, [h00, h10, h01, h11]) = hermite_basis((t - self.t0) / self.h);
         let (v0, v1, d0, d1) = (&self.val[j], &self.val[j + 1], &self.der[j], &self.der[j + 1]);
         let mut out = [0.0; NFUN];
         for i in 0..NFUN {
@@ -105,6 +95,21 @@ impl Table {
         }
         out
     }
+}
+
+/// The node interval `j` holding the scaled abscissa `x = (ln ξ − t₀)/h` (clamped to the table)
+/// and the cubic Hermite basis `[h₀₀, h₁₀, h₀₁, h₁₁]` at its fraction `r = x − j`, shared by
+/// [`Table::interpolate`] and [`MappedTable::interpolate`].
+#[inline(always)]
+fn hermite_basis(x: f64) -> (usize, [f64; 4]) {
+    let x = x.max(0.0);
+    // `as usize` truncates, which for x ≥ 0 is `⌊x⌋` without a call to `floor` (not an
+    // instruction of the baseline x86-64 target)
+    let j = (x as usize).min(N_NODES - 2);
+    let r = (x - j as f64).clamp(0.0, 1.0);
+    let r2 = r * r;
+    let r3 = r2 * r;
+    (j, [2.0 * r3 - 3.0 * r2 + 1.0, r3 - 2.0 * r2 + r, -2.0 * r3 + 3.0 * r2, r3 - r2])
 }
 
 /// The table composed with a fixed linear map of its 22 functions to `M` others (e.g. the
@@ -167,15 +172,7 @@ impl<const M: usize> MappedTable<M> {
     #[inline(always)]
     fn interpolate_generic(&self, xi: f64) -> [f64; M] {
         let t = xi.clamp(XI_MIN, XI_MAX).ln();
-        let x = ((t - self.t0) * self.inv_h).max(0.0);
-        let j = (x as usize).min(N_NODES - 2);
-        let r = (x - j as f64).clamp(0.0, 1.0);
-        let r2 = r * r;
-        let r3 = r2 * r;
-        let h00 = 2.0 * r3 - 3.0 * r2 + 1.0;
-        let h10 = r3 - 2.0 * r2 + r;
-        let h01 = -2.0 * r3 + 3.0 * r2;
-        let h11 = r3 - r2;
+        let (j, [h00, h10, h01, h11]) = hermite_basis((t - self.t0) * self.inv_h);
         let ([v0, d0], [v1, d1]) = (&self.nodes[j], &self.nodes[j + 1]);
         let mut out = [0.0; M];
         for i in 0..M {
