@@ -72,7 +72,177 @@ struct SplitFactor {
     /// The other particles, ascending: the unknowns `3k + q` of the factor are `3 coupled[k] + q`.
     coupled: Arc<[usize]>,
     /// The sparse Cholesky factor of `S` on the coupled particles (`None` if there are none).
-    factor: Option<CholeskyFactor>,
+    factor: Option<CoupledFactor>,
+}
+
+/// The Cholesky factor of `S` on the coupled particles of a [`SplitFactor`]: as faer made it,
+/// or (when its pattern is one of 3×3 blocks, as it is with the particle ordering and the
+/// simplicial layout) copied into [`BlockLower`], which the solves then read instead.
+enum CoupledFactor {
+    Faer(CholeskyFactor),
+    Blocks { lower: BlockLower, stats: FactorStats },
+}
+
+impl CoupledFactor {
+    /// The block copy of `f` when its pattern allows one (`f` is then dropped), else `f`.
+    fn new(f: CholeskyFactor, coupled: &[usize]) -> Self {
+        match BlockLower::from_factor(&f, coupled) {
+            Some(lower) => Self::Blocks { lower, stats: FactorStats { blocked: true, ..f.stats() } },
+            None => Self::Faer(f),
+        }
+    }
+
+    fn stats(&self) -> FactorStats {
+        match self {
+            Self::Faer(f) => f.stats(),
+            Self::Blocks { stats, .. } => *stats,
+        }
+    }
+}
+
+/// A simplicial Cholesky factor `L` of `S` (on `m` particles, `3m` unknowns) whose pattern is
+/// one of 3×3 blocks, stored by block columns in elimination order: the reciprocals of the
+/// diagonal of `L` and its two sub-diagonal entries in each diagonal block, and the 3×3 blocks
+/// below the diagonal with their block rows. The triangular solves then run block by block
+/// (one 3×3 product per stored block, no per-entry row index), gathering the right-hand side
+/// straight from the particles' slots in elimination order (faer's permutation and the
+/// coupled particles' gather in one).
+///
+/// Why by hand: faer's sparse triangular solves are generic over scalars and read a row index
+/// per entry (about 15 instructions an entry of `L` at N = 10⁴); no crate solves with a block
+/// pattern. The operations are faer's own, in its order (forward: `x_j ← x_j · (1/l_jj)`, then
+/// `x_i ← x_i − l_ij x_j` by column; backward: `x_j ← (x_j − Σ_i l_ij x_i) · (1/l_jj)`, the sum
+/// from zero over the column's rows from the last), so the solution has the same bits as
+/// `LltRef::solve_in_place_with_conj` on the same factor (unit test
+/// `block_solve_has_the_bits_of_faers`).
+struct BlockLower {
+    /// The particle of each block column in elimination order (index into the `3N` slots / 3).
+    order: Vec<u32>,
+    /// Per block column `[1/l00, l10, l20, 1/l11, l21, 1/l22]` of its diagonal block.
+    diag: Vec<[f64; 6]>,
+    /// Start of each block column's sub-diagonal blocks in `rows` and `blocks` (`m + 1`).
+    ptr: Vec<u32>,
+    /// Block row (elimination order) of each sub-diagonal block, ascending within a column.
+    rows: Vec<u32>,
+    /// The sub-diagonal blocks, `b[q][s] = L(3i + q, 3k + s)` for block row `i`, column `k`.
+    blocks: Vec<[[f64; 3]; 3]>,
+}
+
+impl BlockLower {
+    /// The block copy of `f` (simplicial, the permutation keeping each particle's three
+    /// unknowns consecutive, the pattern of `L` one of 3×3 blocks), the unknowns `3k + q` of
+    /// `f` being `3 coupled[k] + q`; `None` if `f` is not of that form.
+    fn from_factor(f: &CholeskyFactor, coupled: &[usize]) -> Option<Self> {
+        let SymbolicCholeskyRaw::Simplicial(s) = f.symbolic.raw() else { return None };
+        let n3 = s.nrows();
+        let m = n3 / 3;
+        if n3 % 3 != 0 || m != coupled.len() || coupled.iter().any(|&p| p > u32::MAX as usize / 3) {
+            return None;
+        }
+        let order: Vec<u32> = match f.symbolic.perm() {
+            Some(perm) => {
+                let fwd = perm.arrays().0;
+                let mut order = Vec::with_capacity(m);
+                for k in 0..m {
+                    let p = fwd[3 * k];
+                    if p % 3 != 0 || fwd[3 * k + 1] != p + 1 || fwd[3 * k + 2] != p + 2 {
+                        return None;
+                    }
+                    order.push(coupled[p / 3] as u32);
+                }
+                order
+            }
+            None => coupled.iter().map(|&p| p as u32).collect(),
+        };
+        let (cp, ri, v) = (s.col_ptr(), s.row_idx(), &f.values);
+        let mut diag = Vec::with_capacity(m);
+        let mut ptr = Vec::with_capacity(m + 1);
+        let mut rows = Vec::new();
+        let mut blocks = Vec::new();
+        ptr.push(0u32);
+        for k in 0..m {
+            let c = [cp[3 * k], cp[3 * k + 1], cp[3 * k + 2]];
+            let len = cp[3 * k + 1] - c[0];
+            if len < 3 || (len - 3) % 3 != 0 || cp[3 * k + 2] - c[1] != len - 1 || cp[3 * k + 3] - c[2] != len - 2 {
+                return None;
+            }
+            let nb = (len - 3) / 3;
+            // the diagonal block's rows, then the same block rows below it in all three columns
+            for (t, &cs) in c.iter().enumerate() {
+                if (t..3).enumerate().any(|(o, q)| ri[cs + o] != 3 * k + q) {
+                    return None;
+                }
+                let below = cs + 3 - t;
+                for b in 0..nb {
+                    let r = ri[c[0] + 3 + 3 * b];
+                    if r % 3 != 0 || r <= 3 * k + 2 || (0..3).any(|q| ri[below + 3 * b + q] != r + q) {
+                        return None;
+                    }
+                }
+            }
+            diag.push([1.0 / v[c[0]], v[c[0] + 1], v[c[0] + 2], 1.0 / v[c[1]], v[c[1] + 1], 1.0 / v[c[2]]]);
+            for b in 0..nb {
+                rows.push((ri[c[0] + 3 + 3 * b] / 3) as u32);
+                let mut blk = [[0.0; 3]; 3];
+                for (t, &cs) in c.iter().enumerate() {
+                    for q in 0..3 {
+                        blk[q][t] = v[cs + 3 - t + 3 * b + q];
+                    }
+                }
+                blocks.push(blk);
+            }
+            if rows.len() > u32::MAX as usize {
+                return None;
+            }
+            ptr.push(rows.len() as u32);
+        }
+        Some(Self { order, diag, ptr, rows, blocks })
+    }
+
+    /// `x ← S⁻¹ x` on the coupled particles' slots of `x` (`3N`), the others untouched.
+    fn solve_in_place(&self, x: &mut [f64]) {
+        let m = self.order.len();
+        let mut w = Vec::with_capacity(3 * m);
+        for &p in &self.order {
+            let p = 3 * p as usize;
+            w.extend_from_slice(&x[p..p + 3]);
+        }
+        // L y = w, block column by block column
+        for k in 0..m {
+            let d = &self.diag[k];
+            let y0 = w[3 * k] * d[0];
+            let y1 = (w[3 * k + 1] - d[1] * y0) * d[3];
+            let y2 = ((w[3 * k + 2] - d[2] * y0) - d[4] * y1) * d[5];
+            w[3 * k..3 * k + 3].copy_from_slice(&[y0, y1, y2]);
+            let span = self.ptr[k] as usize..self.ptr[k + 1] as usize;
+            for (b, &i) in self.blocks[span.clone()].iter().zip(&self.rows[span]) {
+                let wi = &mut w[3 * i as usize..3 * i as usize + 3];
+                for q in 0..3 {
+                    wi[q] = ((wi[q] - b[q][0] * y0) - b[q][1] * y1) - b[q][2] * y2;
+                }
+            }
+        }
+        // Lᵀ x = y, backwards; each column's sum over its rows from the last
+        for k in (0..m).rev() {
+            let span = self.ptr[k] as usize..self.ptr[k + 1] as usize;
+            let mut acc = [0.0f64; 3];
+            for (b, &i) in self.blocks[span.clone()].iter().zip(&self.rows[span]).rev() {
+                let wi = &w[3 * i as usize..3 * i as usize + 3];
+                for t in 0..3 {
+                    acc[t] = ((acc[t] + b[2][t] * wi[2]) + b[1][t] * wi[1]) + b[0][t] * wi[0];
+                }
+            }
+            let d = &self.diag[k];
+            let x2 = (w[3 * k + 2] - acc[2]) * d[5];
+            let x1 = (w[3 * k + 1] - (acc[1] + d[4] * x2)) * d[3];
+            let x0 = (w[3 * k] - ((acc[0] + d[2] * x2) + d[1] * x1)) * d[0];
+            w[3 * k..3 * k + 3].copy_from_slice(&[x0, x1, x2]);
+        }
+        for (k, &p) in self.order.iter().enumerate() {
+            let p = 3 * p as usize;
+            x[p..p + 3].copy_from_slice(&w[3 * k..3 * k + 3]);
+        }
+    }
 }
 
 impl SplitFactor {
@@ -83,12 +253,17 @@ impl SplitFactor {
                 x[3 * p + i] = b[i][0] * r[0] + b[i][1] * r[1] + b[i][2] * r[2];
             }
         }
-        if let Some(f) = &self.factor {
-            let mut y: Vec<f64> = self.coupled.iter().flat_map(|&p| [x[3 * p], x[3 * p + 1], x[3 * p + 2]]).collect();
-            f.solve_in_place(&mut y);
-            for (k, &p) in self.coupled.iter().enumerate() {
-                x[3 * p..3 * p + 3].copy_from_slice(&y[3 * k..3 * k + 3]);
+        match &self.factor {
+            Some(CoupledFactor::Blocks { lower, .. }) => lower.solve_in_place(x),
+            Some(CoupledFactor::Faer(f)) => {
+                let mut y: Vec<f64> =
+                    self.coupled.iter().flat_map(|&p| [x[3 * p], x[3 * p + 1], x[3 * p + 2]]).collect();
+                f.solve_in_place(&mut y);
+                for (k, &p) in self.coupled.iter().enumerate() {
+                    x[3 * p..3 * p + 3].copy_from_slice(&y[3 * k..3 * k + 3]);
+                }
             }
+            None => {}
         }
     }
 
@@ -112,6 +287,7 @@ impl SplitFactor {
                 s_lower_entries: own,
                 supernodes: None,
                 isolated: self.isolated.len(),
+                blocked: false,
             },
         }
     }
@@ -166,6 +342,9 @@ pub struct FactorStats {
     /// Particles that `S` couples to none, solved by the inverses of their 3×3 blocks outside
     /// the sparse factor ([`NearFieldSchur::with_cache`]).
     pub isolated: usize,
+    /// Whether the triangular solves run on 3×3 blocks of `L` (a simplicial factor with the
+    /// particle ordering, copied out of faer's layout) instead of faer's entry by entry.
+    pub blocked: bool,
 }
 
 /// A numeric sparse Cholesky factor `S = L Lᵀ` (faer, permuted by the symbolic ordering).
@@ -225,6 +404,7 @@ impl CholeskyFactor {
             s_lower_entries: self.s_lower_entries,
             supernodes,
             isolated: 0,
+            blocked: false,
         }
     }
 }
@@ -420,7 +600,8 @@ impl NearFieldSchur {
             (Some(inv), None) => Ok((inv, None)),
             (Some(inv), Some(symbolic)) => {
                 let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
-                CholeskyFactor::new(symbolic.clone(), mat, values.len()).map(|f| (inv, Some(f)))
+                CholeskyFactor::new(symbolic.clone(), mat, values.len())
+                    .map(|f| (inv, Some(CoupledFactor::new(f, &p.coupled))))
             }
         };
         match factor {
@@ -707,5 +888,88 @@ impl BlockPattern {
             }
         }
         (v, isolated)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::Lattice;
+    use crate::lubrication::{LubricationMatrix, LubricationParameters};
+    use crate::solver::force_form::RigidNearField;
+    use crate::system::Domain;
+    use std::f64::consts::PI;
+
+    /// Particles on a jittered 10 × 9 grid of spacing 2.2 in a periodic cell (gaps 0.04–0.36).
+    fn jittered_grid() -> (Vec<[f64; 2]>, Lattice) {
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut pos = Vec::new();
+        for i in 0..10 {
+            for j in 0..9 {
+                pos.push([2.2 * i as f64 + 0.16 * (next() - 0.5), 2.2 * j as f64 + 0.16 * (next() - 0.5)]);
+            }
+        }
+        (pos, Lattice::new([22.0, 0.0], [0.0, 19.8]).unwrap())
+    }
+
+    /// The block triangular solves of [`BlockLower`] give the bits of faer's solve on the same
+    /// factor (with the coupled particles' gather and scatter), leave the other particles'
+    /// slots alone, and the block copy is made for the simplicial factor with the particle
+    /// ordering (with fill, every coupling kept, and without, the solver's threshold) and not
+    /// for a supernodal one.
+    #[test]
+    fn block_solve_has_the_bits_of_faers() {
+        let (pos, lat) = jittered_grid();
+        let n = pos.len();
+        let m = LubricationMatrix::new(&pos, &Domain::Periodic(lat), &LubricationParameters::default()).unwrap();
+        let rigid = RigidNearField::new(&m);
+        let self_rigid = [1.0 / (6.0 * PI), 1.0 / (6.0 * PI), 1.0 / (8.0 * PI)];
+        let b: Vec<f64> = (0..3 * n).map(|i| (0.7 * i as f64).sin() + 0.3).collect();
+        for threshold in [0.0, 6.0 * PI] {
+            let keep = rigid.schur_mask(threshold);
+            let blocks = SchurBlocks {
+                row_ptr: rigid.row_ptr(),
+                col: rigid.col(),
+                blocks: rigid.blocks(),
+                keep: &keep,
+                pattern: &keep,
+            };
+            for layout in [FactorLayout::Simplicial, FactorLayout::Supernodal] {
+                let options = CholeskyOptions { particle_ordering: true, layout };
+                let p = BlockPattern::new(&blocks, &options).unwrap();
+                assert!(
+                    p.coupled.len() > 10 && (threshold == 0.0 || p.coupled.len() < n),
+                    "threshold {threshold}: {} coupled",
+                    p.coupled.len()
+                );
+                let (values, _) = p.values(&blocks, &self_rigid);
+                let mat = SparseColMatRef::new(p.csc.as_ref(), &values);
+                let f = CholeskyFactor::new(p.symbolic.clone().unwrap(), mat, values.len()).unwrap();
+                let lower = BlockLower::from_factor(&f, &p.coupled);
+                if layout == FactorLayout::Supernodal {
+                    assert!(lower.is_none());
+                    continue;
+                }
+                let lower = lower.expect("a block copy of the simplicial factor");
+                if threshold == 0.0 {
+                    assert!(f.values.len() > f.s_lower_entries, "no fill to test with");
+                }
+                let mut x = b.clone();
+                lower.solve_in_place(&mut x);
+                let mut y: Vec<f64> = p.coupled.iter().flat_map(|&q| [b[3 * q], b[3 * q + 1], b[3 * q + 2]]).collect();
+                f.solve_in_place(&mut y);
+                let mut expected = b.clone();
+                for (k, &q) in p.coupled.iter().enumerate() {
+                    expected[3 * q..3 * q + 3].copy_from_slice(&y[3 * k..3 * k + 3]);
+                }
+                let differing = x.iter().zip(&expected).filter(|(a, e)| a.to_bits() != e.to_bits()).count();
+                assert_eq!(differing, 0, "threshold {threshold}: {differing} of {} entries differ", 3 * n);
+                assert!(x.iter().zip(&b).filter(|(a, e)| a != e).count() >= 3 * p.coupled.len() - 3);
+            }
+        }
     }
 }
