@@ -854,7 +854,8 @@ fn cell_list_finds_every_pair_and_image() {
 /// Every ordering and layout of the sparse Cholesky factor of the Schur block
 /// `S = D_r⁻¹ + R_rr` ([`CholeskyOptions`]) solves `S x = b` to round-off, against `S` formed
 /// explicitly from the same blocks: with all couplings kept (fill in the factor) and with the
-/// solver's threshold (no fill: nnz(L) = nnz of the lower triangle of `S`).
+/// solver's threshold (no fill: nnz(L) = nnz of the lower triangle of `S`); the simplicial
+/// factor with the particle ordering through its block copy (`FactorStats::blocked`).
 #[test]
 fn schur_factor_variants_solve_s_to_round_off() {
     let lat = Lattice::new([30.0, 0.0], [0.0, 26.0]).unwrap();
@@ -915,6 +916,12 @@ fn schur_factor_variants_solve_s_to_round_off() {
                 );
                 assert!(rel < 1e-14, "residual {rel:e}");
                 assert_eq!(stats.kind == "block-diagonal", threshold.is_infinite(), "{stats:?}");
+                if particle_ordering && layout == FactorLayout::Simplicial && threshold.is_finite() {
+                    assert!(stats.blocked, "the simplicial factor with the particle ordering solves by blocks");
+                }
+                if layout == FactorLayout::Supernodal {
+                    assert!(!stats.blocked, "{stats:?}");
+                }
                 if layout == FactorLayout::Simplicial && threshold > 0.0 {
                     assert!(stats.l_entries <= 2 * stats.s_lower_entries, "{stats:?}");
                 }
