@@ -1511,13 +1511,18 @@ fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {
 struct PairSearch {
     /// `start[c]..start[c + 1]`: the packed points of cell `c`.
     start: Vec<usize>,
-    /// Packed: particle index, wrapped fractional coordinates, cell offset.
+    /// Packed: particle index, wrapped fractional coordinates (the two coordinates in separate
+    /// arrays, so the distance test reads four members to a register), cell offset.
     index: Vec<u32>,
-    frac: Vec<[f64; 2]>,
+    frac0: Vec<f64>,
+    frac1: Vec<f64>,
     offset: Vec<[i64; 2]>,
     cells: CellList,
     red: Lattice,
     r2: f64,
+    /// The distance test runs four points to an AVX2 register (the CPU has AVX2; tests clear it
+    /// to compare with the plain form).
+    simd: bool,
 }
 
 impl PairSearch {
@@ -1540,9 +1545,14 @@ impl PairSearch {
             index.extend(cells.members(c).map(|j| u32::try_from(j).expect("more particles than u32 indices")));
             start.push(index.len());
         }
-        let frac = index.iter().map(|&j| split[j as usize].0).collect();
+        let frac0 = index.iter().map(|&j| split[j as usize].0[0]).collect();
+        let frac1 = index.iter().map(|&j| split[j as usize].0[1]).collect();
         let offset = index.iter().map(|&j| split[j as usize].1).collect();
-        Self { start, index, frac, offset, cells, red, r2: radius * radius }
+        #[cfg(target_arch = "x86_64")]
+        let simd = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let simd = false;
+        Self { start, index, frac0, frac1, offset, cells, red, r2: radius * radius, simd }
     }
 
     /// Number of cells.
@@ -1558,29 +1568,97 @@ impl PairSearch {
     /// Calls `visit` with every pair image `(a, b, n)` within the radius whose `a` is in cell
     /// `c` (members by increasing index), each unordered image pair once over all cells (`a < b`,
     /// or `a = b` with `n` in a half plane). The neighbours of a cell are in increasing index, so
-    /// those below `a` are skipped by a binary search.
+    /// those below `a` are skipped by a binary search (and `b = a`, which can only come first,
+    /// by the half-plane test); the distance test runs over the rest of the cell's members four at
+    /// a time ([`Self::within`]).
     fn visit_cell(&self, c: usize, mut visit: impl FnMut(Candidate)) {
         for ia in self.start[c]..self.start[c + 1] {
-            let (a, sa, oa) = (self.index[ia], self.frac[ia], self.offset[ia]);
+            let (a, sa, oa) = (self.index[ia], [self.frac0[ia], self.frac1[ia]], self.offset[ia]);
             self.cells.for_each_neighbour_cell(sa, |cell, q| {
                 let run = self.start[cell]..self.start[cell + 1];
-                let first = run.start + self.index[run.clone()].partition_point(|&b| b < a);
-                let (index, frac, offset) =
-                    (&self.index[first..run.end], &self.frac[first..run.end], &self.offset[first..run.end]);
-                for ((&bu, sb), ob) in index.iter().zip(frac).zip(offset) {
-                    if bu == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0)) {
-                        continue;
-                    }
-                    let ds = [sa[0] - sb[0] - q[0] as f64, sa[1] - sb[1] - q[1] as f64];
-                    let x = self.red.cartesian(ds);
-                    if x[0] * x[0] + x[1] * x[1] < self.r2 {
-                        let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
-                            .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
-                        visit(Candidate { a, b: bu, n });
-                    }
+                let mut first = run.start + self.index[run.clone()].partition_point(|&b| b < a);
+                if first < run.end && self.index[first] == a && !(q[0] > 0 || (q[0] == 0 && q[1] > 0)) {
+                    first += 1;
                 }
+                self.within(first..run.end, sa, [q[0] as f64, q[1] as f64], &mut |i| {
+                    let ob = self.offset[i];
+                    let n = [ob[0] - oa[0] - q[0], ob[1] - oa[1] - q[1]]
+                        .map(|v| i32::try_from(v).expect("image index beyond i32: positions far outside the cell"));
+                    visit(Candidate { a, b: self.index[i], n });
+                });
             });
         }
+    }
+
+    /// Calls `hit(i)`, in increasing `i`, for every packed point `i` in `range` whose image
+    /// `x = B(s_a − s_i − q)` lies within the radius (`|x|² < r²`, the operations in this order).
+    /// With AVX2 (chosen at run time, `simd`) four points are tested to a register; the same operations
+    /// in the same order (no fused multiply-adds), so both forms find the same pairs, bit for bit
+    /// (test `pair_search_paths_agree`).
+    #[inline]
+    fn within(&self, range: std::ops::Range<usize>, sa: [f64; 2], q: [f64; 2], hit: &mut impl FnMut(usize)) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if self.simd {
+                // SAFETY: `simd` is set only when the CPU has AVX2 (`PairSearch::new`).
+                unsafe { self.within_avx2(range, sa, q, hit) };
+                return;
+            }
+        }
+        self.within_generic(range, sa, q, hit);
+    }
+
+    /// The plain form of [`Self::within`] (also its tail of fewer than four points).
+    #[inline(always)]
+    fn within_generic(&self, range: std::ops::Range<usize>, sa: [f64; 2], q: [f64; 2], hit: &mut impl FnMut(usize)) {
+        let (b1, b2) = self.red.basis();
+        for i in range {
+            let d = [sa[0] - self.frac0[i] - q[0], sa[1] - self.frac1[i] - q[1]];
+            let x = [b1[0] * d[0] + b2[0] * d[1], b1[1] * d[0] + b2[1] * d[1]];
+            if x[0] * x[0] + x[1] * x[1] < self.r2 {
+                hit(i);
+            }
+        }
+    }
+
+    /// [`Self::within`] with four points to an AVX2 register.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn within_avx2(
+        &self,
+        range: std::ops::Range<usize>,
+        sa: [f64; 2],
+        q: [f64; 2],
+        hit: &mut impl FnMut(usize),
+    ) {
+        use std::arch::x86_64::*;
+        let (b1, b2) = self.red.basis();
+        let (b10, b11, b20, b21) =
+            (_mm256_set1_pd(b1[0]), _mm256_set1_pd(b1[1]), _mm256_set1_pd(b2[0]), _mm256_set1_pd(b2[1]));
+        let (sa0, sa1, q0, q1) =
+            (_mm256_set1_pd(sa[0]), _mm256_set1_pd(sa[1]), _mm256_set1_pd(q[0]), _mm256_set1_pd(q[1]));
+        let r2 = _mm256_set1_pd(self.r2);
+        let (f0, f1) = (self.frac0.as_ptr(), self.frac1.as_ptr());
+        assert!(range.end <= self.frac0.len() && range.end <= self.frac1.len());
+        let mut i = range.start;
+        while i + 4 <= range.end {
+            // SAFETY: i + 4 ≤ range.end ≤ the arrays' length (asserted above)
+            let d0 = _mm256_sub_pd(_mm256_sub_pd(sa0, _mm256_loadu_pd(f0.add(i))), q0);
+            let d1 = _mm256_sub_pd(_mm256_sub_pd(sa1, _mm256_loadu_pd(f1.add(i))), q1);
+            let x0 = _mm256_add_pd(_mm256_mul_pd(b10, d0), _mm256_mul_pd(b20, d1));
+            let x1 = _mm256_add_pd(_mm256_mul_pd(b11, d0), _mm256_mul_pd(b21, d1));
+            let rr = _mm256_add_pd(_mm256_mul_pd(x0, x0), _mm256_mul_pd(x1, x1));
+            let mut m = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(rr, r2)) as u32;
+            while m != 0 {
+                hit(i + m.trailing_zeros() as usize);
+                m &= m - 1;
+            }
+            i += 4;
+        }
+        self.within_generic(i..range.end, sa, q, hit);
     }
 }
 
@@ -1801,6 +1879,78 @@ mod tests {
                 let yb: f64 = (0..DOF).map(|p| reference[p][q] * xv[p]).sum();
                 assert!((y[q] - ya).abs() < 1e-13 * scale && (y[DOF + q] - yb).abs() < 1e-13 * scale);
             }
+        }
+    }
+
+    /// The pair search against a brute-force sum over images, and its AVX2 distance test against
+    /// the plain one (the same candidates in the same order), in a skewed cell, a thin one (the
+    /// reach wraps onto the same cells) and with positions outside the cell.
+    #[test]
+    fn pair_search_paths_agree() {
+        let cells = [
+            (Lattice::new([23.0, 0.0], [7.3, 19.1]).unwrap(), 160, 6.3),
+            (Lattice::new([9.0, 0.0], [3.1, 30.0]).unwrap(), 60, 7.9),
+        ];
+        let mut seed = 0.137_f64;
+        let mut next = || {
+            seed = (seed * 9301.0 + 0.49297).fract();
+            seed
+        };
+        for (lattice, n, radius) in cells {
+            let (b1, b2) = lattice.basis();
+            let positions: Vec<[f64; 2]> = (0..n)
+                .map(|_| {
+                    let s = [3.0 * next() - 1.0, 3.0 * next() - 1.0];
+                    [b1[0] * s[0] + b2[0] * s[1], b1[1] * s[0] + b2[1] * s[1]]
+                })
+                .collect();
+            let mut search = PairSearch::new(&positions, &lattice, radius);
+            let found = |search: &PairSearch| {
+                let mut out = Vec::new();
+                for c in 0..search.cell_count() {
+                    search.visit_cell(c, |p| out.push((p.a, p.b, p.n)));
+                }
+                out
+            };
+            let fast = found(&search);
+            search.simd = false;
+            let plain = found(&search);
+            assert_eq!(fast, plain, "AVX2 and plain distance tests differ");
+            // brute force: every a ≤ b and image v(n) = n₁b₁ + n₂b₂ of the reduced basis with
+            // |x_a − x_b + v| < radius, an image of a particle with itself once (±n)
+            let red = lattice.reduced();
+            let canonical = |(a, b, n): (u32, u32, [i32; 2])| {
+                if a == b && (n[0] < 0 || (n[0] == 0 && n[1] < 0)) {
+                    (a, b, [-n[0], -n[1]])
+                } else {
+                    (a, b, n)
+                }
+            };
+            let mut brute = Vec::new();
+            let k = 12;
+            for a in 0..n {
+                for b in a..n {
+                    for n1 in -k..=k {
+                        for n2 in -k..=k {
+                            if a == b && (n1 < 0 || (n1 == 0 && n2 <= 0)) {
+                                continue;
+                            }
+                            let v = red.vector(n1, n2);
+                            let (pa, pb) = (positions[a], positions[b]);
+                            let x = [pa[0] - pb[0] + v[0], pa[1] - pb[1] + v[1]];
+                            if x[0] * x[0] + x[1] * x[1] < radius * radius {
+                                assert!(n1.abs() < k && n2.abs() < k, "image range too small");
+                                brute.push((a as u32, b as u32, [n1 as i32, n2 as i32]));
+                            }
+                        }
+                    }
+                }
+            }
+            let mut got: Vec<_> = fast.into_iter().map(canonical).collect();
+            got.sort_unstable();
+            brute.sort_unstable();
+            assert!(!brute.is_empty());
+            assert_eq!(got, brute, "pair search against brute force");
         }
     }
 }
