@@ -1144,40 +1144,9 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
     let last = _mm256_set1_epi32((x.len() - 1) as i32);
     let xp = x.as_ptr() as *const f32;
     let yp = acc.as_mut_ptr() as *mut f32;
-    /// 8×8 transpose of `r` (rows: the six components, then two zero rows) into lanes.
+    /// 8×8 transpose of the rows `r` (register `l` of the result holds element `l` of every row).
     #[inline(always)]
-    unsafe fn transpose(r: &[__m256; DOF]) -> [__m256; 8] {
-        let z = _mm256_setzero_ps();
-        let (t0, t1) = (_mm256_unpacklo_ps(r[0], r[1]), _mm256_unpackhi_ps(r[0], r[1]));
-        let (t2, t3) = (_mm256_unpacklo_ps(r[2], r[3]), _mm256_unpackhi_ps(r[2], r[3]));
-        let (t4, t5) = (_mm256_unpacklo_ps(r[4], r[5]), _mm256_unpackhi_ps(r[4], r[5]));
-        let (t6, t7) = (_mm256_unpacklo_ps(z, z), _mm256_unpackhi_ps(z, z));
-        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
-        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
-        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
-        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
-        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
-        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
-        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
-        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
-        [
-            _mm256_permute2f128_ps::<0x20>(u0, u4),
-            _mm256_permute2f128_ps::<0x20>(u1, u5),
-            _mm256_permute2f128_ps::<0x20>(u2, u6),
-            _mm256_permute2f128_ps::<0x20>(u3, u7),
-            _mm256_permute2f128_ps::<0x31>(u0, u4),
-            _mm256_permute2f128_ps::<0x31>(u1, u5),
-            _mm256_permute2f128_ps::<0x31>(u2, u6),
-            _mm256_permute2f128_ps::<0x31>(u3, u7),
-        ]
-    }
-    /// The six components of the particles `idx` as lanes: their eight rows (one aligned load
-    /// each) transposed in registers (8×8, the six columns needed) — cheaper than six
-    /// `vgatherdps` of eight loads each on this machine (AMD Zen 3), and a particle's `x` is
-    /// then read as one half cache line.
-    #[inline(always)]
-    unsafe fn load_lanes(xp: *const f32, idx: &[u32; 8]) -> [__m256; DOF] {
-        let r: [__m256; 8] = std::array::from_fn(|l| _mm256_load_ps(xp.add(8 * idx[l] as usize)));
+    unsafe fn transpose8(r: &[__m256; 8]) -> [__m256; 8] {
         let (t0, t1) = (_mm256_unpacklo_ps(r[0], r[1]), _mm256_unpackhi_ps(r[0], r[1]));
         let (t2, t3) = (_mm256_unpacklo_ps(r[2], r[3]), _mm256_unpackhi_ps(r[2], r[3]));
         let (t4, t5) = (_mm256_unpacklo_ps(r[4], r[5]), _mm256_unpackhi_ps(r[4], r[5]));
@@ -1197,7 +1166,25 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
             _mm256_permute2f128_ps::<0x20>(u3, u7),
             _mm256_permute2f128_ps::<0x31>(u0, u4),
             _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
         ]
+    }
+    /// The six components `r` of eight lanes as eight particle rows (two zero rows padded).
+    #[inline(always)]
+    unsafe fn transpose(r: &[__m256; DOF]) -> [__m256; 8] {
+        let z = _mm256_setzero_ps();
+        transpose8(&[r[0], r[1], r[2], r[3], r[4], r[5], z, z])
+    }
+    /// The six components of the particles `idx` as lanes: their eight rows (one aligned load
+    /// each) transposed in registers (8×8, the six columns needed) — cheaper than six
+    /// `vgatherdps` of eight loads each on this machine (AMD Zen 3), and a particle's `x` is
+    /// then read as one half cache line.
+    #[inline(always)]
+    unsafe fn load_lanes(xp: *const f32, idx: &[u32; 8]) -> [__m256; DOF] {
+        let r: [__m256; 8] = std::array::from_fn(|l| _mm256_load_ps(xp.add(8 * idx[l] as usize)));
+        let t = transpose8(&r);
+        [t[0], t[1], t[2], t[3], t[4], t[5]]
     }
     /// `acc_i += ((r₀ + r₁) + (r₂ + r₃)) + ((r₄ + r₅) + (r₆ + r₇))`, lanes `r` of each component.
     #[inline(always)]
