@@ -469,7 +469,7 @@ pub const N_FRAME: usize = 2 * FRAME_NZ.len();
 /// the direction of the pair.
 #[derive(Clone, Copy, Debug)]
 pub struct PairFrame {
-    /// The entries `(p, q)` of [`FRAME_NZ`] of block (1,1) (`d = x̂`), then those of block (1,2)
+    /// The entries `(p, q)` of `FRAME_NZ` of block (1,1) (`d = x̂`), then those of block (1,2)
     /// (reduced units `a = μ = 1`, layout of [`PairMatrix`]).
     pub values: [f64; N_FRAME],
     /// `cos θ` of the pair direction `d = (cos θ, sin θ)`.
@@ -480,7 +480,7 @@ pub struct PairFrame {
 
 impl PairFrame {
     /// Blocks (1,1) and (1,2) in the pair frame (`d = x̂`): block (1,1) symmetric, block (1,2)
-    /// with `B¹²_qp = σ_p σ_q B¹²_pq` ([`FRAME_NZ`]), the entries coupling `(U_x, e1, e3)` to
+    /// with `B¹²_qp = σ_p σ_q B¹²_pq` (`FRAME_NZ`), the entries coupling `(U_x, e1, e3)` to
     /// `(U_y, Ω_z, e2)` zero.
     pub fn blocks(&self) -> (Block6, Block6) {
         let mut b11 = [[0.0; DOF]; DOF];

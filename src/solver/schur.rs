@@ -567,7 +567,7 @@ impl NearFieldSchur {
     /// marks (a superset of the kept ones, held as explicit zeros while not kept) and kept in
     /// `cache`. The particles that no off-diagonal block of the pattern touches are solved by
     /// the inverses of their 3×3 blocks, the others by the sparse Cholesky factor of `S`
-    /// restricted to them (exact: `S` is block-diagonal between the two sets; [`SplitFactor`]).
+    /// restricted to them (exact: `S` is block-diagonal between the two sets; `SplitFactor`).
     /// `S` is assembled directly in compressed columns (lower triangle, the only one
     /// the factorisation reads), with the same values as [`NearFieldSchur::new`]; the factor
     /// differs from that of [`NearFieldSchur::new`] only in round-off (the explicit zeros of
