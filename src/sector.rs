@@ -104,6 +104,15 @@ impl SectorRotation {
             t[3][col] = c2 * a3 - s2 * a4;
             t[4][col] = s2 * a3 + c2 * a4;
         }
+        self.rotate_columns(&mut t);
+        t
+    }
+
+    /// `T R(θ)ᵀ` in place: the columns of a 6×6 block turned (the second half of
+    /// [`Self::conjugate`]; also used by the near field's sparse pair-frame rotation).
+    #[inline(always)]
+    pub fn rotate_columns(self, t: &mut [[f64; DOF]; DOF]) {
+        let Self { c, s, c2, s2 } = self;
         for row in t.iter_mut() {
             let (a0, a1) = (row[0], row[1]);
             row[0] = c * a0 - s * a1;
@@ -112,7 +121,6 @@ impl SectorRotation {
             row[3] = c2 * a3 - s2 * a4;
             row[4] = s2 * a3 + c2 * a4;
         }
-        t
     }
 }
 

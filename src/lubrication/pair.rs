@@ -51,7 +51,7 @@
 
 use crate::chebyshev::ChebTable;
 use crate::farfield::kernel::{free_space_derivatives, pair_block, self_block};
-use crate::sector::{stresslet_basis, DOF};
+use crate::sector::{stresslet_basis, SectorRotation, DOF};
 use crate::twobody::{
     mapped_table, resistance_scalars, resistance_scalars_exact, MappedTable, ResistanceScalars, DEFAULT_MIN_GAP, NFUN,
     TABLE_XI_MAX,
@@ -541,14 +541,7 @@ fn rotate_frame_block(c: f64, s: f64, v: &[f64], sign: f64) -> Block6 {
         t[4][col] = c2 * a4;
     }
     // columns rotated: t Qᵀ
-    for row in t.iter_mut() {
-        let (a0, a1) = (row[0], row[1]);
-        row[0] = c * a0 - s * a1;
-        row[1] = s * a0 + c * a1;
-        let (a3, a4) = (row[3], row[4]);
-        row[3] = c2 * a3 - s2 * a4;
-        row[4] = s2 * a3 + c2 * a4;
-    }
+    SectorRotation::new(c, s).rotate_columns(&mut t);
     t
 }
 
