@@ -457,6 +457,21 @@ pub struct NearFieldSchur {
     factor: Factor,
 }
 
+/// The 3×3 diagonal block `S_ii = D_r⁻¹ + (R_rr)_ii` of particle `i` (reduced units), from the
+/// stored blocks of row `i` (zero if `R_rr` has no diagonal block there).
+fn diagonal_block(blocks: &SchurBlocks<'_>, i: usize, self_rigid: &[f64; 3]) -> [[f64; 3]; 3] {
+    let mut d = [[0.0; 3]; 3];
+    for k in blocks.row_ptr[i]..blocks.row_ptr[i + 1] {
+        if blocks.col[k] == i {
+            d = blocks.blocks[k];
+        }
+    }
+    for (q, row) in d.iter_mut().enumerate() {
+        row[q] += 1.0 / self_rigid[q];
+    }
+    d
+}
+
 /// Cholesky of a 3×3 SPD matrix and its inverse (`None` if not SPD or not finite).
 #[allow(clippy::needless_range_loop)] // index arithmetic of a 3×3 Cholesky reads best as loops
 pub(crate) fn invert_spd3(a: &[[f64; 3]; 3]) -> Option<[[f64; 3]; 3]> {
@@ -626,15 +641,7 @@ impl NearFieldSchur {
         let n = blocks.row_ptr.len() - 1;
         let inv = (0..n)
             .map(|i| {
-                let mut b = [[0.0; 3]; 3];
-                for k in blocks.row_ptr[i]..blocks.row_ptr[i + 1] {
-                    if blocks.col[k] == i {
-                        b = blocks.blocks[k];
-                    }
-                }
-                for (q, row) in b.iter_mut().enumerate() {
-                    row[q] += 1.0 / self_rigid[q];
-                }
+                let b = diagonal_block(blocks, i, self_rigid);
                 invert_spd3(&b).unwrap_or_else(|| {
                     let mut d = [[0.0; 3]; 3];
                     for (q, row) in d.iter_mut().enumerate() {
@@ -840,22 +847,7 @@ impl BlockPattern {
     /// `(3i+q, 3j+s)`, `i > j`, is `(R_rr)_{ji}[s][q]`, row `j`), and the 3×3 diagonal blocks of
     /// `S` of the isolated particles.
     fn values(&self, b: &SchurBlocks<'_>, self_rigid: &[f64; 3]) -> (Vec<f64>, Vec<[[f64; 3]; 3]>) {
-        let isolated = self
-            .isolated
-            .iter()
-            .map(|&j| {
-                let mut d = [[0.0; 3]; 3];
-                for k in b.row_ptr[j]..b.row_ptr[j + 1] {
-                    if b.col[k] == j {
-                        d = b.blocks[k];
-                    }
-                }
-                for (q, row) in d.iter_mut().enumerate() {
-                    row[q] += 1.0 / self_rigid[q];
-                }
-                d
-            })
-            .collect();
+        let isolated = self.isolated.iter().map(|&j| diagonal_block(b, j, self_rigid)).collect();
         let mut v = Vec::with_capacity(self.csc.compute_nnz());
         let mut row_blocks: Vec<Option<&[[f64; 3]; 3]>> = Vec::new();
         for &j in self.coupled.iter() {
