@@ -556,8 +556,8 @@ fn vm_hwm_mb() -> f64 {
 
 /// Timing report for one configuration (one process, so VmHWM is meaningful):
 /// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer;
-/// `FF_XI`, `FF_SKIN`, `FF_SIGMA`, `FF_MESH` (`M1xM2`) override ξ, the skin, the oversampling and
-/// the mesh; `FF_TOL_REF=1` also
+/// `FF_XI`, `FF_RC`, `FF_KMAX`, `FF_W`, `FF_SKIN`, `FF_SIGMA`, `FF_MESH` (`M1xM2`) override ξ, the
+/// real- and wave-space cut-offs, the window width, the skin, the oversampling and the mesh; `FF_TOL_REF=1` also
 /// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
 /// the timings, so VmHWM stays the operator's own); `FF_REF=file` writes `M∞ x` to `file`, or,
 /// when it exists (written by another build), prints the difference from it.
@@ -574,6 +574,15 @@ fn perf_report() {
     let mut params = FastParameters::from_tolerance(tol);
     if let Ok(xi) = std::env::var("FF_XI") {
         params = params.with_xi(xi.parse().unwrap());
+    }
+    if let Ok(v) = std::env::var("FF_RC") {
+        params.real_cutoff = Some(v.parse().unwrap());
+    }
+    if let Ok(v) = std::env::var("FF_KMAX") {
+        params.wave_cutoff = Some(v.parse().unwrap());
+    }
+    if let Ok(v) = std::env::var("FF_W") {
+        params.window_width = Some(v.parse().unwrap());
     }
     params.skin = env("FF_SKIN", params.skin);
     params.oversampling = env("FF_SIGMA", params.oversampling);
