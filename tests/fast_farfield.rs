@@ -373,6 +373,35 @@ fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles_at(tol: f64) {
     assert!(wrapped > n, "the test wraps particles ({wrapped})");
 }
 
+/// The real-space cut-off rule of `FastParameters::resolve` leaves a truncation error well
+/// inside the tolerance's budget: `M∞ x` at the rule's `r_c` against the same far field (same ξ,
+/// mesh, window) at `r_c + 4` (truncation ≈ 1e-5 of the rule's), random monolayers at c = 0.2
+/// and 0.4. Measured 0.03–0.07 ε (docs/performance.md, "Round 2 (session 8): the real-space
+/// cut-off"); the bound 0.1 ε fails if the rule is loosened by ~0.5 a.
+#[test]
+fn real_space_cutoff_truncation_within_budget() {
+    let n = 1500;
+    for c in [0.2, 0.4] {
+        let (l, pos) = random_monolayer(n, c, 11);
+        let x = random_vector(6 * n, 3);
+        for tol in [1e-3, 1e-5, 1e-7] {
+            let rule = FastParameters::from_tolerance(tol);
+            let ff = FastFarField::new(&pos, &l, rule.clone());
+            let rc = ff.resolved().real_cutoff;
+            let mut wide = rule.clone();
+            wide.real_cutoff = Some(rc + 4.0);
+            let reference = FastFarField::new(&pos, &l, wide);
+            assert_eq!(reference.resolved().mesh, ff.resolved().mesh);
+            let (mut y, mut yr) = (vec![0.0; 6 * n], vec![0.0; 6 * n]);
+            ff.apply(&x, &mut y);
+            reference.apply(&x, &mut yr);
+            let e = rel_err(&y, &yr);
+            println!("c {c} tol {tol:.0e}: r_c {rc:.2}, truncation {e:.2e} = {:.3} tol", e / tol);
+            assert!(e <= 0.1 * tol, "c {c}, tol {tol:e}: real-space truncation {e:e} at r_c = {rc}");
+        }
+    }
+}
+
 #[test]
 #[ignore]
 fn tolerance_sweep_against_dense() {
@@ -555,7 +584,8 @@ fn vm_hwm_mb() -> f64 {
 }
 
 /// Timing report for one configuration (one process, so VmHWM is meaningful):
-/// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), c = 0.4 random monolayer;
+/// `FF_N` (default 10⁴), `FF_TOL` (default 3e-5), `FF_REPS` (default 15), `FF_C` (area fraction of
+/// the random monolayer, default 0.4);
 /// `FF_XI`, `FF_RC`, `FF_KMAX`, `FF_W`, `FF_SKIN`, `FF_SIGMA`, `FF_MESH` (`M1xM2`) override ξ, the
 /// real- and wave-space cut-offs, the window width, the skin, the oversampling and the mesh; `FF_TOL_REF=1` also
 /// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
@@ -568,7 +598,7 @@ fn perf_report() {
     let n = env("FF_N", 1e4) as usize;
     let tol = env("FF_TOL", 3e-5);
     let reps = env("FF_REPS", 15.0) as usize;
-    let (l, pos) = random_monolayer(n, 0.4, 7);
+    let (l, pos) = random_monolayer(n, env("FF_C", 0.4), 7);
     let x = random_vector(6 * n, 1);
     let hwm0 = vm_hwm_mb();
     let mut params = FastParameters::from_tolerance(tol);

@@ -151,7 +151,11 @@ impl FastParameters {
     ///
     /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`), balancing the
     ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4;
-    /// * `r_c = 2 + √(L + 1)/ξ`: the real-space kernel decays like `exp(−ξ²(r − 2a)²)`;
+    /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
+    ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
+    ///   (relative, `‖ΔM∞ x‖/‖M∞ x‖` for random `x`, measured at ε = 3.3e-3 … 3.3e-9 and
+    ///   c = 0.1 … 0.5; docs/performance.md, "Round 2 (session 8): the real-space cut-off"),
+    ///   about the wave-space truncation's share and below the window's, which dominates;
     /// * `k_max = 2ξ √(L + 1)`: the wave-space kernel decays like `exp(−k²/4ξ²)`;
     /// * ES window for ε at oversampling σ (`EsWindow::for_tolerance`, FINUFFT's rule
     ///   `w = ⌈ln(1/ε)/(π√(1 − 1/σ))⌉`, `β = 0.97πw(1 − 1/2σ)`);
@@ -163,7 +167,7 @@ impl FastParameters {
         let area = lattice.area();
         let c = (n.max(1) as f64 * PI / area).min(0.9);
         let xi = self.xi.unwrap_or_else(|| (XI_REFERENCE * (c / 0.4).sqrt()).clamp(4.0 / area.sqrt(), 1.0));
-        let real_cutoff = self.real_cutoff.unwrap_or(2.0 + (l + 1.0).sqrt() / xi);
+        let real_cutoff = self.real_cutoff.unwrap_or(2.0 + (l - 1.0).max(1.0).sqrt() / xi);
         let wave_cutoff = self.wave_cutoff.unwrap_or(2.0 * xi * (l + 1.0).sqrt());
         let sigma = self.oversampling;
         let base = EsWindow::for_tolerance(eps, sigma);
