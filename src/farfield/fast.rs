@@ -1122,6 +1122,15 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
     }
 }
 
+/// Blocks ahead of the current one whose cache lines [`blocks_apply_single_avx2`] prefetches.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AHEAD: usize = 6;
+
+/// Blocks ahead of the current one whose `b` rows of `x` and of the sums
+/// [`blocks_apply_single_avx2`] prefetches.
+#[cfg(target_arch = "x86_64")]
+const ROWS_AHEAD: usize = 2;
+
 /// [`blocks_apply_single_generic`] in AVX2 and FMA intrinsics, eight pairs a register. Written
 /// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
 /// scatter-adds lane by lane: here the `x` of the lanes are loaded a particle a register and
@@ -1204,7 +1213,23 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
     let lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     let mut cur = u32::MAX;
     let mut run = [_mm256_setzero_ps(); DOF];
-    for p in blocks {
+    let bp = blocks.as_ptr();
+    for (i, p) in blocks.iter().enumerate() {
+        // software prefetch (no effect on the arithmetic): the block `BLOCK_AHEAD` on (its eight
+        // cache lines: the hardware prefetcher stops at every 4 kB page, eight blocks) and the
+        // `x` and `acc` rows of the `b` of the block `ROWS_AHEAD` on (scattered rows, read and
+        // written below; `ROWS_AHEAD < BLOCK_AHEAD`, so its indices are already on their way)
+        let ahead = bp.wrapping_add(i + BLOCK_AHEAD) as *const i8;
+        for line in 0..8 {
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(64 * line));
+        }
+        if i + ROWS_AHEAD < blocks.len() {
+            let next = &*bp.add(i + ROWS_AHEAD);
+            for &b in &next.b {
+                _mm_prefetch::<_MM_HINT_T0>(xp.add(8 * b as usize) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(yp.add(8 * b as usize) as *const i8);
+            }
+        }
         let av = _mm256_loadu_si256(p.a.as_ptr() as *const __m256i);
         let bv = _mm256_loadu_si256(p.b.as_ptr() as *const __m256i);
         // every index ≤ n − 1 (unsigned), or the gathers below would read outside `x`
