@@ -1124,12 +1124,12 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
 
 /// Blocks ahead of the current one whose cache lines [`blocks_apply_single_avx2`] prefetches.
 #[cfg(target_arch = "x86_64")]
-const BLOCK_AHEAD: usize = 6;
+const BLOCK_AHEAD: usize = 8;
 
 /// Blocks ahead of the current one whose `b` rows of `x` and of the sums
 /// [`blocks_apply_single_avx2`] prefetches.
 #[cfg(target_arch = "x86_64")]
-const ROWS_AHEAD: usize = 2;
+const ROWS_AHEAD: usize = 3;
 
 /// [`blocks_apply_single_generic`] in AVX2 and FMA intrinsics, eight pairs a register. Written
 /// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
