@@ -532,9 +532,24 @@ impl FastFarField {
                 });
                 let used = real_space_apply_single(b, &scratch.single, &mut scratch.single_sums);
                 let sums = &scratch.single_sums[..used];
+                // the self block is diagonal (a sphere's own mobility less the wave part at
+                // x = 0, isotropic): then its product is six multiplications, the same values as
+                // the full row sums (their other terms are exact zeros)
+                let off_diagonal_zero = (0..DOF).all(|q| (0..DOF).all(|p| p == q || self.self_real[q][p] == 0.0));
+                let diagonal: [f64; DOF] = std::array::from_fn(|q| self.self_real[q][q]);
+                let self_part = |xp: &[f64]| -> [f64; DOF] {
+                    if off_diagonal_zero {
+                        let mut v: [f64; DOF] = std::array::from_fn(|q| diagonal[q] * xp[q]);
+                        v[0] += self.k0 * fx;
+                        v[1] += self.k0 * fy;
+                        v
+                    } else {
+                        std::array::from_fn(|q| self_term(xp, q))
+                    }
+                };
                 y.par_chunks_mut(DOF * CHUNK).zip(x.par_chunks(DOF * CHUNK)).enumerate().for_each(|(k, (yc, xc))| {
                     for (j, (yp, xp)) in yc.chunks_exact_mut(DOF).zip(xc.chunks_exact(DOF)).enumerate() {
-                        let mut v: [f64; DOF] = std::array::from_fn(|q| self_term(xp, q));
+                        let mut v = self_part(xp);
                         for part in sums {
                             let s = &part[k * CHUNK + j].0;
                             for q in 0..DOF {
@@ -769,6 +784,20 @@ fn write_runs<T: Entry, const L: usize>(
         .sum()
 }
 
+/// Calls `f` on the blocks `range` of the runs' sequence (the runs one after another, as one
+/// sequence of blocks), in order, one slice a run it meets: how a thread of the real-space pass
+/// walks its contiguous share of the pair store.
+fn for_each_piece<B>(runs: &[Vec<B>], range: std::ops::Range<usize>, mut f: impl FnMut(&[B])) {
+    let mut start = 0;
+    for run in runs {
+        let end = start + run.len();
+        if end > range.start && start < range.end {
+            f(&run[range.start.max(start) - start..range.end.min(end) - start]);
+        }
+        start = end;
+    }
+}
+
 /// `y += Σ_pairs` of the real-space blocks (the runs' blocks in order, as one sequence), split
 /// in one contiguous range of blocks per thread; the first range adds into `y`, the others into
 /// the reusable accumulators `bufs`, summed at the end.
@@ -800,16 +829,8 @@ fn real_space_apply<T: Entry, const L: usize>(
     outs.push(&mut *y);
     outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
     outs.into_par_iter().enumerate().for_each(|(t, acc)| {
-        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
         let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
-        let mut start = 0;
-        for run in runs {
-            let end = start + run.len();
-            if end > lo && start < hi {
-                kernel(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
-            }
-            start = end;
-        }
+        for_each_piece(runs, lo..hi, |piece| kernel(piece, x, acc));
     });
     let parts = &bufs[..used];
     y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
@@ -981,16 +1002,8 @@ fn real_space_apply_single(
         } else {
             *acc = vec![Lane8::ZERO; n];
         }
-        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
         let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
-        let mut start = 0;
-        for run in runs {
-            let end = start + run.len();
-            if end > lo && start < hi {
-                blocks_apply_single(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
-            }
-            start = end;
-        }
+        for_each_piece(runs, lo..hi, |piece| blocks_apply_single(piece, x, acc));
     });
     used
 }
