@@ -1150,7 +1150,11 @@ const ROWS_AHEAD: usize = 3;
 /// transposed (one broadcast for `x_a` when the block's lanes share `a`, as most do), the
 /// running sums of the current `a` stay in six registers across blocks (one horizontal sum a
 /// particle instead of a transpose and eight additions a block), and the results for `b` are
-/// transposed in registers (8×8) and added to `acc_b` one aligned register a lane.
+/// transposed in registers (8×8) and added to `acc_b` one aligned register a lane. The block
+/// stream and the scattered `b` rows are prefetched in software ([`BLOCK_AHEAD`],
+/// [`ROWS_AHEAD`]): the store (64 bytes a pair, 17 MB at N = 10⁴) is read once an apply, and the
+/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md, "Round 2
+/// (session 8): real-space kernel", measures it (−30 % time at 10⁴, +6.5 instructions a pair).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the
