@@ -1226,7 +1226,6 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), _mm256_set_m128(hi, lo)));
     }
     let (mul, fma, fms) = (_mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps);
-    let sign = _mm256_set1_ps(-0.0);
     let lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     let mut cur = u32::MAX;
     let mut run = [_mm256_setzero_ps(); DOF];
@@ -1260,10 +1259,9 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         } else {
             load_lanes(xp, &p.a)
         };
-        let mut m = [_mm256_setzero_ps(); 12];
-        for j in 0..12 {
-            m[j] = _mm256_load_ps(p.m[j].as_ptr());
-        }
+        // the 12 entries are read from the block where they are used (memory operands of the
+        // products: no copies of them in registers to spill)
+        let m = |j: usize| _mm256_load_ps(p.m[j].as_ptr());
         let c = _mm256_load_ps(p.c.as_ptr());
         let s = _mm256_load_ps(p.s.as_ptr());
         let c2 = fms(c, c, mul(s, s));
@@ -1288,28 +1286,38 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
                 w[5],
             ]
         };
-        let multiply = |m: &[__m256; 12], u: &[__m256; DOF]| -> [__m256; DOF] {
+        let multiply = |u: &[__m256; DOF]| -> [__m256; DOF] {
             [
-                fma(m[0], u[0], fma(m[4], u[3], mul(m[5], u[5]))),
-                fma(m[6], u[1], fma(m[10], u[2], mul(m[11], u[4]))),
-                fma(m[7], u[2], fms(m[8], u[4], mul(m[10], u[1]))),
-                fma(m[1], u[3], fms(m[2], u[5], mul(m[4], u[0]))),
-                fma(m[8], u[2], fms(m[9], u[4], mul(m[11], u[1]))),
-                fma(m[2], u[3], fms(m[3], u[5], mul(m[5], u[0]))),
+                fma(m(0), u[0], fma(m(4), u[3], mul(m(5), u[5]))),
+                fma(m(6), u[1], fma(m(10), u[2], mul(m(11), u[4]))),
+                fma(m(7), u[2], fms(m(8), u[4], mul(m(10), u[1]))),
+                fma(m(1), u[3], fms(m(2), u[5], mul(m(4), u[0]))),
+                fma(m(8), u[2], fms(m(9), u[4], mul(m(11), u[1]))),
+                fma(m(2), u[3], fms(m(3), u[5], mul(m(5), u[0]))),
             ]
         };
-        // M₀ᵀ: the U–g entries change sign (exactly, as `Neg` does)
-        let mut mt = m;
-        for j in [4, 5, 10, 11] {
-            mt[j] = _mm256_xor_ps(m[j], sign);
-        }
+        // `multiply` with M₀ᵀ (m₄, m₅, m₁₀, m₁₁ negated, as the generic form does) written with
+        // the signs moved into the operations, exactly: `fma(−a, b, c) = fnmadd(a, b, c)`,
+        // `−(a·b)` rounds to `−round(a·b)`, `fnmadd(a, b, −c) = fnmsub(a, b, c)` (round to
+        // nearest is odd-symmetric) — the same bits with no negated copies
+        let fnms = _mm256_fnmsub_ps;
+        let multiply_t = |u: &[__m256; DOF]| -> [__m256; DOF] {
+            [
+                fma(m(0), u[0], fnms(m(4), u[3], mul(m(5), u[5]))),
+                fma(m(6), u[1], fnms(m(10), u[2], mul(m(11), u[4]))),
+                fma(m(7), u[2], fma(m(8), u[4], mul(m(10), u[1]))),
+                fma(m(1), u[3], fma(m(2), u[5], mul(m(4), u[0]))),
+                fma(m(8), u[2], fma(m(9), u[4], mul(m(11), u[1]))),
+                fma(m(2), u[3], fma(m(3), u[5], mul(m(5), u[0]))),
+            ]
+        };
         // the results for `b` first (fewer registers live at a time), then those for `a`
-        let wb = back(multiply(&mt, &to_frame(&xa)));
+        let wb = back(multiply_t(&to_frame(&xa)));
         for (l, v) in transpose(&wb).iter().enumerate() {
             let d = yp.add(8 * p.b[l] as usize);
             _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), *v));
         }
-        let wa = back(multiply(&m, &to_frame(&load_lanes(xp, &p.b))));
+        let wa = back(multiply(&to_frame(&load_lanes(xp, &p.b))));
         // the lanes' results for `a` into the running sums, particle by particle
         let mut rem: i32 = 0xFF;
         loop {
