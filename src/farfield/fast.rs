@@ -536,9 +536,24 @@ impl FastFarField {
                 });
                 let used = real_space_apply_single(b, &scratch.single, &mut scratch.single_sums);
                 let sums = &scratch.single_sums[..used];
+                // the self block is diagonal (a sphere's own mobility less the wave part at
+                // x = 0, isotropic): then its product is six multiplications, the same values as
+                // the full row sums (their other terms are exact zeros)
+                let off_diagonal_zero = (0..DOF).all(|q| (0..DOF).all(|p| p == q || self.self_real[q][p] == 0.0));
+                let diagonal: [f64; DOF] = std::array::from_fn(|q| self.self_real[q][q]);
+                let self_part = |xp: &[f64]| -> [f64; DOF] {
+                    if off_diagonal_zero {
+                        let mut v: [f64; DOF] = std::array::from_fn(|q| diagonal[q] * xp[q]);
+                        v[0] += self.k0 * fx;
+                        v[1] += self.k0 * fy;
+                        v
+                    } else {
+                        std::array::from_fn(|q| self_term(xp, q))
+                    }
+                };
                 y.par_chunks_mut(DOF * CHUNK).zip(x.par_chunks(DOF * CHUNK)).enumerate().for_each(|(k, (yc, xc))| {
                     for (j, (yp, xp)) in yc.chunks_exact_mut(DOF).zip(xc.chunks_exact(DOF)).enumerate() {
-                        let mut v: [f64; DOF] = std::array::from_fn(|q| self_term(xp, q));
+                        let mut v = self_part(xp);
                         for part in sums {
                             let s = &part[k * CHUNK + j].0;
                             for q in 0..DOF {
@@ -773,6 +788,20 @@ fn write_runs<T: Entry, const L: usize>(
         .sum()
 }
 
+/// Calls `f` on the blocks `range` of the runs' sequence (the runs one after another, as one
+/// sequence of blocks), in order, one slice a run it meets: how a thread of the real-space pass
+/// walks its contiguous share of the pair store.
+fn for_each_piece<B>(runs: &[Vec<B>], range: std::ops::Range<usize>, mut f: impl FnMut(&[B])) {
+    let mut start = 0;
+    for run in runs {
+        let end = start + run.len();
+        if end > range.start && start < range.end {
+            f(&run[range.start.max(start) - start..range.end.min(end) - start]);
+        }
+        start = end;
+    }
+}
+
 /// `y += Σ_pairs` of the real-space blocks (the runs' blocks in order, as one sequence), split
 /// in one contiguous range of blocks per thread; the first range adds into `y`, the others into
 /// the reusable accumulators `bufs`, summed at the end.
@@ -804,16 +833,8 @@ fn real_space_apply<T: Entry, const L: usize>(
     outs.push(&mut *y);
     outs.extend(bufs[..used].iter_mut().map(|b| b.as_mut_slice()));
     outs.into_par_iter().enumerate().for_each(|(t, acc)| {
-        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
         let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
-        let mut start = 0;
-        for run in runs {
-            let end = start + run.len();
-            if end > lo && start < hi {
-                kernel(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
-            }
-            start = end;
-        }
+        for_each_piece(runs, lo..hi, |piece| kernel(piece, x, acc));
     });
     let parts = &bufs[..used];
     y.par_chunks_mut(4096).enumerate().for_each(|(i, yc)| {
@@ -985,16 +1006,8 @@ fn real_space_apply_single(
         } else {
             *acc = vec![Lane8::ZERO; n];
         }
-        // the blocks [t·chunk, (t + 1)·chunk) of the runs' sequence, run piece by run piece
         let (lo, hi) = (t * chunk, ((t + 1) * chunk).min(total));
-        let mut start = 0;
-        for run in runs {
-            let end = start + run.len();
-            if end > lo && start < hi {
-                blocks_apply_single(&run[lo.max(start) - start..hi.min(end) - start], x, acc);
-            }
-            start = end;
-        }
+        for_each_piece(runs, lo..hi, |piece| blocks_apply_single(piece, x, acc));
     });
     used
 }
@@ -1126,13 +1139,26 @@ fn blocks_apply_single_generic(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &[Lan
     }
 }
 
+/// Blocks ahead of the current one whose cache lines [`blocks_apply_single_avx2`] prefetches.
+#[cfg(target_arch = "x86_64")]
+const BLOCK_AHEAD: usize = 8;
+
+/// Blocks ahead of the current one whose `b` rows of `x` and of the sums
+/// [`blocks_apply_single_avx2`] prefetches.
+#[cfg(target_arch = "x86_64")]
+const ROWS_AHEAD: usize = 3;
+
 /// [`blocks_apply_single_generic`] in AVX2 and FMA intrinsics, eight pairs a register. Written
 /// by hand because the compiler's vectorisation of the generic form leaves the gathers and the
 /// scatter-adds lane by lane: here the `x` of the lanes are loaded a particle a register and
 /// transposed (one broadcast for `x_a` when the block's lanes share `a`, as most do), the
 /// running sums of the current `a` stay in six registers across blocks (one horizontal sum a
 /// particle instead of a transpose and eight additions a block), and the results for `b` are
-/// transposed in registers (8×8) and added to `acc_b` one aligned register a lane.
+/// transposed in registers (8×8) and added to `acc_b` one aligned register a lane. The block
+/// stream and the scattered `b` rows are prefetched in software ([`BLOCK_AHEAD`],
+/// [`ROWS_AHEAD`]): the store (64 bytes a pair, 17 MB at N = 10⁴) is read once an apply, and the
+/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md, "Round 2
+/// (session 8): real-space kernel", measures it (−30 % time at 10⁴, +6.5 instructions a pair).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the
@@ -1204,11 +1230,26 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), _mm256_set_m128(hi, lo)));
     }
     let (mul, fma, fms) = (_mm256_mul_ps, _mm256_fmadd_ps, _mm256_fmsub_ps);
-    let sign = _mm256_set1_ps(-0.0);
     let lane_bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     let mut cur = u32::MAX;
     let mut run = [_mm256_setzero_ps(); DOF];
-    for p in blocks {
+    let bp = blocks.as_ptr();
+    for (i, p) in blocks.iter().enumerate() {
+        // software prefetch (no effect on the arithmetic): the block `BLOCK_AHEAD` on (its eight
+        // cache lines: the hardware prefetcher stops at every 4 kB page, eight blocks) and the
+        // `x` and `acc` rows of the `b` of the block `ROWS_AHEAD` on (scattered rows, read and
+        // written below; `ROWS_AHEAD < BLOCK_AHEAD`, so its indices are already on their way)
+        let ahead = bp.wrapping_add(i + BLOCK_AHEAD) as *const i8;
+        for line in 0..8 {
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(64 * line));
+        }
+        if i + ROWS_AHEAD < blocks.len() {
+            let next = &*bp.add(i + ROWS_AHEAD);
+            for &b in &next.b {
+                _mm_prefetch::<_MM_HINT_T0>(xp.add(8 * b as usize) as *const i8);
+                _mm_prefetch::<_MM_HINT_T0>(yp.add(8 * b as usize) as *const i8);
+            }
+        }
         let av = _mm256_loadu_si256(p.a.as_ptr() as *const __m256i);
         let bv = _mm256_loadu_si256(p.b.as_ptr() as *const __m256i);
         // every index ≤ n − 1 (unsigned), or the gathers below would read outside `x`
@@ -1222,10 +1263,9 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
         } else {
             load_lanes(xp, &p.a)
         };
-        let mut m = [_mm256_setzero_ps(); 12];
-        for j in 0..12 {
-            m[j] = _mm256_load_ps(p.m[j].as_ptr());
-        }
+        // the 12 entries are read from the block where they are used (memory operands of the
+        // products: no copies of them in registers to spill)
+        let m = |j: usize| _mm256_load_ps(p.m[j].as_ptr());
         let c = _mm256_load_ps(p.c.as_ptr());
         let s = _mm256_load_ps(p.s.as_ptr());
         let c2 = fms(c, c, mul(s, s));
@@ -1250,28 +1290,38 @@ unsafe fn blocks_apply_single_avx2(blocks: &[PairBlock<f32, LANES_SINGLE>], x: &
                 w[5],
             ]
         };
-        let multiply = |m: &[__m256; 12], u: &[__m256; DOF]| -> [__m256; DOF] {
+        let multiply = |u: &[__m256; DOF]| -> [__m256; DOF] {
             [
-                fma(m[0], u[0], fma(m[4], u[3], mul(m[5], u[5]))),
-                fma(m[6], u[1], fma(m[10], u[2], mul(m[11], u[4]))),
-                fma(m[7], u[2], fms(m[8], u[4], mul(m[10], u[1]))),
-                fma(m[1], u[3], fms(m[2], u[5], mul(m[4], u[0]))),
-                fma(m[8], u[2], fms(m[9], u[4], mul(m[11], u[1]))),
-                fma(m[2], u[3], fms(m[3], u[5], mul(m[5], u[0]))),
+                fma(m(0), u[0], fma(m(4), u[3], mul(m(5), u[5]))),
+                fma(m(6), u[1], fma(m(10), u[2], mul(m(11), u[4]))),
+                fma(m(7), u[2], fms(m(8), u[4], mul(m(10), u[1]))),
+                fma(m(1), u[3], fms(m(2), u[5], mul(m(4), u[0]))),
+                fma(m(8), u[2], fms(m(9), u[4], mul(m(11), u[1]))),
+                fma(m(2), u[3], fms(m(3), u[5], mul(m(5), u[0]))),
             ]
         };
-        // M₀ᵀ: the U–g entries change sign (exactly, as `Neg` does)
-        let mut mt = m;
-        for j in [4, 5, 10, 11] {
-            mt[j] = _mm256_xor_ps(m[j], sign);
-        }
+        // `multiply` with M₀ᵀ (m₄, m₅, m₁₀, m₁₁ negated, as the generic form does) written with
+        // the signs moved into the operations, exactly: `fma(−a, b, c) = fnmadd(a, b, c)`,
+        // `−(a·b)` rounds to `−round(a·b)`, `fnmadd(a, b, −c) = fnmsub(a, b, c)` (round to
+        // nearest is odd-symmetric) — the same bits with no negated copies
+        let fnms = _mm256_fnmsub_ps;
+        let multiply_t = |u: &[__m256; DOF]| -> [__m256; DOF] {
+            [
+                fma(m(0), u[0], fnms(m(4), u[3], mul(m(5), u[5]))),
+                fma(m(6), u[1], fnms(m(10), u[2], mul(m(11), u[4]))),
+                fma(m(7), u[2], fma(m(8), u[4], mul(m(10), u[1]))),
+                fma(m(1), u[3], fma(m(2), u[5], mul(m(4), u[0]))),
+                fma(m(8), u[2], fma(m(9), u[4], mul(m(11), u[1]))),
+                fma(m(2), u[3], fma(m(3), u[5], mul(m(5), u[0]))),
+            ]
+        };
         // the results for `b` first (fewer registers live at a time), then those for `a`
-        let wb = back(multiply(&mt, &to_frame(&xa)));
+        let wb = back(multiply_t(&to_frame(&xa)));
         for (l, v) in transpose(&wb).iter().enumerate() {
             let d = yp.add(8 * p.b[l] as usize);
             _mm256_store_ps(d, _mm256_add_ps(_mm256_load_ps(d), *v));
         }
-        let wa = back(multiply(&m, &to_frame(&load_lanes(xp, &p.b))));
+        let wa = back(multiply(&to_frame(&load_lanes(xp, &p.b))));
         // the lanes' results for `a` into the running sums, particle by particle
         let mut rem: i32 = 0xFF;
         loop {
