@@ -669,8 +669,11 @@ impl SpectralMesh {
         while m < modes.len() {
             let md = &modes[m];
             let i = md.idx as usize - lo;
-            for piece in part.iter_mut() {
-                piece[cursor..i].fill(zero);
+            if i > cursor {
+                // (most modes follow the previous one: no call for an empty gap)
+                for piece in part.iter_mut() {
+                    piece[cursor..i].fill(zero);
+                }
             }
             match modes.get(m + 1) {
                 Some(me) if me.idx == md.idx + 1 => {
@@ -732,18 +735,132 @@ impl SpectralMesh {
     }
 
     /// Spreads the particles `range` (mesh order) of `sources` onto the shared field (the rows
-    /// they touch must be written by no other task meanwhile, see [`Self::spread`]); an AVX2
-    /// build of the same arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    /// they touch must be written by no other task meanwhile, see [`Self::spread`]): with AVX2
+    /// and FMA the register kernel [`Self::spread_range_fma`] (fused multiply-adds: the field
+    /// differs from the portable [`Self::spread_range_any`] in round-off only), else the
+    /// portable loops.
     fn spread_range(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.spread_range_avx2(x, range, shared) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.spread_range_fma(x, range, shared) };
                 return;
             }
         }
         self.spread_range_any(x, range, shared);
+    }
+
+    /// [`Self::spread_range_fma_w`] for the window width (a compile-time width, so that the
+    /// products stay in registers and the row loops unroll).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn spread_range_fma(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
+        macro_rules! by_width {
+            ($($w:literal)*) => {
+                match self.window.width() {
+                    $($w => self.spread_range_fma_w::<$w>(x, range, shared),)*
+                    w => unreachable!("window width {w} outside 2..={MAX_WIDTH}"),
+                }
+            };
+        }
+        by_width!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    /// Spreading with a window of `W` points, AVX2 + FMA. Per particle the `6W` products
+    /// `φ(a) v_f` (the field's layout: line `q` holds `(v_{2q}, v_{2q+1})` at each of the `W`
+    /// points) are formed once in `3 ⌊W/2⌋` registers of two points each (plus one 128-bit half
+    /// a line for odd `W`: for `W = 6`, nine registers), and each of the `W` rows adds
+    /// `φ(b) p` to them with one fused multiply-add a register. The same sums in the same order
+    /// as [`Self::spread_range_generic`], with one rounding fewer a term (`fma(φ(b), p, g)`
+    /// instead of `g + φ(b) p`). No test for all-zero sources (it saved nothing in GMRES's
+    /// vectors and cost a compare a moment); windows that wrap around the row's end go through
+    /// [`spread_wrapped_fma`].
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `W` must be the window's width.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn spread_range_fma_w<const W: usize>(
+        &self,
+        x: &[f64],
+        range: std::ops::Range<usize>,
+        shared: &SharedField,
+    ) {
+        use std::arch::x86_64::*;
+        let [m1, m2] = self.m;
+        let regs = W / 2;
+        let odd = W % 2 == 1;
+        assert!(range.end <= self.starts.len() && x.len() == DOF * self.starts.len());
+        for i in range {
+            // the sources are read in mesh order, scattered in `x`: fetch ahead
+            if let Some(&q) = self.order.get(i + PREFETCH_AHEAD) {
+                prefetch_particle(x.as_ptr(), q as usize);
+            }
+            let p = self.order[i] as usize;
+            let v = x.as_ptr().add(DOF * p);
+            let [a0, b0] = self.starts[i];
+            let w1 = self.weights.as_ptr().add(2 * W * i);
+            let w2 = std::slice::from_raw_parts(w1.add(W), W);
+            // (φ(a), φ(a), φ(a+1), φ(a+1)) for a = 0, 2, …
+            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
+            for (k, d) in wd.iter_mut().enumerate().take(regs) {
+                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
+                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
+            }
+            let mut prod = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
+            let mut tail = [_mm_setzero_pd(); PAIRS];
+            for q in 0..PAIRS {
+                let vq = _mm_loadu_pd(v.add(2 * q));
+                let vq2 = _mm256_set_m128d(vq, vq);
+                for k in 0..regs {
+                    prod[q][k] = _mm256_mul_pd(wd[k], vq2);
+                }
+                if odd {
+                    tail[q] = _mm_mul_pd(_mm_set1_pd(*w1.add(W - 1)), vq);
+                }
+            }
+            if a0 + W > m1 {
+                // the window wraps around the row's end (a few particles in M₁/W)
+                let mut flat = [0.0; DOF * MAX_WIDTH];
+                let len = 2 * W;
+                for q in 0..PAIRS {
+                    for k in 0..regs {
+                        _mm256_storeu_pd(flat.as_mut_ptr().add(len * q + 4 * k), prod[q][k]);
+                    }
+                    if odd {
+                        _mm_storeu_pd(flat.as_mut_ptr().add(len * q + 4 * regs), tail[q]);
+                    }
+                }
+                spread_wrapped_fma(shared, &flat[..PAIRS * len], a0, b0, w2, m2);
+                continue;
+            }
+            let mut row = b0;
+            for &wb in w2 {
+                // SAFETY: row `row` is written only by this task while its colour runs (see
+                // `spread`); `a0 + W ≤ M₁`, so each line's `2W` reals lie inside the row.
+                let line = shared.row(row).as_mut_ptr();
+                let wbv = _mm256_set1_pd(wb);
+                for q in 0..PAIRS {
+                    let d = line.add(2 * (m1 * q + a0));
+                    for k in 0..regs {
+                        let dk = d.add(4 * k);
+                        _mm256_storeu_pd(dk, _mm256_fmadd_pd(wbv, prod[q][k], _mm256_loadu_pd(dk)));
+                    }
+                    if odd {
+                        let dk = d.add(4 * regs);
+                        _mm_storeu_pd(dk, _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), tail[q], _mm_loadu_pd(dk)));
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+        }
     }
 
     /// [`Self::spread_range_generic`] for the window width (a constant row length for the
@@ -758,16 +875,6 @@ impl SpectralMesh {
             8 => self.spread_range_generic::<16>(x, range, shared),
             _ => self.spread_range_generic::<0>(x, range, shared),
         }
-    }
-
-    /// [`Self::spread_range_generic`] compiled for AVX2.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn spread_range_avx2(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
-        self.spread_range_any(x, range, shared);
     }
 
     /// Per particle: the `6w` products `φ(a) v_f` of its first-axis weights and six moments
@@ -830,17 +937,114 @@ impl SpectralMesh {
     }
 
     /// Interpolates the six fields of `g` at the particles `first .. first + out.len()` (mesh
-    /// order) into `out`; an AVX2 build of the same arithmetic when the CPU has it.
+    /// order) into `out`: with AVX2 and FMA the register kernel [`Self::interpolate_fma`]
+    /// (round-off apart from the portable [`Self::interpolate_any`]), else the portable loops.
     fn interpolate(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.interpolate_avx2(g, first, out) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.interpolate_fma(g, first, out) };
                 return;
             }
         }
         self.interpolate_any(g, first, out);
+    }
+
+    /// [`Self::interpolate_fma_w`] for the window width (see [`Self::spread_range_fma`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn interpolate_fma(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        macro_rules! by_width {
+            ($($w:literal)*) => {
+                match self.window.width() {
+                    $($w => self.interpolate_fma_w::<$w>(g, first, out),)*
+                    w => unreachable!("window width {w} outside 2..={MAX_WIDTH}"),
+                }
+            };
+        }
+        by_width!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    /// Interpolation with a window of `W` points, AVX2 + FMA: the transpose of
+    /// [`Self::spread_range_fma_w`]. The `6W` partial sums `Σ_b φ(b) g(b, a)` stay in registers
+    /// (one fused multiply-add a register a row), then each line's two values are
+    /// `Σ_a φ(a) s(a)`, formed as fused multiply-adds over the registers (even `a` in the low
+    /// half, odd `a` in the high half) and one final addition of the halves (plus the odd
+    /// point). The same terms as [`Self::interpolate_generic`]; the final sum in another order
+    /// and fused: round-off only. Wrapped windows take their partial sums from
+    /// [`interpolate_wrapped_fma`].
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `W` must be the window's width.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn interpolate_fma_w<const W: usize>(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        use std::arch::x86_64::*;
+        let [m1, m2] = self.m;
+        let regs = W / 2;
+        let odd = W % 2 == 1;
+        assert!(first + out.len() <= self.starts.len() && g.len() == DOF * m1 * m2);
+        for (i, val) in (first..).zip(out.iter_mut()) {
+            let [a0, b0] = self.starts[i];
+            let w1 = self.weights.as_ptr().add(2 * W * i);
+            let w2 = std::slice::from_raw_parts(w1.add(W), W);
+            let mut s = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
+            let mut st = [_mm_setzero_pd(); PAIRS];
+            if a0 + W > m1 {
+                // the window wraps around the row's end (a few particles in M₁/W)
+                let mut flat = [0.0; DOF * MAX_WIDTH];
+                let len = 2 * W;
+                interpolate_wrapped_fma(g, &mut flat[..PAIRS * len], a0, b0, w2, [m1, m2]);
+                for q in 0..PAIRS {
+                    for k in 0..regs {
+                        s[q][k] = _mm256_loadu_pd(flat.as_ptr().add(len * q + 4 * k));
+                    }
+                    if odd {
+                        st[q] = _mm_loadu_pd(flat.as_ptr().add(len * q + 4 * regs));
+                    }
+                }
+            } else {
+                let mut row = b0;
+                for &wb in w2 {
+                    // `a0 + W ≤ M₁`: each line's `2W` reals lie inside row `row` of `g`
+                    let line = g.as_ptr().add(DOF * row * m1);
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let d = line.add(2 * (m1 * q + a0));
+                        for k in 0..regs {
+                            s[q][k] = _mm256_fmadd_pd(wbv, _mm256_loadu_pd(d.add(4 * k)), s[q][k]);
+                        }
+                        if odd {
+                            st[q] = _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), _mm_loadu_pd(d.add(4 * regs)), st[q]);
+                        }
+                    }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
+                }
+            }
+            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
+            for (k, d) in wd.iter_mut().enumerate().take(regs) {
+                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
+                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
+            }
+            for q in 0..PAIRS {
+                let mut t = _mm256_mul_pd(wd[0], s[q][0]);
+                for k in 1..regs {
+                    t = _mm256_fmadd_pd(wd[k], s[q][k], t);
+                }
+                let mut r = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd::<1>(t));
+                if odd {
+                    r = _mm_fmadd_pd(_mm_set1_pd(*w1.add(W - 1)), st[q], r);
+                }
+                _mm_storeu_pd(val.as_mut_ptr().add(2 * q), r);
+            }
+        }
     }
 
     /// [`Self::interpolate_generic`] for the window width (see [`Self::spread_range_any`]).
@@ -854,16 +1058,6 @@ impl SpectralMesh {
             8 => self.interpolate_generic::<16>(g, first, out),
             _ => self.interpolate_generic::<0>(g, first, out),
         }
-    }
-
-    /// [`Self::interpolate_generic`] compiled for AVX2.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn interpolate_avx2(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
-        self.interpolate_any(g, first, out);
     }
 
     /// Per particle: the `w` rows of its window, weighted by `φ(b)`, summed into `6w` partial
@@ -1124,6 +1318,39 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
 /// that the common path is not burdened with its set-up.
 #[inline(never)]
 fn spread_wrapped(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: &[f64], m2: usize) {
+    spread_wrapped_body::<false>(shared, prod, a0, b0, w2, m2);
+}
+
+/// [`spread_wrapped`] with fused multiply-adds, for [`SpectralMesh::spread_range_fma_w`] (the
+/// same rounding as its common path).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn spread_wrapped_fma(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: &[f64], m2: usize) {
+    spread_wrapped_body::<true>(shared, prod, a0, b0, w2, m2);
+}
+
+/// The body of [`spread_wrapped`] (`FUSED`: `fma(w, p, d)` instead of `d + w p`; compiled to the
+/// FMA instruction only inside [`spread_wrapped_fma`]).
+#[inline(always)]
+fn spread_wrapped_body<const FUSED: bool>(
+    shared: &SharedField,
+    prod: &[f64],
+    a0: usize,
+    b0: usize,
+    w2: &[f64],
+    m2: usize,
+) {
+    let madd = |d: &mut f64, w: f64, p: f64| {
+        if FUSED {
+            *d = w.mul_add(p, *d);
+        } else {
+            *d += w * p;
+        }
+    };
     let m1 = shared.m1;
     let len = prod.len() / PAIRS;
     let mut row = b0;
@@ -1134,10 +1361,10 @@ fn spread_wrapped(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: 
             let lq = &mut line[2 * m1 * q..2 * m1 * (q + 1)];
             let (head, tail) = pq.split_at(2 * (m1 - a0));
             for (d, &p) in lq[2 * a0..].iter_mut().zip(head) {
-                *d += wb * p;
+                madd(d, wb, p);
             }
             for (d, &p) in lq.iter_mut().zip(tail) {
-                *d += wb * p;
+                madd(d, wb, p);
             }
         }
         row = if row + 1 == m2 { 0 } else { row + 1 };
@@ -1149,6 +1376,37 @@ fn spread_wrapped(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: 
 /// the same order as the common path.
 #[inline(never)]
 fn interpolate_wrapped(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[f64], m: [usize; 2]) {
+    interpolate_wrapped_body::<false>(g, sums, a0, b0, w2, m);
+}
+
+/// [`interpolate_wrapped`] with fused multiply-adds, for [`SpectralMesh::interpolate_fma_w`].
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn interpolate_wrapped_fma(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[f64], m: [usize; 2]) {
+    interpolate_wrapped_body::<true>(g, sums, a0, b0, w2, m);
+}
+
+/// The body of [`interpolate_wrapped`] (`FUSED` as in [`spread_wrapped_body`]).
+#[inline(always)]
+fn interpolate_wrapped_body<const FUSED: bool>(
+    g: &[f64],
+    sums: &mut [f64],
+    a0: usize,
+    b0: usize,
+    w2: &[f64],
+    m: [usize; 2],
+) {
+    let madd = |s: &mut f64, w: f64, v: f64| {
+        if FUSED {
+            *s = w.mul_add(v, *s);
+        } else {
+            *s += w * v;
+        }
+    };
     let [m1, m2] = m;
     let len = sums.len() / PAIRS;
     sums.fill(0.0);
@@ -1159,10 +1417,10 @@ fn interpolate_wrapped(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[
             let lq = &line[2 * m1 * q..2 * m1 * (q + 1)];
             let (head, tail) = sq.split_at_mut(2 * (m1 - a0));
             for (s, &v) in head.iter_mut().zip(&lq[2 * a0..]) {
-                *s += wb * v;
+                madd(s, wb, v);
             }
             for (s, &v) in tail.iter_mut().zip(lq) {
-                *s += wb * v;
+                madd(s, wb, v);
             }
         }
         row = if row + 1 == m2 { 0 } else { row + 1 };
@@ -1192,6 +1450,13 @@ fn prefetch_particle(base: *const f64, p: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (base, p);
+}
+
+/// Whether the CPU has AVX2 and FMA (the register kernels of spreading and interpolation).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// Most mesh points along either axis: a mode's `(n₁, n₂)`, `|n| ≤ M/2`, is stored in `i16`
@@ -1354,6 +1619,82 @@ mod tests {
         let scale = fresh.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         for (a, b) in fresh.chunks(DOF).rev().flatten().zip(&y_rev) {
             assert!((a - b).abs() <= 1e-14 * scale, "{a} vs {b}");
+        }
+    }
+
+    /// The AVX2 + FMA register kernels of spreading and interpolation against the portable
+    /// loops, for even and odd window widths, on a sheared 64 × 60 mesh with windows wrapping
+    /// around both axes: every field point and every interpolated value agrees to the round-off
+    /// of its sum, `|Δ| ≤ 16 ε Σ|terms|` (the terms' absolute values spread or interpolated by the
+    /// portable loops).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fused_kernels_match_the_portable_loops_to_round_off() {
+        if !has_avx2_fma() {
+            return;
+        }
+        let lattice = Lattice::new([24.0, 0.0], [5.0, 22.0]).unwrap();
+        let kernel = Q2dKernel::new(0.35, 3.0);
+        let [m1, m2] = [64, 60];
+        let n = 300;
+        let frac: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                let h = |k: usize| ((i * 7919 + k * 104_729) % 10_007) as f64 / 10_007.0;
+                // every tenth particle within a window of the rows' and columns' ends
+                if i % 10 == 0 {
+                    [1.0 - 0.05 * h(1), 0.03 * h(2)]
+                } else {
+                    [h(1), h(2)]
+                }
+            })
+            .collect();
+        let pos: Vec<[f64; 2]> = frac.iter().map(|s| [s[0] * 24.0 + s[1] * 5.0, s[1] * 22.0]).collect();
+        let x: Vec<f64> = (0..DOF * n).map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.4).collect();
+        let x_abs: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+        let g: Vec<f64> = (0..DOF * m1 * m2).map(|i| ((i * 6151) % 17) as f64 / 17.0 - 0.45).collect();
+        let g_abs: Vec<f64> = g.iter().map(|v| v.abs()).collect();
+        let eps = 16.0 * f64::EPSILON;
+        for w in [3, 6, 7] {
+            let window = EsWindow::new(w, EsWindow::default_beta(w, 1.5));
+            let mut mesh = SpectralMesh::new(&lattice, [m1, m2], window, &kernel, 3.0);
+            mesh.set_positions(&pos);
+            assert!((0..n).any(|i| mesh.starts[i][0] + w > m1), "w = {w}: no window wraps the rows");
+            let spread_with = |x: &[f64], fused: bool| {
+                let mut field = vec![Complex::new(f64::NAN, 0.0); PAIRS * m1 * m2];
+                let mut zeroed = vec![false; m2];
+                let shared = SharedField::new(&mut field, &mut zeroed, m1);
+                if fused {
+                    // SAFETY: the CPU has AVX2 and FMA (checked at the top).
+                    unsafe { mesh.spread_range_fma(x, 0..n, &shared) };
+                } else {
+                    mesh.spread_range_any(x, 0..n, &shared);
+                }
+                for (row, &z) in field.chunks_mut(PAIRS * m1).zip(&zeroed) {
+                    if !z {
+                        row.fill(Complex::new(0.0, 0.0));
+                    }
+                }
+                reals(&field).to_vec()
+            };
+            let (fused, plain, bound) = (spread_with(&x, true), spread_with(&x, false), spread_with(&x_abs, false));
+            assert!(plain.iter().any(|&v| v != 0.0));
+            for (j, ((a, b), t)) in fused.iter().zip(&plain).zip(&bound).enumerate() {
+                assert!((a - b).abs() <= eps * t, "w = {w}, spread, entry {j}: {a} vs {b}");
+            }
+            let interp_with = |g: &[f64], fused: bool| {
+                let mut out = vec![[0.0; DOF]; n];
+                if fused {
+                    // SAFETY: as above.
+                    unsafe { mesh.interpolate_fma(g, 0, &mut out) };
+                } else {
+                    mesh.interpolate_any(g, 0, &mut out);
+                }
+                out.concat()
+            };
+            let (fused, plain, bound) = (interp_with(&g, true), interp_with(&g, false), interp_with(&g_abs, false));
+            for (j, ((a, b), t)) in fused.iter().zip(&plain).zip(&bound).enumerate() {
+                assert!((a - b).abs() <= eps * t, "w = {w}, interpolation, value {j}: {a} vs {b}");
+            }
         }
     }
 
