@@ -777,8 +777,8 @@ impl SpectralMesh {
     /// `φ(b) p` to them with one fused multiply-add a register. The same sums in the same order
     /// as [`Self::spread_range_generic`], with one rounding fewer a term (`fma(φ(b), p, g)`
     /// instead of `g + φ(b) p`). No test for all-zero sources (it saved nothing in GMRES's
-    /// vectors and cost a compare a moment); windows that wrap around the row's end go through
-    /// [`spread_wrapped_fma`].
+    /// vectors and cost a compare a moment); windows that wrap around the row's end take the
+    /// same registers, each register's two points at their wrapped columns ([`wrapped_offsets`]).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA; `W` must be the window's width.
@@ -824,18 +824,30 @@ impl SpectralMesh {
                 }
             }
             if a0 + W > m1 {
-                // the window wraps around the row's end (a few particles in M₁/W)
-                let mut flat = [0.0; DOF * MAX_WIDTH];
-                let len = 2 * W;
-                for q in 0..PAIRS {
-                    for k in 0..regs {
-                        _mm256_storeu_pd(flat.as_mut_ptr().add(len * q + 4 * k), prod[q][k]);
+                // the window wraps around the row's end (a few particles in M₁/W): the same
+                // fused multiply-adds, each register's two points at their wrapped columns
+                let (offs, otail) = wrapped_offsets::<W>(a0, m1);
+                let mut row = b0;
+                for &wb in w2 {
+                    // SAFETY: as below; the wrapped offsets lie inside each line.
+                    let line = shared.row(row).as_mut_ptr();
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let base = line.add(2 * m1 * q);
+                        for k in 0..regs {
+                            let v = load_pair(base, offs[k]);
+                            store_pair(base, offs[k], _mm256_fmadd_pd(wbv, prod[q][k], v));
+                        }
+                        if odd {
+                            let dk = base.add(otail);
+                            _mm_storeu_pd(dk, _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), tail[q], _mm_loadu_pd(dk)));
+                        }
                     }
-                    if odd {
-                        _mm_storeu_pd(flat.as_mut_ptr().add(len * q + 4 * regs), tail[q]);
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
                     }
                 }
-                spread_wrapped_fma(shared, &flat[..PAIRS * len], a0, b0, w2, m2);
                 continue;
             }
             let mut row = b0;
@@ -975,8 +987,8 @@ impl SpectralMesh {
     /// `Σ_a φ(a) s(a)`, formed as fused multiply-adds over the registers (even `a` in the low
     /// half, odd `a` in the high half) and one final addition of the halves (plus the odd
     /// point). The same terms as [`Self::interpolate_generic`]; the final sum in another order
-    /// and fused: round-off only. Wrapped windows take their partial sums from
-    /// [`interpolate_wrapped_fma`].
+    /// and fused: round-off only. Wrapped windows read each register's two points from their
+    /// wrapped columns ([`wrapped_offsets`]).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA; `W` must be the window's width.
@@ -995,16 +1007,25 @@ impl SpectralMesh {
             let mut s = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
             let mut st = [_mm_setzero_pd(); PAIRS];
             if a0 + W > m1 {
-                // the window wraps around the row's end (a few particles in M₁/W)
-                let mut flat = [0.0; DOF * MAX_WIDTH];
-                let len = 2 * W;
-                interpolate_wrapped_fma(g, &mut flat[..PAIRS * len], a0, b0, w2, [m1, m2]);
-                for q in 0..PAIRS {
-                    for k in 0..regs {
-                        s[q][k] = _mm256_loadu_pd(flat.as_ptr().add(len * q + 4 * k));
+                // the window wraps around the row's end (a few particles in M₁/W): the same
+                // fused multiply-adds, each register's two points from their wrapped columns
+                let (offs, otail) = wrapped_offsets::<W>(a0, m1);
+                let mut row = b0;
+                for &wb in w2 {
+                    let line = g.as_ptr().add(DOF * row * m1);
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let base = line.add(2 * m1 * q);
+                        for k in 0..regs {
+                            s[q][k] = _mm256_fmadd_pd(wbv, load_pair(base, offs[k]), s[q][k]);
+                        }
+                        if odd {
+                            st[q] = _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), _mm_loadu_pd(base.add(otail)), st[q]);
+                        }
                     }
-                    if odd {
-                        st[q] = _mm_loadu_pd(flat.as_ptr().add(len * q + 4 * regs));
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
                     }
                 }
             } else {
@@ -1318,39 +1339,6 @@ fn add_scaled(d: &mut [f64], w: f64, p: &[f64]) {
 /// that the common path is not burdened with its set-up.
 #[inline(never)]
 fn spread_wrapped(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: &[f64], m2: usize) {
-    spread_wrapped_body::<false>(shared, prod, a0, b0, w2, m2);
-}
-
-/// [`spread_wrapped`] with fused multiply-adds, for [`SpectralMesh::spread_range_fma_w`] (the
-/// same rounding as its common path).
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-unsafe fn spread_wrapped_fma(shared: &SharedField, prod: &[f64], a0: usize, b0: usize, w2: &[f64], m2: usize) {
-    spread_wrapped_body::<true>(shared, prod, a0, b0, w2, m2);
-}
-
-/// The body of [`spread_wrapped`] (`FUSED`: `fma(w, p, d)` instead of `d + w p`; compiled to the
-/// FMA instruction only inside [`spread_wrapped_fma`]).
-#[inline(always)]
-fn spread_wrapped_body<const FUSED: bool>(
-    shared: &SharedField,
-    prod: &[f64],
-    a0: usize,
-    b0: usize,
-    w2: &[f64],
-    m2: usize,
-) {
-    let madd = |d: &mut f64, w: f64, p: f64| {
-        if FUSED {
-            *d = w.mul_add(p, *d);
-        } else {
-            *d += w * p;
-        }
-    };
     let m1 = shared.m1;
     let len = prod.len() / PAIRS;
     let mut row = b0;
@@ -1361,10 +1349,10 @@ fn spread_wrapped_body<const FUSED: bool>(
             let lq = &mut line[2 * m1 * q..2 * m1 * (q + 1)];
             let (head, tail) = pq.split_at(2 * (m1 - a0));
             for (d, &p) in lq[2 * a0..].iter_mut().zip(head) {
-                madd(d, wb, p);
+                *d += wb * p;
             }
             for (d, &p) in lq.iter_mut().zip(tail) {
-                madd(d, wb, p);
+                *d += wb * p;
             }
         }
         row = if row + 1 == m2 { 0 } else { row + 1 };
@@ -1376,37 +1364,6 @@ fn spread_wrapped_body<const FUSED: bool>(
 /// the same order as the common path.
 #[inline(never)]
 fn interpolate_wrapped(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[f64], m: [usize; 2]) {
-    interpolate_wrapped_body::<false>(g, sums, a0, b0, w2, m);
-}
-
-/// [`interpolate_wrapped`] with fused multiply-adds, for [`SpectralMesh::interpolate_fma_w`].
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-unsafe fn interpolate_wrapped_fma(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[f64], m: [usize; 2]) {
-    interpolate_wrapped_body::<true>(g, sums, a0, b0, w2, m);
-}
-
-/// The body of [`interpolate_wrapped`] (`FUSED` as in [`spread_wrapped_body`]).
-#[inline(always)]
-fn interpolate_wrapped_body<const FUSED: bool>(
-    g: &[f64],
-    sums: &mut [f64],
-    a0: usize,
-    b0: usize,
-    w2: &[f64],
-    m: [usize; 2],
-) {
-    let madd = |s: &mut f64, w: f64, v: f64| {
-        if FUSED {
-            *s = w.mul_add(v, *s);
-        } else {
-            *s += w * v;
-        }
-    };
     let [m1, m2] = m;
     let len = sums.len() / PAIRS;
     sums.fill(0.0);
@@ -1417,13 +1374,62 @@ fn interpolate_wrapped_body<const FUSED: bool>(
             let lq = &line[2 * m1 * q..2 * m1 * (q + 1)];
             let (head, tail) = sq.split_at_mut(2 * (m1 - a0));
             for (s, &v) in head.iter_mut().zip(&lq[2 * a0..]) {
-                madd(s, wb, v);
+                *s += wb * v;
             }
             for (s, &v) in tail.iter_mut().zip(lq) {
-                madd(s, wb, v);
+                *s += wb * v;
             }
         }
         row = if row + 1 == m2 { 0 } else { row + 1 };
+    }
+}
+
+/// For a window of `W` points starting at column `a0` that wraps around the end of a row of
+/// `M₁ = m1` points: the offsets (in reals, within one complex line) of the two points of each
+/// of the `⌊W/2⌋` registers of [`SpectralMesh::spread_range_fma_w`] and of its odd last point.
+/// A register's points are adjacent (`o[1] = o[0] + 2`) except the one that straddles the end.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn wrapped_offsets<const W: usize>(a0: usize, m1: usize) -> ([[usize; 2]; MAX_WIDTH / 2], usize) {
+    // a0 < M₁ and j < W ≤ M₁: one subtraction wraps
+    let col = |j: usize| 2 * if a0 + j >= m1 { a0 + j - m1 } else { a0 + j };
+    let mut offs = [[0; 2]; MAX_WIDTH / 2];
+    for (k, o) in offs.iter_mut().enumerate().take(W / 2) {
+        *o = [col(2 * k), col(2 * k + 1)];
+    }
+    (offs, col(W - 1))
+}
+
+/// The two complex points at real offsets `o` of `base` as one register (one load when
+/// adjacent).
+///
+/// # Safety
+/// AVX must be present; both points must lie inside the buffer.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_pair(base: *const f64, o: [usize; 2]) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    if o[1] == o[0] + 2 {
+        _mm256_loadu_pd(base.add(o[0]))
+    } else {
+        _mm256_set_m128d(_mm_loadu_pd(base.add(o[1])), _mm_loadu_pd(base.add(o[0])))
+    }
+}
+
+/// Stores the register `v` to the two complex points at real offsets `o` of `base` (the
+/// inverse of [`load_pair`]).
+///
+/// # Safety
+/// As [`load_pair`], and no other live reference may cover the points.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_pair(base: *mut f64, o: [usize; 2], v: std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    if o[1] == o[0] + 2 {
+        _mm256_storeu_pd(base.add(o[0]), v);
+    } else {
+        _mm_storeu_pd(base.add(o[0]), _mm256_castpd256_pd128(v));
+        _mm_storeu_pd(base.add(o[1]), _mm256_extractf128_pd::<1>(v));
     }
 }
 
@@ -1658,7 +1664,11 @@ mod tests {
             let window = EsWindow::new(w, EsWindow::default_beta(w, 1.5));
             let mut mesh = SpectralMesh::new(&lattice, [m1, m2], window, &kernel, 3.0);
             mesh.set_positions(&pos);
-            assert!((0..n).any(|i| mesh.starts[i][0] + w > m1), "w = {w}: no window wraps the rows");
+            // wrapped windows with a register straddling the row's end and without
+            for parity in 0..2 {
+                let wraps = |i: usize| mesh.starts[i][0] + w > m1 && (m1 - mesh.starts[i][0]) % 2 == parity;
+                assert!((0..n).any(wraps), "w = {w}: no window wraps the rows with parity {parity}");
+            }
             let spread_with = |x: &[f64], fused: bool| {
                 let mut field = vec![Complex::new(f64::NAN, 0.0); PAIRS * m1 * m2];
                 let mut zeroed = vec![false; m2];
