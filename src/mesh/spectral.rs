@@ -123,9 +123,10 @@ impl<const N: usize> std::ops::Neg for Lanes<N> {
 }
 
 /// Lane-wise arithmetic on two modes' complex numbers at once (`(re, im, re, im)`, coefficients
-/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the generic [`Lanes<4>`]
-/// and, with AVX2, one `__m256d` register ([`Avx4`]). Every operation is one IEEE operation a
-/// lane (no fused multiply-adds), so both give the same bits.
+/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the portable [`Lanes`]
+/// (every operation one IEEE operation a lane, `mul_add` unfused) and, with AVX2 and FMA, one
+/// `__m256d` register for two modes ([`Avx4`]) or one `__m128d` for one mode ([`Fma2`]), whose
+/// `mul_add` is the fused instruction. Within each family one mode and two give the same bits.
 trait PairLanes:
     Copy
     + std::ops::Add<Output = Self>
@@ -137,6 +138,10 @@ trait PairLanes:
     fn splat(c: f64) -> Self;
     /// `i z` for both complex numbers.
     fn i_times(self) -> Self;
+    /// `self b + c` (fused, one rounding, in the FMA types; unfused in [`Lanes`]).
+    fn mul_add(self, b: Self, c: Self) -> Self;
+    /// `c − self b` (fused in the FMA types, as `mul_add`).
+    fn nmul_add(self, b: Self, c: Self) -> Self;
     /// From four reals.
     fn from_array(v: [f64; 4]) -> Self;
     /// To four reals.
@@ -152,6 +157,14 @@ impl<const N: usize> PairLanes for Lanes<N> {
     fn i_times(self) -> Self {
         Lanes::i_times(self)
     }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        self * b + c
+    }
+    #[inline(always)]
+    fn nmul_add(self, b: Self, c: Self) -> Self {
+        c - self * b
+    }
     /// The first `N` of `v` (all four for the pair, `N = 4`).
     #[inline(always)]
     fn from_array(v: [f64; 4]) -> Self {
@@ -165,16 +178,97 @@ impl<const N: usize> PairLanes for Lanes<N> {
 }
 
 /// Two modes' complex numbers in one AVX2 register (see [`PairLanes`]). Values exist only inside
-/// [`SpectralMesh::multiply_avx2`], which runs only on CPUs with AVX2 (the `unsafe` blocks of
-/// the operations rely on that).
+/// [`SpectralMesh::multiply_fma`], which runs only on CPUs with AVX2 and FMA (the `unsafe`
+/// blocks of the operations rely on that).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
 struct Avx4(std::arch::x86_64::__m256d);
 
+/// One mode's complex number in one 128-bit register, with the fused `mul_add` of [`Avx4`] (the
+/// lone modes of [`SpectralMesh::multiply_fma`], so that they get the bits a pair would). Values
+/// exist only where [`Avx4`]'s do.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Fma2(std::arch::x86_64::__m128d);
+
 #[cfg(target_arch = "x86_64")]
 mod avx4_ops {
-    use super::{Avx4, PairLanes};
+    use super::{Avx4, Fma2, PairLanes};
     use std::arch::x86_64::*;
+
+    impl std::ops::Add for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, r: Self) -> Self {
+            // SAFETY: AVX2 and FMA are present wherever an `Fma2` exists (see `Fma2`).
+            Self(unsafe { _mm_add_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Sub for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_sub_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Mul for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_mul_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Neg for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: as in `add`. Negation flips the sign bit, as the scalar `-x` does.
+            Self(unsafe { _mm_xor_pd(self.0, _mm_set1_pd(-0.0)) })
+        }
+    }
+
+    impl PairLanes for Fma2 {
+        #[inline(always)]
+        fn splat(c: f64) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_set1_pd(c) })
+        }
+        #[inline(always)]
+        fn i_times(self) -> Self {
+            // (re, im) → (−im, re): swap, then flip the sign of lane 0
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_xor_pd(_mm_permute_pd(self.0, 0b01), _mm_set_pd(0.0, -0.0)) })
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn nmul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_fnmadd_pd(self.0, b.0, c.0) })
+        }
+        /// The first two of `v`.
+        #[inline(always)]
+        fn from_array(v: [f64; 4]) -> Self {
+            // SAFETY: as in `add`; `v` holds four f64.
+            Self(unsafe { _mm_loadu_pd(v.as_ptr()) })
+        }
+        /// The two lanes, then zeros.
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut v = [0.0; 4];
+            // SAFETY: as in `add`; `v` holds four f64.
+            unsafe { _mm_storeu_pd(v.as_mut_ptr(), self.0) };
+            v
+        }
+    }
 
     impl std::ops::Add for Avx4 {
         type Output = Self;
@@ -225,6 +319,16 @@ mod avx4_ops {
             Self(unsafe { _mm256_xor_pd(_mm256_permute_pd(self.0, 0b0101), _mm256_set_pd(0.0, -0.0, 0.0, -0.0)) })
         }
         #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn nmul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_fnmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
         fn from_array(v: [f64; 4]) -> Self {
             // SAFETY: as in `add`; `v` holds four f64.
             Self(unsafe { _mm256_loadu_pd(v.as_ptr()) })
@@ -255,39 +359,41 @@ fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex
 
 /// The mode multiply of [`mode_multiply`] for one mode or two at once (`k`, `a` broadcast over
 /// each mode's two lanes; see [`Lanes`], [`PairLanes`]); every lane goes through the same
-/// operations in the same order (no fused multiply-adds), so one mode and a pair give the same
-/// bits.
+/// operations in the same order, the sums of two products as `mul_add`/`nmul_add` (fused in
+/// the FMA types), so one mode and a pair of one lane family give the same bits.
 #[inline(always)]
 fn mode_multiply_lanes<V: PairLanes>(k: [V; 2], a: &[V; 6], s: &[V; DOF]) -> [V; DOF] {
     let c = V::splat;
     let r2 = c(std::f64::consts::FRAC_1_SQRT_2);
     let r6 = c(1.0 / 6f64.sqrt());
     let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
-    let k2 = k[0] * k[0] + k[1] * k[1];
-    let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
+    let k2 = k[0].mul_add(k[0], k[1] * k[1]);
+    let (a2c, a2d) = (k2.nmul_add(a1c, a0c), k2.nmul_add(a1d, a0d));
     let f = [s[0], s[1]];
     let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
-    let d00 = y1 * r2 - y3 * r6;
-    let d11 = -(y1 * r2) - y3 * r6;
-    let d01 = t * c(-0.5) + y2 * r2;
-    let d10 = t * c(0.5) + y2 * r2;
+    let y3r6 = y3 * r6;
+    let d00 = y1.mul_add(r2, -y3r6);
+    let d11 = y1.nmul_add(r2, -y3r6);
+    let d01 = y2.mul_add(r2, t * c(-0.5));
+    let d10 = y2.mul_add(r2, t * c(0.5));
     let dzz = y3 * (c(2.0) * r6);
-    let kf = f[0] * k[0] + f[1] * k[1];
-    let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
-    let kdk = d2k[0] * k[0] + d2k[1] * k[1];
+    let kf = f[0].mul_add(k[0], f[1] * k[1]);
+    let d2k = [d00.mul_add(k[0], d01 * k[1]), d10.mul_add(k[0], d11 * k[1])];
+    let kdk = d2k[0].mul_add(k[0], d2k[1] * k[1]);
     let mut o = [c(0.0); DOF];
     for i in 0..2 {
-        let uf = f[i] * a0u - kf * (k[i] * a1u);
-        let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
+        let uf = kf.nmul_add(k[i] * a1u, f[i] * a0u);
+        // −(D₂k)_i A0ᵁᶜ + (kᵀD₂k) k_i A1ᵁᶜ + D_zz k_i A2ᵁᶜ
+        let ud = kdk.mul_add(k[i] * a1c, dzz.mul_add(k[i] * a2c, -(d2k[i] * a0c)));
         o[i] = uf + ud.i_times();
     }
     // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
-    let kk = kdk * a1d + dzz * a2d;
+    let kk = kdk.mul_add(a1d, dzz * a2d);
     // (a macro, not a closure: a closure was not inlined into the AVX2 build)
     macro_rules! g {
         ($i:expr, $m:expr) => {{
-            let gf = f[$i] * (a0c * k[$m]) - kf * (k[$i] * k[$m] * a1c);
-            let gd = d2k[$i] * (a0d * k[$m]) - kk * (k[$i] * k[$m]);
+            let gf = kf.nmul_add(k[$i] * k[$m] * a1c, f[$i] * (a0c * k[$m]));
+            let gd = kk.nmul_add(k[$i] * k[$m], d2k[$i] * (a0d * k[$m]));
             gf.i_times() + gd
         }};
     }
@@ -630,35 +736,38 @@ impl SpectralMesh {
     }
 
     /// `Ĝ s` in place on the pieces `part` (one a field) of the six spectra that start at index
-    /// `lo`: the retained modes multiplied, every other entry zeroed; an AVX2 build of the same
-    /// arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    /// `lo`: the retained modes multiplied, every other entry zeroed; with AVX2 and FMA the
+    /// register build [`Self::multiply_fma`] (fused multiply-adds: round-off apart from the
+    /// portable build).
     fn multiply(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.multiply_avx2(lo, part) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.multiply_fma(lo, part) };
                 return;
             }
         }
-        self.multiply_generic::<Lanes<4>>(lo, part);
+        self.multiply_generic::<Lanes<4>, Lanes<2>>(lo, part);
     }
 
-    /// [`Self::multiply_generic`] compiled for AVX2, the pairs of modes in one register.
+    /// [`Self::multiply_generic`] compiled for AVX2 and FMA, the pairs of modes in one register
+    /// ([`Avx4`]), the lone modes in a half ([`Fma2`]).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
-        self.multiply_generic::<Avx4>(lo, part);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn multiply_fma(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        self.multiply_generic::<Avx4, Fma2>(lo, part);
     }
 
     /// See [`Self::multiply`]. Modes adjacent in the spectrum (most: a column's retained modes
     /// are two runs of consecutive `j₂`) are multiplied two at a time, four lanes wide
-    /// ([`mode_multiply_lanes`]), with the same bits as one at a time.
+    /// ([`mode_multiply_lanes`]) in `V`, the others one at a time in `S` (of the same lane
+    /// family: the same bits as two at a time).
     #[inline(always)]
-    fn multiply_generic<V: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+    fn multiply_generic<V: PairLanes, S: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         let zero = Complex::new(0.0, 0.0);
         let len = part[0].len();
         let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
@@ -694,12 +803,13 @@ impl SpectralMesh {
                     m += 2;
                 }
                 _ => {
-                    let k = self.wave_vector(md.n).map(Lanes::<2>::splat);
-                    let a = md.a.map(Lanes::<2>::splat);
-                    let sv = std::array::from_fn(|f| Lanes([part[f][i].re, part[f][i].im]));
+                    let k = self.wave_vector(md.n).map(S::splat);
+                    let a = md.a.map(S::splat);
+                    let sv = std::array::from_fn(|f| S::from_array([part[f][i].re, part[f][i].im, 0.0, 0.0]));
                     let o = mode_multiply_lanes(k, &a, &sv);
                     for (piece, v) in part.iter_mut().zip(o) {
-                        piece[i] = Complex::new(v.0[0], v.0[1]);
+                        let v = v.to_array();
+                        piece[i] = Complex::new(v[0], v[1]);
                     }
                     cursor = i + 1;
                     m += 1;
@@ -1719,20 +1829,34 @@ mod tests {
         let a: [[f64; 4]; 6] = std::array::from_fn(|c| [aa[c], aa[c], ab[c], ab[c]]);
         let s: [[f64; 4]; DOF] = std::array::from_fn(|f| [sa[f].re, sa[f].im, sb[f].re, sb[f].im]);
         let (oa, ob) = (mode_multiply(ka, &aa, &sa), mode_multiply(kb, &ab, &sb));
-        let check = |o: [[f64; 4]; DOF], path: &str| {
+        let check = |o: [[f64; 4]; DOF], path: &str, [oa, ob]: [[Complex<f64>; DOF]; 2]| {
             for f in 0..DOF {
                 assert_eq!([o[f][0], o[f][1]], [oa[f].re, oa[f].im], "{path}: field {f}, first mode");
                 assert_eq!([o[f][2], o[f][3]], [ob[f].re, ob[f].im], "{path}: field {f}, second mode");
             }
         };
         let o = mode_multiply_lanes(k.map(Lanes::<4>), &a.map(Lanes::<4>), &s.map(Lanes::<4>));
-        check(o.map(|v| v.0), "generic");
+        check(o.map(|v| v.0), "generic", [oa, ob]);
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if has_avx2_fma() {
+                // the fused family: a pair in `Avx4` against one mode at a time in `Fma2`
+                let one = |k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]| {
+                    let s = s.map(|z| Fma2::from_array([z.re, z.im, 0.0, 0.0]));
+                    mode_multiply_lanes(k.map(Fma2::splat), &a.map(Fma2::splat), &s).map(|v| {
+                        let v = v.to_array();
+                        Complex::new(v[0], v[1])
+                    })
+                };
+                let (fa, fb) = (one(ka, &aa, &sa), one(kb, &ab, &sb));
                 let o =
                     mode_multiply_lanes(k.map(Avx4::from_array), &a.map(Avx4::from_array), &s.map(Avx4::from_array));
-                check(o.map(Avx4::to_array), "AVX2");
+                check(o.map(Avx4::to_array), "AVX2 + FMA", [fa, fb]);
+                // and the fused single mode differs from the portable one in round-off only
+                let scale = oa.iter().chain(&ob).fold(0.0f64, |m, z| m.max(z.norm()));
+                for (x, y) in fa.iter().chain(&fb).zip(oa.iter().chain(&ob)) {
+                    assert!((x - y).norm() <= 1e-14 * scale, "fused {x} vs portable {y}");
+                }
             }
         }
     }
