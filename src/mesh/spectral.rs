@@ -26,13 +26,16 @@
 //! results added to the particle-ordered vectors through that permutation (no gathered copy);
 //! the six fields live on one mesh, each row stored as the three complex lines
 //! `g_{2p} + i g_{2p+1}` the row transforms take, so spreading and interpolation are one pass
-//! over the particles each (one window product per mesh point for all six), spreading runs in
+//! over the particles each (one window product per mesh point for all six; with AVX2 + FMA a
+//! register kernel for each window width, the products or partial sums held in registers and
+//! one fused multiply-add a register a row, round-off apart from the portable loops), spreading runs in
 //! parallel without atomics over strips of rows in two colours and zeroes each row when it first
 //! spreads into it (no separate zeroing pass); the row transforms run in place on the field in
 //! parallel over blocks of rows (three complex FFTs a row, no packing copy), unpacked for the
 //! retained columns only, straight into the transposed half spectra; the inverse packs the
 //! spectra straight into the field's lines and transforms them in place; the multiply is one
-//! pass over the retained modes, two adjacent modes at a time (one AVX2 register), each block
+//! pass over the retained modes, two adjacent modes at a time (one AVX2 register, fused
+//! multiply-adds with FMA), each block
 //! assembled on the fly from the mode's six scaled radial values and its `k` (56 bytes a mode),
 //! in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
