@@ -26,13 +26,16 @@
 //! results added to the particle-ordered vectors through that permutation (no gathered copy);
 //! the six fields live on one mesh, each row stored as the three complex lines
 //! `g_{2p} + i g_{2p+1}` the row transforms take, so spreading and interpolation are one pass
-//! over the particles each (one window product per mesh point for all six), spreading runs in
+//! over the particles each (one window product per mesh point for all six; with AVX2 + FMA a
+//! register kernel for each window width, the products or partial sums held in registers and
+//! one fused multiply-add a register a row, round-off apart from the portable loops), spreading runs in
 //! parallel without atomics over strips of rows in two colours and zeroes each row when it first
 //! spreads into it (no separate zeroing pass); the row transforms run in place on the field in
 //! parallel over blocks of rows (three complex FFTs a row, no packing copy), unpacked for the
 //! retained columns only, straight into the transposed half spectra; the inverse packs the
 //! spectra straight into the field's lines and transforms them in place; the multiply is one
-//! pass over the retained modes, two adjacent modes at a time (one AVX2 register), each block
+//! pass over the retained modes, two adjacent modes at a time (one AVX2 register, fused
+//! multiply-adds with FMA), each block
 //! assembled on the fly from the mode's six scaled radial values and its `k` (56 bytes a mode),
 //! in place on the six spectra;
 //! all mesh buffers are kept between applies (80 bytes a mesh point).
@@ -123,9 +126,10 @@ impl<const N: usize> std::ops::Neg for Lanes<N> {
 }
 
 /// Lane-wise arithmetic on two modes' complex numbers at once (`(re, im, re, im)`, coefficients
-/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the generic [`Lanes<4>`]
-/// and, with AVX2, one `__m256d` register ([`Avx4`]). Every operation is one IEEE operation a
-/// lane (no fused multiply-adds), so both give the same bits.
+/// broadcast over a number's two lanes), for [`mode_multiply_lanes`]: the portable [`Lanes`]
+/// (every operation one IEEE operation a lane, `mul_add` unfused) and, with AVX2 and FMA, one
+/// `__m256d` register for two modes ([`Avx4`]) or one `__m128d` for one mode ([`Fma2`]), whose
+/// `mul_add` is the fused instruction. Within each family one mode and two give the same bits.
 trait PairLanes:
     Copy
     + std::ops::Add<Output = Self>
@@ -137,6 +141,10 @@ trait PairLanes:
     fn splat(c: f64) -> Self;
     /// `i z` for both complex numbers.
     fn i_times(self) -> Self;
+    /// `self b + c` (fused, one rounding, in the FMA types; unfused in [`Lanes`]).
+    fn mul_add(self, b: Self, c: Self) -> Self;
+    /// `c − self b` (fused in the FMA types, as `mul_add`).
+    fn nmul_add(self, b: Self, c: Self) -> Self;
     /// From four reals.
     fn from_array(v: [f64; 4]) -> Self;
     /// To four reals.
@@ -152,6 +160,14 @@ impl<const N: usize> PairLanes for Lanes<N> {
     fn i_times(self) -> Self {
         Lanes::i_times(self)
     }
+    #[inline(always)]
+    fn mul_add(self, b: Self, c: Self) -> Self {
+        self * b + c
+    }
+    #[inline(always)]
+    fn nmul_add(self, b: Self, c: Self) -> Self {
+        c - self * b
+    }
     /// The first `N` of `v` (all four for the pair, `N = 4`).
     #[inline(always)]
     fn from_array(v: [f64; 4]) -> Self {
@@ -165,16 +181,97 @@ impl<const N: usize> PairLanes for Lanes<N> {
 }
 
 /// Two modes' complex numbers in one AVX2 register (see [`PairLanes`]). Values exist only inside
-/// [`SpectralMesh::multiply_avx2`], which runs only on CPUs with AVX2 (the `unsafe` blocks of
-/// the operations rely on that).
+/// [`SpectralMesh::multiply_fma`], which runs only on CPUs with AVX2 and FMA (the `unsafe`
+/// blocks of the operations rely on that).
 #[cfg(target_arch = "x86_64")]
 #[derive(Clone, Copy)]
 struct Avx4(std::arch::x86_64::__m256d);
 
+/// One mode's complex number in one 128-bit register, with the fused `mul_add` of [`Avx4`] (the
+/// lone modes of [`SpectralMesh::multiply_fma`], so that they get the bits a pair would). Values
+/// exist only where [`Avx4`]'s do.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Fma2(std::arch::x86_64::__m128d);
+
 #[cfg(target_arch = "x86_64")]
 mod avx4_ops {
-    use super::{Avx4, PairLanes};
+    use super::{Avx4, Fma2, PairLanes};
     use std::arch::x86_64::*;
+
+    impl std::ops::Add for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn add(self, r: Self) -> Self {
+            // SAFETY: AVX2 and FMA are present wherever an `Fma2` exists (see `Fma2`).
+            Self(unsafe { _mm_add_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Sub for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn sub(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_sub_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Mul for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn mul(self, r: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_mul_pd(self.0, r.0) })
+        }
+    }
+
+    impl std::ops::Neg for Fma2 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: as in `add`. Negation flips the sign bit, as the scalar `-x` does.
+            Self(unsafe { _mm_xor_pd(self.0, _mm_set1_pd(-0.0)) })
+        }
+    }
+
+    impl PairLanes for Fma2 {
+        #[inline(always)]
+        fn splat(c: f64) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_set1_pd(c) })
+        }
+        #[inline(always)]
+        fn i_times(self) -> Self {
+            // (re, im) → (−im, re): swap, then flip the sign of lane 0
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_xor_pd(_mm_permute_pd(self.0, 0b01), _mm_set_pd(0.0, -0.0)) })
+        }
+        #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn nmul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm_fnmadd_pd(self.0, b.0, c.0) })
+        }
+        /// The first two of `v`.
+        #[inline(always)]
+        fn from_array(v: [f64; 4]) -> Self {
+            // SAFETY: as in `add`; `v` holds four f64.
+            Self(unsafe { _mm_loadu_pd(v.as_ptr()) })
+        }
+        /// The two lanes, then zeros.
+        #[inline(always)]
+        fn to_array(self) -> [f64; 4] {
+            let mut v = [0.0; 4];
+            // SAFETY: as in `add`; `v` holds four f64.
+            unsafe { _mm_storeu_pd(v.as_mut_ptr(), self.0) };
+            v
+        }
+    }
 
     impl std::ops::Add for Avx4 {
         type Output = Self;
@@ -225,6 +322,16 @@ mod avx4_ops {
             Self(unsafe { _mm256_xor_pd(_mm256_permute_pd(self.0, 0b0101), _mm256_set_pd(0.0, -0.0, 0.0, -0.0)) })
         }
         #[inline(always)]
+        fn mul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_fmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
+        fn nmul_add(self, b: Self, c: Self) -> Self {
+            // SAFETY: as in `add`.
+            Self(unsafe { _mm256_fnmadd_pd(self.0, b.0, c.0) })
+        }
+        #[inline(always)]
         fn from_array(v: [f64; 4]) -> Self {
             // SAFETY: as in `add`; `v` holds four f64.
             Self(unsafe { _mm256_loadu_pd(v.as_ptr()) })
@@ -255,39 +362,41 @@ fn mode_multiply(k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]) -> [Complex
 
 /// The mode multiply of [`mode_multiply`] for one mode or two at once (`k`, `a` broadcast over
 /// each mode's two lanes; see [`Lanes`], [`PairLanes`]); every lane goes through the same
-/// operations in the same order (no fused multiply-adds), so one mode and a pair give the same
-/// bits.
+/// operations in the same order, the sums of two products as `mul_add`/`nmul_add` (fused in
+/// the FMA types), so one mode and a pair of one lane family give the same bits.
 #[inline(always)]
 fn mode_multiply_lanes<V: PairLanes>(k: [V; 2], a: &[V; 6], s: &[V; DOF]) -> [V; DOF] {
     let c = V::splat;
     let r2 = c(std::f64::consts::FRAC_1_SQRT_2);
     let r6 = c(1.0 / 6f64.sqrt());
     let (a0u, a1u, a0c, a1c, a0d, a1d) = (a[0], a[1], a[2], a[3], a[4], a[5]);
-    let k2 = k[0] * k[0] + k[1] * k[1];
-    let (a2c, a2d) = (a0c - k2 * a1c, a0d - k2 * a1d);
+    let k2 = k[0].mul_add(k[0], k[1] * k[1]);
+    let (a2c, a2d) = (k2.nmul_add(a1c, a0c), k2.nmul_add(a1d, a0d));
     let f = [s[0], s[1]];
     let (t, y1, y2, y3) = (s[2], s[3], s[4], s[5]);
-    let d00 = y1 * r2 - y3 * r6;
-    let d11 = -(y1 * r2) - y3 * r6;
-    let d01 = t * c(-0.5) + y2 * r2;
-    let d10 = t * c(0.5) + y2 * r2;
+    let y3r6 = y3 * r6;
+    let d00 = y1.mul_add(r2, -y3r6);
+    let d11 = y1.nmul_add(r2, -y3r6);
+    let d01 = y2.mul_add(r2, t * c(-0.5));
+    let d10 = y2.mul_add(r2, t * c(0.5));
     let dzz = y3 * (c(2.0) * r6);
-    let kf = f[0] * k[0] + f[1] * k[1];
-    let d2k = [d00 * k[0] + d01 * k[1], d10 * k[0] + d11 * k[1]];
-    let kdk = d2k[0] * k[0] + d2k[1] * k[1];
+    let kf = f[0].mul_add(k[0], f[1] * k[1]);
+    let d2k = [d00.mul_add(k[0], d01 * k[1]), d10.mul_add(k[0], d11 * k[1])];
+    let kdk = d2k[0].mul_add(k[0], d2k[1] * k[1]);
     let mut o = [c(0.0); DOF];
     for i in 0..2 {
-        let uf = f[i] * a0u - kf * (k[i] * a1u);
-        let ud = -(d2k[i] * a0c - kdk * (k[i] * a1c) - dzz * (k[i] * a2c));
+        let uf = kf.nmul_add(k[i] * a1u, f[i] * a0u);
+        // −(D₂k)_i A0ᵁᶜ + (kᵀD₂k) k_i A1ᵁᶜ + D_zz k_i A2ᵁᶜ
+        let ud = kdk.mul_add(k[i] * a1c, dzz.mul_add(k[i] * a2c, -(d2k[i] * a0c)));
         o[i] = uf + ud.i_times();
     }
     // ĝ_im = i [A0ᵁᶜ F_i k_m − k_i k_m (k·F) A1ᵁᶜ] + A0ᴰᶜ (D₂k)_i k_m − k_i k_m (kᵀD₂k A1ᴰᶜ + D_zz A2ᴰᶜ)
-    let kk = kdk * a1d + dzz * a2d;
+    let kk = kdk.mul_add(a1d, dzz * a2d);
     // (a macro, not a closure: a closure was not inlined into the AVX2 build)
     macro_rules! g {
         ($i:expr, $m:expr) => {{
-            let gf = f[$i] * (a0c * k[$m]) - kf * (k[$i] * k[$m] * a1c);
-            let gd = d2k[$i] * (a0d * k[$m]) - kk * (k[$i] * k[$m]);
+            let gf = kf.nmul_add(k[$i] * k[$m] * a1c, f[$i] * (a0c * k[$m]));
+            let gd = kk.nmul_add(k[$i] * k[$m], d2k[$i] * (a0d * k[$m]));
             gf.i_times() + gd
         }};
     }
@@ -630,35 +739,38 @@ impl SpectralMesh {
     }
 
     /// `Ĝ s` in place on the pieces `part` (one a field) of the six spectra that start at index
-    /// `lo`: the retained modes multiplied, every other entry zeroed; an AVX2 build of the same
-    /// arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    /// `lo`: the retained modes multiplied, every other entry zeroed; with AVX2 and FMA the
+    /// register build [`Self::multiply_fma`] (fused multiply-adds: round-off apart from the
+    /// portable build).
     fn multiply(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.multiply_avx2(lo, part) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.multiply_fma(lo, part) };
                 return;
             }
         }
-        self.multiply_generic::<Lanes<4>>(lo, part);
+        self.multiply_generic::<Lanes<4>, Lanes<2>>(lo, part);
     }
 
-    /// [`Self::multiply_generic`] compiled for AVX2, the pairs of modes in one register.
+    /// [`Self::multiply_generic`] compiled for AVX2 and FMA, the pairs of modes in one register
+    /// ([`Avx4`]), the lone modes in a half ([`Fma2`]).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn multiply_avx2(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
-        self.multiply_generic::<Avx4>(lo, part);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn multiply_fma(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+        self.multiply_generic::<Avx4, Fma2>(lo, part);
     }
 
     /// See [`Self::multiply`]. Modes adjacent in the spectrum (most: a column's retained modes
     /// are two runs of consecutive `j₂`) are multiplied two at a time, four lanes wide
-    /// ([`mode_multiply_lanes`]), with the same bits as one at a time.
+    /// ([`mode_multiply_lanes`]) in `V`, the others one at a time in `S` (of the same lane
+    /// family: the same bits as two at a time).
     #[inline(always)]
-    fn multiply_generic<V: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
+    fn multiply_generic<V: PairLanes, S: PairLanes>(&self, lo: usize, part: &mut [&mut [Complex<f64>]]) {
         let zero = Complex::new(0.0, 0.0);
         let len = part[0].len();
         let first = self.modes.partition_point(|md| (md.idx as usize) < lo);
@@ -669,8 +781,11 @@ impl SpectralMesh {
         while m < modes.len() {
             let md = &modes[m];
             let i = md.idx as usize - lo;
-            for piece in part.iter_mut() {
-                piece[cursor..i].fill(zero);
+            if i > cursor {
+                // (most modes follow the previous one: no call for an empty gap)
+                for piece in part.iter_mut() {
+                    piece[cursor..i].fill(zero);
+                }
             }
             match modes.get(m + 1) {
                 Some(me) if me.idx == md.idx + 1 => {
@@ -691,12 +806,13 @@ impl SpectralMesh {
                     m += 2;
                 }
                 _ => {
-                    let k = self.wave_vector(md.n).map(Lanes::<2>::splat);
-                    let a = md.a.map(Lanes::<2>::splat);
-                    let sv = std::array::from_fn(|f| Lanes([part[f][i].re, part[f][i].im]));
+                    let k = self.wave_vector(md.n).map(S::splat);
+                    let a = md.a.map(S::splat);
+                    let sv = std::array::from_fn(|f| S::from_array([part[f][i].re, part[f][i].im, 0.0, 0.0]));
                     let o = mode_multiply_lanes(k, &a, &sv);
                     for (piece, v) in part.iter_mut().zip(o) {
-                        piece[i] = Complex::new(v.0[0], v.0[1]);
+                        let v = v.to_array();
+                        piece[i] = Complex::new(v[0], v[1]);
                     }
                     cursor = i + 1;
                     m += 1;
@@ -732,18 +848,144 @@ impl SpectralMesh {
     }
 
     /// Spreads the particles `range` (mesh order) of `sources` onto the shared field (the rows
-    /// they touch must be written by no other task meanwhile, see [`Self::spread`]); an AVX2
-    /// build of the same arithmetic when the CPU has it (no fused multiply-adds: same bits).
+    /// they touch must be written by no other task meanwhile, see [`Self::spread`]): with AVX2
+    /// and FMA the register kernel [`Self::spread_range_fma`] (fused multiply-adds: the field
+    /// differs from the portable [`Self::spread_range_any`] in round-off only), else the
+    /// portable loops.
     fn spread_range(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.spread_range_avx2(x, range, shared) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.spread_range_fma(x, range, shared) };
                 return;
             }
         }
         self.spread_range_any(x, range, shared);
+    }
+
+    /// [`Self::spread_range_fma_w`] for the window width (a compile-time width, so that the
+    /// products stay in registers and the row loops unroll).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn spread_range_fma(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
+        macro_rules! by_width {
+            ($($w:literal)*) => {
+                match self.window.width() {
+                    $($w => self.spread_range_fma_w::<$w>(x, range, shared),)*
+                    w => unreachable!("window width {w} outside 2..={MAX_WIDTH}"),
+                }
+            };
+        }
+        by_width!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    /// Spreading with a window of `W` points, AVX2 + FMA. Per particle the `6W` products
+    /// `φ(a) v_f` (the field's layout: line `q` holds `(v_{2q}, v_{2q+1})` at each of the `W`
+    /// points) are formed once in `3 ⌊W/2⌋` registers of two points each (plus one 128-bit half
+    /// a line for odd `W`: for `W = 6`, nine registers), and each of the `W` rows adds
+    /// `φ(b) p` to them with one fused multiply-add a register. The same sums in the same order
+    /// as [`Self::spread_range_generic`], with one rounding fewer a term (`fma(φ(b), p, g)`
+    /// instead of `g + φ(b) p`). No test for all-zero sources (it saved nothing in GMRES's
+    /// vectors and cost a compare a moment); windows that wrap around the row's end take the
+    /// same registers, each register's two points at their wrapped columns ([`wrapped_offsets`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `W` must be the window's width.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn spread_range_fma_w<const W: usize>(
+        &self,
+        x: &[f64],
+        range: std::ops::Range<usize>,
+        shared: &SharedField,
+    ) {
+        use std::arch::x86_64::*;
+        let [m1, m2] = self.m;
+        let regs = W / 2;
+        let odd = W % 2 == 1;
+        assert!(range.end <= self.starts.len() && x.len() == DOF * self.starts.len());
+        for i in range {
+            // the sources are read in mesh order, scattered in `x`: fetch ahead
+            if let Some(&q) = self.order.get(i + PREFETCH_AHEAD) {
+                prefetch_particle(x.as_ptr(), q as usize);
+            }
+            let p = self.order[i] as usize;
+            let v = x.as_ptr().add(DOF * p);
+            let [a0, b0] = self.starts[i];
+            let w1 = self.weights.as_ptr().add(2 * W * i);
+            let w2 = std::slice::from_raw_parts(w1.add(W), W);
+            // (φ(a), φ(a), φ(a+1), φ(a+1)) for a = 0, 2, …
+            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
+            for (k, d) in wd.iter_mut().enumerate().take(regs) {
+                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
+                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
+            }
+            let mut prod = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
+            let mut tail = [_mm_setzero_pd(); PAIRS];
+            for q in 0..PAIRS {
+                let vq = _mm_loadu_pd(v.add(2 * q));
+                let vq2 = _mm256_set_m128d(vq, vq);
+                for k in 0..regs {
+                    prod[q][k] = _mm256_mul_pd(wd[k], vq2);
+                }
+                if odd {
+                    tail[q] = _mm_mul_pd(_mm_set1_pd(*w1.add(W - 1)), vq);
+                }
+            }
+            if a0 + W > m1 {
+                // the window wraps around the row's end (a few particles in M₁/W): the same
+                // fused multiply-adds, each register's two points at their wrapped columns
+                let (offs, otail) = wrapped_offsets::<W>(a0, m1);
+                let mut row = b0;
+                for &wb in w2 {
+                    // SAFETY: as below; the wrapped offsets lie inside each line.
+                    let line = shared.row(row).as_mut_ptr();
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let base = line.add(2 * m1 * q);
+                        for k in 0..regs {
+                            let v = load_pair(base, offs[k]);
+                            store_pair(base, offs[k], _mm256_fmadd_pd(wbv, prod[q][k], v));
+                        }
+                        if odd {
+                            let dk = base.add(otail);
+                            _mm_storeu_pd(dk, _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), tail[q], _mm_loadu_pd(dk)));
+                        }
+                    }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
+                }
+                continue;
+            }
+            let mut row = b0;
+            for &wb in w2 {
+                // SAFETY: row `row` is written only by this task while its colour runs (see
+                // `spread`); `a0 + W ≤ M₁`, so each line's `2W` reals lie inside the row.
+                let line = shared.row(row).as_mut_ptr();
+                let wbv = _mm256_set1_pd(wb);
+                for q in 0..PAIRS {
+                    let d = line.add(2 * (m1 * q + a0));
+                    for k in 0..regs {
+                        let dk = d.add(4 * k);
+                        _mm256_storeu_pd(dk, _mm256_fmadd_pd(wbv, prod[q][k], _mm256_loadu_pd(dk)));
+                    }
+                    if odd {
+                        let dk = d.add(4 * regs);
+                        _mm_storeu_pd(dk, _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), tail[q], _mm_loadu_pd(dk)));
+                    }
+                }
+                row += 1;
+                if row == m2 {
+                    row = 0;
+                }
+            }
+        }
     }
 
     /// [`Self::spread_range_generic`] for the window width (a constant row length for the
@@ -758,16 +1000,6 @@ impl SpectralMesh {
             8 => self.spread_range_generic::<16>(x, range, shared),
             _ => self.spread_range_generic::<0>(x, range, shared),
         }
-    }
-
-    /// [`Self::spread_range_generic`] compiled for AVX2.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn spread_range_avx2(&self, x: &[f64], range: std::ops::Range<usize>, shared: &SharedField) {
-        self.spread_range_any(x, range, shared);
     }
 
     /// Per particle: the `6w` products `φ(a) v_f` of its first-axis weights and six moments
@@ -830,17 +1062,123 @@ impl SpectralMesh {
     }
 
     /// Interpolates the six fields of `g` at the particles `first .. first + out.len()` (mesh
-    /// order) into `out`; an AVX2 build of the same arithmetic when the CPU has it.
+    /// order) into `out`: with AVX2 and FMA the register kernel [`Self::interpolate_fma`]
+    /// (round-off apart from the portable [`Self::interpolate_any`]), else the portable loops.
     fn interpolate(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU has AVX2 (checked just above).
-                unsafe { self.interpolate_avx2(g, first, out) };
+            if has_avx2_fma() {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                unsafe { self.interpolate_fma(g, first, out) };
                 return;
             }
         }
         self.interpolate_any(g, first, out);
+    }
+
+    /// [`Self::interpolate_fma_w`] for the window width (see [`Self::spread_range_fma`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn interpolate_fma(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        macro_rules! by_width {
+            ($($w:literal)*) => {
+                match self.window.width() {
+                    $($w => self.interpolate_fma_w::<$w>(g, first, out),)*
+                    w => unreachable!("window width {w} outside 2..={MAX_WIDTH}"),
+                }
+            };
+        }
+        by_width!(2 3 4 5 6 7 8 9 10 11 12 13 14 15 16)
+    }
+
+    /// Interpolation with a window of `W` points, AVX2 + FMA: the transpose of
+    /// [`Self::spread_range_fma_w`]. The `6W` partial sums `Σ_b φ(b) g(b, a)` stay in registers
+    /// (one fused multiply-add a register a row), then each line's two values are
+    /// `Σ_a φ(a) s(a)`, formed as fused multiply-adds over the registers (even `a` in the low
+    /// half, odd `a` in the high half) and one final addition of the halves (plus the odd
+    /// point). The same terms as [`Self::interpolate_generic`]; the final sum in another order
+    /// and fused: round-off only. Wrapped windows read each register's two points from their
+    /// wrapped columns ([`wrapped_offsets`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `W` must be the window's width.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn interpolate_fma_w<const W: usize>(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
+        use std::arch::x86_64::*;
+        let [m1, m2] = self.m;
+        let regs = W / 2;
+        let odd = W % 2 == 1;
+        assert!(first + out.len() <= self.starts.len() && g.len() == DOF * m1 * m2);
+        for (i, val) in (first..).zip(out.iter_mut()) {
+            let [a0, b0] = self.starts[i];
+            let w1 = self.weights.as_ptr().add(2 * W * i);
+            let w2 = std::slice::from_raw_parts(w1.add(W), W);
+            let mut s = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
+            let mut st = [_mm_setzero_pd(); PAIRS];
+            if a0 + W > m1 {
+                // the window wraps around the row's end (a few particles in M₁/W): the same
+                // fused multiply-adds, each register's two points from their wrapped columns
+                let (offs, otail) = wrapped_offsets::<W>(a0, m1);
+                let mut row = b0;
+                for &wb in w2 {
+                    let line = g.as_ptr().add(DOF * row * m1);
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let base = line.add(2 * m1 * q);
+                        for k in 0..regs {
+                            s[q][k] = _mm256_fmadd_pd(wbv, load_pair(base, offs[k]), s[q][k]);
+                        }
+                        if odd {
+                            st[q] = _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), _mm_loadu_pd(base.add(otail)), st[q]);
+                        }
+                    }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
+                }
+            } else {
+                let mut row = b0;
+                for &wb in w2 {
+                    // `a0 + W ≤ M₁`: each line's `2W` reals lie inside row `row` of `g`
+                    let line = g.as_ptr().add(DOF * row * m1);
+                    let wbv = _mm256_set1_pd(wb);
+                    for q in 0..PAIRS {
+                        let d = line.add(2 * (m1 * q + a0));
+                        for k in 0..regs {
+                            s[q][k] = _mm256_fmadd_pd(wbv, _mm256_loadu_pd(d.add(4 * k)), s[q][k]);
+                        }
+                        if odd {
+                            st[q] = _mm_fmadd_pd(_mm256_castpd256_pd128(wbv), _mm_loadu_pd(d.add(4 * regs)), st[q]);
+                        }
+                    }
+                    row += 1;
+                    if row == m2 {
+                        row = 0;
+                    }
+                }
+            }
+            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
+            for (k, d) in wd.iter_mut().enumerate().take(regs) {
+                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
+                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
+            }
+            for q in 0..PAIRS {
+                let mut t = _mm256_mul_pd(wd[0], s[q][0]);
+                for k in 1..regs {
+                    t = _mm256_fmadd_pd(wd[k], s[q][k], t);
+                }
+                let mut r = _mm_add_pd(_mm256_castpd256_pd128(t), _mm256_extractf128_pd::<1>(t));
+                if odd {
+                    r = _mm_fmadd_pd(_mm_set1_pd(*w1.add(W - 1)), st[q], r);
+                }
+                _mm_storeu_pd(val.as_mut_ptr().add(2 * q), r);
+            }
+        }
     }
 
     /// [`Self::interpolate_generic`] for the window width (see [`Self::spread_range_any`]).
@@ -854,16 +1192,6 @@ impl SpectralMesh {
             8 => self.interpolate_generic::<16>(g, first, out),
             _ => self.interpolate_generic::<0>(g, first, out),
         }
-    }
-
-    /// [`Self::interpolate_generic`] compiled for AVX2.
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn interpolate_avx2(&self, g: &[f64], first: usize, out: &mut [[f64; DOF]]) {
-        self.interpolate_any(g, first, out);
     }
 
     /// Per particle: the `w` rows of its window, weighted by `φ(b)`, summed into `6w` partial
@@ -1169,6 +1497,55 @@ fn interpolate_wrapped(g: &[f64], sums: &mut [f64], a0: usize, b0: usize, w2: &[
     }
 }
 
+/// For a window of `W` points starting at column `a0` that wraps around the end of a row of
+/// `M₁ = m1` points: the offsets (in reals, within one complex line) of the two points of each
+/// of the `⌊W/2⌋` registers of [`SpectralMesh::spread_range_fma_w`] and of its odd last point.
+/// A register's points are adjacent (`o[1] = o[0] + 2`) except the one that straddles the end.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn wrapped_offsets<const W: usize>(a0: usize, m1: usize) -> ([[usize; 2]; MAX_WIDTH / 2], usize) {
+    // a0 < M₁ and j < W ≤ M₁: one subtraction wraps
+    let col = |j: usize| 2 * if a0 + j >= m1 { a0 + j - m1 } else { a0 + j };
+    let mut offs = [[0; 2]; MAX_WIDTH / 2];
+    for (k, o) in offs.iter_mut().enumerate().take(W / 2) {
+        *o = [col(2 * k), col(2 * k + 1)];
+    }
+    (offs, col(W - 1))
+}
+
+/// The two complex points at real offsets `o` of `base` as one register (one load when
+/// adjacent).
+///
+/// # Safety
+/// AVX must be present; both points must lie inside the buffer.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn load_pair(base: *const f64, o: [usize; 2]) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    if o[1] == o[0] + 2 {
+        _mm256_loadu_pd(base.add(o[0]))
+    } else {
+        _mm256_set_m128d(_mm_loadu_pd(base.add(o[1])), _mm_loadu_pd(base.add(o[0])))
+    }
+}
+
+/// Stores the register `v` to the two complex points at real offsets `o` of `base` (the
+/// inverse of [`load_pair`]).
+///
+/// # Safety
+/// As [`load_pair`], and no other live reference may cover the points.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn store_pair(base: *mut f64, o: [usize; 2], v: std::arch::x86_64::__m256d) {
+    use std::arch::x86_64::*;
+    if o[1] == o[0] + 2 {
+        _mm256_storeu_pd(base.add(o[0]), v);
+    } else {
+        _mm_storeu_pd(base.add(o[0]), _mm256_castpd256_pd128(v));
+        _mm_storeu_pd(base.add(o[1]), _mm256_extractf128_pd::<1>(v));
+    }
+}
+
 /// Particles ahead (in mesh order) whose entries of the particle-ordered `x` or `y` are
 /// prefetched while spreading or adding the interpolated values (the mesh order visits `x`, `y`
 /// in a scattered order, and at N = 10⁵ two thirds of the spreading's time was that load's miss).
@@ -1192,6 +1569,13 @@ fn prefetch_particle(base: *const f64, p: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (base, p);
+}
+
+/// Whether the CPU has AVX2 and FMA (the register kernels of spreading and interpolation).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn has_avx2_fma() -> bool {
+    std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
 /// Most mesh points along either axis: a mode's `(n₁, n₂)`, `|n| ≤ M/2`, is stored in `i16`
@@ -1357,6 +1741,86 @@ mod tests {
         }
     }
 
+    /// The AVX2 + FMA register kernels of spreading and interpolation against the portable
+    /// loops, for even and odd window widths, on a sheared 64 × 60 mesh with windows wrapping
+    /// around both axes: every field point and every interpolated value agrees to the round-off
+    /// of its sum, `|Δ| ≤ 16 ε Σ|terms|` (the terms' absolute values spread or interpolated by the
+    /// portable loops).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn fused_kernels_match_the_portable_loops_to_round_off() {
+        if !has_avx2_fma() {
+            return;
+        }
+        let lattice = Lattice::new([24.0, 0.0], [5.0, 22.0]).unwrap();
+        let kernel = Q2dKernel::new(0.35, 3.0);
+        let [m1, m2] = [64, 60];
+        let n = 300;
+        let frac: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                let h = |k: usize| ((i * 7919 + k * 104_729) % 10_007) as f64 / 10_007.0;
+                // every tenth particle within a window of the rows' and columns' ends
+                if i % 10 == 0 {
+                    [1.0 - 0.05 * h(1), 0.03 * h(2)]
+                } else {
+                    [h(1), h(2)]
+                }
+            })
+            .collect();
+        let pos: Vec<[f64; 2]> = frac.iter().map(|s| [s[0] * 24.0 + s[1] * 5.0, s[1] * 22.0]).collect();
+        let x: Vec<f64> = (0..DOF * n).map(|i| ((i * 7919) % 13) as f64 / 13.0 - 0.4).collect();
+        let x_abs: Vec<f64> = x.iter().map(|v| v.abs()).collect();
+        let g: Vec<f64> = (0..DOF * m1 * m2).map(|i| ((i * 6151) % 17) as f64 / 17.0 - 0.45).collect();
+        let g_abs: Vec<f64> = g.iter().map(|v| v.abs()).collect();
+        let eps = 16.0 * f64::EPSILON;
+        for w in [3, 6, 7] {
+            let window = EsWindow::new(w, EsWindow::default_beta(w, 1.5));
+            let mut mesh = SpectralMesh::new(&lattice, [m1, m2], window, &kernel, 3.0);
+            mesh.set_positions(&pos);
+            // wrapped windows with a register straddling the row's end and without
+            for parity in 0..2 {
+                let wraps = |i: usize| mesh.starts[i][0] + w > m1 && (m1 - mesh.starts[i][0]) % 2 == parity;
+                assert!((0..n).any(wraps), "w = {w}: no window wraps the rows with parity {parity}");
+            }
+            let spread_with = |x: &[f64], fused: bool| {
+                let mut field = vec![Complex::new(f64::NAN, 0.0); PAIRS * m1 * m2];
+                let mut zeroed = vec![false; m2];
+                let shared = SharedField::new(&mut field, &mut zeroed, m1);
+                if fused {
+                    // SAFETY: the CPU has AVX2 and FMA (checked at the top).
+                    unsafe { mesh.spread_range_fma(x, 0..n, &shared) };
+                } else {
+                    mesh.spread_range_any(x, 0..n, &shared);
+                }
+                for (row, &z) in field.chunks_mut(PAIRS * m1).zip(&zeroed) {
+                    if !z {
+                        row.fill(Complex::new(0.0, 0.0));
+                    }
+                }
+                reals(&field).to_vec()
+            };
+            let (fused, plain, bound) = (spread_with(&x, true), spread_with(&x, false), spread_with(&x_abs, false));
+            assert!(plain.iter().any(|&v| v != 0.0));
+            for (j, ((a, b), t)) in fused.iter().zip(&plain).zip(&bound).enumerate() {
+                assert!((a - b).abs() <= eps * t, "w = {w}, spread, entry {j}: {a} vs {b}");
+            }
+            let interp_with = |g: &[f64], fused: bool| {
+                let mut out = vec![[0.0; DOF]; n];
+                if fused {
+                    // SAFETY: as above.
+                    unsafe { mesh.interpolate_fma(g, 0, &mut out) };
+                } else {
+                    mesh.interpolate_any(g, 0, &mut out);
+                }
+                out.concat()
+            };
+            let (fused, plain, bound) = (interp_with(&g, true), interp_with(&g, false), interp_with(&g_abs, false));
+            for (j, ((a, b), t)) in fused.iter().zip(&plain).zip(&bound).enumerate() {
+                assert!((a - b).abs() <= eps * t, "w = {w}, interpolation, value {j}: {a} vs {b}");
+            }
+        }
+    }
+
     #[test]
     fn two_modes_at_once_give_the_bits_of_one_at_a_time() {
         let kern = Q2dKernel::new(0.4, 3.0);
@@ -1368,20 +1832,34 @@ mod tests {
         let a: [[f64; 4]; 6] = std::array::from_fn(|c| [aa[c], aa[c], ab[c], ab[c]]);
         let s: [[f64; 4]; DOF] = std::array::from_fn(|f| [sa[f].re, sa[f].im, sb[f].re, sb[f].im]);
         let (oa, ob) = (mode_multiply(ka, &aa, &sa), mode_multiply(kb, &ab, &sb));
-        let check = |o: [[f64; 4]; DOF], path: &str| {
+        let check = |o: [[f64; 4]; DOF], path: &str, [oa, ob]: [[Complex<f64>; DOF]; 2]| {
             for f in 0..DOF {
                 assert_eq!([o[f][0], o[f][1]], [oa[f].re, oa[f].im], "{path}: field {f}, first mode");
                 assert_eq!([o[f][2], o[f][3]], [ob[f].re, ob[f].im], "{path}: field {f}, second mode");
             }
         };
         let o = mode_multiply_lanes(k.map(Lanes::<4>), &a.map(Lanes::<4>), &s.map(Lanes::<4>));
-        check(o.map(|v| v.0), "generic");
+        check(o.map(|v| v.0), "generic", [oa, ob]);
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if has_avx2_fma() {
+                // the fused family: a pair in `Avx4` against one mode at a time in `Fma2`
+                let one = |k: [f64; 2], a: &[f64; 6], s: &[Complex<f64>; DOF]| {
+                    let s = s.map(|z| Fma2::from_array([z.re, z.im, 0.0, 0.0]));
+                    mode_multiply_lanes(k.map(Fma2::splat), &a.map(Fma2::splat), &s).map(|v| {
+                        let v = v.to_array();
+                        Complex::new(v[0], v[1])
+                    })
+                };
+                let (fa, fb) = (one(ka, &aa, &sa), one(kb, &ab, &sb));
                 let o =
                     mode_multiply_lanes(k.map(Avx4::from_array), &a.map(Avx4::from_array), &s.map(Avx4::from_array));
-                check(o.map(Avx4::to_array), "AVX2");
+                check(o.map(Avx4::to_array), "AVX2 + FMA", [fa, fb]);
+                // and the fused single mode differs from the portable one in round-off only
+                let scale = oa.iter().chain(&ob).fold(0.0f64, |m, z| m.max(z.norm()));
+                for (x, y) in fa.iter().chain(&fb).zip(oa.iter().chain(&ob)) {
+                    assert!((x - y).norm() <= 1e-14 * scale, "fused {x} vs portable {y}");
+                }
             }
         }
     }
