@@ -135,7 +135,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             o.tolerance,
             o.xi.map_or(String::new(), |xi| format!(", ξ = {xi}"))
         )?;
-        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms) | its FFTs (ms) | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| N | fast solve (s) | far-field set-up (s) | near-field set-up (s) | factorisation (s) | GMRES (s) | of which far / near (s) | iterations | one M∞ apply (ms, mean over the solve) | its FFTs (ms) | apply / FFTs | peak RSS (MB) | dense (s) | error U | error S |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     }
     for &n in &o.sizes {
         let s = random_sheared(n, o.area_fraction, 1)?;
@@ -152,7 +152,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
         };
         writeln!(
             out,
-            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} / {:.3} | {} | {:.2} | {:.2} | {:.0} | {td} | {eu} | {es} |",
+            "| {n} | {tf:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} / {:.3} | {} | {:.2} | {:.2} | {:.2} | {:.0} | {td} | {eu} | {es} |",
             rep.far_field_setup,
             rep.near_field_setup,
             rep.factorisation_seconds,
@@ -162,6 +162,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             rep.krylov.iterations,
             1e3 * rep.apply_seconds,
             1e3 * rep.apply_fft_seconds,
+            rep.apply_seconds / rep.apply_fft_seconds,
             peak_rss_mb()
         )?;
     }
@@ -190,7 +191,7 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
             "\n## Error against time: N = {n}, c = {}, shear, against dense SD ({td:.1} s)\n",
             o.area_fraction
         )?;
-        out.push_str("| tolerance | error U | error S | fast solve (s, best of 3) | one M∞ apply (ms) | its FFTs (ms) | mesh | iterations |\n|---|---|---|---|---|---|---|---|\n");
+        out.push_str("| tolerance | error U | error S | fast solve (s, best of 3) | one M∞ apply (ms, mean) | its FFTs (ms) | mesh | iterations |\n|---|---|---|---|---|---|---|---|\n");
         for k in 2..=8 {
             let tol = 10f64.powi(-k);
             // best of three: single solves of a few ms are at the mercy of the machine

@@ -23,7 +23,7 @@ use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{Preconditioning, SchurCache, SchurSolver};
 use super::{physical_solution_in, reduced, HydrodynamicSolver, PlanTimings, PreparedProblem, Solution, SolverPlan};
 use crate::error::{InputError, SolveError};
-use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters, FastTiming};
+use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
 use crate::lattice::Lattice;
 use crate::lubrication::{LubricationMatrix, LubricationParameters, NearPairList, DEFAULT_NEAR_SKIN};
 use crate::sector::{DOF, RIGID_DOF};
@@ -41,12 +41,21 @@ pub const FAR_FIELD_SHARE: f64 = 1.0 / 3.0;
 /// See [`FAR_FIELD_SHARE`].
 pub const KRYLOV_SHARE: f64 = 1.0 / 3.0;
 
+/// Wall time of the far-field applies of one solve: their sum, the sum of their FFT stages, and
+/// their number (so the report gives the mean apply, not one noisy sample).
+#[derive(Clone, Copy, Debug, Default)]
+struct ApplyTally {
+    total: f64,
+    fft: f64,
+    applies: u32,
+}
+
 /// Adapter: the fast far field as a Krylov operator (`6N`, reduced units), applied in the
-/// buffers `scratch`; the split of the latest apply goes to `timing`.
+/// buffers `scratch`; each apply's time and its FFTs' are added to `timing`.
 struct FarFieldOperator<'a> {
     ff: &'a FastFarField,
     scratch: &'a RefCell<FarFieldScratch>,
-    timing: &'a Cell<FastTiming>,
+    timing: &'a Cell<ApplyTally>,
 }
 
 impl LinearOperator for FarFieldOperator<'_> {
@@ -54,7 +63,12 @@ impl LinearOperator for FarFieldOperator<'_> {
         6 * self.ff.len()
     }
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        self.timing.set(self.ff.apply_with(x, y, &mut self.scratch.borrow_mut()));
+        let t = self.ff.apply_with(x, y, &mut self.scratch.borrow_mut());
+        let mut tally = self.timing.get();
+        tally.total += t.total;
+        tally.fft += t.mesh.fft;
+        tally.applies += 1;
+        self.timing.set(tally);
     }
 }
 
@@ -316,9 +330,9 @@ pub struct FastReport {
     pub krylov: KrylovReport,
     /// How the near-field Schur block of the preconditioner was solved.
     pub schur: SchurSolver,
-    /// Time of one far-field application (s), the solver's last apply.
+    /// Time of one far-field application (s): the mean over the solve's applies.
     pub apply_seconds: f64,
-    /// Of which the FFTs of the wave-space part (s).
+    /// Of which the FFTs of the wave-space part (s, the mean over the same applies).
     pub apply_fft_seconds: f64,
     /// The wave-space mesh (points along the two lattice vectors).
     pub mesh: [usize; 2],
@@ -411,7 +425,7 @@ pub struct FastProblem<'s> {
     suspension: &'s Suspension,
     far_field: Held<'s, FastFarField>,
     scratch: Held<'s, RefCell<FarFieldScratch>>,
-    timing: Cell<FastTiming>,
+    timing: Cell<ApplyTally>,
     near_field: Option<LubricationMatrix>,
     plan: ForceFormPlan,
     tolerance: f64,
@@ -454,6 +468,7 @@ impl FastProblem<'_> {
         let t0 = Instant::now();
         let first_with_flow = with_flow && self.warm.borrow()[0].is_none();
         let guess = self.initial_guess(with_flow, d * s.len());
+        self.timing.set(ApplyTally::default());
         let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
         let sol = if fts {
             let e = if with_flow { s.flow().strain_rate().components() } else { [0.0; 3] };
@@ -495,8 +510,8 @@ impl FastProblem<'_> {
             far_field_setup: self.far_field_setup,
             near_field_setup: self.near_field_setup,
             krylov_seconds,
-            apply_seconds: timing.total,
-            apply_fft_seconds: timing.mesh.fft,
+            apply_seconds: timing.total / f64::from(timing.applies.max(1)),
+            apply_fft_seconds: timing.fft / f64::from(timing.applies.max(1)),
             mesh: self.far_field.mesh_size(),
             factorisation_seconds: sol.factorisation_seconds,
             iteration_seconds: sol.iteration_seconds,
@@ -626,7 +641,7 @@ impl FastSolver {
             suspension: s,
             far_field: Held::Own(far_field),
             scratch: Held::Own(RefCell::new(FarFieldScratch::default())),
-            timing: Cell::new(FastTiming::default()),
+            timing: Cell::new(ApplyTally::default()),
             near_field,
             plan,
             tolerance: self.settings.tolerance,
@@ -707,7 +722,7 @@ impl FastPlan<'_> {
             suspension: s,
             far_field: Held::Lent(far_field),
             scratch: Held::Lent(&self.scratch),
-            timing: Cell::new(FastTiming::default()),
+            timing: Cell::new(ApplyTally::default()),
             near_field,
             plan,
             tolerance: self.solver.settings.tolerance,
