@@ -236,6 +236,10 @@ pub struct FastFarField {
     kernel: Q2dKernel,
     mesh: SpectralMesh,
     self_real: [[f64; DOF]; DOF],
+    /// The diagonal of `self_real` when its other entries are exact zeros (a sphere's own
+    /// mobility less the wave part at `x = 0` is isotropic: it is), so that the self term is six
+    /// products; `None` keeps the full rows.
+    self_diagonal: Option<[f64; DOF]>,
     k0: f64,
     positions: Vec<[f64; 2]>,
     /// Positions and cell basis (as given) at the last build of the neighbour list.
@@ -284,6 +288,8 @@ impl FastFarField {
                 self_real[q][p] -= w0[q][p];
             }
         }
+        let off_diagonal_zero = (0..DOF).all(|q| (0..DOF).all(|p| p == q || self_real[q][p] == 0.0));
+        let self_diagonal = off_diagonal_zero.then(|| std::array::from_fn(|q| self_real[q][q]));
         let k0 = k0_finite_part(xi) / lattice.area();
         let mut me = Self {
             params,
@@ -295,6 +301,7 @@ impl FastFarField {
             kernel,
             mesh,
             self_real,
+            self_diagonal,
             k0,
             positions: Vec::new(),
             reference_positions: Vec::new(),
@@ -503,20 +510,21 @@ impl FastFarField {
         let t0 = Instant::now();
         // self term and k = 0 finite part: `y_a = [M_self − M_wave3D(0)] x_a + X (F_x, F_y)`
         let (fx, fy) = x.chunks(DOF).fold((0.0, 0.0), |acc, c| (acc.0 + c[0], acc.1 + c[1]));
-        let self_term = |xp: &[f64], q: usize| -> f64 {
-            let v: f64 = self.self_real[q].iter().zip(xp).map(|(m, v)| m * v).sum();
-            match q {
-                0 => v + self.k0 * fx,
-                1 => v + self.k0 * fy,
-                _ => v,
-            }
+        // (with a diagonal self block six products: the same values as the full row sums,
+        // whose other terms are exact zeros)
+        let self_part = |xp: &[f64]| -> [f64; DOF] {
+            let mut v: [f64; DOF] = match &self.self_diagonal {
+                Some(d) => std::array::from_fn(|q| d[q] * xp[q]),
+                None => std::array::from_fn(|q| self.self_real[q].iter().zip(xp).map(|(m, v)| m * v).sum()),
+            };
+            v[0] += self.k0 * fx;
+            v[1] += self.k0 * fy;
+            v
         };
         match &self.blocks {
             PairStore::Double(b) => {
                 y.par_chunks_mut(DOF).zip(x.par_chunks(DOF)).for_each(|(yp, xp)| {
-                    for (q, yq) in yp.iter_mut().enumerate() {
-                        *yq = self_term(xp, q);
-                    }
+                    yp.copy_from_slice(&self_part(xp));
                 });
                 // real-space pairs, split in one contiguous range per thread; the first range
                 // adds into `y`, the others into the reusable accumulators, summed at the end
@@ -536,21 +544,6 @@ impl FastFarField {
                 });
                 let used = real_space_apply_single(b, &scratch.single, &mut scratch.single_sums);
                 let sums = &scratch.single_sums[..used];
-                // the self block is diagonal (a sphere's own mobility less the wave part at
-                // x = 0, isotropic): then its product is six multiplications, the same values as
-                // the full row sums (their other terms are exact zeros)
-                let off_diagonal_zero = (0..DOF).all(|q| (0..DOF).all(|p| p == q || self.self_real[q][p] == 0.0));
-                let diagonal: [f64; DOF] = std::array::from_fn(|q| self.self_real[q][q]);
-                let self_part = |xp: &[f64]| -> [f64; DOF] {
-                    if off_diagonal_zero {
-                        let mut v: [f64; DOF] = std::array::from_fn(|q| diagonal[q] * xp[q]);
-                        v[0] += self.k0 * fx;
-                        v[1] += self.k0 * fy;
-                        v
-                    } else {
-                        std::array::from_fn(|q| self_term(xp, q))
-                    }
-                };
                 y.par_chunks_mut(DOF * CHUNK).zip(x.par_chunks(DOF * CHUNK)).enumerate().for_each(|(k, (yc, xc))| {
                     for (j, (yp, xp)) in yc.chunks_exact_mut(DOF).zip(xc.chunks_exact(DOF)).enumerate() {
                         let mut v = self_part(xp);
