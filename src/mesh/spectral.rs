@@ -919,11 +919,7 @@ impl SpectralMesh {
             let w1 = self.weights.as_ptr().add(2 * W * i);
             let w2 = std::slice::from_raw_parts(w1.add(W), W);
             // (φ(a), φ(a), φ(a+1), φ(a+1)) for a = 0, 2, …
-            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
-            for (k, d) in wd.iter_mut().enumerate().take(regs) {
-                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
-                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
-            }
+            let wd = paired_weights::<W>(w1);
             let mut prod = [[_mm256_setzero_pd(); MAX_WIDTH / 2]; PAIRS];
             let mut tail = [_mm_setzero_pd(); PAIRS];
             for q in 0..PAIRS {
@@ -1162,11 +1158,7 @@ impl SpectralMesh {
                     }
                 }
             }
-            let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
-            for (k, d) in wd.iter_mut().enumerate().take(regs) {
-                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
-                *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
-            }
+            let wd = paired_weights::<W>(w1);
             for q in 0..PAIRS {
                 let mut t = _mm256_mul_pd(wd[0], s[q][0]);
                 for k in 1..regs {
@@ -1511,6 +1503,25 @@ fn wrapped_offsets<const W: usize>(a0: usize, m1: usize) -> ([[usize; 2]; MAX_WI
         *o = [col(2 * k), col(2 * k + 1)];
     }
     (offs, col(W - 1))
+}
+
+/// The first-axis weights `φ(a)` of a window of `W` points (`w1[a]`) as the registers of
+/// [`SpectralMesh::spread_range_fma_w`] and [`SpectralMesh::interpolate_fma_w`]:
+/// `(φ(a), φ(a), φ(a+1), φ(a+1))` for `a = 0, 2, …` (each weight over a complex point's two
+/// reals), `⌊W/2⌋` of them, the rest zero.
+///
+/// # Safety
+/// AVX2 must be present; `w1` must point at `W` weights.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn paired_weights<const W: usize>(w1: *const f64) -> [std::arch::x86_64::__m256d; MAX_WIDTH / 2] {
+    use std::arch::x86_64::*;
+    let mut wd = [_mm256_setzero_pd(); MAX_WIDTH / 2];
+    for (k, d) in wd.iter_mut().enumerate().take(W / 2) {
+        let pair = _mm256_castpd128_pd256(_mm_loadu_pd(w1.add(2 * k)));
+        *d = _mm256_permute4x64_pd::<0b01_01_00_00>(pair);
+    }
+    wd
 }
 
 /// The two complex points at real offsets `o` of `base` as one register (one load when
