@@ -88,6 +88,26 @@ pub struct RunSettings {
     pub cadence: OutputCadence,
     /// Time-step control.
     pub step: StepControl,
+    /// Which optional files [`Run::add_standard_outputs`] writes.
+    pub files: RunFiles,
+}
+
+/// The optional files of a run directory (`[run] trajectory`, `[run] plots`): both on by
+/// default. A study that keeps its finished points in the repository turns them off: the time
+/// series, summary and microstructure are what its report and readers need, and a trajectory
+/// is ~50 KB per unit strain at N = 100.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunFiles {
+    /// `trajectory.xyz` (positions at every output time).
+    pub trajectory: bool,
+    /// The PNG plots (viscosity, normal stresses, snapshot, pair distribution).
+    pub plots: bool,
+}
+
+impl Default for RunFiles {
+    fn default() -> Self {
+        Self { trajectory: true, plots: true }
+    }
 }
 
 impl RunSettings {
@@ -115,8 +135,20 @@ impl RunSettings {
                 ),
             ));
         }
-        Ok(Self { strain, cadence, step })
+        Ok(Self { strain, cadence, step, files: RunFiles::default() })
     }
+}
+
+/// CPU time of this process so far (user + system, s), from `getrusage(RUSAGE_SELF)`; NaN if
+/// the call fails.
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the zeroed struct we own; no other memory is touched
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
+    t(u.ru_utime) + t(u.ru_stime)
 }
 
 /// What a restart needs: the dynamical state, how far the outputs got (and where each output
@@ -292,17 +324,24 @@ impl<'a> Run<'a> {
         self.outputs.push(output);
     }
 
-    /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz`, the
-    /// PNG plots, the microstructure (`microstructure.json`, `pair_distribution.csv`/`.png`,
-    /// contacts at the simulation's roughness height), and `summary.json` last (its presence
-    /// marks a finished run), with checkpoints in `checkpoint.json` stamped with `scene_digest`.
+    /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz` (unless
+    /// [`RunFiles::trajectory`] is off), the PNG plots (unless [`RunFiles::plots`] is off), the
+    /// microstructure (`microstructure.json`, `pair_distribution.csv` and, with the plots,
+    /// `.png`; contacts at the simulation's roughness height), and `summary.json` last (its
+    /// presence marks a finished run), with checkpoints in `checkpoint.json` stamped with
+    /// `scene_digest`.
     pub fn add_standard_outputs(&mut self, dir: &Path, scene_digest: &str) {
         use crate::output::microstructure::Microstructure;
         use crate::output::{plots::RunPlots, summary::Summary, timeseries::TimeSeries, trajectory::Trajectory};
         self.add_output(Box::new(TimeSeries::new(&dir.join("timeseries.csv"))));
-        self.add_output(Box::new(Trajectory::new(&dir.join("trajectory.xyz"))));
-        self.add_output(Box::new(RunPlots::new(dir)));
-        self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness())));
+        let files = self.settings.files;
+        if files.trajectory {
+            self.add_output(Box::new(Trajectory::new(&dir.join("trajectory.xyz"))));
+        }
+        if files.plots {
+            self.add_output(Box::new(RunPlots::new(dir)));
+        }
+        self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness()).with_plot(files.plots)));
         self.add_output(Box::new(Summary::new(&dir.join("summary.json"))));
         self.checkpoint_to(&dir.join("checkpoint.json"), scene_digest);
     }
@@ -581,6 +620,7 @@ impl<'a> Run<'a> {
             b
         });
         let t_wall = Instant::now();
+        let (cpu_start, from_strain) = (process_cpu_seconds(), self.sim.state.time * g);
         while self.outputs_done <= n_out {
             // a stop request is honoured at an output time (before the final one), where a
             // checkpoint holds everything a resume needs: the state there, the samples before
@@ -646,6 +686,8 @@ impl<'a> Run<'a> {
             forced_steps: state.forced,
             evaluations: state.evaluations,
             wall_seconds: wall,
+            cpu_seconds: process_cpu_seconds() - cpu_start,
+            from_strain,
             method: self.method,
             solvers: &self.solvers,
             gap_floor: self.sim.control().min_gap,

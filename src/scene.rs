@@ -241,6 +241,10 @@ pub struct RunSection {
     pub min_step: Option<f64>,
     /// [`StepControl::scheme`] (`"dp54"` or `"bs32"`).
     pub scheme: Option<crate::dynamics::Scheme>,
+    /// [`crate::run::RunFiles::trajectory`] (default true).
+    pub trajectory: Option<bool>,
+    /// [`crate::run::RunFiles::plots`] (default true).
+    pub plots: Option<bool>,
     /// Retired (the gap-limited midpoint scheme's setting): rejected with a message naming
     /// `run.tolerance`, which replaces it.
     pub gap_fraction: Option<f64>,
@@ -400,7 +404,11 @@ fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {
         ..d
     };
     step.validate().map_err(under)?;
-    RunSettings::new(r.strain, cadence, step).map_err(under)
+    let mut settings = RunSettings::new(r.strain, cadence, step).map_err(under)?;
+    let d = crate::run::RunFiles::default();
+    settings.files =
+        crate::run::RunFiles { trajectory: r.trajectory.unwrap_or(d.trajectory), plots: r.plots.unwrap_or(d.plots) };
+    Ok(settings)
 }
 
 /// The `[contact]` table as a [`ContactModel`].
@@ -583,6 +591,8 @@ impl Scene {
                     ("tolerance", f(r.step.tolerance)),
                     ("min_step", f(r.step.min_step)),
                     ("scheme", scheme.into()),
+                    ("trajectory", r.files.trajectory.into()),
+                    ("plots", r.files.plots.into()),
                 ]),
             );
         }

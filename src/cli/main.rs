@@ -95,6 +95,11 @@ enum Command {
         /// With --dry-run: no probe runs (no estimate).
         #[arg(long)]
         no_estimate: bool,
+        /// With --out: print the study's state (points done, remaining; CPU-hours spent and
+        /// the estimate of what remains, calibrated per contact model on the finished points)
+        /// and exit; nothing runs or is written.
+        #[arg(long, requires = "out")]
+        status: bool,
         /// Write cluster files instead of running: `slurm` (sweep.slurm, an array job) or `row`
         /// (workflow.toml for glotzerlab's row); both with run_point.sh.
         #[arg(long, value_enum)]
@@ -264,7 +269,7 @@ fn run() -> anyhow::Result<i32> {
                 }
             }
         }
-        Command::Sweep { sweep, out, jobs, threads, dry_run, no_estimate, emit, max_points, time } => {
+        Command::Sweep { sweep, out, jobs, threads, dry_run, no_estimate, status, emit, max_points, time } => {
             let o = sweep::SweepOptions {
                 file: sweep,
                 out,
@@ -272,6 +277,7 @@ fn run() -> anyhow::Result<i32> {
                 threads,
                 dry_run,
                 no_estimate,
+                status,
                 emit,
                 max_points,
                 time,

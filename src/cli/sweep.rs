@@ -7,6 +7,7 @@ use crate::run::EXIT_INTERRUPTED;
 use anyhow::{bail, Context};
 use monolayer_sd::output::summary::{GIT_COMMIT, VERSION};
 use monolayer_sd::output::write_atomically;
+use monolayer_sd::run::process_cpu_seconds;
 use monolayer_sd::study::sweep::{self, point_dir, point_state, Invocation, PointState, Sweep};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -38,6 +39,8 @@ pub struct SweepOptions {
     pub dry_run: bool,
     /// Skip the timed solve of the estimate.
     pub no_estimate: bool,
+    /// Print the study's state ([`status`]) and exit.
+    pub status: bool,
     /// Write cluster files instead of running.
     pub emit: Option<Emit>,
     /// Start at most this many points in this invocation.
@@ -92,6 +95,10 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
         return Ok(0);
     }
     let Some(dir) = &o.out else { bail!("--out DIR is required (except with --dry-run)") };
+    if o.status {
+        crate::print_stdout(&status(&sw, dir)?)?;
+        return Ok(0);
+    }
     let inv =
         Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
     sweep::prepare(&sw, dir, &o.file.display().to_string(), inv)?;
@@ -103,17 +110,6 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
         }
         None => run_local(&sw, dir, o),
     }
-}
-
-/// Process CPU time so far (user + system, s), from `getrusage(RUSAGE_SELF)`.
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage writes into the zeroed struct we own; no other memory is touched
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
-        return f64::NAN;
-    }
-    let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
-    t(u.ru_utime) + t(u.ru_stime)
 }
 
 /// A probe of one point: its scene run as `monolayer-sd run` would (solver, contact model,
@@ -134,11 +130,11 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
         Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step)?.with_contact(sc.contact, lcp)?;
     let strain = strain.min(PROBE_STRAIN);
     let t_end = strain / sim.rate();
-    let c0 = cpu_seconds();
-    while sim.state.time < t_end * (1.0 - 1e-12) && cpu_seconds() - c0 < PROBE_CPU_SECONDS {
+    let c0 = process_cpu_seconds();
+    while sim.state.time < t_end * (1.0 - 1e-12) && process_cpu_seconds() - c0 < PROBE_CPU_SECONDS {
         sim.step(t_end - sim.state.time)?;
     }
-    let cpu = cpu_seconds() - c0;
+    let cpu = process_cpu_seconds() - c0;
     let reached = sim.state.time * sim.rate();
     Ok((cpu / (n * reached), sim.state.evaluations as f64 / reached, reached))
 }
@@ -183,6 +179,91 @@ fn estimate(sw: &Sweep) -> anyhow::Result<String> {
     ))
 }
 
+/// The contact model of a point's scene (`none` for smooth spheres), from its `[contact]`.
+fn model_of(scene_text: &str) -> String {
+    let t: toml::Table = toml::from_str(scene_text).unwrap_or_default();
+    t.get("contact").and_then(|c| c.get("model")).and_then(|m| m.as_str()).unwrap_or("none").to_string()
+}
+
+/// The strain a point's time series reached (its last row), 0 without one.
+fn strain_reached(pd: &Path) -> f64 {
+    let t = std::fs::read_to_string(pd.join("timeseries.csv")).unwrap_or_default();
+    t.lines().last().and_then(|l| l.split(',').nth(2)).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0)
+}
+
+/// One line on a sweep directory's state: points finished, interrupted (with a checkpoint),
+/// failed and not started; the CPU-hours its finished points cost; and the estimate of what
+/// remains. Each finished point's summary records the CPU time of its last process and the
+/// strain that process covered (`provenance.cpu_seconds`, `from_strain`): its rate in CPU s
+/// per sphere and unit strain, which, averaged over the finished points of each contact model,
+/// prices the strain the unfinished points of that model still need (× N). The spent hours of
+/// a point resumed from a checkpoint are its last process's rate × its whole strain.
+pub fn status(sw: &Sweep, dir: &Path) -> anyhow::Result<String> {
+    use std::collections::BTreeMap;
+    let (mut done, mut interrupted, mut failed, mut pending) = (0usize, 0usize, 0usize, 0usize);
+    let mut spent = 0.0;
+    let mut rates: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+    let mut todo: Vec<(String, f64)> = Vec::new();
+    for (i, p) in sw.points.iter().enumerate() {
+        let pd = point_dir(dir, &p.name);
+        let (n, strain, model) = (sw.sizes[i] as f64, sw.strains[i], model_of(&p.scene_text));
+        match point_state(&pd) {
+            PointState::Complete => {
+                done += 1;
+                let v: serde_json::Value = std::fs::read_to_string(pd.join("summary.json"))
+                    .ok()
+                    .and_then(|t| serde_json::from_str(&t).ok())
+                    .unwrap_or_default();
+                let pr = &v["provenance"];
+                let covered = v["final_strain"].as_f64().unwrap_or(strain) - pr["from_strain"].as_f64().unwrap_or(0.0);
+                if let Some(cpu) = pr["cpu_seconds"].as_f64().filter(|_| covered > 0.0) {
+                    let rate = cpu / (n * covered);
+                    spent += rate * n * strain;
+                    rates.entry(model).or_default().push(rate);
+                }
+            }
+            state => {
+                match state {
+                    PointState::Interrupted => interrupted += 1,
+                    PointState::Failed(_) => failed += 1,
+                    _ => pending += 1,
+                }
+                todo.push((model, n * (strain - strain_reached(&pd)).max(0.0)));
+            }
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let mut left = 0.0;
+    let mut uncalibrated: BTreeMap<&str, usize> = BTreeMap::new();
+    for (model, sphere_strain) in &todo {
+        match rates.get(model) {
+            Some(r) => left += mean(r) * sphere_strain,
+            None => *uncalibrated.entry(model.as_str()).or_default() += 1,
+        }
+    }
+    let calibration = rates
+        .iter()
+        .map(|(m, r)| format!("{m} {:.4} CPU-s per sphere and unit strain ({} points)", mean(r), r.len()))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut line = format!(
+        "sweep `{}`: {done}/{} points done, {} remaining ({interrupted} interrupted with a checkpoint, {failed} failed, {pending} not started); spent {:.2} CPU-hours; remaining ≈ {:.2} CPU-hours",
+        sw.name,
+        sw.points.len(),
+        todo.len(),
+        spent / 3600.0,
+        left / 3600.0
+    );
+    if !calibration.is_empty() {
+        line += &format!(" (calibrated on the finished points: {calibration})");
+    }
+    if !uncalibrated.is_empty() {
+        let u = uncalibrated.iter().map(|(m, k)| format!("{k} of model {m}")).collect::<Vec<_>>().join(", ");
+        line += &format!("; not in the estimate, no finished point of their model yet: {u}");
+    }
+    Ok(line)
+}
+
 /// Sends SIGTERM to a child (it checkpoints and exits 75).
 fn terminate(child: &Child) {
     // SAFETY: kill(2) with a pid we spawned and have not yet reaped; no memory is involved
@@ -201,6 +282,10 @@ fn tail(path: &Path) -> String {
 fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
     let exe = std::env::current_exe().context("finding this program (to run the points)")?;
     let share = (total_threads(o.threads) / o.jobs).max(1);
+    for p in &sw.points {
+        sweep::discard_finished(sw, &point_dir(dir, &p.name))
+            .with_context(|| format!("discarding files of {}", p.name))?;
+    }
     let todo: Vec<&sweep::Point> =
         sw.points.iter().filter(|p| point_state(&point_dir(dir, &p.name)) != PointState::Complete).collect();
     let complete_before = sw.points.len() - todo.len();
@@ -260,7 +345,10 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
             let (_, p) = running.swap_remove(k);
             let pd = point_dir(dir, &p.name);
             match status.code() {
-                Some(0) => ran.push(p.name.clone()),
+                Some(0) => {
+                    sweep::discard_finished(sw, &pd).with_context(|| format!("discarding files of {}", p.name))?;
+                    ran.push(p.name.clone())
+                }
                 Some(EXIT_INTERRUPTED) => interrupted += 1,
                 // a child stopped by the signal before its handlers were installed
                 None if forwarded => interrupted += 1,
@@ -308,7 +396,13 @@ fn sh_quote(s: &str) -> String {
 /// `run_point.sh DIR`: runs one point — nothing when `DIR/summary.json` is there, `--resume`
 /// when a checkpoint is — with the threads the scheduler granted, forwarding SIGUSR1/SIGTERM to
 /// the run as SIGTERM (it checkpoints and exits 75), and exits with the run's code.
-fn run_point_script(exe: &Path) -> String {
+fn run_point_script(exe: &Path, discard: &[String]) -> String {
+    let discard = if discard.is_empty() {
+        String::new()
+    } else {
+        let files = discard.iter().map(|n| format!("\"$dir\"/{}", sh_quote(n))).collect::<Vec<_>>().join(" ");
+        format!("# the sweep's `discard`: files a finished point does not keep\nif [ \"$rc\" -eq 0 ] && [ -f \"$dir/summary.json\" ]; then\n    rm -f {files}\nfi\n")
+    };
     format!(
         r#"#!/bin/bash
 # Runs one point of a monolayer-sd sweep (written by `monolayer-sd sweep --emit`; docs/studies.md).
@@ -340,7 +434,7 @@ while [ "$rc" -gt 128 ] && kill -0 "$pid" 2>/dev/null; do
     wait "$pid"
     rc=$?
 done
-echo "$dir: exit $rc"
+{discard}echo "$dir: exit $rc"
 exit "$rc"
 "#,
         exe = sh_quote(&exe.display().to_string())
@@ -353,7 +447,7 @@ fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec
     let exe = std::env::current_exe().context("finding this program")?;
     let exe = std::fs::canonicalize(&exe).unwrap_or(exe);
     let script = dir.join("run_point.sh");
-    write_atomically(&script, run_point_script(&exe).as_bytes())?;
+    write_atomically(&script, run_point_script(&exe, &sw.discard).as_bytes())?;
     std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755))
         .with_context(|| format!("making {} executable", script.display()))?;
     let s = &sw.slurm;

@@ -38,6 +38,7 @@ pub struct Microstructure {
     bins: PairBins,
     roughness: Option<f64>,
     file: AppendFile,
+    plot: bool,
 }
 
 /// One sample's record, as read back from the sidecar.
@@ -56,7 +57,13 @@ impl Microstructure {
 
     /// As [`Self::new`] with other bins.
     pub fn with_bins(dir: &Path, roughness: Option<f64>, bins: PairBins) -> Self {
-        Self { dir: dir.to_path_buf(), bins, roughness, file: AppendFile::new(&dir.join(SAMPLES_FILE)) }
+        Self { dir: dir.to_path_buf(), bins, roughness, file: AppendFile::new(&dir.join(SAMPLES_FILE)), plot: true }
+    }
+
+    /// Draws `pair_distribution.png` at the end (the default) or not.
+    pub fn with_plot(mut self, plot: bool) -> Self {
+        self.plot = plot;
+        self
     }
 
     /// The largest surface gap of a contact (radii): `δ(1 + 10⁻³)` for rough spheres,
@@ -249,7 +256,7 @@ impl Microstructure {
             "contacts_definition": self.contacts_definition(),
             "contact_gap": self.contact_gap(),
             "pair_distribution": periodic.then_some("pair_distribution.csv"),
-            "pair_distribution_plot": periodic.then_some("pair_distribution.png"),
+            "pair_distribution_plot": (periodic && self.plot).then_some("pair_distribution.png"),
             "pair_bins": {
                 "r_min": b.r_min(), "r_max": b.r_max(), "nr": b.nr(), "ntheta": b.ntheta(),
                 "dr": b.dr(), "dtheta_deg": 360.0 / b.ntheta() as f64,
@@ -333,9 +340,11 @@ impl Output for Microstructure {
     fn finish(&mut self, run: &RunRecord) -> anyhow::Result<()> {
         self.file.sync_len()?;
         let (json, pairs) = self.render(run)?;
-        if let Some((csv, g)) = pairs {
+        if let Some((csv, _)) = &pairs {
             let path = self.dir.join("pair_distribution.csv");
             write_atomically(&path, csv.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        }
+        if let Some((_, g)) = pairs.as_ref().filter(|_| self.plot) {
             let rows = run.samples;
             let (_, start) = averaging_window(rows);
             let title = format!(

@@ -104,6 +104,10 @@ pub struct RunRecord<'a> {
     pub evaluations: u64,
     /// Wall time of this process's part of the run (s).
     pub wall_seconds: f64,
+    /// CPU time (user + system, every thread) of this process's part of the run (s).
+    pub cpu_seconds: f64,
+    /// The strain this process's part of the run started from (0, or where it resumed).
+    pub from_strain: f64,
     /// The solver's name (of the last stretch, see `solvers`).
     pub method: &'a str,
     /// Every stretch of the run with its solver (one unless a resume allowed a change).

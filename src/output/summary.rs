@@ -2,7 +2,7 @@
 //! block-averaged standard errors, the transient fit, the step counters, the wall time.
 
 use super::{write_atomically, Frame, Output, RunRecord, Sample};
-use crate::rheology::{block_average, fit_transient, steady_window, SteadyWindow};
+use crate::rheology::{block_average, fit_transient, steady_window, FlowResponse, SteadyWindow};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -86,6 +86,8 @@ impl Summary {
                 "viscosity_ratio": avg(&|s| s.response.map(|r| r.viscosity_ratio)),
                 "normal_in_plane": avg(&|s| s.response.map(|r| r.normal_in_plane)),
                 "normal_out_of_plane": avg(&|s| s.response.map(|r| r.normal_out_of_plane)),
+                "N1": avg(&|s| s.response.map(first_normal)),
+                "N2": avg(&|s| s.response.map(second_normal)),
                 "sigma_xx": avg(&|s| s.stress.map(|t| t.xx)),
                 "sigma_xy": avg(&|s| s.stress.map(|t| t.xy)),
                 "sigma_yy": avg(&|s| s.stress.map(|t| t.yy)),
@@ -95,6 +97,8 @@ impl Summary {
                 "viscosity_ratio": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.viscosity_ratio)),
                 "normal_in_plane": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.normal_in_plane)),
                 "normal_out_of_plane": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.normal_out_of_plane)),
+                "N1": avg(&|s| s.contact.and_then(|c| c.response).map(first_normal)),
+                "N2": avg(&|s| s.contact.and_then(|c| c.response).map(second_normal)),
                 "hydrodynamic_viscosity_ratio": avg(&|s| Some(s.response?.viscosity_ratio - s.contact?.response?.viscosity_ratio)),
                 "contacts_per_particle": avg(&|s| Some(s.contacts_per_particle)),
             })),
@@ -117,10 +121,24 @@ impl Summary {
                 "meaning": "gaps (radii) below the floor are not resolved: lubrication is held at its value there and overlapping pairs are separated to it; applied = some output saw a gap below it",
             },
             "provenance": provenance(run),
-            "normalisation": "viscosity = Σ:E/(2E:E) (μa units); ratio to (10/3)μac; normal stresses / (μ a γ̇ c), γ̇ = √(2E:E); see docs/theory.md",
+            "normalisation": "viscosity = Σ:E/(2E:E) (μa units); ratio to (10/3)μac; normal stresses / (μ a γ̇ c), γ̇ = √(2E:E); N1 = Σ11 − Σ22, N2 = Σ22 − Σzz in the frame where E is simple shear's (1 flow, 2 gradient; x, y in simple shear): N1 = N_in, N2 = −N_out − N_in/2; see docs/theory.md",
         });
         Ok(serde_json::to_string_pretty(&summary)?)
     }
+}
+
+/// The first normal stress difference `N1 = Σ11 − Σ22` in the frame where the flow's rate of
+/// strain has simple shear's form (1 the flow direction, 2 the gradient direction: x and y of
+/// simple shear `u = (γ̇y, 0)`): the in-plane difference `N_in` of [`crate::rheology`].
+fn first_normal(r: FlowResponse) -> f64 {
+    r.normal_in_plane
+}
+
+/// The second normal stress difference `N2 = Σ22 − Σzz` in the same frame (z the vorticity
+/// direction): with `Σ11 + Σ22 = Σxx + Σyy` (a rotation keeps the trace) and
+/// `N_out = Σzz − (Σ11 + Σ22)/2`, `N2 = −N_out − N1/2`.
+fn second_normal(r: FlowResponse) -> f64 {
+    -r.normal_out_of_plane - 0.5 * r.normal_in_plane
 }
 
 /// The version of this crate (`CARGO_PKG_VERSION`).
@@ -147,6 +165,9 @@ fn provenance(run: &RunRecord) -> serde_json::Value {
     p.entry("git_commit").or_insert_with(|| GIT_COMMIT.into());
     p.insert("threads".into(), rayon::current_num_threads().into());
     p.insert("wall_seconds".into(), run.wall_seconds.into());
+    // with the strain this process covered: what a study's cost estimate is calibrated on
+    p.insert("cpu_seconds".into(), serde_json::json!(run.cpu_seconds.is_finite().then_some(run.cpu_seconds)));
+    p.insert("from_strain".into(), run.from_strain.into());
     serde_json::Value::Object(p)
 }
 

@@ -71,6 +71,10 @@ pub struct Sweep {
     pub sizes: Vec<usize>,
     /// Slurm settings of the sweep file (`[slurm]`).
     pub slurm: SlurmSettings,
+    /// Files removed from a point's directory once its run has finished (`discard`): what a
+    /// study kept in a repository does not need of a finished point (its checkpoint, the
+    /// per-sample microstructure counts, …). Not part of the hash: it changes no result.
+    pub discard: Vec<String>,
     /// FNV-1a of the expansion (names and scene texts of all points): a sweep directory holds
     /// one sweep, recognised by this hash.
     pub hash: String,
@@ -107,6 +111,7 @@ struct SweepFile {
     axes: Option<Table>,
     points: Option<Vec<Table>>,
     slurm: Option<SlurmSettings>,
+    discard: Option<Vec<String>>,
 }
 
 /// The error of a sweep file: `what` names the axis, point or key.
@@ -357,6 +362,7 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
         strains,
         sizes,
         slurm: f.slurm.unwrap_or_default(),
+        discard: check_discard(f.discard.unwrap_or_default())?,
         hash: h.hex(),
     })
 }
@@ -502,6 +508,37 @@ pub fn prepare(sweep: &Sweep, dir: &Path, sweep_file: &str, invocation: Invocati
     manifest.invocations.push(invocation);
     write_atomically(&dir.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
     Ok(manifest)
+}
+
+/// The files a sweep itself reads or writes in a point's directory: never discarded.
+const KEPT: [&str; 4] = ["scene.toml", "params.json", "summary.json", "failed.json"];
+
+/// Checks `discard`: plain file names of a point's directory, none of [`KEPT`].
+fn check_discard(names: Vec<String>) -> Result<Vec<String>, InputError> {
+    for n in &names {
+        if n.is_empty() || n.contains('/') || n.contains('\\') || n == "." || n == ".." {
+            return Err(err("discard", format!("{n:?} is not a file name of a point's directory")));
+        }
+        if KEPT.contains(&n.as_str()) {
+            return Err(err("discard", format!("{n:?} is what the sweep reads to know a point's state: it is kept")));
+        }
+    }
+    Ok(names)
+}
+
+/// Removes the sweep's `discard` files from the finished point directory `pd` (those that are
+/// there); a point that has not finished is left alone (its checkpoint is what resumes it).
+pub fn discard_finished(sweep: &Sweep, pd: &Path) -> std::io::Result<()> {
+    if point_state(pd) != PointState::Complete {
+        return Ok(());
+    }
+    for n in &sweep.discard {
+        match std::fs::remove_file(pd.join(n)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(e),
+            _ => {}
+        }
+    }
+    Ok(())
 }
 
 /// The state of one point's directory.
