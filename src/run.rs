@@ -402,13 +402,14 @@ impl<'a> Run<'a> {
             }
             None => (None, None, None),
         };
-        // global ψ₆, lengths in radii (not computed in free space)
-        let psi6 = match lattice {
+        // global and mean local ψ₆, lengths in radii (not computed in free space)
+        let (psi6, psi6_local) = match lattice {
             Some(l) => {
                 let pos: Vec<[f64; 2]> = state.positions.iter().map(|p| [p[0] / a, p[1] / a]).collect();
-                crate::structure::bond_order(&l.scaled(1.0 / a), &pos)?.global
+                let order = crate::structure::bond_order(&l.scaled(1.0 / a), &pos)?;
+                (order.global, order.mean_local)
             }
-            None => 0.0,
+            None => (0.0, 0.0),
         };
         Ok(Sample {
             step: state.steps,
@@ -421,6 +422,7 @@ impl<'a> Run<'a> {
             contact,
             contacts_per_particle: if rough { contacts_per_particle(&contacts.lambda, n, 0.0) } else { 0.0 },
             psi6,
+            psi6_local,
         })
     }
 

@@ -230,7 +230,7 @@ fn a_run_writes_its_microstructure_and_a_resume_reproduces_it_byte_for_byte() {
     // ψ6: the mean of the time series' last column over the window
     let ts = String::from_utf8(first[3].clone()).unwrap();
     let mut lines = ts.lines();
-    assert!(lines.next().unwrap().ends_with(",contacts_per_particle,psi6"));
+    assert!(lines.next().unwrap().ends_with(",contacts_per_particle,psi6,psi6_local"));
     let psi: Vec<f64> = lines.map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
     assert_eq!(psi.len(), 9);
     assert!(psi.iter().all(|&p| (0.0..=1.0).contains(&p)));

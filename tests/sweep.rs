@@ -602,3 +602,118 @@ fn the_project_s_study_files_validate_with_their_point_counts() {
         assert!(text(&o).contains(&format!("{points} points, every scene valid")), "{file}: {}", text(&o));
     }
 }
+
+/// A study kept in a repository: trajectory and plots off, and the files a finished point does
+/// not need discarded (2 λ × 2 c = 4 runs of 9 spheres to strain 0.3).
+const STUDY: &str = r#"
+name = "kept"
+discard = ["checkpoint.json", "microstructure.samples", "pair_distribution.csv"]
+[scene.fluid]
+viscosity = 1.0
+[scene.particles]
+radius = 1.0
+random = { n = 9, area_fraction = 0.3, seed = 1 }
+[scene.domain]
+kind = "reproducing"
+[scene.flow]
+four_roll = { lambda = 0.5, rate = 1.0 }
+[scene.hydrodynamics]
+lubrication = true
+method = "fast"
+[scene.run]
+strain = 0.3
+output_every = 0.05
+checkpoint_every = 1
+trajectory = false
+plots = false
+[axes]
+"flow.four_roll.lambda" = [1, 0.5]
+particles.random.area_fraction = [0.2, 0.3]
+"#;
+
+/// Copies a directory tree (the files of a study as a fresh clone has them).
+fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let p = e.path();
+        if p.is_dir() {
+            copy_tree(&p, &to.join(e.file_name()));
+        } else {
+            std::fs::copy(&p, to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+#[test]
+fn a_study_moved_to_a_fresh_checkout_continues_from_its_files_and_reports_the_same_bytes() {
+    let d = dir("kept");
+    let file = d.join("kept.toml");
+    std::fs::write(&file, STUDY).unwrap();
+    // the uninterrupted study
+    let whole = d.join("whole");
+    let o = sweep(&file, &whole, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let reference = report(&whole);
+    for i in 0..4 {
+        let pd = whole.join(format!("points/p{i:03}"));
+        for f in ["summary.json", "timeseries.csv", "microstructure.json", "scene.toml", "params.json", "run.log"] {
+            assert!(pd.join(f).is_file(), "p{i}: {f} missing");
+        }
+        for f in
+            ["checkpoint.json", "microstructure.samples", "pair_distribution.csv", "trajectory.xyz", "viscosity.png"]
+        {
+            assert!(!pd.join(f).exists(), "p{i}: {f} kept although finished (discard) or switched off");
+        }
+    }
+    // the same study cut after two points, and a third point stopped hard after a checkpoint
+    let cut = d.join("cut");
+    let o = sweep(&file, &cut, &["--max-points", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let p2 = cut.join("points/p002");
+    let mut child = bin()
+        .arg("run")
+        .arg(p2.join("scene.toml"))
+        .arg("--out")
+        .arg(&p2)
+        .args(["--threads", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while std::fs::read_to_string(p2.join("timeseries.csv")).map(|t| t.lines().count()).unwrap_or(0) < 3 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "p2 wrote no samples");
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(p2.join("checkpoint.json").is_file());
+    // a SIGKILL at the last output may come after the summary: the point then counts as done
+    let p2_done = p2.join("summary.json").is_file();
+    let status = bin().arg("sweep").arg(&file).arg("--out").arg(&cut).arg("--status").output().unwrap();
+    assert!(status.status.success(), "{}", text(&status));
+    let expect = if p2_done { "3/4 points done, 1 remaining" } else { "2/4 points done, 2 remaining (1 interrupted" };
+    assert!(text(&status).contains(expect), "{}", text(&status));
+    assert!(text(&status).contains("calibrated on the finished points: smooth "), "{}", text(&status));
+    // moved, with its sweep file, to another place (another absolute path), and continued there
+    let clone = d.join("clone");
+    copy_tree(&cut, &clone.join("data"));
+    std::fs::copy(&file, clone.join("kept.toml")).unwrap();
+    let o = sweep(&clone.join("kept.toml"), &clone.join("data"), &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    if !p2_done {
+        assert!(text(&o).contains("resumed from checkpoints: p002"), "{}", text(&o));
+    }
+    for i in 0..4 {
+        let (a, b) = (whole.join(format!("points/p{i:03}")), clone.join(format!("data/points/p{i:03}")));
+        assert_eq!(
+            std::fs::read(a.join("timeseries.csv")).unwrap(),
+            std::fs::read(b.join("timeseries.csv")).unwrap(),
+            "p{i}: the time series differs from the uninterrupted study's"
+        );
+        assert!(!b.join("checkpoint.json").exists(), "p{i}: checkpoint kept after finishing");
+    }
+    assert_eq!(report(&clone.join("data")), reference, "the report differs from the uninterrupted study's");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -179,10 +179,13 @@ fn estimate(sw: &Sweep) -> anyhow::Result<String> {
     ))
 }
 
-/// The contact model of a point's scene (`none` for smooth spheres), from its `[contact]`.
+/// The contact model of a point's scene from its `[contact]` (`smooth` without one).
 fn model_of(scene_text: &str) -> String {
     let t: toml::Table = toml::from_str(scene_text).unwrap_or_default();
-    t.get("contact").and_then(|c| c.get("model")).and_then(|m| m.as_str()).unwrap_or("none").to_string()
+    match t.get("contact").and_then(|c| c.get("model")).and_then(|m| m.as_str()) {
+        None | Some("none") => "smooth".into(),
+        Some(m) => m.into(),
+    }
 }
 
 /// The strain a point's time series reached (its last row), 0 without one.

@@ -239,6 +239,8 @@ impl Microstructure {
         let mean_contacts: f64 = p.iter().enumerate().map(|(k, p)| k as f64 * p).sum();
         let psi: Vec<f64> = rows[start..].iter().map(|s| s.psi6).collect();
         let (psi_mean, psi_err) = if periodic { block_average(&psi) } else { (f64::NAN, f64::NAN) };
+        let local: Vec<f64> = rows[start..].iter().map(|s| s.psi6_local).collect();
+        let (local_mean, local_err) = if periodic { block_average(&local) } else { (f64::NAN, f64::NAN) };
         let b = self.bins;
         let radial = periodic.then(|| g.radial());
         let json = serde_json::json!({
@@ -251,6 +253,9 @@ impl Microstructure {
             "psi6_mean": psi_mean,
             "psi6_stderr": psi_err,
             "psi6_definition": "global six-fold bond order |<psi6>| = |(1/N) sum_j psi6_j| of each sample (the psi6 column of timeseries.csv; neighbours within 1.3 d_hex, structure::bond_order); mean over the window with the block-averaged standard error (Flyvbjerg & Petersen 1989), as summary.json; null in free space",
+            "psi6_local_mean": local_mean,
+            "psi6_local_stderr": local_err,
+            "psi6_local_definition": "mean local six-fold bond order (1/N) sum_j |psi6_j| of each sample (the psi6_local column of timeseries.csv; the same neighbours as psi6); mean over the window with the block-averaged standard error, as psi6; null in free space",
             "contact_number_distribution": p,
             "mean_contact_number": mean_contacts,
             "contacts_definition": self.contacts_definition(),
@@ -353,7 +358,7 @@ impl Output for Microstructure {
                 rows.last().map(|s| s.strain).unwrap_or(0.0),
                 g.frames()
             );
-            polar_map(&self.dir.join("pair_distribution.png"), &title, &g)
+            polar_map(&self.dir.join("pair_distribution.png"), &title, g)
                 .map_err(|e| anyhow::anyhow!("plotting: {e}"))?;
         }
         let path = self.dir.join("microstructure.json");

@@ -60,6 +60,11 @@ pub struct Sample {
     /// area fraction for the neighbour cutoff).
     #[serde(default)]
     pub psi6: f64,
+    /// Mean local six-fold order `(1/N) Σⱼ |ψ₆ⱼ|` ([`crate::structure::BondOrder::mean_local`],
+    /// the same neighbours): ≈ 0.4–0.6 in a dense liquid of disks, towards 1 where every disk sits
+    /// in a hexagonal crystallite, whatever the crystallites' orientations; 0 in free space.
+    #[serde(default)]
+    pub psi6_local: f64,
 }
 
 /// The contact part of a sample: `Σᶜ = −(1/A) Σ_pairs sym(r ⊗ F)` and its flow response (the

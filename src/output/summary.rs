@@ -198,3 +198,29 @@ impl Output for Summary {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rheology::flow_response;
+    use crate::sector::InPlaneTensor;
+
+    /// N1 and N2 are the lab-frame differences `Σxx − Σyy`, `Σyy − Σzz` (over μaγ̇c) for every
+    /// member of the four-roll family, whose rate of strain has simple shear's form in the lab
+    /// frame (docs/theory.md "Rheology"); γ̇ = G(1 + λ).
+    #[test]
+    fn n1_and_n2_are_the_lab_frame_differences_for_the_four_roll_family() {
+        let stress = InPlaneTensor { xx: 0.7, xy: 2.0, yy: -0.3, zz: 0.45 };
+        for (lambda, rate) in [(0.0, 1.0), (0.5, 2.0), (-0.4, 0.3), (1.0, 1.5)] {
+            let e = 0.5 * rate * (1.0 + lambda);
+            let strain = InPlaneTensor { xx: 0.0, xy: e, yy: 0.0, zz: 0.0 };
+            let (mu, a, c) = (1.3, 0.8, 0.25);
+            let r = flow_response(&stress, &strain, mu, a, c).unwrap();
+            let scale = mu * a * rate * (1.0 + lambda) * c;
+            let n1 = (stress.xx - stress.yy) / scale;
+            let n2 = (stress.yy - stress.zz) / scale;
+            assert!((first_normal(r) - n1).abs() < 1e-14 * n1.abs(), "λ = {lambda}: N1 {} vs {n1}", first_normal(r));
+            assert!((second_normal(r) - n2).abs() < 1e-14 * n2.abs(), "λ = {lambda}: N2 {} vs {n2}", second_normal(r));
+        }
+    }
+}

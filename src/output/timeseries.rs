@@ -2,13 +2,14 @@
 //! to the dilute value, normal stress differences, smallest gap, resolved overlaps; for rough
 //! spheres the contact part of the stress and of each measure (the `sigma_*`, `viscosity*` and
 //! `normal_*` columns are totals; hydrodynamic part = total − contact) and the contacts per
-//! particle; last the global bond-orientational order ψ₆ (`psi6`).
+//! particle; last the global bond-orientational order ψ₆ (`psi6`) and the mean local one
+//! (`psi6_local`, `(1/N) Σⱼ |ψ₆ⱼ|`).
 
 use super::{AppendFile, Frame, Output, RunRecord, Sample};
 use std::path::Path;
 
 /// The column names, in order.
-pub const HEADER: &str = "step,time,strain,sigma_xx,sigma_xy,sigma_yy,sigma_zz,viscosity,viscosity_ratio,normal_in_plane,normal_out_of_plane,min_gap,overlaps,contact_sigma_xx,contact_sigma_xy,contact_sigma_yy,contact_viscosity_ratio,contact_normal_in_plane,contact_normal_out_of_plane,contacts_per_particle,psi6";
+pub const HEADER: &str = "step,time,strain,sigma_xx,sigma_xy,sigma_yy,sigma_zz,viscosity,viscosity_ratio,normal_in_plane,normal_out_of_plane,min_gap,overlaps,contact_sigma_xx,contact_sigma_xy,contact_sigma_yy,contact_viscosity_ratio,contact_normal_in_plane,contact_normal_out_of_plane,contacts_per_particle,psi6,psi6_local";
 
 /// Writes `timeseries.csv` (numbers in Rust's shortest round-trip `{:e}` form, so a value read
 /// back is the value written; empty fields where a quantity is undefined).
@@ -28,7 +29,7 @@ impl TimeSeries {
         let (st, r) = (s.stress, s.response);
         let (cs, cr) = (s.contact.map(|c| c.stress), s.contact.and_then(|c| c.response));
         format!(
-            "{},{:e},{:e},{},{},{},{},{},{},{},{},{:e},{},{},{},{},{},{},{},{:e},{:e}",
+            "{},{:e},{:e},{},{},{},{},{},{},{},{},{:e},{},{},{},{},{},{},{},{:e},{:e},{:e}",
             s.step,
             s.time,
             s.strain,
@@ -49,7 +50,8 @@ impl TimeSeries {
             f(cr.map(|r| r.normal_in_plane)),
             f(cr.map(|r| r.normal_out_of_plane)),
             s.contacts_per_particle,
-            s.psi6
+            s.psi6,
+            s.psi6_local
         )
     }
 }

@@ -4,7 +4,8 @@
 //! Points that differ only in the seed axis form a group. For each measure (the viscosity
 //! ratio `η/((10/3)μac)`, the normal stress differences `N_in` and `N_out` — the summary's
 //! `normal_in_plane` and `normal_out_of_plane`, over `μaγ̇c` — the contacts per particle and,
-//! when `microstructure.json` is there, the bond order `ψ6`; and the rate `α` of the summary's
+//! when `microstructure.json` is there, the global and mean local bond order `ψ6`, `psi6_local`;
+//! and the rate `α` of the summary's
 //! fit of the start-up transient) a group reports the mean over its
 //! finished seeds and its standard error: across seeds (`s/√n`, `s` the sample standard
 //! deviation) when there are at least two, else the run's own block-averaged error over its
@@ -41,16 +42,23 @@ struct PointResult {
 }
 
 /// The measures of a report: column name, and where the value sits (`summary.json` path, or
-/// `microstructure.json` for ψ6). `alpha` is the rate of the start-up transient, the summary's
+/// `microstructure.<key>` for the window means of `microstructure.json`). `N1 = Σ11 − Σ22` and `N2 = Σ22 − Σzz` are the normal stress
+/// differences in the frame where the flow's rate of strain is simple shear's (1 flow, 2
+/// gradient), over `μaγ̇c`; `contact_viscosity_ratio` is the contact forces' part of the
+/// viscosity ratio (rough spheres). `alpha` is the rate of the start-up transient, the summary's
 /// exponential fit `η(γ) = η∞ + (η0 − η∞) e^{−αγ}` over the whole run (`rheology::fit_transient`,
 /// null when the rate sits on the search bounds): one number per run, so its standard error is
 /// the spread across seeds only.
-const MEASURES: [(&str, &str); 6] = [
+const MEASURES: [(&str, &str); 10] = [
     ("viscosity_ratio", "terminal.viscosity_ratio"),
     ("N_in", "terminal.normal_in_plane"),
     ("N_out", "terminal.normal_out_of_plane"),
+    ("N1", "terminal.N1"),
+    ("N2", "terminal.N2"),
+    ("contact_viscosity_ratio", "contact.viscosity_ratio"),
     ("contacts_per_particle", "contact.contacts_per_particle"),
-    ("psi6", "microstructure"),
+    ("psi6", "microstructure.psi6"),
+    ("psi6_local", "microstructure.psi6_local"),
     ("alpha", "transient_fit.alpha"),
 ];
 
@@ -67,8 +75,9 @@ pub struct Group {
     pub finished: usize,
     /// Mean start and end strain of the steady windows averaged over.
     pub window: Option<(f64, f64)>,
-    /// One per measure of the report, in order: viscosity ratio, `N_in`, `N_out`, contacts per
-    /// particle, ψ6, transient rate α.
+    /// One per measure of the report, in order: viscosity ratio, `N_in`, `N_out`, `N1`, `N2`,
+    /// the contact part of the viscosity ratio, contacts per particle, global and mean local ψ6,
+    /// transient rate α.
     pub measures: Vec<Option<Estimate>>,
     /// What to look at: unsteady, failed, interrupted or missing members.
     pub flags: Vec<String>,
@@ -117,9 +126,9 @@ fn read_point(pd: &Path) -> anyhow::Result<PointResult> {
     let measures = MEASURES
         .iter()
         .map(|(_, path)| {
-            if *path == "microstructure" {
+            if let Some(key) = path.strip_prefix("microstructure.") {
                 let m = micro.as_ref()?;
-                Some((m["psi6_mean"].as_f64()?, m["psi6_stderr"].as_f64().unwrap_or(f64::NAN)))
+                Some((m[format!("{key}_mean")].as_f64()?, m[format!("{key}_stderr")].as_f64().unwrap_or(f64::NAN)))
             } else {
                 mean_se(get(&s, path))
             }
@@ -254,11 +263,73 @@ fn e6(x: f64) -> String {
 }
 
 impl Report {
-    /// The measures some group has (the viscosity ratio and the normal stress differences
-    /// always; the contacts per particle, ψ6 and the transient rate α only when some point
-    /// reports them).
+    /// The measures some group has (the viscosity ratio and `N_in`, `N_out` always; the
+    /// others only when some point reports them).
     fn present(&self) -> Vec<usize> {
         (0..MEASURES.len()).filter(|&k| k < 3 || self.groups.iter().any(|g| g.measures[k].is_some())).collect()
+    }
+
+    /// The thesis's layout: for each measure in `ks` and each combination of the parameters
+    /// other than λ and c, a table of flow type `β = (1 − λ)/2` (rows, increasing) against the
+    /// area fraction c (columns) of `mean ± standard error`. Empty unless the sweep has both
+    /// axes.
+    fn by_beta_and_c(&self, ks: &[usize]) -> String {
+        const C: &str = "particles.random.area_fraction";
+        const L: &str = "flow.four_roll.lambda";
+        let (Some(ci), Some(li)) = (self.keys.iter().position(|k| k == C), self.keys.iter().position(|k| k == L))
+        else {
+            return String::new();
+        };
+        let sorted = |i: usize| {
+            let mut v: Vec<f64> = self.groups.iter().filter_map(|g| g.numbers[i]).collect();
+            v.sort_by(f64::total_cmp);
+            v.dedup();
+            v
+        };
+        let (cs, mut ls) = (sorted(ci), sorted(li));
+        ls.reverse(); // β = (1 − λ)/2 increasing
+        let mut rest: Vec<Vec<(String, String)>> = Vec::new();
+        for g in &self.groups {
+            let r: Vec<(String, String)> =
+                g.params.iter().enumerate().filter(|(i, _)| *i != ci && *i != li).map(|(_, p)| p.clone()).collect();
+            if !rest.contains(&r) {
+                rest.push(r);
+            }
+        }
+        let mut s = String::new();
+        for &k in ks {
+            for r in &rest {
+                let label = r.iter().map(|(key, v)| format!("{} = {v}", short(key))).collect::<Vec<_>>().join(", ");
+                let what = if label.is_empty() { String::new() } else { format!(", {label}") };
+                s += &format!("\n### {} by β and c{what}\n\n| β \\ c |", MEASURES[k].0);
+                s += &cs.iter().map(|c| format!(" {c} |")).collect::<String>();
+                s += &format!("\n|---|{}\n", "---|".repeat(cs.len()));
+                for &l in &ls {
+                    s += &format!("| {:.2} |", (1.0 - l) / 2.0);
+                    for &c in &cs {
+                        let g = self.groups.iter().find(|g| {
+                            g.numbers[ci] == Some(c)
+                                && g.numbers[li] == Some(l)
+                                && g.params
+                                    .iter()
+                                    .enumerate()
+                                    .filter(|(i, _)| *i != ci && *i != li)
+                                    .map(|(_, p)| p)
+                                    .eq(r.iter())
+                        });
+                        s += &match g.and_then(|g| g.measures[k]) {
+                            Some(e) if e.standard_error.is_finite() => {
+                                format!(" {:.3} ± {:.1e} |", e.mean, e.standard_error)
+                            }
+                            Some(e) => format!(" {:.3} |", e.mean),
+                            None => " — |".into(),
+                        };
+                    }
+                    s += "\n";
+                }
+            }
+        }
+        s
     }
 
     /// The table as CSV: parameters, seeds (points in the group), finished, window, each
@@ -298,7 +369,7 @@ impl Report {
     pub fn markdown(&self) -> String {
         let present = self.present();
         let mut s = format!(
-            "# Sweep `{}`: {} of {} points finished\n\nAveraged over the steady window of each run; ± is the standard error across seeds ({}) when a row has ≥ 2 finished seeds, else the run's own block-averaged error. N_in, N_out: the summary's `normal_in_plane`, `normal_out_of_plane` over μaγ̇c.\n\n",
+            "# Sweep `{}`: {} of {} points finished\n\nAveraged over the steady window of each run; ± is the standard error across seeds ({}) when a row has ≥ 2 finished seeds, else the run's own block-averaged error. N_in, N_out: the summary's `normal_in_plane`, `normal_out_of_plane` over μaγ̇c; N1 = Σxx − Σyy, N2 = Σyy − Σzz in the lab frame (docs/theory.md \"N1 and N2 as the literature writes them\").\n\n",
             self.name,
             self.finished,
             self.points,
@@ -320,6 +391,11 @@ impl Report {
                 });
             }
             s += &format!("| {} |\n", row.join(" | "));
+        }
+        let pivot = self.by_beta_and_c(&[0, 3, 4]);
+        if !pivot.is_empty() {
+            s += "\n## By flow type and area fraction\n\nβ = (1 − λ)/2: 0 pure strain, 0.5 simple shear, 1 pure rotation. N1, N2 over μaγ̇c in the frame where the flow is simple shear's (1 flow, 2 gradient).\n";
+            s += &pivot;
         }
         let flags: Vec<&String> = self.groups.iter().flat_map(|g| &g.flags).collect();
         if flags.is_empty() {
@@ -368,7 +444,8 @@ impl Report {
 
     /// Writes `report.csv`, `report.md` and the plots into `out` (atomically each): viscosity
     /// ratio against the area fraction (one series per λ and further parameters), against λ
-    /// (one per area fraction), and N_in, N_out against the area fraction. A plot is skipped
+    /// (one per area fraction), N1, N2 and the global and local six-fold order against the area
+    /// fraction. A plot is skipped
     /// when the sweep lacks its axis. Returns the files written.
     pub fn write(&self, out: &Path) -> anyhow::Result<Vec<String>> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -377,10 +454,11 @@ impl Report {
         let mut files = vec!["report.csv".to_string(), "report.md".to_string()];
         const C: &str = "particles.random.area_fraction";
         const L: &str = "flow.four_roll.lambda";
-        let plots: [(&str, &str, &str, &[usize], &str); 3] = [
+        let plots: [(&str, &str, &str, &[usize], &str); 4] = [
             ("viscosity_vs_c.png", C, "area fraction c", &[0], "viscosity ratio η/((10/3)μac)"),
             ("viscosity_vs_lambda.png", L, "λ (four-roll flow)", &[0], "viscosity ratio η/((10/3)μac)"),
-            ("normal_stress_vs_c.png", C, "area fraction c", &[1, 2], "N / (μaγ̇c)"),
+            ("normal_stress_vs_c.png", C, "area fraction c", &[3, 4], "N1 = Σ11 − Σ22, N2 = Σ22 − Σzz, over μaγ̇c"),
+            ("order_vs_c.png", C, "area fraction c", &[7, 8], "six-fold order: global |⟨ψ6⟩|, mean local ⟨|ψ6j|⟩"),
         ];
         for (file, x, xlabel, ks, ylabel) in plots {
             let mut all = Vec::new();
