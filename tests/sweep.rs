@@ -603,6 +603,44 @@ fn the_project_s_study_files_validate_with_their_point_counts() {
     }
 }
 
+/// The studies kept in the repository (docs/studies.md "Studies kept in the repository"): each
+/// `docs/studies/<study>/sweep.toml` validates with its documented point count, and its `data/`
+/// (when committed) is that sweep's directory: `--status` reads it without refusing it.
+#[test]
+fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
+    let studies = [
+        ("rough_asperity", 2 * 3 * 4 * 6),
+        ("rough_hard", 2 * 4 * 6),
+        ("smooth", 14 * 7),
+        ("smooth_size", 3 * 4),
+        ("smooth_crystal", 3 * 3 * 6),
+        ("smooth_dilute", 4 * 3),
+    ];
+    let base = root().join("docs/studies");
+    let mut listed: Vec<String> = std::fs::read_dir(&base)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("sweep.toml").is_file())
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    listed.sort();
+    let mut named: Vec<String> = studies.iter().map(|(s, _)| s.to_string()).collect();
+    named.sort();
+    assert_eq!(listed, named, "docs/studies holds a study this test does not check");
+    for (study, points) in studies {
+        let file = base.join(study).join("sweep.toml");
+        let o = bin().arg("sweep").arg(&file).args(["--dry-run", "--no-estimate"]).output().unwrap();
+        assert!(o.status.success(), "{study}: {}", text(&o));
+        assert!(text(&o).contains(&format!("{points} points, every scene valid")), "{study}: {}", text(&o));
+        let data = base.join(study).join("data");
+        if data.join("manifest.json").is_file() {
+            let o = bin().arg("sweep").arg(&file).arg("--out").arg(&data).arg("--status").output().unwrap();
+            assert!(o.status.success(), "{study}: {}", text(&o));
+            assert!(text(&o).contains(&format!("/{points} points done")), "{study}: {}", text(&o));
+        }
+    }
+}
+
 /// A study kept in a repository: trajectory and plots off, and the files a finished point does
 /// not need discarded (2 λ × 2 c = 4 runs of 9 spheres to strain 0.3).
 const STUDY: &str = r#"

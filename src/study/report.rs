@@ -445,7 +445,7 @@ impl Report {
     /// Writes `report.csv`, `report.md` and the plots into `out` (atomically each): viscosity
     /// ratio against the area fraction (one series per λ and further parameters), against λ
     /// (one per area fraction), N1, N2 and the global and local six-fold order against the area
-    /// fraction. A plot is skipped
+    /// fraction, and the viscosity ratio against the number of spheres. A plot is skipped
     /// when the sweep lacks its axis. Returns the files written.
     pub fn write(&self, out: &Path) -> anyhow::Result<Vec<String>> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -454,11 +454,13 @@ impl Report {
         let mut files = vec!["report.csv".to_string(), "report.md".to_string()];
         const C: &str = "particles.random.area_fraction";
         const L: &str = "flow.four_roll.lambda";
-        let plots: [(&str, &str, &str, &[usize], &str); 4] = [
+        const N: &str = "particles.random.n";
+        let plots: [(&str, &str, &str, &[usize], &str); 5] = [
             ("viscosity_vs_c.png", C, "area fraction c", &[0], "viscosity ratio η/((10/3)μac)"),
             ("viscosity_vs_lambda.png", L, "λ (four-roll flow)", &[0], "viscosity ratio η/((10/3)μac)"),
             ("normal_stress_vs_c.png", C, "area fraction c", &[3, 4], "N1 = Σ11 − Σ22, N2 = Σ22 − Σzz, over μaγ̇c"),
             ("order_vs_c.png", C, "area fraction c", &[7, 8], "six-fold order: global |⟨ψ6⟩|, mean local ⟨|ψ6j|⟩"),
+            ("viscosity_vs_n.png", N, "number of spheres N", &[0], "viscosity ratio η/((10/3)μac)"),
         ];
         for (file, x, xlabel, ks, ylabel) in plots {
             let mut all = Vec::new();
@@ -497,6 +499,8 @@ fn short(key: &str) -> String {
         "flow.four_roll.lambda" => "λ".into(),
         "particles.random.area_fraction" => "c".into(),
         "contact.roughness" => "δ".into(),
+        "contact.force_factor" => "ff".into(),
+        "particles.random.n" => "N".into(),
         k => k.rsplit('.').next().unwrap_or(k).to_string(),
     }
 }
