@@ -1,4 +1,4 @@
-//! Contact module (issue 13): Batchelor–Green pair functions, the LCP solvers, the asperity law
+//! Contact module: Batchelor–Green pair functions, the LCP solvers, the asperity law
 //! and its hard limit, the contact stress, and the rough-pair reference trajectory.
 //! Run with `--nocapture` to see the measured numbers quoted in docs/validation.md ("Contact").
 

@@ -142,7 +142,7 @@ fn lubricated_pass(control: StepControl, start: [f64; 2], x_out: f64) -> (f64, u
 
 #[test]
 fn lubricated_pair_in_shear_comes_back_to_its_offset_with_the_default_step_control() {
-    // the user's case (issue 13): smooth spheres, relative start (−8, 0.5), a; they pass within
+    // a user's case: smooth spheres, relative start (−8, 0.5), a; they pass within
     // ~1e-3 a of contact, so the outgoing offset is exponentially sensitive to the gap; the
     // midpoint scheme's defaults gave 0.582 at x = 9.01. Fore-aft symmetry: 0.5 at x = +8.
     let (y, evals, steps, rejected) = lubricated_pass(StepControl::default(), [-8.0, 0.5], 8.0);

@@ -376,7 +376,7 @@ fn neighbour_list_follows_a_shearing_cell_and_wrapped_particles_at(tol: f64) {
 /// The real-space cut-off rule of `FastParameters::resolve` leaves a truncation error well
 /// inside the tolerance's budget: `M∞ x` at the rule's `r_c` against the same far field (same ξ,
 /// mesh, window) at `r_c + 4` (truncation ≈ 1e-5 of the rule's), random monolayers at c = 0.2
-/// and 0.4. Measured 0.03–0.07 ε (docs/performance.md, "Round 2 (session 8): the real-space
+/// and 0.4. Measured 0.03–0.07 ε (docs/performance.md "The real-space
 /// cut-off"); the bound 0.1 ε fails if the rule is loosened by ~0.5 a.
 #[test]
 fn real_space_cutoff_truncation_within_budget() {

@@ -1,4 +1,4 @@
-//! Issue 10: a hostile user's inputs, each refused or bounded — never a panic, a hang, an
+//! A hostile user's inputs, each refused or bounded — never a panic, a hang, an
 //! unbounded allocation, a silently ignored setting or a checkpoint that lies. Every case runs
 //! the release binary (or the library) and states the expected outcome.
 
@@ -90,8 +90,8 @@ fn a_huge_lubrication_cutoff_is_refused_at_once_with_its_range() {
 
 #[test]
 fn a_costly_ewald_xi_is_refused_with_its_estimate_before_any_work() {
-    // (fast ξ = 1e-3 on these 16 spheres is no longer refused: its 1.8e7 pair images in the
-    // present storage need ~1.7 GB (`MeshCost` after round 2, session 4), within the 8 GB allowed; it solves in ~5 s. ξ = 1e-4 needs ~114 GB.)
+    // (fast ξ = 1e-3 on these 16 spheres is not refused: its 1.8e7 pair images in the
+    // present storage need ~1.7 GB (`MeshCost`), within the 8 GB allowed; it solves in ~5 s. ξ = 1e-4 needs ~114 GB.)
     let d = tmpdir("xi");
     for (method, xi) in
         [("dense", "100"), ("dense", "10"), ("dense", "1e-3"), ("dense", "0.003"), ("fast", "100"), ("fast", "1e-4")]

@@ -296,14 +296,14 @@ struct RunVariant {
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
 /// `run.strain`), timed by phase per evaluation. With the environment variable
 /// `MONOLAYER_BENCH_RUN_SHORT` set, only the linearly extrapolated variants are run (the
-/// near field rebuilt every evaluation, as in round 2; kept within a skin, the default; the
+/// near field rebuilt every evaluation; kept within a skin, the default; the
 /// default with its steps ending at the scene's output times, and also with the plan reset
 /// there, both as `monolayer-sd run` does). A fast scene is otherwise run eight times side by
 /// side in
 /// this process: the far field built afresh for every evaluation with cold GMRES starts (the
 /// work of a one-off `prepare`), then the plan reused (far field updated, neighbour list within
 /// its skin) with cold starts, with the previous configuration's far-field forces, with their
-/// linear extrapolation and the near field rebuilt every evaluation (round 2), with linear
+/// linear extrapolation and the near field rebuilt every evaluation, with linear
 /// extrapolation and the near field's pair list and symbolic factorisation kept (the default),
 /// the default with steps ending at output times, and also reset there (the difference is what
 /// a run pays for `--resume`'s bit-identity), and with quadratic extrapolation. Strain per hour is measured over the stretch run
@@ -414,7 +414,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
                     outputs: None,
                 },
                 RunVariant {
-                    name: "reused far field, linearly extrapolated λ, near field rebuilt (round 2)",
+                    name: "reused far field, linearly extrapolated λ, near field rebuilt",
                     reuse: true,
                     warm: WarmStart::Linear,
                     near_reuse: false,

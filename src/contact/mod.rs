@@ -1,4 +1,4 @@
-//! Contact between rough spheres (issue 13; theory.md §9, docs/theory.md "Rough spheres: contact").
+//! Contact between rough spheres (docs/theory.md "Rough spheres: contact").
 //!
 //! A library layer between the hydrodynamics (which supplies a mobility) and the time stepping
 //! (which decides when to call it). It imports only lower modules (system, lattice, flow, sector,

@@ -154,7 +154,7 @@ impl FastParameters {
     /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
     ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
     ///   (relative, `‖ΔM∞ x‖/‖M∞ x‖` for random `x`, measured at ε = 3.3e-3 … 3.3e-9 and
-    ///   c = 0.1 … 0.5; docs/performance.md, "Round 2 (session 8): the real-space cut-off"),
+    ///   c = 0.1 … 0.5; docs/performance.md "The real-space cut-off"),
     ///   about the wave-space truncation's share and below the window's, which dominates;
     /// * `k_max = 2ξ √(L + 1)`: the wave-space kernel decays like `exp(−k²/4ξ²)`;
     /// * ES window for ε at oversampling σ (`EsWindow::for_tolerance`, FINUFFT's rule
@@ -634,10 +634,10 @@ const LANES_SINGLE: usize = 8;
 /// pair-frame entries and the pair's direction `(cos θ, sin θ)` are stored in `f32` (64 bytes a
 /// pair image instead of 120; at N = 10⁶, 1.7 GB instead of 3.2 GB) and the pair kernel's
 /// arithmetic (rotations and `M₀` products) runs in `f32` too, eight pairs to an AVX2 register
-/// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance: docs/performance.md,
-/// "Round 2 (session 5)", measures the far-field error against dense before and after); so are
-/// the sums over the pairs of a particle (per-thread `f32` accumulators, added to the `f64`
-/// result once: "Round 2 (session 7)" measures that change, 2e-8 relative). Tighter tolerances
+/// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance); so are the sums over the
+/// pairs of a particle (per-thread `f32` accumulators, added to the `f64` result once): one
+/// apply moves by 2e-8 relative, and the far-field error against dense is unchanged
+/// (docs/performance.md "The real-space kernel"). Tighter tolerances
 /// keep `f64` throughout.
 pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
 
@@ -1150,8 +1150,8 @@ const ROWS_AHEAD: usize = 3;
 /// transposed in registers (8×8) and added to `acc_b` one aligned register a lane. The block
 /// stream and the scattered `b` rows are prefetched in software ([`BLOCK_AHEAD`],
 /// [`ROWS_AHEAD`]): the store (64 bytes a pair, 17 MB at N = 10⁴) is read once an apply, and the
-/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md, "Round 2
-/// (session 8): real-space kernel", measures it (−30 % time at 10⁴, +6.5 instructions a pair).
+/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md "The real-space
+/// kernel" measures it (−30 % time at 10⁴, +6.5 instructions a pair).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the

@@ -50,7 +50,7 @@
 //! block row of the upper triangle written in parallel from the pairs it takes part in. At N = 10⁴, area fraction
 //! 0.4, cutoff 4a (27 600 pairs) ≈ 11 ms on 2 threads, ~1 800 instructions a pair (the direct
 //! pair route with a sorted assembly, [`LubricationMatrix::new_direct`], ≈ 0.3 s); N = 10⁵
-//! ≈ 0.11 s, bound by memory (the 115 MB of blocks; session 7, docs/performance.md). Over a sequence of configurations the pair search is skipped while a
+//! ≈ 0.11 s, bound by memory (the 115 MB of blocks; docs/performance.md "Scaling"). Over a sequence of configurations the pair search is skipped while a
 //! list of the pairs within `cutoff + skin` still holds them all ([`NearPairList`]).
 
 pub mod pair;
@@ -406,8 +406,8 @@ impl LubricationMatrix {
     ///    parked sums, plus the four blocks of every image of itself (evaluated here: no other
     ///    row needs them).
     ///
-    /// The sums are those of the earlier assembly with both triangles stored (session 4), in
-    /// the same order: the blocks are the same to the bit. The parked sums (288 bytes a pair
+    /// The sums are those of an assembly storing both triangles, in the same order: the blocks
+    /// are the same to the bit. The parked sums (288 bytes a pair
     /// image) are the largest transient, freed before returning.
     fn assemble<F>(n: usize, pairs: &[NearPair], blocks_of: F) -> Self
     where

@@ -113,11 +113,11 @@ impl EwaldCost {
 
     /// Estimated set-up seconds on two cores (measured on 16 spheres, A = 256a², with the exact
     /// real-space quadrature: about 55 µs a real-space pair image, 0.15–0.35 ms a reciprocal
-    /// vector's `k_z` integral, 0.2 µs a pair's term of the wave sum). Since the real-space
-    /// functions are tabulated and the wave sum runs on per-particle phases (round 2 of the
-    /// performance issue, docs/performance.md) a pair image costs about 1 µs and a wave term
-    /// about 15 ns: the estimate is now a conservative upper bound, kept so that the limits on
-    /// `ewald_xi` stay where they were.
+    /// vector's `k_z` integral, 0.2 µs a pair's term of the wave sum). With the real-space
+    /// functions tabulated and the wave sum on per-particle phases (docs/performance.md "Two-body
+    /// table and dense reference") a pair image costs about 1 µs and a wave term about 15 ns:
+    /// the estimate is a conservative upper bound, which keeps the limits on `ewald_xi` where
+    /// the quadrature's costs put them.
     pub fn seconds(&self) -> f64 {
         let pairs = self.terms / (self.images_per_pair + self.wave_vectors);
         5.5e-5 * pairs * self.images_per_pair + 2.5e-4 * self.wave_vectors + 2e-7 * pairs * self.wave_vectors

@@ -227,7 +227,7 @@ pub struct MeshCost {
 }
 
 /// Largest memory a fast far field may need: 8 GB (a 10⁶-sphere far field at c = 0.4, tol 1e-4,
-/// measured 3.9 GB with the default skin, docs/performance.md).
+/// docs/performance.md "Memory").
 pub const MAX_FAST_BYTES: f64 = 8e9;
 /// Largest mesh: 2²⁴ points (16.8 million).
 pub const MAX_MESH_POINTS: f64 = 16_777_216.0;
@@ -377,8 +377,8 @@ impl FastSolver {
     }
 
     /// With `false`, a [`FastPlan`] that reuses its far field still builds the near field's
-    /// pair list and the symbolic factorisation of its Schur block afresh at every update (the
-    /// plan of round 2 before session 3); for comparisons (`monolayer-sd bench --run`). Default
+    /// pair list and the symbolic factorisation of its Schur block afresh at every update; for
+    /// comparisons (`monolayer-sd bench --run`). Default
     /// `true`: the lubrication pair list is kept within a skin ([`NearPairList`]) and the
     /// symbolic factorisation while its pattern holds every block of `S`
     /// ([`super::force_form::ForceFormPlan::with_cache`]).
@@ -708,7 +708,7 @@ impl FastPlan<'_> {
         let (list, cache) = match (reuse, self.solver.near_reuse) {
             (true, true) => (Some(&mut self.near_list), Some(&mut self.schur_cache)),
             (false, _) => (None, Some(&mut one_off)), // as a one-off `prepare`
-            (true, false) => (None, None),            // round 2: triplets, a new symbolic factorisation
+            (true, false) => (None, None),            // triplets, a new symbolic factorisation
         };
         let (near_field, near_field_setup, plan) = self.solver.near_field(s, &pos, &lattice, list, cache)?;
         timings.schur_symbolic_builds = self.schur_cache.symbolic_builds;

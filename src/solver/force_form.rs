@@ -287,7 +287,7 @@ struct PreconditionedForceForm<'a> {
 /// solution. At N = 10⁴ (~4 applications a solve in a run) that apply is ~20 % of GMRES and
 /// costs 0.24 MB an iteration to avoid; at 10⁵ (14 iterations) 34 MB; at 10⁶ it would be 24 MB
 /// an iteration, 0.43 GB for 18 iterations against one apply (~0.9 s, ~3 % of the solve) — there
-/// memory is the scarcer target (issue 11: < 6 GB), so past this budget the outputs are dropped
+/// memory is the scarcer resource (the 10⁶ solve's peak is 5 GB), so past this budget the outputs are dropped
 /// and `ε` is recomputed with one application.
 pub const KEPT_FAR_FIELD_BYTES: usize = 128 << 20;
 

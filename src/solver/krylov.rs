@@ -445,12 +445,12 @@ pub enum Orthogonalisation {
 /// cancelled). One pass of modified Gram–Schmidt amplifies the rounding errors of the
 /// projection by at most `‖w‖/‖w − VVᵀw‖`, so the basis stays orthogonal to ~`10 k ε`, and
 /// MGS-GMRES is backward stable without any reorthogonalisation (Paige, Rozložník & Strakoš
-/// 2006, SIAM J. Matrix Anal. Appl. 28, 264). Until session 6 the criterion was `1/√2`
-/// (Daniel, Gragg, Kaufman & Stewart 1976, which keeps orthogonality to working precision):
-/// in the force form, whose preconditioned operator is the identity plus a bounded
+/// 2006, SIAM J. Matrix Anal. Appl. 28, 264). The usual criterion `1/√2` (Daniel, Gragg,
+/// Kaufman & Stewart 1976, which keeps orthogonality to working precision) does not suit the
+/// force form: whose preconditioned operator is the identity plus a bounded
 /// perturbation, `A v_j ≈ v_j + …` loses 60–75 % of its norm to `v_j` at every iteration
 /// (measured: norm ratios 0.24–0.41 at N = 10⁴ and 10⁵, 0.25–1 in the hard case of 786
-/// iterations), so every iteration paid a second pass; none does at 0.1.
+/// iterations), so every iteration would pay a second pass; none does at 0.1.
 pub const MGS_REORTHOGONALISE_BELOW: f64 = 0.1;
 
 fn check_finite_input(v: &[f64], what: &str) -> Result<(), SolveError> {

@@ -7,8 +7,8 @@
 //! Hilbert curve keeps every run of consecutive indices within a compact patch, which Morton
 //! order does not at its jumps; Bader, *Space-Filling Curves*, Springer 2013, ch. 2 and 12).
 //!
-//! **Not used by the solver yet.** Measured (docs/performance.md, "Round 2 (session 5): spatial
-//! numbering of the particles", `examples/ordering_experiment.rs`): seeding already numbers the
+//! **Not used by the solver yet.** Measured (docs/performance.md "Spatial numbering",
+//! `examples/ordering_experiment.rs`): seeding already numbers the
 //! particles cell by cell (mean step 4.1 a against 3.1 a along the curve), and renumbering a
 //! seeded scene gains nothing measurable; a scrambled numbering costs 25–40 % at N = 10⁵, and a
 //! shear run's numbering decays with strain (by strain 10 about a third of that loss). This is
