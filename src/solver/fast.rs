@@ -177,8 +177,9 @@ pub struct FastSettings {
     /// default [`DEFAULT_TOLERANCE`].
     pub tolerance: f64,
     /// Ewald splitting parameter ξ of the mesh far field, in units of `1/a` (scene key
-    /// `ewald_xi`); `None`: chosen with the mesh from the tolerance. Changes the cost split
-    /// between real and wave space, not the accuracy target.
+    /// `ewald_xi`); `None`: `0.35 √(c/0.4)` at area fraction `c`
+    /// ([`crate::farfield::fast::XI_REFERENCE`]), the mesh then from the tolerance. Changes the
+    /// cost split between real and wave space, not the accuracy target.
     pub ewald_xi: Option<f64>,
 }
 
