@@ -580,6 +580,7 @@ fn the_project_s_study_files_validate_with_their_point_counts() {
         ("crystal_long_pilot.toml", 2 * 3),
         ("size_pilot.toml", 2 * 3),
         ("smooth_cost_pilot.toml", 2 * 3),
+        ("large_n.toml", 3 * 2 * 3 * 2),
     ];
     // every sweep file of configs/studies is checked here
     let mut listed: Vec<String> = std::fs::read_dir(root().join("configs/studies"))

@@ -271,8 +271,8 @@ impl Report {
 
     /// The thesis's layout: for each measure in `ks` and each combination of the parameters
     /// other than λ and c, a table of flow type `β = (1 − λ)/2` (rows, increasing) against the
-    /// area fraction c (columns) of `mean ± standard error`. Empty unless the sweep has both
-    /// axes.
+    /// area fraction c (columns) of `mean ± standard error`; a table with no finished point is
+    /// left out. Empty unless the sweep has both axes.
     fn by_beta_and_c(&self, ks: &[usize]) -> String {
         const C: &str = "particles.random.area_fraction";
         const L: &str = "flow.four_roll.lambda";
@@ -301,11 +301,12 @@ impl Report {
             for r in &rest {
                 let label = r.iter().map(|(key, v)| format!("{} = {v}", short(key))).collect::<Vec<_>>().join(", ");
                 let what = if label.is_empty() { String::new() } else { format!(", {label}") };
-                s += &format!("\n### {} by β and c{what}\n\n| β \\ c |", MEASURES[k].0);
-                s += &cs.iter().map(|c| format!(" {c} |")).collect::<String>();
-                s += &format!("\n|---|{}\n", "---|".repeat(cs.len()));
+                let mut t = format!("\n### {} by β and c{what}\n\n| β \\ c |", MEASURES[k].0);
+                t += &cs.iter().map(|c| format!(" {c} |")).collect::<String>();
+                t += &format!("\n|---|{}\n", "---|".repeat(cs.len()));
+                let mut any = false;
                 for &l in &ls {
-                    s += &format!("| {:.2} |", (1.0 - l) / 2.0);
+                    t += &format!("| {:.2} |", (1.0 - l) / 2.0);
                     for &c in &cs {
                         let g = self.groups.iter().find(|g| {
                             g.numbers[ci] == Some(c)
@@ -317,7 +318,9 @@ impl Report {
                                     .map(|(_, p)| p)
                                     .eq(r.iter())
                         });
-                        s += &match g.and_then(|g| g.measures[k]) {
+                        let e = g.and_then(|g| g.measures[k]);
+                        any |= e.is_some();
+                        t += &match e {
                             Some(e) if e.standard_error.is_finite() => {
                                 format!(" {:.3} ± {:.1e} |", e.mean, e.standard_error)
                             }
@@ -325,7 +328,11 @@ impl Report {
                             None => " — |".into(),
                         };
                     }
-                    s += "\n";
+                    t += "\n";
+                }
+                // a table none of whose points has finished is left out
+                if any {
+                    s += &t;
                 }
             }
         }
