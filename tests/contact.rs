@@ -173,7 +173,8 @@ fn dense_lcp_large_and_semidefinite() {
 fn bbpgd_matches_the_dense_reference() {
     let mut rng = Rng(5);
     for m in [1usize, 2, 5, 10, 20, 40, 60] {
-        let (mut worst, mut iters) = (0.0f64, [0usize; 2]);
+        // |Δw|/‖q‖ for SPD and PSD problems, |Δλ|/(1 + |λ|) for SPD ones (λ unique)
+        let (mut worst, mut worst_lambda, mut iters) = ([0.0f64; 2], 0.0f64, [0usize; 2]);
         for psd in [false, true] {
             // semidefinite problems (non-unique λ) converge more slowly: looser tolerance
             let opts = BbOptions { tolerance: if psd { 1e-7 } else { 1e-10 }, max_iterations: 100_000 };
@@ -206,17 +207,22 @@ fn bbpgd_matches_the_dense_reference() {
                 let (wa, wb) = (wv(&lam), wv(&exact.lambda));
                 let qn = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 for (x, y) in wa.iter().zip(&wb) {
-                    worst = worst.max((x - y).abs() / qn);
+                    worst[psd as usize] = worst[psd as usize].max((x - y).abs() / qn);
                 }
                 if !psd {
                     for (x, y) in lam.iter().zip(&exact.lambda) {
-                        worst = worst.max((x - y).abs() / (1.0 + y.abs()) * 1e-2);
+                        worst_lambda = worst_lambda.max((x - y).abs() / (1.0 + y.abs()));
                     }
                 }
             }
         }
-        println!("BBPGD m = {m:2}: ≤ {:5} iterations (SPD, residual 1e-10), ≤ {:5} (PSD rank m/2, 1e-7); max |Δw|/‖q‖ vs dense = {worst:.1e}", iters[0], iters[1]);
-        assert!(worst < 1e-4, "m = {m}: {worst:e}");
+        println!(
+            "BBPGD m = {m:2}: ≤ {:5} iterations (SPD, residual 1e-10), ≤ {:5} (PSD rank m/2, 1e-7); max |Δw|/‖q‖ vs dense: SPD {:.1e}, PSD {:.1e}; SPD max |Δλ|/(1 + |λ|) {worst_lambda:.1e}",
+            iters[0], iters[1], worst[0], worst[1]
+        );
+        // measured ≤ 9.9e-11 (w) and ≤ 8.2e-10 (λ) at residual 1e-10; PSD ≤ 2.3e-5 at 1e-7
+        assert!(worst[0] < 5e-10 && worst_lambda < 5e-9, "m = {m}: {worst:?} {worst_lambda:e}");
+        assert!(worst[1] < 1e-4, "m = {m}: {worst:?}");
     }
     let opts = BbOptions { tolerance: 1e-10, max_iterations: 1000 };
     // warm start at the answer: converged after the start-up applications
@@ -648,7 +654,7 @@ fn staggered_friction_solve_matches_the_dense_reference() {
             "staggered m = {m}, μ = {mu}: {} rounds, {} applications, residual {:.1e}, |x − x_dense|/max λ = {err:.1e}",
             rep.rounds, rep.applications, rep.residual
         );
-        assert!(rep.converged && err < 1e-7, "{rep:?} {err}");
+        assert!(rep.converged && err < 2e-9, "{rep:?} {err}");
     }
 }
 

@@ -51,9 +51,10 @@ fn force_free_pair_in_shear_passes_on_a_fore_aft_symmetric_trajectory() {
     let t = (x0 - cross[0][0]) / (cross[1][0] - cross[0][0]);
     let y_out = cross[0][1] + t * (cross[1][1] - cross[0][1]);
     let closest = path.iter().map(|r| (r[0] * r[0] + r[1] * r[1]).sqrt()).fold(f64::INFINITY, f64::min);
-    println!("offset in {y0}, out {y_out:.6}; closest approach {closest:.4}");
+    println!("offset in {y0}, out {y_out:.9}; closest approach {closest:.4}");
     assert!(closest < 3.2 && closest > 2.0, "the pair should interact closely");
-    assert!((y_out - y0).abs() < 1e-3, "net cross-stream displacement {}", y_out - y0);
+    // measured 3.5e-7
+    assert!((y_out - y0).abs() < 3e-6, "net cross-stream displacement {}", y_out - y0);
 }
 
 #[test]
@@ -76,8 +77,9 @@ fn reversing_the_flow_brings_the_suspension_back() {
         println!("tolerance {tolerance:e}: largest return error {err:.2e}");
         errors.push(err);
     }
-    assert!(errors[0] < 1e-3, "return error {}", errors[0]);
-    assert!(errors[1] < 1e-5, "return error {}", errors[1]);
+    // measured 3.9e-6 and 1.4e-7
+    assert!(errors[0] < 3e-5, "return error {}", errors[0]);
+    assert!(errors[1] < 1e-6, "return error {}", errors[1]);
     // tolerance proportionality: 100× tighter gives a much smaller error
     assert!(errors[1] < errors[0] / 10.0, "{errors:?}");
 }
@@ -98,15 +100,21 @@ fn lubricated_pair_in_a_rotation_dominated_flow_follows_a_closed_orbit() {
     let mut angle = 0.0f64;
     let mut prev = relative(&sim);
     let mut rmax = 0.0f64;
+    let mut last_step = (prev, prev, 0.0, 0.0);
     while sim.state.time < 60.0 && angle.abs() < 2.0 * std::f64::consts::PI {
         sim.step(f64::INFINITY).unwrap();
         let r = relative(&sim);
         rmax = rmax.max((r[0] * r[0] + r[1] * r[1]).sqrt());
+        let before = angle;
         angle += (prev[0] * r[1] - prev[1] * r[0]).atan2(prev[0] * r[0] + prev[1] * r[1]);
+        last_step = (prev, r, before, angle);
         prev = r;
     }
-    // interpolate the crossing of the start direction
-    let r = relative(&sim);
+    // interpolate the crossing of the start direction (angle 2π) linearly between the two steps
+    // around it
+    let (p, q, a0, a1) = last_step;
+    let f = (2.0 * std::f64::consts::PI - a0.abs()) / (a1.abs() - a0.abs());
+    let r = [p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1])];
     let miss = ((r[0] - start[0]).powi(2) + (r[1] - start[1]).powi(2)).sqrt();
     // the affine orbit through (0, 2.3) is the ellipse x²/2 + y² = 2.3², of half-width 2.3√2
     let affine = 2.3 * std::f64::consts::SQRT_2;
@@ -115,8 +123,11 @@ fn lubricated_pair_in_a_rotation_dominated_flow_follows_a_closed_orbit() {
         sim.state.time
     );
     assert!(angle.abs() >= 2.0 * std::f64::consts::PI, "no orbit: turned {angle}");
-    assert!((rmax - affine).abs() > 1e-3, "the interaction should change the orbit");
-    assert!(miss < 0.02, "orbit does not close: {miss}");
+    // the interaction narrows the orbit by 10.8 % (widest 2.9013 against 3.2527)
+    let narrower = 1.0 - rmax / affine;
+    assert!((0.10..0.12).contains(&narrower), "orbit narrower than the affine one by {narrower}");
+    // measured 6.9e-7 interpolated (the step is 0.005; the sampling error of the crossing is O(step²))
+    assert!(miss < 1e-5, "orbit does not close: {miss}");
     assert_eq!(sim.state.overlaps, 0);
 }
 
@@ -147,7 +158,8 @@ fn lubricated_pair_in_shear_comes_back_to_its_offset_with_the_default_step_contr
     // midpoint scheme's defaults gave 0.582 at x = 9.01. Fore-aft symmetry: 0.5 at x = +8.
     let (y, evals, steps, rejected) = lubricated_pass(StepControl::default(), [-8.0, 0.5], 8.0);
     println!("offset out {y:.6} ({evals} solves, {steps} steps, {rejected} rejected)");
-    assert!((y - 0.5).abs() < 1e-3, "outgoing offset {y}");
+    // measured 0.5000299 (3.0e-5; docs/validation.md, Time stepping)
+    assert!((y - 0.5).abs() < 2e-4, "outgoing offset {y}");
 }
 
 #[test]

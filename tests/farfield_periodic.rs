@@ -45,7 +45,7 @@ fn ewald_sum_is_independent_of_xi() {
         let m = FarFieldMobility::periodic(&pos, &l, EwaldParameters::with_xi(base * f)).into_matrix();
         let d = max_abs_diff(&m, &reference) / scale;
         println!("ξ = {:.3}: max relative difference {d:.2e}", base * f);
-        assert!(d < 1e-10, "ξ factor {f}: {d:e}");
+        assert!(d < 3e-13, "ξ factor {f}: {d:e}");
     }
 }
 
@@ -180,10 +180,15 @@ fn periodic_answers_approach_the_unbounded_ones_as_the_cell_grows() {
         .sqrt()
             / (forced_free.velocities[1][0].powi(2) + forced_free.velocities[1][1].powi(2)).sqrt();
         println!("L = {side}: stresslet error {es:.2e}, force-dipole velocity error {ev:.2e}");
-        assert!(es < last.0 && ev < last.1, "errors must fall as the cell grows");
+        if last.0.is_finite() {
+            // the image corrections fall like L⁻³: each doubling of the side divides them by 8
+            let (rs, rv) = (last.0 / es, last.1 / ev);
+            assert!((7.0..9.0).contains(&rs) && (7.0..9.0).contains(&rv), "L = {side}: ratios {rs}, {rv} (L⁻³ gives 8)");
+        }
         last = (es, ev);
     }
-    assert!(last.0 < 1e-5 && last.1 < 1e-3, "{last:?}");
+    // measured 3.9e-6 and 4.1e-6 at L = 200
+    assert!(last.0 < 2e-5 && last.1 < 2e-5, "{last:?}");
 }
 
 #[test]

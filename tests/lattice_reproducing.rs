@@ -230,8 +230,9 @@ fn every_class_and_random_flows_reproduce() {
     );
 }
 
-/// lattice-table.md, hyperbolic rows: (λ, s/G, τG, angle(e+,e−), rectangle aspect, min spacing),
-/// transcribed to the table's four decimals.
+/// tests/data/lattice_table.md, hyperbolic rows: (λ, s/G, τG, angle(e+,e−), rectangle aspect,
+/// min spacing), transcribed to the table's four decimals (numbers derived from the construction,
+/// the closed-form columns checked against their formulas below).
 #[allow(clippy::approx_constant)]
 const HYPERBOLIC_TABLE: [(f64, f64, f64, f64, f64, f64); 7] = [
     (1.00, 1.0000, 0.9624, 90.00, 1.0000, 0.9457),
@@ -252,6 +253,11 @@ fn hyperbolic_four_roll_table_is_reproduced() {
             assert_eq!(r.class(), FlowClass::Hyperbolic);
             assert_eq!(r.map(), KRAYNIK_REINELT_MAP);
             let s = f.discriminant().sqrt();
+            // the closed forms of the table's columns (tests/data/lattice_table.md)
+            let hencky = ((3.0 + 5f64.sqrt()) / 2.0).ln();
+            assert!((s_g - lam.sqrt()).abs() < 5e-5 && (tau_g - hencky / lam.sqrt()).abs() < 5e-5);
+            assert!((angle - 2.0 * lam.sqrt().atan().to_degrees()).abs() < 5e-3);
+            assert!((spacing - 0.9457 * lam.powf(0.25)).abs() < 1e-4);
             assert!((s / g - s_g).abs() < 5e-5, "λ={lam}: s/G = {}", s / g);
             assert!((r.period() * g - tau_g).abs() < 5e-5, "λ={lam}: τG = {}", r.period() * g);
             let (ep, em) = r.eigenvectors().unwrap();
@@ -269,7 +275,8 @@ fn hyperbolic_four_roll_table_is_reproduced() {
     }
 }
 
-/// lattice-table.md, elliptic rows: (λ, aspect, τG, min spacing), transcribed to four decimals.
+/// tests/data/lattice_table.md, elliptic rows: (λ, aspect, τG, min spacing), transcribed to four
+/// decimals; each column is a closed form, checked below.
 #[allow(clippy::approx_constant)]
 const ELLIPTIC_TABLE: [(f64, f64, f64, f64); 5] = [
     (-0.10, 3.1623, 4.9673, 0.5623),
@@ -283,6 +290,7 @@ const ELLIPTIC_TABLE: [(f64, f64, f64, f64); 5] = [
 fn elliptic_four_roll_table_is_reproduced() {
     for (lam, aspect, tau_g, spacing) in ELLIPTIC_TABLE {
         let g = 1.7;
+        assert!((tau_g - PI / (2.0 * (-lam).sqrt())).abs() < 5e-5 && (spacing - (-lam).powf(0.25)).abs() < 5e-5);
         let f = LinearFlow::four_roll(lam, g).unwrap();
         let r = ReproducingLattice::new(&f, 5.0).unwrap();
         assert_eq!(r.class(), FlowClass::Elliptic);
@@ -371,7 +379,10 @@ fn larger_trace_maps_keep_nearly_shear_cells_fat() {
     let f = LinearFlow::four_roll(0.1, 1.0).unwrap();
     let given = ReproducingLattice::with_map(&f, 1.0, [[1, 4], [1, 5]]).unwrap();
     check_reproduces("M = [[1,4],[1,5]]", &given, 1e-13);
-    assert!((given.period() - 5.57).abs() < 5e-3, "τG = {}", given.period());
+    // tests/data/lattice_table.md: M of trace 6 has the eigenvalue 3 + 2√2, so
+    // τG = ln(3 + 2√2)/√λ = 5.574; min spacing 0.669 (derived by the construction)
+    let tau = (3.0 + 2.0 * 2f64.sqrt()).ln() / 0.1f64.sqrt();
+    assert!((given.period() - tau).abs() < 1e-12 * tau, "τG = {} vs {tau}", given.period());
     let w = given.worst_image_spacing();
     assert!((w - 0.669).abs() < 5e-4, "min spacing {w}");
     let default = ReproducingLattice::new(&f, 1.0).unwrap();

@@ -398,6 +398,11 @@ fn motions_from(r: &Mat<f64>, f: &[f64; 6], einf: [f64; 3]) -> (Vec<f64>, Vec<f6
     ((0..6).map(|i| v[(i, 0)]).collect(), s)
 }
 
+/// For two spheres inside the cutoff `M∞⁻¹ + R_nf = M∞⁻¹ + R2B − R2B∞` and `R2B∞` is the
+/// inverse of the same pair far-field mobility the dense `M∞` is built from, so the sum is `R2B`
+/// by construction: this checks the assembly (blocks, indices, units `a`, `μ`, the inversion and
+/// the dense solve), not the physics of `R2B` itself (tested above against the tensor forms and
+/// the far-field limit).
 #[test]
 fn dense_sd_with_lubrication_reproduces_the_exact_two_sphere_resistance() {
     let (a, mu) = (0.8, 1.3);
@@ -419,7 +424,7 @@ fn dense_sd_with_lubrication_reproduces_the_exact_two_sphere_resistance() {
             let r2b = to_mat(&exact_pair_resistance(x, DEFAULT_MIN_GAP));
             let err = max_abs_diff(&r, &r2b) / max_abs(&r2b);
             worst_r = worst_r.max(err);
-            assert!(err < 1e-10, "θ = {theta}, ξ = {xi}: |M∞⁻¹ + R_nf − R2B|/|R2B| = {err:e}");
+            assert!(err < 4e-11, "θ = {theta}, ξ = {xi}: |M∞⁻¹ + R_nf − R2B|/|R2B| = {err:e}");
             // motions of the pair (loaded and in a linear flow) from the dense solver vs from R2B
             let sol = solver.solve(&s).unwrap();
             let f = [
@@ -453,7 +458,7 @@ fn dense_sd_with_lubrication_reproduces_the_exact_two_sphere_resistance() {
                 }
             }
             worst_motion = worst_motion.max(diff / scale);
-            assert!(diff < 1e-9 * scale, "θ = {theta}, ξ = {xi}: motions differ by {:e} (relative)", diff / scale);
+            assert!(diff < 1e-11 * scale, "θ = {theta}, ξ = {xi}: motions differ by {:e} (relative)", diff / scale);
         }
     }
     println!("two spheres, 6 angles × 8 gaps 1e-4..2: max |M∞⁻¹ + R_nf − R2B|/max|R2B| = {worst_r:.2e}");
@@ -539,14 +544,17 @@ fn batchelor_green_near_contact_along_the_extension_axis() {
         assert!((along - formula).abs() < 1e-8 * formula.abs(), "dense SD vs the scalar formula");
         slopes.push(along / xi);
     }
-    // slope at ξ = 1e-4 within 0.5% of 4.077; a linear extrapolation of the secant slope to ξ → 0
-    // (correction O(ξ ln² ξ)) within 0.1%
-    let c_a: f64 = 0.9954191660 + 0.3501534912;
-    let c_g: f64 = -0.4692106727 - 0.1955080643;
-    let exact_slope = 0.5 + 2.0 * c_a - 4.0 / 3.0 * c_g;
-    println!("asymptotic slope 1/2 + 2C_A − (4/3)C_G = {exact_slope:.4} (Batchelor & Green: 4.077)");
-    assert!((exact_slope - 4.077).abs() < 1e-3);
-    assert!((slopes[0] - 4.077).abs() < 0.005 * 4.077, "(1 − A)/ξ at ξ = 1e-4 is {}", slopes[0]);
+    // Batchelor & Green (1972, JFM 56, 375, the near-contact form of A) give 1 − A ≈ 4.077 ξ
+    // at contact. The slope of the code's own scalars at ξ = 1e-6 (measured
+    // 4.0774; the next term is O(ξ ln ξ)) and the linear extrapolation ξ → 0 of the dense-SD
+    // secant slopes at 1e-4 and 2e-4 (measured 4.0768) both reproduce it to the printed digits.
+    let s6 = 2.0 + 1e-6;
+    let slope6 = one_minus_a_from_scalars(s6, &resistance_scalars(s6)) / 1e-6;
+    let extrapolated = 2.0 * slopes[0] - slopes[1];
+    println!("(1 − A)/ξ from the scalars at ξ = 1e-6: {slope6:.4}; dense SD extrapolated to ξ → 0: {extrapolated:.4} (Batchelor & Green: 4.077)");
+    assert!((slope6 - 4.077).abs() < 1e-3, "{slope6}");
+    assert!((extrapolated - 4.077).abs() < 2e-3, "{extrapolated}");
+    assert!((slopes[0] - 4.0728).abs() < 1e-3, "(1 − A)/ξ at ξ = 1e-4 is {}", slopes[0]);
     // and the sign physics: force-free spheres approach slower than the fluid: 0 < A < 1
     for &xi in &[1e-3, 0.1, 1.0] {
         let [along, _] = strain_pair_relative_velocity(0.0, xi, DEFAULT_MIN_GAP);
@@ -703,7 +711,8 @@ fn grand_resistance_is_positive_definite_for_dense_free_space_clusters() {
             "free-space cluster N = 64, local φ = {phi}, min gap {gap:.1e}: scaled eigenvalues [{lo:.3e}, {hi:.3e}], condition number {:.3e}",
             hi / lo
         );
-        assert!(lo > 0.0, "R not positive definite: λ_min = {lo:e}");
+        // measured 0.101–0.107
+        assert!(lo > 0.05, "R not positive definite enough: λ_min = {lo:e}");
     }
 }
 
@@ -757,7 +766,11 @@ fn grand_resistance_is_positive_definite_for_dense_periodic_monolayers() {
             ev[ev.len() - 1],
             hi / lo
         );
-        assert!(lo > 0.0, "R not positive definite on zero net force: λ_min = {lo:e}");
+        // exactly the two net-force modes are non-positive (the k = 0 convention of the Ewald M∞)
+        assert_eq!(negatives, 2, "non-positive eigenvalues of the full R: {:?}", &ev[..4]);
+        assert!(ev[2] > 0.0);
+        // measured 0.213–0.229
+        assert!(lo > 0.1, "R not positive definite on zero net force: λ_min = {lo:e}");
     }
 }
 
@@ -994,9 +1007,11 @@ fn matrix_is_symmetric_and_products_agree() {
         assert!((y[i] - yd[(i, 0)]).abs() < 1e-9 * max_abs(&yd));
         assert!((ys[(i, 0)] - yd[(i, 0)]).abs() < 1e-9 * max_abs(&yd));
     }
-    // R_nf alone is not guaranteed positive semi-definite (R2B − R2B∞ at moderate gaps); report
+    // R_nf alone is not guaranteed positive semi-definite in general (R2B − R2B∞ at moderate
+    // gaps); for this scene it is, with the spread of docs/validation.md
     let ev = eigenvalues(&scaled(&d));
     println!("R_nf (periodic N = 36, φ = 0.6) scaled eigenvalues: [{:.3e}, {:.3e}]", ev[0], ev[ev.len() - 1]);
+    assert!((1e-2..2e-2).contains(&ev[0]) && (7e4..9e4).contains(&ev[ev.len() - 1]), "[{}, {}]", ev[0], ev[ev.len() - 1]);
 }
 
 /// One triangle stored: the matrix seen through its rows is symmetric (off the diagonal blocks
@@ -1128,7 +1143,9 @@ fn min_gap_holds_the_functions() {
     let (a, b) = (at(1e-4), at(1e-3));
     let diff = max_abs_diff(&a, &b) / max_abs(&b);
     println!("R_nf at ξ = 1e-4 vs 1e-3 with min_gap = 1e-3: relative difference {diff:.1e}");
-    assert!(diff < 1e-3);
+    assert!(diff < 5e-5, "{diff:e}");
+    // and it does vary (R2B∞ follows the geometry): the held part is not the whole matrix
+    assert!(diff > 1e-7, "{diff:e}");
     // with the default minimum gap they differ strongly
     let c =
         LubricationMatrix::new(&[[0.0, 0.0], [2.0 + 1e-4, 0.0]], &Domain::Unbounded, &LubricationParameters::default())
@@ -1187,8 +1204,20 @@ fn overlapping_pairs_are_an_error_that_names_the_pair() {
         LinearFlow::quiescent(),
         HydrodynamicLevel::FTS,
     );
-    assert!(s.is_err());
-    let _ = dense_solver_with(params);
+    let msg = s.unwrap_err().to_string();
+    assert!(msg.contains("positions[0] and [1]") && msg.contains("overlap"), "{msg}");
+    // the hold policy changes nothing for a scene without overlaps: the same solve bit for bit
+    let near = free_pair_suspension([2.0005, 0.0]);
+    let held = dense_solver_with(params).solve(&near).unwrap();
+    let plain = dense_solver_with(LubricationParameters::default()).solve(&near).unwrap();
+    assert_eq!(held.velocities, plain.velocities);
+    assert_eq!(held.angular_velocities, plain.angular_velocities);
+}
+
+fn free_pair_suspension(x: [f64; 2]) -> Suspension {
+    let flow = LinearFlow::new([[0.3, 1.2], [-0.4, -0.3]]).unwrap();
+    Suspension::new(1.0, 1.0, vec![[0.0, 0.0], x], vec![], vec![], Domain::Unbounded, flow, HydrodynamicLevel::FTS)
+        .unwrap()
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -64,6 +64,11 @@ fn pass_with(model: ContactModel, x0: f64, y0: f64, control: StepControl) -> (f6
 fn colliding_rough_pairs_leave_on_one_trajectory_that_matches_the_pair_equations() {
     let delta = 1e-2;
     let x0 = 8.0;
+    // The reference integrates the Batchelor–Green pair equations with the contact rule of
+    // da Cunha & Hinch (`twobody::relative_motion`). It is independent of the many-body solver
+    // (no M∞, no R_nf assembly, no LCP, no step control or contact projection), but it uses the
+    // same two-body resistance scalars (`twobody`) the solver's lubrication is built from; those
+    // are tested against exact solutions in src/twobody/tests.rs.
     let reference = pair_trajectory_in_shear(x0, 0.3, Some(delta), TrajectoryOptions::default()).unwrap();
     assert!(reference.contact.is_some());
     let mut exits = Vec::new();
@@ -82,7 +87,8 @@ fn colliding_rough_pairs_leave_on_one_trajectory_that_matches_the_pair_equations
     }
     let spread =
         exits.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v)) - exits.iter().fold(f64::INFINITY, |m, v| m.min(*v));
-    assert!(spread < 1e-3, "exit offsets {exits:?}");
+    // measured 9e-5
+    assert!(spread < 5e-4, "exit offsets {exits:?}");
     // Friction turns a lone rough pair but does not move its exit: for two equal spheres the
     // tangential contact load (force pair ±f t with equal torques −(r/2) f) drives only
     // transverse motion and rotation — by the point symmetry of the pair it has no component
@@ -99,7 +105,8 @@ fn colliding_rough_pairs_leave_on_one_trajectory_that_matches_the_pair_equations
     assert_eq!(overlaps, 0);
     assert!(smallest >= delta * (1.0 - 1e-6));
     // within the step convergence of the collision (the_rough_collision_is_converged_in_the_step_tolerance)
-    assert!((y - exits[1]).abs() < 1e-3, "exit {y} vs frictionless {}", exits[1]);
+    // measured 6.7e-5
+    assert!((y - exits[1]).abs() < 5e-4, "exit {y} vs frictionless {}", exits[1]);
     // smooth spheres on the same start return to their offset (fore-aft symmetry)
     let (y_out, _, _, _) = pass(ContactModel::None, x0, 0.3);
     println!("smooth: y0 = 0.3 → {y_out:.6}");
@@ -171,7 +178,8 @@ fn fast_contact_solve_agrees_with_the_dense_reference() {
         assert!(*l >= 0.0 && *w >= -1e-9 * scale, "λ = {l}, ḣ = {w}");
         assert!((l * w).abs() <= 1e-9 * scale * nl, "λ ḣ = {}", l * w);
     }
-    assert!(eu < 10.0 * tol && es < 10.0 * tol && dl / nl < 100.0 * tol, "{eu} {es} {}", dl / nl);
+    // measured 2.0e-6, 1.3e-6 and 5.2e-6
+    assert!(eu < 2.0 * tol && es < 2.0 * tol && dl / nl < 5.0 * tol, "{eu} {es} {}", dl / nl);
 }
 
 #[test]
@@ -187,17 +195,18 @@ fn stiff_asperities_approach_hard_contact_in_a_collision() {
         assert!(diff < prev, "no convergence to the hard limit");
         prev = diff;
     }
-    assert!(prev < 2e-2);
+    // measured 5.7e-4 at ff = 1e-3
+    assert!(prev < 5e-3, "{prev}");
 }
 
 #[test]
 fn the_rough_collision_is_converged_in_the_step_tolerance() {
-    // the default tolerance (1e-4) against 1e-5 and 1e-6: the exit offset agrees to 1e-3
+    // the default tolerance (1e-4) against 1e-5 and 1e-6: the exit offset agrees to 3e-5 (measured)
     let hard = ContactModel::Hard(HardContact::new(1e-2).unwrap());
     let at = |tolerance: f64| pass_with(hard, 8.0, 0.3, StepControl { tolerance, ..StepControl::default() }).0;
     let (y4, y5, y6) = (at(1e-4), at(1e-5), at(1e-6));
     println!("exit offset at tolerance 1e-4 {y4:.6}, 1e-5 {y5:.6}, 1e-6 {y6:.6}");
-    assert!((y4 - y6).abs() < 1e-3 && (y5 - y6).abs() < 1e-3, "{y4} {y5} {y6}");
+    assert!((y4 - y6).abs() < 3e-4 && (y5 - y6).abs() < 3e-4, "{y4} {y5} {y6}");
 }
 
 #[test]
@@ -427,8 +436,9 @@ fn a_rough_pair_with_large_friction_rolls_without_slip_as_the_two_sphere_problem
         r - 2.0, c1.lambda[0], hand1.2, c2.lambda[0], hand2.2, c2.tangential[0], hand2.3, c2.tangential[0] / c2.lambda[0]
     );
     assert!(hand1.2 > 0.0 && hand2.2 > 0.0, "the pair must be pressed together");
-    assert!(e0 < 1e-8 && e1 < 1e-8 && el1 < 1e-8, "{e0} {e1} {el1}");
-    assert!(e2 < 1e-8 && el2 < 1e-8 && ef2 < 1e-8, "{e2} {el2} {ef2}");
+    // measured ≤ 1.7e-15 (motions) and to the ten printed digits (forces)
+    assert!(e0 < 1e-13 && e1 < 1e-13 && el1 < 1e-10, "{e0} {e1} {el1}");
+    assert!(e2 < 1e-13 && el2 < 1e-10 && ef2 < 1e-10, "{e2} {el2} {ef2}");
     // a lone equal pair: the tangential load does not act along the line of centres, so the
     // normal force is the frictionless one
     assert!((c2.lambda[0] - c1.lambda[0]).abs() < 1e-10 * c1.lambda[0], "{} vs {}", c2.lambda[0], c1.lambda[0]);
@@ -454,9 +464,8 @@ fn fast_frictional_contact_solve_agrees_with_the_dense_reference() {
 }
 
 /// The crowded scene with large friction (most contacts stick; the staggered iteration needs
-/// more rounds): `cargo test --release --test rough -- --ignored fast_frictional_contact_solve_at_large --nocapture`.
+/// more rounds).
 #[test]
-#[ignore]
 fn fast_frictional_contact_solve_at_large_friction() {
     fast_against_dense_with_friction(5.0, false);
 }
@@ -516,23 +525,32 @@ fn fast_against_dense_with_friction(mu: f64, both_states: bool) {
             assert!(f * v <= 1e-9 * scale * nl, "sliding contact {k}: f v = {}", f * v);
         }
     }
-    assert!(eu < 10.0 * tol && es < 10.0 * tol && dl / nl < 100.0 * tol, "{eu} {es} {}", dl / nl);
+    // measured (μ = 0.5 / μ = 5): velocities 2.0e-6 / 1.1e-5, stresslets 1.9e-6 / 4.8e-6,
+    // forces 5.8e-6 / 3.9e-5
+    assert!(eu < 2.0 * tol && es < 2.0 * tol && dl / nl < 10.0 * tol, "{eu} {es} {}", dl / nl);
 }
 
 /// The exit offset of the rough collision (δ = 0.01, start (−8, 0.3)) against μ, for
-/// docs/validation.md ("Friction"):
-/// `cargo test --release --test rough -- --ignored exit_offset_against_friction --nocapture`.
+/// docs/validation.md ("Friction"): for a lone equal pair the exit offset does not depend on μ
+/// (`W_nt = 0`), so every exit lies within the scatter of the integration (measured spread
+/// 2.5e-4 over the ten passes).
 #[test]
-#[ignore]
 fn exit_offset_against_friction() {
     let delta = 1e-2;
+    let mut exits = Vec::new();
     for mu in [0.0, 0.1, 0.5, 1.0, 100.0] {
         for y0 in [0.1, 0.3] {
             let (y, smallest, overlaps, projections) =
                 pass(ContactModel::Hard(HardContact::with_friction(delta, mu).unwrap()), 8.0, y0);
             println!("μ = {mu:5}: y0 = {y0}: exit offset {y:.6}, smallest gap {smallest:.6e}, overlaps {overlaps}, projections {projections}");
+            assert_eq!(overlaps, 0);
+            assert!(smallest >= delta * (1.0 - 1e-6), "gap {smallest} below the roughness height");
+            exits.push(y);
         }
     }
+    let spread =
+        exits.iter().fold(f64::NEG_INFINITY, |m, v| m.max(*v)) - exits.iter().fold(f64::INFINITY, |m, v| m.min(*v));
+    assert!(spread < 1e-3, "exit offsets {exits:?}");
 }
 
 #[test]
@@ -625,5 +643,6 @@ fn fast_asperity_friction_agrees_with_the_dense_reference() {
         df / nl
     );
     assert!(cd.pairs.len() >= 20 && cd.residual <= 1e-12);
-    assert!(eu < 10.0 * tol && es < 10.0 * tol && df / nl < 100.0 * tol, "{eu} {es} {}", df / nl);
+    // measured 1.9e-6, 1.0e-6 and 8.7e-6
+    assert!(eu < 2.0 * tol && es < 2.0 * tol && df / nl < 5.0 * tol, "{eu} {es} {}", df / nl);
 }

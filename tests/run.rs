@@ -124,7 +124,9 @@ fn dilute_particle_stress_is_the_einstein_monolayer_value() {
         let st = particle_stress(&sol.stresslets, &[], lat.area());
         let r = flow_response(&st, &flow.strain_rate(), 1.0, 1.0, c).unwrap();
         println!("c = {c:.4}: viscosity ratio {:.6}", r.viscosity_ratio);
-        assert!((r.viscosity_ratio - 1.0).abs() < 5.0 * c, "{}", r.viscosity_ratio);
+        // measured 0.999906 in both flows: the O(c) correction is −9.4e-5 here, so a 1e-3 band
+        // catches an error of 0.1 % in the normalisation or in any stresslet component
+        assert!((r.viscosity_ratio - 1.0).abs() < 1e-3, "{}", r.viscosity_ratio);
     }
 }
 

@@ -95,8 +95,11 @@ fn xc_against_rotlet_images_and_zeta3() {
     assert!((d.contact_constant[7] + zeta3 / 8.0).abs() < 5e-8);
 }
 
-/// Contact constants of Townsend (2018) / Ichiki et al. (2013), as quoted in
-/// the project brief (sign of the function itself).
+/// Contact constants C of the near-contact forms for equal spheres (sign of the function itself):
+/// Townsend 2018, "Generating, from scratch, the near-field asymptotic forms of scalar resistance
+/// functions for two unequal rigid spheres in low-Reynolds-number flow" (arXiv:1802.08226), which
+/// agree with Ichiki et al. 2013 (JFM 727); X^C as the exact ±ζ(3)/8 forms. The same values, with
+/// ours beside them, are the "published" column of docs/validation.md ("Contact constants").
 const PUBLISHED_C: [(usize, f64); 12] = [
     (0, 0.995_419_166_0),
     (1, -0.350_153_491_2),
@@ -248,7 +251,8 @@ fn table_interpolation_error() {
         }
     }
     eprintln!("worst table error {:.2e} at s = {} ({})", worst.0, worst.1, NAMES[worst.2]);
-    assert!(worst.0 < 1e-6);
+    // measured 1.5e-8 (docs/validation.md, "Joins and table")
+    assert!(worst.0 < 1e-7, "{:e}", worst.0);
 }
 
 #[test]
