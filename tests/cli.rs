@@ -1,22 +1,9 @@
 //! The `monolayer-sd` command end to end: the README's example scenes, the JSON shape, and bad
 //! scenes that must fail with a message naming the problem (never a panic, never a NaN).
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_monolayer-sd"))
-}
-
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("monolayer-sd-test-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{bin, root, tmpdir};
 
 #[test]
 fn example_scenes_run_end_to_end_and_write_the_documented_json() {

@@ -18,22 +18,6 @@ fn skewed() -> Lattice {
     Lattice::new([11.0, 0.0], [3.7, 9.5]).unwrap()
 }
 
-fn positions_in(l: &Lattice, n: usize, seed: u64) -> Vec<[f64; 2]> {
-    // random fractional coordinates, rejected on minimum-image overlap
-    let mut rng = Rng(seed);
-    let mut out: Vec<[f64; 2]> = Vec::new();
-    while out.len() < n {
-        let p = l.cartesian([rng.next_f64(), rng.next_f64()]);
-        if out.iter().all(|q| {
-            let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
-            (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
-        }) {
-            out.push(p);
-        }
-    }
-    out
-}
-
 #[test]
 fn ewald_sum_is_independent_of_xi() {
     let l = skewed();
@@ -183,7 +167,10 @@ fn periodic_answers_approach_the_unbounded_ones_as_the_cell_grows() {
         if last.0.is_finite() {
             // the image corrections fall like L⁻³: each doubling of the side divides them by 8
             let (rs, rv) = (last.0 / es, last.1 / ev);
-            assert!((7.0..9.0).contains(&rs) && (7.0..9.0).contains(&rv), "L = {side}: ratios {rs}, {rv} (L⁻³ gives 8)");
+            assert!(
+                (7.0..9.0).contains(&rs) && (7.0..9.0).contains(&rv),
+                "L = {side}: ratios {rs}, {rv} (L⁻³ gives 8)"
+            );
         }
         last = (es, ev);
     }

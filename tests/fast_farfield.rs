@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::Rng;
+use common::{positions_in, rel_err, Rng};
 use monolayer_sd::farfield::ewald::{q2d_block, EwaldParameters};
 use monolayer_sd::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
 use monolayer_sd::farfield::kernel::pair_block;
@@ -13,22 +13,6 @@ use monolayer_sd::farfield::FarFieldMobility;
 use monolayer_sd::lattice::Lattice;
 use monolayer_sd::mesh::q2d::Q2dKernel;
 use std::time::Instant;
-
-/// Random non-overlapping positions (minimum-image gap ≥ 0.05a) at area fraction `c`.
-fn positions_in(l: &Lattice, n: usize, seed: u64) -> Vec<[f64; 2]> {
-    let mut rng = Rng(seed);
-    let mut out: Vec<[f64; 2]> = Vec::new();
-    while out.len() < n {
-        let p = l.cartesian([rng.next_f64(), rng.next_f64()]);
-        if out.iter().all(|q| {
-            let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
-            (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
-        }) {
-            out.push(p);
-        }
-    }
-    out
-}
 
 /// A jittered square lattice of `n = k²` particles at area fraction `c` (never overlapping).
 fn jittered(k: usize, c: f64, seed: u64) -> (Lattice, Vec<[f64; 2]>) {
@@ -56,12 +40,6 @@ fn random_vector(n: usize, seed: u64) -> Vec<f64> {
 
 fn dense_apply(m: &faer::Mat<f64>, x: &[f64]) -> Vec<f64> {
     (0..m.nrows()).map(|i| (0..m.ncols()).map(|j| m[(i, j)] * x[j]).sum()).collect()
-}
-
-fn rel_err(a: &[f64], b: &[f64]) -> f64 {
-    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    let den: f64 = b.iter().map(|y| y * y).sum();
-    (num / den).sqrt()
 }
 
 fn cell_with_area(kind: &str, area: f64) -> Lattice {
@@ -402,9 +380,22 @@ fn real_space_cutoff_truncation_within_budget() {
     }
 }
 
+/// The accuracy table of docs/validation.md ("Fast far field"): the achieved relative error of
+/// `M∞x` at each requested tolerance, within a factor 3 of the value the document quotes (and
+/// never above the tolerance).
 #[test]
-#[ignore]
 fn tolerance_sweep_against_dense() {
+    const DOCUMENTED: [(f64, f64); 9] = [
+        (1e-2, 3.27e-3),
+        (1e-3, 4.65e-4),
+        (1e-4, 1.45e-5),
+        (1e-5, 1.33e-6),
+        (1e-6, 1.79e-7),
+        (1e-7, 2.32e-8),
+        (1e-8, 7.37e-10),
+        (1e-9, 6.71e-11),
+        (1e-10, 7.55e-12),
+    ];
     let c = 0.4;
     let n = 150;
     let l = cell_with_area("strained", n as f64 * std::f64::consts::PI / c);
@@ -413,7 +404,7 @@ fn tolerance_sweep_against_dense() {
     let x = random_vector(6 * n, 5);
     let reference = dense_apply(&dense, &x);
     println!("{:>8} {:>10} {:>6} {:>7} {:>10} {:>4}", "tol", "achieved", "ξ", "r_c", "mesh", "w");
-    for tol in [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10] {
+    for (tol, documented) in DOCUMENTED {
         let ff = FastFarField::new(&pos, &l, FastParameters::from_tolerance(tol));
         let mut y = vec![0.0; 6 * n];
         ff.apply(&x, &mut y);
@@ -426,7 +417,11 @@ fn tolerance_sweep_against_dense() {
             format!("{}x{}", rp.mesh[0], rp.mesh[1]),
             rp.window_width
         );
-        assert!(e <= tol);
+        assert!(e <= tol, "tol {tol:e}: {e:e}");
+        assert!(
+            e < 3.0 * documented && e > documented / 3.0,
+            "tol {tol:e}: {e:e} against the documented {documented:e}"
+        );
     }
 }
 

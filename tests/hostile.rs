@@ -6,16 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_monolayer-sd"))
-}
+mod common;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("monolayer-sd-hostile-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{bin, fresh_dir as tmpdir};
 
 /// 16 spheres on a 4×4 grid in a 16×16 periodic cell (as configs/periodic_mixed_flow.toml).
 fn periodic16(hydro: &str) -> String {

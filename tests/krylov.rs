@@ -72,12 +72,6 @@ fn lu_solve(a: &Mat<f64>, b: &[f64]) -> Vec<f64> {
     (0..b.len()).map(|i| x[(i, 0)]).collect()
 }
 
-fn rel_err(x: &[f64], y: &[f64]) -> f64 {
-    let num = x.iter().zip(y).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
-    let den = y.iter().map(|b| b * b).sum::<f64>().sqrt();
-    num / den
-}
-
 fn opts(tol: f64, max_iterations: usize, restart: usize) -> KrylovOptions {
     KrylovOptions { tol, max_iterations, restart }
 }

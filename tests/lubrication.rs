@@ -1011,7 +1011,12 @@ fn matrix_is_symmetric_and_products_agree() {
     // gaps); for this scene it is, with the spread of docs/validation.md
     let ev = eigenvalues(&scaled(&d));
     println!("R_nf (periodic N = 36, φ = 0.6) scaled eigenvalues: [{:.3e}, {:.3e}]", ev[0], ev[ev.len() - 1]);
-    assert!((1e-2..2e-2).contains(&ev[0]) && (7e4..9e4).contains(&ev[ev.len() - 1]), "[{}, {}]", ev[0], ev[ev.len() - 1]);
+    assert!(
+        (1e-2..2e-2).contains(&ev[0]) && (7e4..9e4).contains(&ev[ev.len() - 1]),
+        "[{}, {}]",
+        ev[0],
+        ev[ev.len() - 1]
+    );
 }
 
 /// One triangle stored: the matrix seen through its rows is symmetric (off the diagonal blocks
@@ -1281,7 +1286,6 @@ fn block_csr_versus_faer_sparse_matvec_timing() {
 }
 
 #[test]
-#[ignore]
 fn grand_resistance_positive_definite_n100_many_seeds() {
     for seed in 0..5u64 {
         let (pos, _) = jittered_hex(10, 10, 0.7, 0.1, 10, 1e-6, false, 50 + seed);
@@ -1293,7 +1297,8 @@ fn grand_resistance_positive_definite_n100_many_seeds() {
             ev[ev.len() - 1],
             ev[ev.len() - 1] / ev[0]
         );
-        assert!(ev[0] > 0.0);
+        // measured 0.083–0.084 over the five seeds
+        assert!(ev[0] > 0.04, "λ_min = {:e}", ev[0]);
     }
 }
 

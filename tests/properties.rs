@@ -2,9 +2,9 @@
 //!
 //! * the scene parser never panics on random scene texts and values — it loads or gives an
 //!   `InputError`;
-//! * physical invariances on random small periodic configurations, with lubrication: rotating
-//!   positions, flow and lattice together rotates every output; an equivalent lattice basis or a
-//!   translation changes nothing; the response is linear in the flow gradient; a pure rotation
+//! * physical invariances on random small periodic configurations (N = 2 … 20, random traceless
+//!   gradients), with lubrication: rotating positions, flow and lattice together rotates every
+//!   output; an equivalent lattice basis or a translation changes nothing; the response is linear in the flow gradient; a pure rotation
 //!   disturbs nothing (zero stresslets); the dissipation `Σ S:E` is never negative. Dense to
 //!   ~1e-11 relative, fast to its tolerance.
 
@@ -97,8 +97,9 @@ proptest! {
 
 // ---------------------------------------------------------------- physics
 
-/// A small periodic configuration: `k × k` spheres on a jittered grid of a sheared cell
-/// (nearest centres ≥ 2.26 a apart, so gaps ≥ 0.26 a and lubrication acts).
+/// A small periodic configuration: `n` = 2 … 20 spheres on the first `n` nodes of a jittered
+/// `k × k` grid (`k = ⌈√n⌉`) of a sheared cell (nearest centres ≥ 2.26 a apart, so gaps ≥ 0.26 a
+/// and lubrication acts).
 #[derive(Clone, Debug)]
 struct Config2d {
     b1: [f64; 2],
@@ -107,11 +108,12 @@ struct Config2d {
 }
 
 fn configuration() -> impl Strategy<Value = Config2d> {
-    (2usize..=2, -0.5f64..0.5, prop::collection::vec((-0.08f64..0.08, -0.08f64..0.08), 4)).prop_map(|(k, s, jit)| {
+    (2usize..=20, -0.5f64..0.5, prop::collection::vec((-0.08f64..0.08, -0.08f64..0.08), 20)).prop_map(|(n, s, jit)| {
+        let k = (1..).find(|k| k * k >= n).unwrap();
         let l = 3.2 * k as f64;
         let b1 = [l, 0.0];
         let b2 = [s * l, l];
-        let positions = (0..k * k)
+        let positions = (0..n)
             .map(|i| {
                 let f =
                     [(i % k) as f64 / k as f64 + jit[i].0 / k as f64, (i / k) as f64 / k as f64 + jit[i].1 / k as f64];

@@ -66,3 +66,52 @@ pub fn max_abs(a: &faer::Mat<f64>) -> f64 {
     }
     m
 }
+
+/// Random centres in the cell of `l` (uniform fractional coordinates), rejected when a
+/// minimum-image centre distance is ≤ 2.05 radii; radius 1.
+pub fn positions_in(l: &monolayer_sd::lattice::Lattice, n: usize, seed: u64) -> Vec<[f64; 2]> {
+    let mut rng = Rng(seed);
+    let mut out: Vec<[f64; 2]> = Vec::new();
+    while out.len() < n {
+        let p = l.cartesian([rng.next_f64(), rng.next_f64()]);
+        if out.iter().all(|q| {
+            let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
+            (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
+        }) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Relative 2-norm error `‖a − b‖ / ‖b‖`.
+pub fn rel_err(a: &[f64], b: &[f64]) -> f64 {
+    let num: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
+    let den: f64 = b.iter().map(|y| y * y).sum();
+    (num / den).sqrt()
+}
+
+/// The release binary under test.
+pub fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_monolayer-sd"))
+}
+
+/// The repository root (configs/, docs/).
+pub fn root() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A scratch directory of this test process, `name` distinguishing the tests; kept if it exists.
+pub fn tmpdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("monolayer-sd-test-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// As [`tmpdir`], emptied first.
+pub fn fresh_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("monolayer-sd-test-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
