@@ -1,4 +1,4 @@
-//! Contact module (issue 13): Batchelor–Green pair functions, the LCP solvers, the asperity law
+//! Contact module: Batchelor–Green pair functions, the LCP solvers, the asperity law
 //! and its hard limit, the contact stress, and the rough-pair reference trajectory.
 //! Run with `--nocapture` to see the measured numbers quoted in docs/validation.md ("Contact").
 
@@ -44,7 +44,8 @@ fn batchelor_green_near_contact() {
         println!("BG near ξ = {xi:.0e}: (1 − A)/ξ = {:.5}, B = {:.5}", (1.0 - f.a) / xi, f.b);
     }
     let f = pair_functions_exact(2.0 + 1e-5);
-    assert!(((1.0 - f.a) / 1e-5 - 4.077).abs() < 0.02, "(1−A)/ξ = {}", (1.0 - f.a) / 1e-5);
+    // Batchelor & Green (1972, JFM 56, 375): 1 − A ≈ 4.077 ξ; measured 4.0769 at ξ = 1e-5
+    assert!(((1.0 - f.a) / 1e-5 - 4.077).abs() < 1e-3, "(1−A)/ξ = {}", (1.0 - f.a) / 1e-5);
     // B approaches its contact value only like 1/ln(1/ξ) (the transverse functions are
     // logarithmic): evaluate the near-contact forms at ln(1/ξ) = L₁, L₂ ≫ 1 (s = 2 in the
     // prefactor) and extrapolate linearly in 1/L.
@@ -54,7 +55,8 @@ fn batchelor_green_near_contact() {
     let b_contact = (l2 * b2 - l1 * b1) / (l2 - l1);
     let f0 = pair_functions(2.0 + 1e-6);
     println!("BG contact: B(ξ = 1e-6) = {:.5}, B(L = 200) = {b1:.5}, B(L = 600) = {b2:.5}, extrapolated B(2) = {b_contact:.5}", f0.b);
-    assert!((b_contact - 0.4060).abs() < 1e-3, "B(contact) = {b_contact}");
+    // Batchelor & Green (1972): B(2) = 0.406; measured 0.40592
+    assert!((b_contact - 0.406).abs() < 5e-4, "B(contact) = {b_contact}");
     // physical bounds everywhere: 0 < A < 1, 0 < B < 1 (two free spheres in strain move with
     // the fluid less than it would carry them)
     for k in 0..200 {
@@ -140,7 +142,9 @@ fn dense_lcp_matches_enumeration_and_is_exact() {
         }
     }
     println!("LCP dense vs enumeration (m ≤ 8, 320 SPD problems): max |Δλ|/(1+|λ|) = {worst_diff:.1e}, max residual {worst:.1e}");
-    assert!(worst_diff < 1e-10);
+    // the same complementary set is found, so λ agrees to round-off (measured 0) and the
+    // residual is at round-off (measured ≤ 1.9e-15)
+    assert!(worst_diff < 1e-13 && worst < 2e-14, "{worst_diff:e} {worst:e}");
 }
 
 #[test]

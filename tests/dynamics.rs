@@ -153,26 +153,38 @@ fn lubricated_pass(control: StepControl, start: [f64; 2], x_out: f64) -> (f64, u
 
 #[test]
 fn lubricated_pair_in_shear_comes_back_to_its_offset_with_the_default_step_control() {
-    // the user's case (issue 13): smooth spheres, relative start (−8, 0.5), a; they pass within
-    // ~1e-3 a of contact, so the outgoing offset is exponentially sensitive to the gap; the
-    // midpoint scheme's defaults gave 0.582 at x = 9.01. Fore-aft symmetry: 0.5 at x = +8.
+    // the reported case: smooth spheres, relative start (−8, 0.5), a; they pass within
+    // ~1e-3 a of contact, so the outgoing offset is exponentially sensitive to the gap.
+    // Fore-aft symmetry: 0.5 at x = +8.
     let (y, evals, steps, rejected) = lubricated_pass(StepControl::default(), [-8.0, 0.5], 8.0);
     println!("offset out {y:.6} ({evals} solves, {steps} steps, {rejected} rejected)");
     // measured 0.5000299 (3.0e-5; docs/validation.md, Time stepping)
     assert!((y - 0.5).abs() < 2e-4, "outgoing offset {y}");
 }
 
+/// The tolerance table of docs/validation.md (Time stepping): 12 passes, ≈ 45 000 two-sphere
+/// dense solves (≈ 15 s); `--nocapture` prints the table.
 #[test]
-#[ignore = "measurement for docs/validation.md (Time stepping): cargo test --release --test dynamics -- --ignored --nocapture"]
-fn measure_pair_offset_against_tolerance() {
+fn pair_offset_against_tolerance_follows_the_documented_table() {
     use monolayer_sd::dynamics::Scheme;
     println!("| scheme | tolerance | offset at x = +8 | error | solves | steps | rejected |");
     println!("|---|---|---|---|---|---|---|");
-    for scheme in [Scheme::BogackiShampine32, Scheme::DormandPrince54] {
-        for tolerance in [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7] {
+    // the errors of the table in docs/validation.md (Time stepping), each asserted within a
+    // factor 3 (the scatter of an adaptive integration from one tolerance to the next)
+    let documented = [
+        (Scheme::BogackiShampine32, [-3.7e-2, -5.8e-3, -8.2e-4, -1.1e-4, -1.9e-5, -2.1e-6]),
+        (Scheme::DormandPrince54, [4.5e-5, 4.5e-5, 3.0e-5, 6.1e-7, 1.3e-6, 5.4e-6]),
+    ];
+    for (scheme, errors) in documented {
+        for (tolerance, documented) in [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7].into_iter().zip(errors) {
             let c = StepControl { tolerance, scheme, ..Default::default() };
             let (y, evals, steps, rejected) = lubricated_pass(c, [-8.0, 0.5], 8.0);
             println!("| {scheme:?} | {tolerance:e} | {y:.7} | {:.1e} | {evals} | {steps} | {rejected} |", y - 0.5);
+            let e = y - 0.5;
+            assert!(
+                e.signum() == f64::signum(documented) && (e / documented) < 3.0 && (documented / e) < 3.0,
+                "{scheme:?} at {tolerance:e}: error {e:e}, table {documented:e}"
+            );
         }
     }
 }

@@ -230,9 +230,61 @@ fn every_class_and_random_flows_reproduce() {
     );
 }
 
+/// The worst image spacing over one period by brute force, independent of the library's
+/// lattice reduction and of its deformation: `exp(Lt)` from the closed form of a traceless 2×2
+/// `L` (`L² = s² I`: `cosh(st) I + sinh(st) L/s`, or `cos(ωt) I + sin(ωt) L/ω` for `s² = −ω² < 0`),
+/// every lattice vector `n1 b1 + n2 b2` with |n1|, |n2| ≤ 8 of the advected cell, at 2001 times
+/// over `[0, τ]`, then golden-section refinement in `t` for the winning vector; divided by `√A`.
+fn brute_force_worst_spacing(f: &LinearFlow, r: &ReproducingLattice) -> f64 {
+    let l = f.gradient();
+    let s2 = l[0][0] * l[0][0] + l[0][1] * l[1][0];
+    let expm = |t: f64| -> Mat {
+        let (c, k) = if s2 > 0.0 {
+            let s = s2.sqrt();
+            ((s * t).cosh(), (s * t).sinh() / s)
+        } else {
+            let w = (-s2).sqrt();
+            ((w * t).cos(), (w * t).sin() / w)
+        };
+        [[c + k * l[0][0], k * l[0][1]], [k * l[1][0], c + k * l[1][1]]]
+    };
+    let b0 = matrix_of(&r.initial_basis());
+    let length = |n: [f64; 2], t: f64| norm(mat_vec(mat_mul(expm(t), b0), n));
+    let (samples, tau) = (2000, r.period());
+    let mut best = (f64::INFINITY, [0.0; 2], 0);
+    for k in 0..=samples {
+        let t = tau * k as f64 / samples as f64;
+        for n1 in -8..=8 {
+            for n2 in -8..=8 {
+                if (n1, n2) != (0, 0) {
+                    let n = [n1 as f64, n2 as f64];
+                    let d = length(n, t);
+                    if d < best.0 {
+                        best = (d, n, k);
+                    }
+                }
+            }
+        }
+    }
+    let (_, n, k) = best;
+    let (mut a, mut b) =
+        (tau * (k.max(1) - 1) as f64 / samples as f64, tau * (k + 1).min(samples) as f64 / samples as f64);
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..80 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if length(n, c) < length(n, d) {
+            b = d;
+        } else {
+            a = c;
+        }
+    }
+    length(n, 0.5 * (a + b)).min(best.0) / r.area().sqrt()
+}
+
 /// tests/data/lattice_table.md, hyperbolic rows: (λ, s/G, τG, angle(e+,e−), rectangle aspect,
-/// min spacing), transcribed to the table's four decimals (numbers derived from the construction,
-/// the closed-form columns checked against their formulas below).
+/// min spacing), transcribed to the table's four decimals (the closed-form columns checked against
+/// their formulas below, the min spacing against a brute-force search over lattice vectors and
+/// times).
 #[allow(clippy::approx_constant)]
 const HYPERBOLIC_TABLE: [(f64, f64, f64, f64, f64, f64); 7] = [
     (1.00, 1.0000, 0.9624, 90.00, 1.0000, 0.9457),
@@ -270,6 +322,10 @@ fn hyperbolic_four_roll_table_is_reproduced() {
             assert!((asp - aspect).abs() < 5e-5 * aspect, "λ={lam}: aspect = {asp}");
             let w = r.worst_image_spacing();
             assert!((w - spacing).abs() < 5e-5, "λ={lam}: min spacing = {w}");
+            if g == 1.0 {
+                let bf = brute_force_worst_spacing(&f, &r);
+                assert!((w - bf).abs() < 1e-9, "λ={lam}: min spacing {w} vs brute force {bf}");
+            }
             println!("λ={lam:5} G={g}: τG={:.4} angle={a:.2}° aspect={asp:.4} min spacing={w:.4}", r.period() * g);
         }
     }
@@ -301,6 +357,8 @@ fn elliptic_four_roll_table_is_reproduced() {
         assert!((r.period() * g - tau_g).abs() < 5e-5, "λ={lam}: τG {}", r.period() * g);
         let w = r.worst_image_spacing();
         assert!((w - spacing).abs() < 5e-5, "λ={lam}: min spacing {w}");
+        let bf = brute_force_worst_spacing(&f, &r);
+        assert!((w - bf).abs() < 1e-9, "λ={lam}: min spacing {w} vs brute force {bf}");
         // quarter turn: M is a rotation by ±90°, and four periods are the full period 2π/ω
         let m = r.map();
         assert!(m == [[0, -1], [1, 0]] || m == [[0, 1], [-1, 0]], "{m:?}");
@@ -380,11 +438,14 @@ fn larger_trace_maps_keep_nearly_shear_cells_fat() {
     let given = ReproducingLattice::with_map(&f, 1.0, [[1, 4], [1, 5]]).unwrap();
     check_reproduces("M = [[1,4],[1,5]]", &given, 1e-13);
     // tests/data/lattice_table.md: M of trace 6 has the eigenvalue 3 + 2√2, so
-    // τG = ln(3 + 2√2)/√λ = 5.574; min spacing 0.669 (derived by the construction)
+    // τG = ln(3 + 2√2)/√λ = 5.574; min spacing 0.669, computed here by brute force too
     let tau = (3.0 + 2.0 * 2f64.sqrt()).ln() / 0.1f64.sqrt();
     assert!((given.period() - tau).abs() < 1e-12 * tau, "τG = {} vs {tau}", given.period());
     let w = given.worst_image_spacing();
     assert!((w - 0.669).abs() < 5e-4, "min spacing {w}");
+    let bf = brute_force_worst_spacing(&f, &given);
+    println!("[[1,4],[1,5]]: min spacing {w:.12} (library), {bf:.12} (brute force)");
+    assert!((w - bf).abs() < 1e-9, "min spacing {w} vs brute force {bf}");
     let default = ReproducingLattice::new(&f, 1.0).unwrap();
     let auto = ReproducingLattice::automatic(&f, 1.0).unwrap();
     check_reproduces("automatic λ=0.1", &auto, 1e-12);

@@ -1316,12 +1316,14 @@ fn near_field_build_timing() {
     let params = LubricationParameters::default();
     let m = LubricationMatrix::new(&pos, &domain, &params).unwrap(); // tables built here
     let md = LubricationMatrix::new_direct(&pos, &domain, &params).unwrap();
+    let diff = block_difference(&m, &md);
     println!(
-        "N = {n}: {} pairs, {} blocks; fast vs direct: max block difference {:.2e}",
+        "N = {n}: {} pairs, {} blocks; fast vs direct: max block difference {diff:.2e}",
         m.pair_count(),
-        m.block_count(),
-        block_difference(&m, &md)
+        m.block_count()
     );
+    // measured 1.0e-14 at N = 10⁵ (docs/validation.md, "Matrix, search, images")
+    assert!(diff < 1e-13, "pair-frame vs direct near field: {diff:e}");
     drop((m, md));
     let (mut t_search, mut t_new, mut t_direct) = (f64::INFINITY, f64::INFINITY, f64::INFINITY);
     for _ in 0..reps {
