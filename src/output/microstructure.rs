@@ -353,7 +353,7 @@ impl Output for Microstructure {
                 rows.last().map(|s| s.strain).unwrap_or(0.0),
                 g.frames()
             );
-            polar_map(&self.dir.join("pair_distribution.png"), &title, &g)
+            polar_map(&self.dir.join("pair_distribution.png"), &title, g)
                 .map_err(|e| anyhow::anyhow!("plotting: {e}"))?;
         }
         let path = self.dir.join("microstructure.json");
