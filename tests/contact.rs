@@ -44,7 +44,8 @@ fn batchelor_green_near_contact() {
         println!("BG near ξ = {xi:.0e}: (1 − A)/ξ = {:.5}, B = {:.5}", (1.0 - f.a) / xi, f.b);
     }
     let f = pair_functions_exact(2.0 + 1e-5);
-    assert!(((1.0 - f.a) / 1e-5 - 4.077).abs() < 0.02, "(1−A)/ξ = {}", (1.0 - f.a) / 1e-5);
+    // Batchelor & Green (1972, JFM 56, 375): 1 − A ≈ 4.077 ξ; measured 4.0769 at ξ = 1e-5
+    assert!(((1.0 - f.a) / 1e-5 - 4.077).abs() < 1e-3, "(1−A)/ξ = {}", (1.0 - f.a) / 1e-5);
     // B approaches its contact value only like 1/ln(1/ξ) (the transverse functions are
     // logarithmic): evaluate the near-contact forms at ln(1/ξ) = L₁, L₂ ≫ 1 (s = 2 in the
     // prefactor) and extrapolate linearly in 1/L.
@@ -54,7 +55,8 @@ fn batchelor_green_near_contact() {
     let b_contact = (l2 * b2 - l1 * b1) / (l2 - l1);
     let f0 = pair_functions(2.0 + 1e-6);
     println!("BG contact: B(ξ = 1e-6) = {:.5}, B(L = 200) = {b1:.5}, B(L = 600) = {b2:.5}, extrapolated B(2) = {b_contact:.5}", f0.b);
-    assert!((b_contact - 0.4060).abs() < 1e-3, "B(contact) = {b_contact}");
+    // Batchelor & Green (1972): B(2) = 0.406; measured 0.40592
+    assert!((b_contact - 0.406).abs() < 5e-4, "B(contact) = {b_contact}");
     // physical bounds everywhere: 0 < A < 1, 0 < B < 1 (two free spheres in strain move with
     // the fluid less than it would carry them)
     for k in 0..200 {
@@ -140,7 +142,9 @@ fn dense_lcp_matches_enumeration_and_is_exact() {
         }
     }
     println!("LCP dense vs enumeration (m ≤ 8, 320 SPD problems): max |Δλ|/(1+|λ|) = {worst_diff:.1e}, max residual {worst:.1e}");
-    assert!(worst_diff < 1e-10);
+    // the same complementary set is found, so λ agrees to round-off (measured 0) and the
+    // residual is at round-off (measured ≤ 1.9e-15)
+    assert!(worst_diff < 1e-13 && worst < 2e-14, "{worst_diff:e} {worst:e}");
 }
 
 #[test]
@@ -173,7 +177,8 @@ fn dense_lcp_large_and_semidefinite() {
 fn bbpgd_matches_the_dense_reference() {
     let mut rng = Rng(5);
     for m in [1usize, 2, 5, 10, 20, 40, 60] {
-        let (mut worst, mut iters) = (0.0f64, [0usize; 2]);
+        // |Δw|/‖q‖ for SPD and PSD problems, |Δλ|/(1 + |λ|) for SPD ones (λ unique)
+        let (mut worst, mut worst_lambda, mut iters) = ([0.0f64; 2], 0.0f64, [0usize; 2]);
         for psd in [false, true] {
             // semidefinite problems (non-unique λ) converge more slowly: looser tolerance
             let opts = BbOptions { tolerance: if psd { 1e-7 } else { 1e-10 }, max_iterations: 100_000 };
@@ -206,17 +211,22 @@ fn bbpgd_matches_the_dense_reference() {
                 let (wa, wb) = (wv(&lam), wv(&exact.lambda));
                 let qn = q.iter().fold(0.0f64, |a, v| a.max(v.abs()));
                 for (x, y) in wa.iter().zip(&wb) {
-                    worst = worst.max((x - y).abs() / qn);
+                    worst[psd as usize] = worst[psd as usize].max((x - y).abs() / qn);
                 }
                 if !psd {
                     for (x, y) in lam.iter().zip(&exact.lambda) {
-                        worst = worst.max((x - y).abs() / (1.0 + y.abs()) * 1e-2);
+                        worst_lambda = worst_lambda.max((x - y).abs() / (1.0 + y.abs()));
                     }
                 }
             }
         }
-        println!("BBPGD m = {m:2}: ≤ {:5} iterations (SPD, residual 1e-10), ≤ {:5} (PSD rank m/2, 1e-7); max |Δw|/‖q‖ vs dense = {worst:.1e}", iters[0], iters[1]);
-        assert!(worst < 1e-4, "m = {m}: {worst:e}");
+        println!(
+            "BBPGD m = {m:2}: ≤ {:5} iterations (SPD, residual 1e-10), ≤ {:5} (PSD rank m/2, 1e-7); max |Δw|/‖q‖ vs dense: SPD {:.1e}, PSD {:.1e}; SPD max |Δλ|/(1 + |λ|) {worst_lambda:.1e}",
+            iters[0], iters[1], worst[0], worst[1]
+        );
+        // measured ≤ 9.9e-11 (w) and ≤ 8.2e-10 (λ) at residual 1e-10; PSD ≤ 2.3e-5 at 1e-7
+        assert!(worst[0] < 5e-10 && worst_lambda < 5e-9, "m = {m}: {worst:?} {worst_lambda:e}");
+        assert!(worst[1] < 1e-4, "m = {m}: {worst:?}");
     }
     let opts = BbOptions { tolerance: 1e-10, max_iterations: 1000 };
     // warm start at the answer: converged after the start-up applications
@@ -648,7 +658,7 @@ fn staggered_friction_solve_matches_the_dense_reference() {
             "staggered m = {m}, μ = {mu}: {} rounds, {} applications, residual {:.1e}, |x − x_dense|/max λ = {err:.1e}",
             rep.rounds, rep.applications, rep.residual
         );
-        assert!(rep.converged && err < 1e-7, "{rep:?} {err}");
+        assert!(rep.converged && err < 2e-9, "{rep:?} {err}");
     }
 }
 
