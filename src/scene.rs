@@ -239,8 +239,12 @@ pub struct RunSection {
     pub tolerance: Option<f64>,
     /// [`StepControl::min_step`].
     pub min_step: Option<f64>,
-    /// [`StepControl::scheme`] (`"dp54"` or `"bs32"`).
+    /// [`StepControl::scheme`] (`"dp54"`, `"bs32"` or `"euler"`).
     pub scheme: Option<crate::dynamics::Scheme>,
+    /// [`StepControl::error_norm`] (`"gaps"` or `"positions"`).
+    pub error_norm: Option<crate::dynamics::ErrorNorm>,
+    /// [`StepControl::max_displacement`] (radii).
+    pub max_displacement: Option<f64>,
     /// Retired (the gap-limited midpoint scheme's setting): rejected with a message naming
     /// `run.tolerance`, which replaces it.
     pub gap_fraction: Option<f64>,
@@ -397,6 +401,8 @@ fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {
         tolerance: r.tolerance.unwrap_or(d.tolerance),
         min_step: r.min_step.unwrap_or(d.min_step),
         scheme: r.scheme.unwrap_or(d.scheme),
+        error_norm: r.error_norm.unwrap_or(d.error_norm),
+        max_displacement: r.max_displacement.unwrap_or(d.max_displacement),
         ..d
     };
     step.validate().map_err(under)?;
@@ -572,6 +578,11 @@ impl Scene {
             let scheme = match r.step.scheme {
                 crate::dynamics::Scheme::BogackiShampine32 => "bs32",
                 crate::dynamics::Scheme::DormandPrince54 => "dp54",
+                crate::dynamics::Scheme::ConstrainedEuler => "euler",
+            };
+            let error_norm = match r.step.error_norm {
+                crate::dynamics::ErrorNorm::Gaps => "gaps",
+                crate::dynamics::ErrorNorm::Positions => "positions",
             };
             doc.insert(
                 "run".into(),
@@ -583,6 +594,8 @@ impl Scene {
                     ("tolerance", f(r.step.tolerance)),
                     ("min_step", f(r.step.min_step)),
                     ("scheme", scheme.into()),
+                    ("error_norm", error_norm.into()),
+                    ("max_displacement", f(r.step.max_displacement)),
                 ]),
             );
         }

@@ -281,6 +281,18 @@ pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
     Ok(out)
 }
 
+/// CPU time of this process so far (user + system, s; `getrusage`): all its threads, so a run
+/// on one thread gives its own cost and a parallel one the total it paid.
+fn process_cpu_seconds() -> f64 {
+    // SAFETY: `getrusage` writes the struct it is given and nothing else.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let s = |t: libc::timeval| t.tv_sec as f64 + 1e-6 * t.tv_usec as f64;
+    s(u.ru_utime) + s(u.ru_stime)
+}
+
 /// One row of `bench --run`: a variant of the fast solver's plan.
 struct RunVariant {
     name: &'static str,
@@ -295,7 +307,8 @@ struct RunVariant {
 /// `monolayer-sd bench --run SCENE [--strain S]`: the scene's time stepping (its cell, flow,
 /// contact model and step control; no outputs) over the first `strain` (default: the scene's
 /// `run.strain`), timed by phase per evaluation. With the environment variable
-/// `MONOLAYER_BENCH_RUN_SHORT` set, only the linearly extrapolated variants are run (the
+/// `MONOLAYER_BENCH_RUN_SHORT=run` only the variant `monolayer-sd run` uses; with it set
+/// otherwise, only the linearly extrapolated variants are run (the
 /// near field rebuilt every evaluation, as in round 2; kept within a skin, the default; the
 /// default with its steps ending at the scene's output times, and also with the plan reset
 /// there, both as `monolayer-sd run` does). A fast scene is otherwise run eight times side by
@@ -332,7 +345,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         sc.suspension.len(),
         hydro.describe()
     )?;
-    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds (far / near) | symbolic factorisations | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    out.push_str("| plan | evaluations | steps | GMRES iterations / solve | neighbour-list builds (far / near) | symbolic factorisations | far-field set-up (ms/eval) | near-field set-up (ms/eval) | factorisation (ms/eval) | GMRES (ms/eval) | rest of solve (ms/eval) | rest of step (ms/eval) | wall per evaluation (ms) | strain / hour | strain 10 (h, extrapolated) | evaluations / strain | solves / strain | solves / evaluation | events | rejected | CPU s per sphere-strain |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let one = |solver: &dyn HydrodynamicSolver,
                name: &str,
                outputs: Option<bool>,
@@ -347,6 +360,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let g = sim.rate();
         let t_end = strain / g;
         let t0 = Instant::now();
+        let cpu0 = process_cpu_seconds();
         let every = settings.cadence.output_every / g;
         let mut next_output = if outputs.is_some() { every } else { f64::INFINITY };
         while sim.state.time < t_end * (1.0 - 1e-12) {
@@ -361,6 +375,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
             }
         }
         let wall = t0.elapsed().as_secs_f64();
+        let cpu = process_cpu_seconds() - cpu0;
         let t = sim.plan_timings();
         let ev = sim.state.evaluations.max(1) as f64;
         let per = |x: f64| 1e3 * x / ev;
@@ -368,7 +383,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         let rate = strain / wall * 3600.0;
         writeln!(
             out,
-            "| {name} | {} | {} | {:.1} | {} / {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} |",
+            "| {name} | {} | {} | {:.1} | {} / {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {:.2} | {:.2} | {:.0} | {:.0} | {:.2} | {} | {} | {:.4} |",
             sim.state.evaluations,
             sim.state.steps,
             t.krylov_iterations as f64 / t.solves.max(1) as f64,
@@ -383,14 +398,22 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
             per(wall - hydro_total),
             per(wall),
             rate,
-            10.0 / rate
+            10.0 / rate,
+            sim.state.evaluations as f64 / strain,
+            sim.state.solves as f64 / strain,
+            sim.state.solves as f64 / ev,
+            sim.state.events,
+            sim.state.rejected,
+            cpu / (sim.state.positions.len() as f64 * strain)
         )?;
         Ok(())
     };
     match hydro.method {
         Method::Dense => one(hydro.build().as_ref(), "dense (prepared afresh)", None, &mut out)?,
         Method::Fast => {
-            let only_default = std::env::var_os("MONOLAYER_BENCH_RUN_SHORT").is_some();
+            let short = std::env::var("MONOLAYER_BENCH_RUN_SHORT").ok();
+            let only_default = short.is_some();
+            let as_run_only = short.as_deref() == Some("run");
             for v in [
                 RunVariant {
                     name: "afresh each evaluation, cold start",
@@ -451,6 +474,7 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
             ]
             .into_iter()
             .filter(|v| !only_default || v.warm == WarmStart::Linear)
+            .filter(|v| !as_run_only || v.outputs == Some(true))
             {
                 let mut f = FastSolver::from_settings(hydro.fast)
                     .with_warm_start(v.warm)
@@ -465,7 +489,9 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
     }
     writeln!(
         out,
-        "\nPer evaluation: the solver plan's phases (set-ups, factorisation, GMRES iterations, the rest of the solves), \
+        "\nEvaluations and hydrodynamic solves per unit strain (a contact problem costs solves within an evaluation), \
+         events (steps cut to land a pair on contact or the gap floor), rejected trial steps, and the process's CPU time \
+         (user + system, all threads) per sphere and unit strain.\n\nPer evaluation: the solver plan's phases (set-ups, factorisation, GMRES iterations, the rest of the solves), \
          the rest of the step (suspension checks, pair searches of the integrator, contact); wall time over the \
          evaluations of the stretch. Strain 10 extrapolated at the measured strain per hour."
     )?;

@@ -438,6 +438,136 @@ pub fn solve_bbpgd_box<E>(
     Ok(BbReport { iterations: options.max_iterations, applications, residual, converged: false })
 }
 
+/// What [`solve_bbpgd_warm`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WarmReport {
+    /// Gradient-projection iterations taken (each one application of `W`).
+    pub iterations: usize,
+    /// Applications of `W`: the iterations, plus one when no step length was given.
+    pub applications: usize,
+    /// Final residual `‖min(ωλ, g)‖∞ / scale`.
+    pub residual: f64,
+    /// True when `residual ≤ tolerance`.
+    pub converged: bool,
+    /// The first step length `α₀` used (`1/ω`): pass it to the next, similar problem.
+    pub alpha0: f64,
+}
+
+/// Projected Barzilai–Borwein for `min ½λᵀWλ + qᵀλ, λ ≥ 0` continued from a warm start whose
+/// gradient is already known — the iteration of [`solve_bbpgd`] written on the *changes* of `λ`,
+/// so that a caller who has solved the configuration with the warm-start forces applied (one
+/// hydrodynamic solve gives both `Wλ + q` and the velocities) pays one application of `W` per
+/// iteration and none to start.
+///
+/// On entry `lambda` is the warm start (`≥ 0`) and `g = Wλ + q` its gradient; on return both
+/// hold the result. `step(d, out)` must set `out = W d` for a change `d` of the forces and
+/// remember what it needs to apply it (in production the velocity change `M G d`);
+/// `accept(t)` then says that `λ + t d` was taken (`0 < t ≤ 1`), so the caller adds `t` times
+/// that remembered change. `alpha0` is the first step length (`α₀ = gᵀg/gᵀWg` of a similar
+/// problem, e.g. the previous time step's); `None` measures it on the projected gradient with
+/// one application of `step` that is *not* accepted. Residual: `‖min(ωλ, g)‖∞ / scale`,
+/// `ω = 1/α₀` and `scale` the caller's velocity scale (the tolerance on `g` in its units).
+/// Safeguard as in [`solve_bbpgd`] (non-monotone Armijo on the objective tracked by its
+/// changes, `Δf = t g·d + ½t² d·Wd`, else the exact minimiser on the segment).
+#[allow(clippy::too_many_arguments)]
+pub fn solve_bbpgd_warm<E>(
+    mut step: impl FnMut(&[f64], &mut [f64]) -> Result<(), E>,
+    mut accept: impl FnMut(f64),
+    scale: f64,
+    lambda: &mut [f64],
+    g: &mut [f64],
+    alpha0: Option<f64>,
+    options: BbOptions,
+) -> Result<WarmReport, E> {
+    let m = lambda.len();
+    assert_eq!(g.len(), m);
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    for v in lambda.iter_mut() {
+        *v = if v.is_finite() { v.max(0.0) } else { 0.0 };
+    }
+    let scale = if scale > 0.0 && scale.is_finite() { scale } else { 1.0 };
+    let residual_of =
+        |l: &[f64], g: &[f64], omega: f64| (0..m).fold(0.0f64, |r, i| r.max((omega * l[i]).min(g[i]).abs())) / scale;
+    let mut applications = 0;
+    // the projected gradient: zero where a released pair is held at λ = 0 by g ≥ 0
+    let pg: Vec<f64> = (0..m).map(|i| if lambda[i] > 0.0 || g[i] < 0.0 { g[i] } else { 0.0 }).collect();
+    if pg.iter().all(|v| *v == 0.0) {
+        return Ok(WarmReport {
+            iterations: 0,
+            applications,
+            residual: 0.0,
+            converged: true,
+            alpha0: alpha0.unwrap_or(0.0),
+        });
+    }
+    let mut alpha = match alpha0 {
+        Some(a) if a > 0.0 && a.is_finite() => a,
+        _ => {
+            let mut wg = vec![0.0; m];
+            step(&pg, &mut wg)?;
+            applications += 1;
+            let curv = dot(&pg, &wg);
+            if curv > 0.0 {
+                dot(&pg, &pg) / curv
+            } else {
+                1.0
+            }
+        }
+    };
+    let alpha_first = alpha;
+    let omega = 1.0 / alpha;
+    let mut residual = residual_of(lambda, g, omega);
+    if residual <= options.tolerance {
+        return Ok(WarmReport { iterations: 0, applications, residual, converged: true, alpha0: alpha_first });
+    }
+    let mut d = vec![0.0; m];
+    let mut wd = vec![0.0; m];
+    let mut f = 0.0;
+    let mut recent = std::collections::VecDeque::with_capacity(NONMONOTONE_MEMORY);
+    recent.push_back(f);
+    for k in 1..=options.max_iterations {
+        for i in 0..m {
+            d[i] = (lambda[i] - alpha * g[i]).max(0.0) - lambda[i];
+        }
+        step(&d, &mut wd)?;
+        applications += 1;
+        let gd = dot(g, &d);
+        let dwd = dot(&d, &wd);
+        let fmax = recent.iter().fold(f64::NEG_INFINITY, |a: f64, &b| a.max(b));
+        let t = if f + gd + 0.5 * dwd <= fmax + 1e-4 * gd || dwd <= 0.0 { 1.0 } else { (-gd / dwd).clamp(0.0, 1.0) };
+        accept(t);
+        f += t * gd + 0.5 * t * t * dwd;
+        let (mut ss, mut sy, mut yy) = (0.0, 0.0, 0.0);
+        for i in 0..m {
+            let (s, y) = (t * d[i], t * wd[i]);
+            lambda[i] += s;
+            g[i] += y;
+            ss += s * s;
+            sy += s * y;
+            yy += y * y;
+        }
+        if t < 1.0 {
+            // λ + t d stays in the box exactly up to rounding; entries that rounding took
+            // below zero are already at zero to that precision
+            for v in lambda.iter_mut() {
+                *v = v.max(0.0);
+            }
+        }
+        if recent.len() == NONMONOTONE_MEMORY {
+            recent.pop_front();
+        }
+        recent.push_back(f);
+        residual = residual_of(lambda, g, omega);
+        if residual <= options.tolerance {
+            return Ok(WarmReport { iterations: k, applications, residual, converged: true, alpha0: alpha_first });
+        }
+        if sy > 0.0 {
+            alpha = if k % 2 == 1 { ss / sy } else { sy / yy };
+        }
+    }
+    Ok(WarmReport { iterations: options.max_iterations, applications, residual, converged: false, alpha0: alpha_first })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -461,5 +591,44 @@ mod tests {
         )
         .unwrap();
         assert!(r.converged && l[0] == 0.0, "{r:?} {l:?}");
+    }
+
+    #[test]
+    fn the_warm_iteration_reaches_the_dense_answer_from_any_start() {
+        // an SPD 3×3 W with one pair released at the solution: the warm iteration, started from
+        // a wrong active set, ends at the exact LCP answer and its gradient
+        let w = [4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 2.0];
+        let q = [-2.0, 1.5, -1.0];
+        let exact = solve_dense(&w, &q).unwrap();
+        let apply = |x: &[f64], o: &mut [f64]| {
+            for r in 0..3 {
+                o[r] = (0..3).map(|c| w[3 * r + c] * x[c]).sum();
+            }
+        };
+        for start in [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.0, 2.0, 0.1]] {
+            let mut l = start.to_vec();
+            let mut g = vec![0.0; 3];
+            apply(&l, &mut g);
+            g.iter_mut().zip(&q).for_each(|(a, b)| *a += b);
+            let mut accepted = 0.0;
+            let r = solve_bbpgd_warm(
+                |d: &[f64], o: &mut [f64]| -> Result<(), ()> {
+                    apply(d, o);
+                    Ok(())
+                },
+                |t| accepted += t,
+                1.0,
+                &mut l,
+                &mut g,
+                None,
+                BbOptions { tolerance: 1e-12, max_iterations: 200 },
+            )
+            .unwrap();
+            assert!(r.converged && accepted > 0.0, "{r:?}");
+            for i in 0..3 {
+                assert!((l[i] - exact.lambda[i]).abs() < 1e-10, "{l:?} vs {:?}", exact.lambda);
+                assert!((g[i] - exact.w[i]).abs() < 1e-10, "{g:?} vs {:?}", exact.w);
+            }
+        }
     }
 }

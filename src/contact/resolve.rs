@@ -121,7 +121,7 @@ pub fn solve_with_contact(
             ))
         }
         ContactModel::Hard(hard) if hard.friction() > 0.0 => {
-            solve_with_friction(hard.friction(), hard.contact_gap(a) * (1.0 + band), problem, s, method)
+            solve_with_friction(hard.friction(), hard.contact_gap(a) * (1.0 + band), None, problem, s, method)
         }
         ContactModel::Hard(hard) => {
             let sol0 = problem.solve(s.forces(), s.torques(), true)?;
@@ -199,6 +199,7 @@ pub fn solve_with_contact(
 fn solve_with_friction(
     mu: f64,
     reach: f64,
+    drive: Option<&StepConstraint>,
     problem: &dyn PreparedProblem,
     s: &Suspension,
     method: LcpMethod,
@@ -211,7 +212,10 @@ fn solve_with_friction(
     }
     let map = ContactMap::new(pairs, n);
     let m = map.len();
-    let qn = map.approach_rates(&sol0.velocities, s.flow());
+    let mut qn = map.approach_rates(&sol0.velocities, s.flow());
+    if let Some(c) = drive {
+        qn = map.drive(&qn, c.target, c.dt);
+    }
     if qn.iter().all(|v| *v >= 0.0) {
         let c = ContactForces {
             pairs: map.pairs().to_vec(),
@@ -339,6 +343,190 @@ fn asperity_friction(
     }
     let sol = problem.solve(&forces, &torques, true)?;
     Ok((sol, ContactForces { pairs: map.pairs().to_vec(), lambda, tangential, iterations, residual }))
+}
+
+/// The non-penetration constraint of one evaluation of the constrained (first-order) time
+/// stepping: over the coming step `Δt` every pair with gap `h ≤ reach` gets
+/// `λ ≥ 0 ⟂ w = (h − h*)/Δt + ḣ ≥ 0` (Stewart & Trinkle 1996; Anitescu & Potra 1997; Yan et
+/// al. 2020), `ḣ` its approach rate with the contact forces, so the step `x + Δt U` keeps every
+/// such pair at `h ≥ h*` (the gap of two points moving at constant velocities is convex in
+/// time, so its linearisation is a lower bound). A pair reaching contact within the step is
+/// stopped by the forces, not by cutting the step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepConstraint {
+    /// The gap `h*` (length) pairs are held at.
+    pub target: f64,
+    /// Pairs with a gap up to this (length) enter the problem.
+    pub reach: f64,
+    /// The step `Δt` (time).
+    pub dt: f64,
+    /// Accepted error of the end-of-step gaps (length): the iteration stops when
+    /// `Δt ‖min(ωλ, w)‖∞ ≤ gap_tolerance`.
+    pub gap_tolerance: f64,
+}
+
+/// The contact forces of the previous evaluation by pair, and the LCP's first step length:
+/// the warm start of [`solve_constrained`]. Forgotten with the solver plan (a restart from a
+/// checkpoint then computes what the uninterrupted run computes).
+#[derive(Clone, Debug, Default)]
+pub struct ContactWarmStart {
+    lambda: std::collections::HashMap<(usize, usize), f64>,
+    alpha0: Option<f64>,
+}
+
+impl ContactWarmStart {
+    /// Forgets the forces and the step length.
+    pub fn clear(&mut self) {
+        self.lambda.clear();
+        self.alpha0 = None;
+    }
+}
+
+/// One evaluation of the constrained stepping: the hydrodynamic solve of `s` with the normal
+/// forces of [`StepConstraint`] `c` (frictionless at `mu = 0`, else with Coulomb friction by
+/// [`solve_with_friction`]'s solvers, the drive added to the normal rates). Returns the solution
+/// (contact forces included), the forces and the number of hydrodynamic solves spent.
+///
+/// Fast path ([`LcpMethod::Iterative`]), warm-started: the configuration is solved once with
+/// the imposed flow and the previous evaluation's forces of the pairs still in reach; that one
+/// solve gives the LCP gradient `w = Wλ + q` at the warm start, and when it already satisfies
+/// the tolerance the evaluation is done. Otherwise projected Barzilai–Borwein continues from it
+/// ([`lcp::solve_bbpgd_warm`]), one solve with the flow off per iteration, the solution updated
+/// by linearity (`U(λ + t d) = U(λ) + t M G d`, stresslets alike), so no final solve. Dense path
+/// ([`LcpMethod::Dense`]): solve without contact forces, `W` formed, the LCP solved exactly, one
+/// more solve with the forces.
+pub fn solve_constrained(
+    mu: f64,
+    c: &StepConstraint,
+    problem: &dyn PreparedProblem,
+    s: &Suspension,
+    method: LcpMethod,
+    warm: &mut ContactWarmStart,
+) -> Result<(Solution, ContactForces, u64), SolveError> {
+    let (a, n) = (s.radius(), s.len());
+    let solves = std::cell::Cell::new(0u64);
+    let solve = |f: &[[f64; 2]], t: &[f64], flow: bool| {
+        solves.set(solves.get() + 1);
+        problem.solve(f, t, flow)
+    };
+    if mu > 0.0 {
+        let counted = Counted { problem, solves: &solves };
+        let (sol, forces) = solve_with_friction(mu, c.reach, Some(c), &counted, s, method)?;
+        return Ok((sol, forces, solves.get()));
+    }
+    let pairs = contact_pairs(s.domain(), s.positions(), a, c.reach);
+    if pairs.is_empty() {
+        warm.lambda.clear();
+        return Ok((solve(s.forces(), s.torques(), true)?, ContactForces::default(), solves.get()));
+    }
+    let map = ContactMap::new(pairs, n);
+    let m = map.len();
+    let zero_t = vec![0.0; n];
+    match method {
+        LcpMethod::Dense => {
+            let sol0 = solve(s.forces(), s.torques(), true)?;
+            let q = map.drive(&map.approach_rates(&sol0.velocities, s.flow()), c.target, c.dt);
+            let forces_of = |lambda: Vec<f64>, iterations, residual| ContactForces {
+                pairs: map.pairs().to_vec(),
+                lambda,
+                tangential: vec![],
+                iterations,
+                residual,
+            };
+            if q.iter().all(|v| *v >= 0.0) {
+                return Ok((sol0, forces_of(vec![0.0; m], 0, 0.0), solves.get()));
+            }
+            let w = map.dense_delassus(|f: &[[f64; 2]], u: &mut [[f64; 2]]| -> Result<(), SolveError> {
+                u.copy_from_slice(&solve(f, &zero_t, false)?.velocities);
+                Ok(())
+            })?;
+            let l = lcp::solve_dense(&w, &q)?;
+            let sol = solve(&with_contact(&map, &l.lambda, s.forces()), s.torques(), true)?;
+            Ok((sol, forces_of(l.lambda, l.pivots, l.residual), solves.get()))
+        }
+        LcpMethod::Iterative(_) => {
+            let mut lambda: Vec<f64> =
+                map.pairs().iter().map(|p| warm.lambda.get(&(p.i, p.j)).copied().unwrap_or(0.0)).collect();
+            let sol = if lambda.iter().any(|l| *l > 0.0) {
+                solve(&with_contact(&map, &lambda, s.forces()), s.torques(), true)?
+            } else {
+                solve(s.forces(), s.torques(), true)?
+            };
+            let mut g = map.drive(&map.approach_rates(&sol.velocities, s.flow()), c.target, c.dt);
+            let sol = std::cell::RefCell::new(sol);
+            let last: std::cell::RefCell<Option<Solution>> = std::cell::RefCell::new(None);
+            let mut f = vec![[0.0; 2]; n];
+            let report = lcp::solve_bbpgd_warm(
+                |d: &[f64], out: &mut [f64]| -> Result<(), SolveError> {
+                    map.apply_g(d, &mut f);
+                    let du = solve(&f, &zero_t, false)?;
+                    map.apply_gt(&du.velocities, out);
+                    *last.borrow_mut() = Some(du);
+                    Ok(())
+                },
+                |t| {
+                    if let Some(du) = last.borrow().as_ref() {
+                        add_scaled(&mut sol.borrow_mut(), t, du);
+                    }
+                },
+                c.gap_tolerance / c.dt,
+                &mut lambda,
+                &mut g,
+                warm.alpha0,
+                BbOptions { tolerance: 1.0, ..BbOptions::default() },
+            )?;
+            if !report.converged {
+                return Err(SolveError::NotConverged(format!(
+                    "the contact LCP of a step ({m} pairs) stopped after {} iterations with end-of-step gaps off by {:.2e} a (asked {:.1e} a)",
+                    report.iterations,
+                    report.residual * c.gap_tolerance / a,
+                    c.gap_tolerance / a
+                )));
+            }
+            warm.lambda =
+                map.pairs().iter().zip(&lambda).filter(|(_, l)| **l > 0.0).map(|(p, l)| ((p.i, p.j), *l)).collect();
+            warm.alpha0 = (report.alpha0 > 0.0).then_some(report.alpha0);
+            let forces = ContactForces {
+                pairs: map.pairs().to_vec(),
+                lambda,
+                tangential: vec![],
+                iterations: report.iterations,
+                residual: report.residual,
+            };
+            Ok((sol.into_inner(), forces, solves.get()))
+        }
+    }
+}
+
+/// A prepared problem whose solves are counted.
+struct Counted<'p> {
+    problem: &'p dyn PreparedProblem,
+    solves: &'p std::cell::Cell<u64>,
+}
+
+impl PreparedProblem for Counted<'_> {
+    fn solve(&self, forces: &[[f64; 2]], torques: &[f64], with_flow: bool) -> Result<Solution, SolveError> {
+        self.solves.set(self.solves.get() + 1);
+        self.problem.solve(forces, torques, with_flow)
+    }
+}
+
+/// `sol += t·d` for every linear output (velocities, angular velocities, stresslets): the
+/// solution of the summed loads.
+fn add_scaled(sol: &mut Solution, t: f64, d: &Solution) {
+    for (u, v) in sol.velocities.iter_mut().zip(&d.velocities) {
+        u[0] += t * v[0];
+        u[1] += t * v[1];
+    }
+    for (w, v) in sol.angular_velocities.iter_mut().zip(&d.angular_velocities) {
+        *w += t * v;
+    }
+    for (x, v) in sol.stresslets.iter_mut().zip(&d.stresslets) {
+        x.xx += t * v.xx;
+        x.xy += t * v.xy;
+        x.yy += t * v.yy;
+        x.zz += t * v.zz;
+    }
 }
 
 /// External forces plus the contact forces `G λ`.

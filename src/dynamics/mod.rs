@@ -58,7 +58,9 @@
 //! when contact forces arrive. The evaluation entry point ([`Simulation::evaluate`]) is separate
 //! from the event logic: it builds the suspension at time `t` (cell deformed) and solves.
 
-use crate::contact::resolve::{solve_with_contact, ContactForces, LcpMethod};
+mod constrained;
+
+use crate::contact::resolve::{solve_constrained, solve_with_contact, ContactForces, ContactWarmStart, LcpMethod};
 use crate::contact::ContactModel;
 use crate::error::{InputError, SolveError};
 use crate::lattice::reproducing::{flow_rate_scale, ReproducingLattice};
@@ -81,8 +83,23 @@ pub const SAFETY: f64 = 0.9;
 pub const MAX_GROWTH: f64 = 5.0;
 /// Largest shrink of the step on a rejection.
 pub const MAX_SHRINK: f64 = 0.2;
+/// Default [`StepControl::max_displacement`] (radii).
+pub const DEFAULT_MAX_DISPLACEMENT: f64 = 0.01;
 /// Trials spent locating one gap-floor crossing before the step is accepted as it is.
 pub const MAX_EVENT_TRIALS: u32 = 12;
+
+/// A prepared problem whose solves are counted ([`Evaluation::solves`]).
+struct Counted<'p> {
+    problem: &'p dyn crate::solver::PreparedProblem,
+    solves: std::cell::Cell<u64>,
+}
+
+impl crate::solver::PreparedProblem for Counted<'_> {
+    fn solve(&self, forces: &[[f64; 2]], torques: &[f64], with_flow: bool) -> Result<Solution, SolveError> {
+        self.solves.set(self.solves.get() + 1);
+        self.problem.solve(forces, torques, with_flow)
+    }
+}
 
 /// The periodic cell (if any) the particles live in, in physical lengths.
 #[derive(Clone, Debug)]
@@ -103,6 +120,27 @@ pub enum Scheme {
     #[default]
     #[serde(rename = "dp54")]
     DormandPrince54,
+    /// First-order constrained stepping ([`constrained`]): one evaluation per step, the step
+    /// limited by `max_step` and `max_displacement`, hard contact and the gap floor enforced by
+    /// a complementarity problem over the step inside every evaluation — no events, no
+    /// separations.
+    #[serde(rename = "euler")]
+    ConstrainedEuler,
+}
+
+/// What the adaptive pairs' error test controls (scene key `run.error_norm`; module doc, "Error
+/// norm"). Not used by [`Scheme::ConstrainedEuler`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+pub enum ErrorNorm {
+    /// Positions relative to the radius and the gap of every close pair relative to itself
+    /// (the error in `ln h`): for the trajectory of a pair (exit offsets), the default.
+    #[default]
+    #[serde(rename = "gaps")]
+    Gaps,
+    /// Positions relative to the radius only: for ensemble statistics of many-body runs, where
+    /// the error in one pair's `ln h` does not matter once the floor keeps it apart.
+    #[serde(rename = "positions")]
+    Positions,
 }
 
 /// Butcher tableau of an FSAL embedded pair: stages `0..s`, the last one at the new state.
@@ -143,7 +181,7 @@ impl Scheme {
     fn tableau(self) -> &'static Tableau {
         match self {
             Scheme::BogackiShampine32 => &BS32,
-            Scheme::DormandPrince54 => &DP54,
+            Scheme::DormandPrince54 | Scheme::ConstrainedEuler => &DP54,
         }
     }
 }
@@ -165,8 +203,13 @@ pub struct StepControl {
     /// every pair at or above it. Matches the gap below which the lubrication functions are
     /// held constant (so the near field can no longer keep a pair apart by itself).
     pub min_gap: f64,
-    /// The embedded Runge–Kutta pair, scene key `run.scheme`.
+    /// The scheme, scene key `run.scheme`.
     pub scheme: Scheme,
+    /// What the error test of an adaptive scheme controls, scene key `run.error_norm`.
+    pub error_norm: ErrorNorm,
+    /// [`Scheme::ConstrainedEuler`]: the largest move of a particle relative to the imposed
+    /// flow in one step (radii), scene key `run.max_displacement`.
+    pub max_displacement: f64,
 }
 
 impl Default for StepControl {
@@ -182,6 +225,8 @@ impl Default for StepControl {
             min_step: 1e-6,
             min_gap: crate::twobody::DEFAULT_MIN_GAP,
             scheme: Scheme::DormandPrince54,
+            error_norm: ErrorNorm::Gaps,
+            max_displacement: DEFAULT_MAX_DISPLACEMENT,
         }
     }
 }
@@ -201,6 +246,16 @@ impl StepControl {
         pos("tolerance", self.tolerance)?;
         pos("min_step", self.min_step)?;
         pos("min_gap", self.min_gap)?;
+        pos("max_displacement", self.max_displacement)?;
+        if self.max_displacement > 0.1 {
+            return Err(InputError::new(
+                "max_displacement",
+                format!(
+                    "= {} radii is too large a move per step for the linearised gaps; use 0.1 or less",
+                    self.max_displacement
+                ),
+            ));
+        }
         if self.tolerance >= 0.1 {
             return Err(InputError::new(
                 "tolerance",
@@ -254,6 +309,10 @@ pub struct State {
     /// re-evaluates the first stage).
     #[serde(default)]
     pub evaluations: u64,
+    /// Hydrodynamic solves spent by the evaluations (several per evaluation when a contact
+    /// problem is solved).
+    #[serde(default)]
+    pub solves: u64,
 }
 
 /// One right-hand side: the hydrodynamics of a configuration at a time.
@@ -267,6 +326,8 @@ pub struct Evaluation {
     /// The contact pairs and their normal (and, with friction, tangential) forces (empty for
     /// smooth spheres).
     pub contacts: ContactForces,
+    /// Hydrodynamic solves this evaluation took.
+    pub solves: u64,
 }
 
 /// The first stage of the next step, kept from the last stage of the previous one (FSAL);
@@ -289,6 +350,8 @@ pub struct Simulation<'a> {
     lcp: LcpMethod,
     band: f64,
     fsal: Option<Fsal>,
+    /// The contact forces of the last evaluation of the constrained scheme (its warm start).
+    warm: std::cell::RefCell<ContactWarmStart>,
     /// The solver's plan, updated to every evaluated configuration (reused tables, neighbour
     /// lists, warm starts); its history is forgotten by [`Simulation::reset_plan`].
     plan: std::cell::RefCell<Box<dyn SolverPlan + 'a>>,
@@ -321,6 +384,9 @@ struct PairGap {
 
 /// What a trial step found.
 enum Trial {
+    /// A stage overlapped (a pair at `h ≤ 0` even after the held pairs were separated): the
+    /// trial is rejected like one that failed the error test.
+    Overlap { pair: (usize, usize), h: f64 },
     /// A free pair would go below the floor: the step fraction at which it is estimated to reach
     /// the landing target, the pair, and its gap at the trial point.
     Crossing { fraction: f64, pair: (usize, usize), h: f64 },
@@ -367,6 +433,7 @@ impl<'a> Simulation<'a> {
             forced: 0,
             projections: 0,
             evaluations: 0,
+            solves: 0,
         };
         Ok(Self {
             solver,
@@ -377,6 +444,7 @@ impl<'a> Simulation<'a> {
             lcp: LcpMethod::Dense,
             band: FLOOR_BAND,
             fsal: None,
+            warm: std::cell::RefCell::new(ContactWarmStart::default()),
             plan: std::cell::RefCell::new(solver.plan()),
             state,
         })
@@ -405,6 +473,28 @@ impl<'a> Simulation<'a> {
                 ));
             }
         }
+        if let ContactModel::Asperity(asp) = &model {
+            // the relaxation time of a pair under the flow's contact load (about 2·6πμa²G,
+            // theory.md "Compressible asperities"): a layer no step can resolve is refused
+            let (mu, a, g) = (self.template.viscosity(), self.radius(), self.rate());
+            let f0 = asp.force_scale(mu, a, g);
+            let load = 2.0 * 6.0 * std::f64::consts::PI * mu * a * a * g;
+            let xi = crate::contact::asperity::equilibrium_gap(asp.law(), asp.roughness(), f0, load);
+            let tau = crate::contact::asperity::time_scale(asp.law(), xi, asp.roughness(), f0, mu, a);
+            if xi > 0.0 && tau * g < self.control.min_step {
+                return Err(InputError::new(
+                    "contact.force_factor",
+                    format!(
+                        "= {} makes the asperity layer too stiff for any step: its relaxation time under the flow's \
+                         contact load is τ = {:.2e} strain, below run.min_step = {:e}; use [contact] model = \"hard\" \
+                         (the stiff limit) or a smaller force_factor",
+                        asp.force_factor(),
+                        tau * g,
+                        self.control.min_step
+                    ),
+                ));
+            }
+        }
         self.contact = model;
         self.lcp = lcp;
         self.fsal = None;
@@ -417,6 +507,7 @@ impl<'a> Simulation<'a> {
     /// checkpoint, which keeps `--resume` bit-identical (costs one evaluation).
     pub fn reset_plan(&mut self) {
         self.plan.get_mut().reset();
+        self.warm.get_mut().clear();
         self.fsal = None;
     }
 
@@ -478,11 +569,11 @@ impl<'a> Simulation<'a> {
     /// The one evaluation entry point: builds the suspension of `positions` (length) at time `t`
     /// (the cell deformed to `t`) and solves it through the solver plan (which it updates: what
     /// the plan carries to the next evaluation — neighbour lists, warm starts — depends on the
-    /// sequence of evaluations since [`Self::reset_plan`]). `stage_dt` (time) is the step the stage belongs
-    /// to (0 for the state itself); unused by smooth spheres, it is where contact forces solved
-    /// per evaluation (complementarity over the step) will enter.
+    /// sequence of evaluations since [`Self::reset_plan`]). `stage_dt` (time) is the step the
+    /// evaluation belongs to: the constrained scheme's contact problem is posed over it (0 for
+    /// the state itself means the next proposed step); the adaptive schemes' right-hand side does
+    /// not depend on it.
     pub fn evaluate(&self, positions: &[[f64; 2]], t: f64, stage_dt: f64) -> Result<Evaluation, SolveError> {
-        let _ = stage_dt;
         let s = &self.template;
         let domain = self.domain_at(t);
         let lattice = match domain {
@@ -501,12 +592,26 @@ impl<'a> Simulation<'a> {
         )?;
         let mut plan = self.plan.borrow_mut();
         let problem = plan.update(&susp, t)?;
+        if self.control.scheme == Scheme::ConstrainedEuler && !matches!(self.contact, ContactModel::Asperity(_)) {
+            let dt = if stage_dt > 0.0 { stage_dt } else { self.proposed_step() };
+            let c = self.step_constraint(dt);
+            let (solution, contacts, solves) = solve_constrained(
+                self.contact.friction(),
+                &c,
+                problem.as_ref(),
+                &susp,
+                self.lcp,
+                &mut self.warm.borrow_mut(),
+            )?;
+            return Ok(Evaluation { solution, lattice, contacts, solves });
+        }
         if matches!(self.contact, ContactModel::None) {
             let solution = problem.solve(susp.forces(), susp.torques(), true)?;
-            return Ok(Evaluation { solution, lattice, contacts: ContactForces::default() });
+            return Ok(Evaluation { solution, lattice, contacts: ContactForces::default(), solves: 1 });
         }
-        let (solution, contacts) = solve_with_contact(&self.contact, problem.as_ref(), &susp, self.band, self.lcp)?;
-        Ok(Evaluation { solution, lattice, contacts })
+        let counted = Counted { problem: problem.as_ref(), solves: std::cell::Cell::new(0) };
+        let (solution, contacts) = solve_with_contact(&self.contact, &counted, &susp, self.band, self.lcp)?;
+        Ok(Evaluation { solution, lattice, contacts, solves: counted.solves.get() })
     }
 
     fn separation(domain: &Domain, p: &[[f64; 2]], i: usize, j: usize) -> [f64; 2] {
@@ -602,7 +707,9 @@ impl<'a> Simulation<'a> {
             }
         }
         self.state.evaluations += 1;
-        self.evaluate(&self.state.positions, self.state.time, 0.0)
+        let e = self.evaluate(&self.state.positions, self.state.time, 0.0)?;
+        self.state.solves += e.solves;
+        Ok(e)
     }
 
     /// Fraction of a trial of length `dt` (time) that took a gap from `h0` to `h1` at which the
@@ -697,9 +804,16 @@ impl<'a> Simulation<'a> {
             if below.iter().any(|g| all_held.contains(&(g.i, g.j)) && (last || g.h <= 0.0)) {
                 separations = self.separate(&mut y, ts, &all_held);
             }
+            // a stage that still overlaps (a stiff asperity layer overshot within the step) has
+            // no hydrodynamics: the step is rejected, not the run ended
+            if let Some(g) = self.pairs_below(&y, ts, 0.0).into_iter().find(|g| g.h <= 0.0) {
+                return Ok(Trial::Overlap { pair: (g.i, g.j), h: g.h });
+            }
             if !last {
                 self.state.evaluations += 1;
-                ks.push(self.evaluate(&y, ts, dt)?.solution.velocities);
+                let e = self.evaluate(&y, ts, dt)?;
+                self.state.solves += e.solves;
+                ks.push(e.solution.velocities);
                 continue;
             }
             // the new state: wrapped into the cell, the last stage evaluated there (FSAL)
@@ -712,6 +826,7 @@ impl<'a> Simulation<'a> {
             }
             self.state.evaluations += 1;
             let eval = self.evaluate(&y, ts, dt)?;
+            self.state.solves += eval.solves;
             // the last stage at the unwrapped point: an image at x + s moves with U + L·s
             let k_last: Vec<[f64; 2]> = eval
                 .solution
@@ -740,7 +855,8 @@ impl<'a> Simulation<'a> {
                 .into_iter()
                 .filter(|g| !all_held.contains(&(g.i, g.j)))
                 .collect();
-            for g in &free_gaps {
+            let gap_norm = self.control.error_norm == ErrorNorm::Gaps;
+            for g in free_gaps.iter().filter(|_| gap_norm) {
                 let r = g.h + 2.0 * a;
                 let de = [e[g.i][0] - e[g.j][0], e[g.i][1] - e[g.j][1]];
                 let eh = (de[0] * g.d[0] + de[1] * g.d[1]) / r;
@@ -754,6 +870,9 @@ impl<'a> Simulation<'a> {
     /// One accepted step of at most `dt_cap` (time units): error-controlled, landing on the gap
     /// floor when a pair would cross it (module doc).
     pub fn step(&mut self, dt_cap: f64) -> Result<StepReport, SolveError> {
+        if self.control.scheme == Scheme::ConstrainedEuler {
+            return self.step_constrained(dt_cap);
+        }
         let t = self.state.time;
         let k1 = self.first_stage()?;
         let held: std::collections::HashSet<(usize, usize)> =
@@ -796,6 +915,22 @@ impl<'a> Simulation<'a> {
                     let mut next = fraction * dt;
                     next = next.clamp(lo_dt + 0.05 * (dt - lo_dt), lo_dt + 0.95 * (dt - lo_dt));
                     dt = next.max(dt_min);
+                }
+                Trial::Overlap { pair, h } => {
+                    if dt > dt_min * (1.0 + 1e-12) {
+                        self.state.rejected += 1;
+                        rejected_here = true;
+                        lo = None;
+                        dt = (dt * MAX_SHRINK).max(dt_min);
+                        continue;
+                    }
+                    return Err(SolveError::NotConverged(format!(
+                        "positions[{}] and [{}] overlap (gap {:e} a) within a step at min_step: no step keeps them apart \
+                         (a compressible asperity law too stiff for the flow: use hard contact, its stiff limit)",
+                        pair.0,
+                        pair.1,
+                        h / self.radius()
+                    )));
                 }
                 Trial::Done { positions, last, err, separations, free_gaps } => {
                     if err > 1.0 && dt > dt_min * (1.0 + 1e-12) {
