@@ -239,7 +239,7 @@ pub struct RunSection {
     pub tolerance: Option<f64>,
     /// [`StepControl::min_step`].
     pub min_step: Option<f64>,
-    /// [`StepControl::scheme`] (`"dp54"`, `"bs32"` or `"euler"`).
+    /// [`StepControl::scheme`] (`"dp54"`, `"bs32"`, `"euler"` or `"midpoint"`).
     pub scheme: Option<crate::dynamics::Scheme>,
     /// [`StepControl::error_norm`] (`"gaps"` or `"positions"`).
     pub error_norm: Option<crate::dynamics::ErrorNorm>,
@@ -579,6 +579,7 @@ impl Scene {
                 crate::dynamics::Scheme::BogackiShampine32 => "bs32",
                 crate::dynamics::Scheme::DormandPrince54 => "dp54",
                 crate::dynamics::Scheme::ConstrainedEuler => "euler",
+                crate::dynamics::Scheme::ConstrainedMidpoint => "midpoint",
             };
             let error_norm = match r.step.error_norm {
                 crate::dynamics::ErrorNorm::Gaps => "gaps",

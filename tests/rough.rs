@@ -627,3 +627,84 @@ fn fast_asperity_friction_agrees_with_the_dense_reference() {
     assert!(cd.pairs.len() >= 20 && cd.residual <= 1e-12);
     assert!(eu < 10.0 * tol && es < 10.0 * tol && df / nl < 100.0 * tol, "{eu} {es} {}", df / nl);
 }
+
+/// The constrained schemes on the colliding pair: no events, every gap at or above δ, the
+/// contact held by its force; the exit offset converges to the pair equations' at first order
+/// in the step for Euler (errors 0.18, 0.10 at max_displacement 0.01, 0.005) and at second
+/// order for the midpoint rule (0.030, 0.0085, 0.0025 at 0.01, 0.005, 0.0025). The 1e-3 answer
+/// of a two-sphere scene needs the adaptive scheme with events (`dp54`, the default).
+#[test]
+fn the_constrained_schemes_hold_a_colliding_pair_at_contact_and_converge_at_their_order() {
+    use monolayer_sd::dynamics::Scheme;
+    let delta = 1e-2;
+    let x0 = 8.0;
+    let reference = pair_trajectory_in_shear(x0, 0.3, Some(delta), TrajectoryOptions::default()).unwrap();
+    let mut errors = Vec::new();
+    for (scheme, k) in [
+        (Scheme::ConstrainedEuler, 0.01),
+        (Scheme::ConstrainedEuler, 0.005),
+        (Scheme::ConstrainedMidpoint, 0.01),
+        (Scheme::ConstrainedMidpoint, 0.005),
+        (Scheme::ConstrainedMidpoint, 0.0025),
+    ] {
+        let control = StepControl { scheme, max_displacement: k, max_step: 5.0 * k, ..StepControl::default() };
+        let (y, smallest, overlaps, projections) =
+            pass_with(ContactModel::Hard(HardContact::new(delta).unwrap()), x0, 0.3, control);
+        let e = y - reference.exit_offset;
+        println!("{scheme:?} max_displacement {k}: exit {y:.6} (pair equations {:.6}, error {e:.2e}), smallest gap {smallest:.6e}", reference.exit_offset);
+        assert_eq!((overlaps, projections), (0, 0));
+        assert!(smallest >= delta, "gap {smallest} below the roughness height");
+        errors.push(e.abs());
+    }
+    println!("errors {errors:?}");
+    assert!(errors[0] / errors[1] > 1.5 && errors[0] / errors[1] < 2.5, "Euler: {errors:?}");
+    assert!(errors[2] / errors[3] > 3.0 && errors[3] / errors[4] > 3.0, "midpoint: {errors:?}");
+    assert!(errors[4] < 5e-3, "midpoint at 0.0025: {errors:?}");
+}
+
+/// A stiff asperity layer never ends a run with an overlap. A law no step can resolve (force
+/// factor 1e4: relaxation time ≈ 3e-9 strain under the flow's contact load, below `min_step`)
+/// is refused up front, naming the key and its time scale; a stiff one that can be integrated
+/// (force factor 0.01 and 0.1, 50 and 500 times the 2e-4 of the studies) runs through the
+/// collision in the adaptive scheme and in the constrained one — a stage that overlaps rejects
+/// the step — with every gap positive and the exit close to the hard-contact one (its stiff
+/// limit).
+#[test]
+fn stiff_asperities_are_refused_or_reject_the_step_instead_of_ending_the_run() {
+    use monolayer_sd::dynamics::Scheme;
+    let delta = 1e-2;
+    let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
+    let s = Suspension::new(
+        1.0,
+        1.0,
+        vec![[0.0, 0.0], [-8.0, 0.3]],
+        vec![],
+        vec![],
+        Domain::Unbounded,
+        shear(),
+        HydrodynamicLevel::FTS,
+    )
+    .unwrap();
+    let too_stiff = ContactModel::Asperity(AsperityContact::new(delta, 1e4).unwrap());
+    let e = Simulation::new(&solver, s, Cell::Unbounded, StepControl::default())
+        .unwrap()
+        .with_contact(too_stiff, LcpMethod::Dense)
+        .err()
+        .expect("a law too stiff for any step is refused");
+    let msg = e.to_string();
+    println!("{msg}");
+    assert!(msg.contains("contact.force_factor") && msg.contains("relaxation time"), "{msg}");
+    // each scheme against its own hard-contact exit: dp54 meets the pair equations to 1e-3,
+    // Euler's first-order error at the default step is ≈ 0.18 (the test above)
+    for (scheme, within) in [(Scheme::DormandPrince54, 1e-4), (Scheme::ConstrainedEuler, 0.1)] {
+        let control = StepControl { scheme, ..StepControl::default() };
+        let (hard, _, _, _) = pass_with(ContactModel::Hard(HardContact::new(delta).unwrap()), 8.0, 0.3, control);
+        for ff in [1e-2, 1e-1] {
+            let model = ContactModel::Asperity(AsperityContact::new(delta, ff).unwrap());
+            let (y, smallest, overlaps, _) = pass_with(model, 8.0, 0.3, control);
+            println!("ff = {ff:e}, {scheme:?}: exit {y:.6} (hard {hard:.6}), smallest gap {smallest:.3e}, overlaps {overlaps}");
+            assert!(smallest > 0.0 && overlaps == 0);
+            assert!((y - hard).abs() < within, "exit {y} against hard {hard}");
+        }
+    }
+}

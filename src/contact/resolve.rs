@@ -215,6 +215,7 @@ fn solve_with_friction(
     let mut qn = map.approach_rates(&sol0.velocities, s.flow());
     if let Some(c) = drive {
         qn = map.drive(&qn, c.target, c.dt);
+        c.correct_images(map.pairs(), &mut qn);
     }
     if qn.iter().all(|v| *v >= 0.0) {
         let c = ContactForces {
@@ -363,6 +364,24 @@ pub struct StepConstraint {
     /// Accepted error of the end-of-step gaps (length): the iteration stops when
     /// `Δt ‖min(ωλ, w)‖∞ ≤ gap_tolerance`.
     pub gap_tolerance: f64,
+    /// `C = exp(LΔt) − I − LΔt` (dimensionless; zero in free space and in simple shear): a
+    /// lattice vector `s` of a cell deforming as `exp(Lt)B₀` moves by `(LΔt + C)s` over the
+    /// step, not by the `LΔt s` of its rate, so the drive of a pair seen through the image `s`
+    /// gets `n·Cs/Δt` and the bound holds at the end of the step exactly (the norm is convex:
+    /// `|d + v| ≥ |d| + n·v` for any move `v`).
+    pub image_curvature: [[f64; 2]; 2],
+}
+
+impl StepConstraint {
+    /// Adds `n·Cs/Δt` to the drive `q` of each pair seen through a lattice image
+    /// ([`Self::image_curvature`]).
+    fn correct_images(&self, pairs: &[ContactPair], q: &mut [f64]) {
+        let c = &self.image_curvature;
+        for (q, p) in q.iter_mut().zip(pairs) {
+            let cs = [c[0][0] * p.shift[0] + c[0][1] * p.shift[1], c[1][0] * p.shift[0] + c[1][1] * p.shift[1]];
+            *q += (p.normal[0] * cs[0] + p.normal[1] * cs[1]) / self.dt;
+        }
+    }
 }
 
 /// The contact forces of the previous evaluation by pair, and the LCP's first step length:
@@ -402,6 +421,7 @@ pub fn solve_constrained(
     s: &Suspension,
     method: LcpMethod,
     warm: &mut ContactWarmStart,
+    geometry: Option<&[ContactPair]>,
 ) -> Result<(Solution, ContactForces, u64), SolveError> {
     let (a, n) = (s.radius(), s.len());
     let solves = std::cell::Cell::new(0u64);
@@ -414,7 +434,10 @@ pub fn solve_constrained(
         let (sol, forces) = solve_with_friction(mu, c.reach, Some(c), &counted, s, method)?;
         return Ok((sol, forces, solves.get()));
     }
-    let pairs = contact_pairs(s.domain(), s.positions(), a, c.reach);
+    let pairs = match geometry {
+        Some(p) => p.to_vec(),
+        None => contact_pairs(s.domain(), s.positions(), a, c.reach),
+    };
     if pairs.is_empty() {
         warm.lambda.clear();
         return Ok((solve(s.forces(), s.torques(), true)?, ContactForces::default(), solves.get()));
@@ -425,7 +448,8 @@ pub fn solve_constrained(
     match method {
         LcpMethod::Dense => {
             let sol0 = solve(s.forces(), s.torques(), true)?;
-            let q = map.drive(&map.approach_rates(&sol0.velocities, s.flow()), c.target, c.dt);
+            let mut q = map.drive(&map.approach_rates(&sol0.velocities, s.flow()), c.target, c.dt);
+            c.correct_images(map.pairs(), &mut q);
             let forces_of = |lambda: Vec<f64>, iterations, residual| ContactForces {
                 pairs: map.pairs().to_vec(),
                 lambda,
@@ -453,6 +477,7 @@ pub fn solve_constrained(
                 solve(s.forces(), s.torques(), true)?
             };
             let mut g = map.drive(&map.approach_rates(&sol.velocities, s.flow()), c.target, c.dt);
+            c.correct_images(map.pairs(), &mut g);
             let sol = std::cell::RefCell::new(sol);
             let last: std::cell::RefCell<Option<Solution>> = std::cell::RefCell::new(None);
             let mut f = vec![[0.0; 2]; n];

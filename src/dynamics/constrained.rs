@@ -1,11 +1,11 @@
-//! The constrained first-order scheme ([`Scheme::ConstrainedEuler`], `run.scheme = "euler"`):
-//! time stepping of contact dynamics in the manner of Stewart & Trinkle (1996, Int. J. Numer.
-//! Meth. Eng. 39:2673), Anitescu & Potra (1997, Nonlinear Dyn. 14:231) and, for Stokes
-//! suspensions, Yan, Corona, Malhotra, Veerapaneni & Shelley (2020, J. Comput. Phys.
-//! 416:109524).
+//! The constrained schemes ([`Scheme::ConstrainedEuler`], `run.scheme = "euler"`, and
+//! [`Scheme::ConstrainedMidpoint`], `run.scheme = "midpoint"`): time stepping of contact
+//! dynamics in the manner of Stewart & Trinkle (1996, Int. J. Numer. Meth. Eng. 39:2673),
+//! Anitescu & Potra (1997, Nonlinear Dyn. 14:231) and, for Stokes suspensions, Yan, Corona,
+//! Malhotra, Veerapaneni & Shelley (2020, J. Comput. Phys. 416:109524).
 //!
-//! One evaluation per step: at the state `x` the hydrodynamics is solved together with the
-//! non-penetration problem over the coming step `Δt`,
+//! Euler, one evaluation per step: at the state `x` the hydrodynamics is solved together with
+//! the non-penetration problem over the coming step `Δt`,
 //! `λ ≥ 0 ⟂ (h − h*)/Δt + ḣ ≥ 0` for every pair within reach
 //! ([`crate::contact::resolve::solve_constrained`]), and the positions move by `Δt U`. The gap
 //! of two points moving at constant velocities is convex in time, so the linearised gap is a
@@ -16,19 +16,30 @@
 //! a step below it. A pair reaching contact is stopped by its force, not by cutting the step: the
 //! step does not depend on how many pairs touch.
 //!
+//! Midpoint, two evaluations per step: the first stage as Euler over `Δt/2` to `x + Δt U₁/2`,
+//! the second there over `Δt`, the step `x + Δt U₂`; both stages' contact problems are posed on
+//! the pairs and gaps of the step's start, so the bound holds for the move the step makes.
+//! Second order in the step for a colliding pair (tests/rough.rs), at twice the evaluations.
+//!
 //! Step: `Δt = min(max_step, max_displacement·a/max_i |U_i − u∞(x_i)|)/G` from the velocities of
 //! the previous step (kept in [`State::next_step`], so a restart continues bit for bit), for
 //! compressible asperities also at most half the shortest asperity relaxation time of the
 //! compressed pairs (explicit Euler is stable below twice it). A step that nevertheless ends
-//! with a pair below the floor (a pair that was out of reach, or an asperity layer crushed) is
-//! rejected and retried at half the step (counted in [`State::rejected`]); at `min_step` the run
-//! stops with an error naming the pair. Positions are first-order accurate; the statistics of a
-//! sheared suspension converge with the step (docs/performance.md "Whole runs").
+//! with a pair below the floor (a pair that was out of reach, or an asperity layer crushed), or
+//! whose midpoint stage overlaps, is rejected and retried at half the step (counted in
+//! [`State::rejected`]); at `min_step` the run stops with an error naming the pair. The
+//! statistics of a sheared suspension converge with the step (docs/performance.md "Whole runs").
+//!
+//! [`State::next_step`]: super::State::next_step
+//! [`State::rejected`]: super::State::rejected
+//! [`CONTACT_BAND`]: super::CONTACT_BAND
+//! [`FLOOR_BAND`]: super::FLOOR_BAND
 
-use super::{Cell, Scheme, Simulation, StepReport, CLOSE_PAIR_GAP};
-use crate::contact::resolve::StepConstraint;
-use crate::contact::{contact_pairs, ContactModel};
+use super::{Cell, Evaluation, Scheme, Simulation, StepReport, CLOSE_PAIR_GAP};
+use crate::contact::resolve::{solve_constrained, StepConstraint};
+use crate::contact::{contact_pairs, ContactModel, ContactPair};
 use crate::error::SolveError;
+use crate::system::Domain;
 
 /// Largest relative step of a pair's gap per unit strain the reach of the contact problem
 /// covers, beyond the particles' own non-affine moves: two touching spheres in a linear flow
@@ -62,12 +73,62 @@ impl<'a> Simulation<'a> {
         let strain = dt * self.rate();
         let target = floor * (1.0 + 0.5 * self.band);
         let reach = target + 2.0 * (AFFINE_APPROACH * strain + 2.0 * self.control.max_displacement) * a;
-        StepConstraint { target, reach: reach.min(CLOSE_PAIR_GAP * a), dt, gap_tolerance: 0.5 * self.band * floor }
+        let l = self.template.flow().gradient();
+        let image_curvature = match self.cell {
+            Cell::Unbounded => [[0.0; 2]; 2],
+            Cell::Reproducing(_) => exp_minus_linear(l, dt),
+        };
+        StepConstraint {
+            target,
+            reach: reach.min(CLOSE_PAIR_GAP * a),
+            dt,
+            gap_tolerance: 0.5 * self.band * floor,
+            image_curvature,
+        }
+    }
+
+    /// The horizon (time) of the first stage's contact problem in a step of `dt`: the whole
+    /// step for Euler, half of it for the midpoint rule.
+    pub(super) fn first_stage_horizon(&self, dt: f64) -> f64 {
+        if self.control.scheme == Scheme::ConstrainedMidpoint {
+            0.5 * dt
+        } else {
+            dt
+        }
+    }
+
+    /// One evaluation of a constrained scheme: the suspension of `positions` at time `t` solved
+    /// with the contact problem `c`, posed on `geometry` (the step's start) when given, else on
+    /// the pairs of `positions` within reach.
+    pub(super) fn evaluate_constrained(
+        &self,
+        positions: &[[f64; 2]],
+        t: f64,
+        c: &StepConstraint,
+        geometry: Option<&[ContactPair]>,
+    ) -> Result<Evaluation, SolveError> {
+        let susp = self.suspension_at(positions, t)?;
+        let lattice = match susp.domain() {
+            Domain::Periodic(l) => Some(*l),
+            Domain::Unbounded => None,
+        };
+        let mut plan = self.plan.borrow_mut();
+        let problem = plan.update(&susp, t)?;
+        let (solution, contacts, solves) = solve_constrained(
+            self.contact.friction(),
+            c,
+            problem.as_ref(),
+            &susp,
+            self.lcp,
+            &mut self.warm.borrow_mut(),
+            geometry,
+        )?;
+        Ok(Evaluation { solution, lattice, contacts, solves })
     }
 
     /// One step of the constrained scheme of at most `dt_cap` (time; module doc).
     pub(super) fn step_constrained(&mut self, dt_cap: f64) -> Result<StepReport, SolveError> {
-        debug_assert_eq!(self.control.scheme, Scheme::ConstrainedEuler);
+        debug_assert!(self.control.scheme.is_constrained());
         let t = self.state.time;
         let g = self.rate();
         let dt_min = self.control.min_step / g;
@@ -84,10 +145,49 @@ impl<'a> Simulation<'a> {
         let floor = self.floor();
         let flow = *self.template.flow();
         loop {
+            let midpoint = self.control.scheme == Scheme::ConstrainedMidpoint;
+            let asperity = matches!(self.contact, ContactModel::Asperity(_));
+            let c = self.step_constraint(dt);
+            // the pairs of the step's start: every stage's contact problem bounds the gaps of
+            // x₀ + (stage fraction) Δt U through their linearisation there
+            let geometry: Option<Vec<ContactPair>> = (!asperity && midpoint).then(|| {
+                let domain = self.domain_at(t);
+                contact_pairs(&domain, &p0, a, c.reach)
+            });
             self.state.evaluations += 1;
-            let ev = self.evaluate(&p0, t, dt)?;
+            let ev = if asperity {
+                self.evaluate(&p0, t, dt)?
+            } else {
+                let c1 = StepConstraint { dt: self.first_stage_horizon(dt), ..c };
+                self.evaluate_constrained(&p0, t, &c1, geometry.as_deref())?
+            };
             self.state.solves += ev.solves;
-            let u = &ev.solution.velocities;
+            let mut u = ev.solution.velocities.clone();
+            if midpoint {
+                let half: Vec<[f64; 2]> =
+                    p0.iter().zip(&u).map(|(x, v)| [x[0] + 0.5 * dt * v[0], x[1] + 0.5 * dt * v[1]]).collect();
+                if let Some(bad) = self.pairs_below(&half, t + 0.5 * dt, 0.0).into_iter().find(|p| p.h <= 0.0) {
+                    if dt > dt_min * (1.0 + 1e-12) {
+                        self.state.rejected += 1;
+                        dt = (0.5 * dt).max(dt_min);
+                        continue;
+                    }
+                    return Err(SolveError::NotConverged(format!(
+                        "positions[{}] and [{}] overlap at the middle of a step at min_step",
+                        bad.i, bad.j
+                    )));
+                }
+                self.state.evaluations += 1;
+                let ev2 = if asperity {
+                    self.evaluate(&half, t + 0.5 * dt, dt)?
+                } else {
+                    self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref())?
+                };
+                self.state.solves += ev2.solves;
+                // the midpoint stage's velocities at the unwrapped point are these (no wrap in between)
+                u = ev2.solution.velocities;
+            }
+            let u = &u;
             let mut y: Vec<[f64; 2]> = p0.iter().zip(u).map(|(x, v)| [x[0] + dt * v[0], x[1] + dt * v[1]]).collect();
             if y.iter().flatten().any(|v| !v.is_finite()) {
                 return Err(SolveError::NonFinite("a particle position after a step".into()));
@@ -140,5 +240,49 @@ impl<'a> Simulation<'a> {
             self.fsal = None;
             return Ok(StepReport { dt, start: ev.solution, contacts: ev.contacts, lattice: ev.lattice, min_gap });
         }
+    }
+}
+
+/// `exp(LΔt) − I − LΔt` for a 2×2 velocity gradient `l` (1/time) and a step `dt` (time), by its
+/// series `Σ_{k≥2} (LΔt)^k/k!` summed to rounding (`|LΔt|` is at most a few hundredths here).
+fn exp_minus_linear(l: [[f64; 2]; 2], dt: f64) -> [[f64; 2]; 2] {
+    let a = [[l[0][0] * dt, l[0][1] * dt], [l[1][0] * dt, l[1][1] * dt]];
+    let mul = |x: [[f64; 2]; 2], y: [[f64; 2]; 2]| {
+        let mut z = [[0.0; 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                z[i][j] = x[i][0] * y[0][j] + x[i][1] * y[1][j];
+            }
+        }
+        z
+    };
+    let mut term = mul(a, a);
+    term.iter_mut().flatten().for_each(|v| *v *= 0.5);
+    let mut sum = [[0.0; 2]; 2];
+    for k in 3..40 {
+        for i in 0..2 {
+            for j in 0..2 {
+                sum[i][j] += term[i][j];
+            }
+        }
+        if term.iter().flatten().all(|v| v.abs() <= 1e-18 * (1.0 + sum[0][0].abs() + sum[1][1].abs())) {
+            break;
+        }
+        term = mul(term, a);
+        term.iter_mut().flatten().for_each(|v| *v /= k as f64);
+    }
+    sum
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_image_curvature_is_the_exponential_series() {
+        // L = diag(e, −e): exp(LΔt) − I − LΔt = diag(e^x − 1 − x, e^{−x} − 1 + x); shear: 0
+        let (e, dt) = (0.7, 0.03);
+        let c = super::exp_minus_linear([[e, 0.0], [0.0, -e]], dt);
+        let x: f64 = e * dt;
+        assert!((c[0][0] - (x.exp() - 1.0 - x)).abs() < 1e-16 && (c[1][1] - ((-x).exp() - 1.0 + x)).abs() < 1e-16);
+        assert_eq!(super::exp_minus_linear([[0.0, 1.0], [0.0, 0.0]], dt), [[0.0; 2]; 2]);
     }
 }

@@ -60,7 +60,7 @@
 
 mod constrained;
 
-use crate::contact::resolve::{solve_constrained, solve_with_contact, ContactForces, ContactWarmStart, LcpMethod};
+use crate::contact::resolve::{solve_with_contact, ContactForces, ContactWarmStart, LcpMethod};
 use crate::contact::ContactModel;
 use crate::error::{InputError, SolveError};
 use crate::lattice::reproducing::{flow_rate_scale, ReproducingLattice};
@@ -110,7 +110,7 @@ pub enum Cell {
     Reproducing(ReproducingLattice),
 }
 
-/// The embedded Runge–Kutta pair (scene key `run.scheme`: `"bs32"` or `"dp54"`).
+/// The time-stepping scheme (scene key `run.scheme`: `"dp54"`, `"bs32"`, `"euler"` or `"midpoint"`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 pub enum Scheme {
     /// Bogacki–Shampine 3(2), FSAL: 3 solves per accepted step.
@@ -126,10 +126,22 @@ pub enum Scheme {
     /// separations.
     #[serde(rename = "euler")]
     ConstrainedEuler,
+    /// Second-order constrained stepping ([`constrained`]): the explicit midpoint rule, two
+    /// evaluations per step, both stages' contact problems posed on the gaps at the step's
+    /// start.
+    #[serde(rename = "midpoint")]
+    ConstrainedMidpoint,
+}
+
+impl Scheme {
+    /// The constrained (event-free) schemes.
+    pub fn is_constrained(self) -> bool {
+        matches!(self, Scheme::ConstrainedEuler | Scheme::ConstrainedMidpoint)
+    }
 }
 
 /// What the adaptive pairs' error test controls (scene key `run.error_norm`; module doc, "Error
-/// norm"). Not used by [`Scheme::ConstrainedEuler`].
+/// norm"). Not used by the constrained schemes ([`Scheme::is_constrained`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 pub enum ErrorNorm {
     /// Positions relative to the radius and the gap of every close pair relative to itself
@@ -181,7 +193,7 @@ impl Scheme {
     fn tableau(self) -> &'static Tableau {
         match self {
             Scheme::BogackiShampine32 => &BS32,
-            Scheme::DormandPrince54 | Scheme::ConstrainedEuler => &DP54,
+            Scheme::DormandPrince54 | Scheme::ConstrainedEuler | Scheme::ConstrainedMidpoint => &DP54,
         }
     }
 }
@@ -207,7 +219,7 @@ pub struct StepControl {
     pub scheme: Scheme,
     /// What the error test of an adaptive scheme controls, scene key `run.error_norm`.
     pub error_norm: ErrorNorm,
-    /// [`Scheme::ConstrainedEuler`]: the largest move of a particle relative to the imposed
+    /// The constrained schemes: the largest move of a particle relative to the imposed
     /// flow in one step (radii), scene key `run.max_displacement`.
     pub max_displacement: f64,
 }
@@ -574,6 +586,11 @@ impl<'a> Simulation<'a> {
     /// the state itself means the next proposed step); the adaptive schemes' right-hand side does
     /// not depend on it.
     pub fn evaluate(&self, positions: &[[f64; 2]], t: f64, stage_dt: f64) -> Result<Evaluation, SolveError> {
+        if self.control.scheme.is_constrained() && !matches!(self.contact, ContactModel::Asperity(_)) {
+            // the state itself: the first stage of the next proposed step
+            let dt = if stage_dt > 0.0 { stage_dt } else { self.first_stage_horizon(self.proposed_step()) };
+            return self.evaluate_constrained(positions, t, &self.step_constraint(dt), None);
+        }
         let s = &self.template;
         let domain = self.domain_at(t);
         let lattice = match domain {
@@ -592,19 +609,6 @@ impl<'a> Simulation<'a> {
         )?;
         let mut plan = self.plan.borrow_mut();
         let problem = plan.update(&susp, t)?;
-        if self.control.scheme == Scheme::ConstrainedEuler && !matches!(self.contact, ContactModel::Asperity(_)) {
-            let dt = if stage_dt > 0.0 { stage_dt } else { self.proposed_step() };
-            let c = self.step_constraint(dt);
-            let (solution, contacts, solves) = solve_constrained(
-                self.contact.friction(),
-                &c,
-                problem.as_ref(),
-                &susp,
-                self.lcp,
-                &mut self.warm.borrow_mut(),
-            )?;
-            return Ok(Evaluation { solution, lattice, contacts, solves });
-        }
         if matches!(self.contact, ContactModel::None) {
             let solution = problem.solve(susp.forces(), susp.torques(), true)?;
             return Ok(Evaluation { solution, lattice, contacts: ContactForces::default(), solves: 1 });
@@ -870,7 +874,7 @@ impl<'a> Simulation<'a> {
     /// One accepted step of at most `dt_cap` (time units): error-controlled, landing on the gap
     /// floor when a pair would cross it (module doc).
     pub fn step(&mut self, dt_cap: f64) -> Result<StepReport, SolveError> {
-        if self.control.scheme == Scheme::ConstrainedEuler {
+        if self.control.scheme.is_constrained() {
             return self.step_constrained(dt_cap);
         }
         let t = self.state.time;
@@ -1007,6 +1011,22 @@ impl<'a> Simulation<'a> {
     /// Smallest surface gap `r − 2a` of the current state (length; minimum image when periodic).
     pub fn smallest_gap_now(&self) -> f64 {
         self.smallest_gap(&self.state.positions, self.state.time)
+    }
+
+    /// The suspension of `positions` (length) at time `t`: the template's everything else, the
+    /// domain the cell at `t`.
+    fn suspension_at(&self, positions: &[[f64; 2]], t: f64) -> Result<Suspension, SolveError> {
+        let s = &self.template;
+        Ok(Suspension::new(
+            s.radius(),
+            s.viscosity(),
+            positions.to_vec(),
+            s.forces().to_vec(),
+            s.torques().to_vec(),
+            self.domain_at(t),
+            *s.flow(),
+            s.level(),
+        )?)
     }
 
     /// The SD solution of the current state (for a final output): the kept first stage of the
