@@ -245,6 +245,10 @@ pub struct RunSection {
     pub error_norm: Option<crate::dynamics::ErrorNorm>,
     /// [`StepControl::max_displacement`] (radii).
     pub max_displacement: Option<f64>,
+    /// [`crate::run::RunFiles::trajectory`] (default true).
+    pub trajectory: Option<bool>,
+    /// [`crate::run::RunFiles::plots`] (default true).
+    pub plots: Option<bool>,
     /// Retired (the gap-limited midpoint scheme's setting): rejected with a message naming
     /// `run.tolerance`, which replaces it.
     pub gap_fraction: Option<f64>,
@@ -406,7 +410,11 @@ fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {
         ..d
     };
     step.validate().map_err(under)?;
-    RunSettings::new(r.strain, cadence, step).map_err(under)
+    let mut settings = RunSettings::new(r.strain, cadence, step).map_err(under)?;
+    let d = crate::run::RunFiles::default();
+    settings.files =
+        crate::run::RunFiles { trajectory: r.trajectory.unwrap_or(d.trajectory), plots: r.plots.unwrap_or(d.plots) };
+    Ok(settings)
 }
 
 /// The `[contact]` table as a [`ContactModel`].
@@ -597,6 +605,8 @@ impl Scene {
                     ("scheme", scheme.into()),
                     ("error_norm", error_norm.into()),
                     ("max_displacement", f(r.step.max_displacement)),
+                    ("trajectory", r.files.trajectory.into()),
+                    ("plots", r.files.plots.into()),
                 ]),
             );
         }
