@@ -686,12 +686,13 @@ fn stiff_asperities_are_refused_or_reject_the_step_instead_of_ending_the_run() {
     )
     .unwrap();
     let too_stiff = ContactModel::Asperity(AsperityContact::new(delta, 1e4).unwrap());
-    let e = Simulation::new(&solver, s, Cell::Unbounded, StepControl::default())
+    let msg = match Simulation::new(&solver, s, Cell::Unbounded, StepControl::default())
         .unwrap()
         .with_contact(too_stiff, LcpMethod::Dense)
-        .err()
-        .expect("a law too stiff for any step is refused");
-    let msg = e.to_string();
+    {
+        Ok(_) => panic!("a law too stiff for any step was accepted"),
+        Err(e) => e.to_string(),
+    };
     println!("{msg}");
     assert!(msg.contains("contact.force_factor") && msg.contains("relaxation time"), "{msg}");
     // each scheme against its own hard-contact exit: dp54 meets the pair equations to 1e-3,

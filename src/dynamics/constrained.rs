@@ -248,22 +248,17 @@ impl<'a> Simulation<'a> {
 fn exp_minus_linear(l: [[f64; 2]; 2], dt: f64) -> [[f64; 2]; 2] {
     let a = [[l[0][0] * dt, l[0][1] * dt], [l[1][0] * dt, l[1][1] * dt]];
     let mul = |x: [[f64; 2]; 2], y: [[f64; 2]; 2]| {
-        let mut z = [[0.0; 2]; 2];
-        for i in 0..2 {
-            for j in 0..2 {
-                z[i][j] = x[i][0] * y[0][j] + x[i][1] * y[1][j];
-            }
-        }
-        z
+        [
+            [x[0][0] * y[0][0] + x[0][1] * y[1][0], x[0][0] * y[0][1] + x[0][1] * y[1][1]],
+            [x[1][0] * y[0][0] + x[1][1] * y[1][0], x[1][0] * y[0][1] + x[1][1] * y[1][1]],
+        ]
     };
     let mut term = mul(a, a);
     term.iter_mut().flatten().for_each(|v| *v *= 0.5);
     let mut sum = [[0.0; 2]; 2];
     for k in 3..40 {
-        for i in 0..2 {
-            for j in 0..2 {
-                sum[i][j] += term[i][j];
-            }
+        for (s, t) in sum.iter_mut().flatten().zip(term.iter().flatten()) {
+            *s += t;
         }
         if term.iter().flatten().all(|v| v.abs() <= 1e-18 * (1.0 + sum[0][0].abs() + sum[1][1].abs())) {
             break;
