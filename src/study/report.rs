@@ -271,8 +271,8 @@ impl Report {
 
     /// The thesis's layout: for each measure in `ks` and each combination of the parameters
     /// other than λ and c, a table of flow type `β = (1 − λ)/2` (rows, increasing) against the
-    /// area fraction c (columns) of `mean ± standard error`. Empty unless the sweep has both
-    /// axes.
+    /// area fraction c (columns) of `mean ± standard error`; a table with no finished point is
+    /// left out. Empty unless the sweep has both axes.
     fn by_beta_and_c(&self, ks: &[usize]) -> String {
         const C: &str = "particles.random.area_fraction";
         const L: &str = "flow.four_roll.lambda";
@@ -301,11 +301,12 @@ impl Report {
             for r in &rest {
                 let label = r.iter().map(|(key, v)| format!("{} = {v}", short(key))).collect::<Vec<_>>().join(", ");
                 let what = if label.is_empty() { String::new() } else { format!(", {label}") };
-                s += &format!("\n### {} by β and c{what}\n\n| β \\ c |", MEASURES[k].0);
-                s += &cs.iter().map(|c| format!(" {c} |")).collect::<String>();
-                s += &format!("\n|---|{}\n", "---|".repeat(cs.len()));
+                let mut t = format!("\n### {} by β and c{what}\n\n| β \\ c |", MEASURES[k].0);
+                t += &cs.iter().map(|c| format!(" {c} |")).collect::<String>();
+                t += &format!("\n|---|{}\n", "---|".repeat(cs.len()));
+                let mut any = false;
                 for &l in &ls {
-                    s += &format!("| {:.2} |", (1.0 - l) / 2.0);
+                    t += &format!("| {:.2} |", (1.0 - l) / 2.0);
                     for &c in &cs {
                         let g = self.groups.iter().find(|g| {
                             g.numbers[ci] == Some(c)
@@ -317,7 +318,9 @@ impl Report {
                                     .map(|(_, p)| p)
                                     .eq(r.iter())
                         });
-                        s += &match g.and_then(|g| g.measures[k]) {
+                        let e = g.and_then(|g| g.measures[k]);
+                        any |= e.is_some();
+                        t += &match e {
                             Some(e) if e.standard_error.is_finite() => {
                                 format!(" {:.3} ± {:.1e} |", e.mean, e.standard_error)
                             }
@@ -325,7 +328,11 @@ impl Report {
                             None => " — |".into(),
                         };
                     }
-                    s += "\n";
+                    t += "\n";
+                }
+                // a table none of whose points has finished is left out
+                if any {
+                    s += &t;
                 }
             }
         }
@@ -445,7 +452,7 @@ impl Report {
     /// Writes `report.csv`, `report.md` and the plots into `out` (atomically each): viscosity
     /// ratio against the area fraction (one series per λ and further parameters), against λ
     /// (one per area fraction), N1, N2 and the global and local six-fold order against the area
-    /// fraction. A plot is skipped
+    /// fraction, and the viscosity ratio against the number of spheres. A plot is skipped
     /// when the sweep lacks its axis. Returns the files written.
     pub fn write(&self, out: &Path) -> anyhow::Result<Vec<String>> {
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
@@ -454,11 +461,13 @@ impl Report {
         let mut files = vec!["report.csv".to_string(), "report.md".to_string()];
         const C: &str = "particles.random.area_fraction";
         const L: &str = "flow.four_roll.lambda";
-        let plots: [(&str, &str, &str, &[usize], &str); 4] = [
+        const N: &str = "particles.random.n";
+        let plots: [(&str, &str, &str, &[usize], &str); 5] = [
             ("viscosity_vs_c.png", C, "area fraction c", &[0], "viscosity ratio η/((10/3)μac)"),
             ("viscosity_vs_lambda.png", L, "λ (four-roll flow)", &[0], "viscosity ratio η/((10/3)μac)"),
             ("normal_stress_vs_c.png", C, "area fraction c", &[3, 4], "N1 = Σ11 − Σ22, N2 = Σ22 − Σzz, over μaγ̇c"),
             ("order_vs_c.png", C, "area fraction c", &[7, 8], "six-fold order: global |⟨ψ6⟩|, mean local ⟨|ψ6j|⟩"),
+            ("viscosity_vs_n.png", N, "number of spheres N", &[0], "viscosity ratio η/((10/3)μac)"),
         ];
         for (file, x, xlabel, ks, ylabel) in plots {
             let mut all = Vec::new();
@@ -497,6 +506,8 @@ fn short(key: &str) -> String {
         "flow.four_roll.lambda" => "λ".into(),
         "particles.random.area_fraction" => "c".into(),
         "contact.roughness" => "δ".into(),
+        "contact.force_factor" => "ff".into(),
+        "particles.random.n" => "N".into(),
         k => k.rsplit('.').next().unwrap_or(k).to_string(),
     }
 }
