@@ -612,10 +612,12 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
     let studies = [
         ("rough_asperity", 2 * 3 * 4 * 6),
         ("rough_hard", 2 * 4 * 6),
+        ("rough_hard_dp54", 2 * 4 * 6),
         ("smooth", 14 * 7),
         ("smooth_size", 3 * 4),
         ("smooth_crystal", 3 * 3 * 6),
         ("smooth_dilute", 4 * 3),
+        ("smooth_scheme", 2 * 2 * 2 * 2),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)
