@@ -33,7 +33,7 @@ use crate::lattice::reproducing::ReproducingLattice;
 use crate::lattice::Lattice;
 use crate::lubrication::{LubricationParameters, DEFAULT_CUTOFF, DEFAULT_MIN_GAP};
 use crate::run::{OutputCadence, RunSettings};
-use crate::seeding::{seed_in, SeedMethod};
+use crate::seeding::{min_gap_for_roughness, seed_in, SeedMethod};
 use crate::solver::dense::DenseSettings;
 use crate::solver::fast::{FastSettings, DEFAULT_TOLERANCE};
 use crate::solver::{HydrodynamicSettings, Method};
@@ -84,7 +84,8 @@ pub struct RandomStart {
     /// Random seed.
     #[serde(default)]
     pub seed: u64,
-    /// `"rsa"` (up to 0.5) or `"compression"` (amorphous, up to 0.8); default by `c`.
+    /// `"rsa"` (up to 0.5) or `"compression"` (amorphous, up to 0.8); default by the fraction the
+    /// seeding gap widens `c` to ([`SeedMethod::for_seeding`]).
     pub method: Option<SeedMethodName>,
 }
 
@@ -328,6 +329,29 @@ pub struct Scene {
     pub run: Option<RunSettings>,
     /// The contact model of rough spheres (`[contact]`; default none).
     pub contact: ContactModel,
+    /// How the random start was seeded (`particles.random`; `None` for given centres).
+    pub seeding: Option<Seeding>,
+}
+
+/// How a scene's random start was seeded: the method (given or chosen by
+/// [`SeedMethod::for_seeding`]) and the relative gap ([`crate::seeding::min_gap_for_roughness`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seeding {
+    /// The seeding method used.
+    pub method: SeedMethod,
+    /// Every pair was seeded at centre distance `r ≥ 2a(1 + min_gap)`.
+    pub min_gap: f64,
+}
+
+impl Seeding {
+    /// As JSON, in the scene file's words: `{"method": "rsa" | "compression", "min_gap": …}`.
+    pub fn to_json(&self) -> serde_json::Value {
+        let method = match self.method {
+            SeedMethod::RandomSequentialAddition => "rsa",
+            SeedMethod::Compression => "compression",
+        };
+        serde_json::json!({ "method": method, "min_gap": self.min_gap })
+    }
 }
 
 /// Reads a CSV file of centres: one `x, y` per line (comma or white space), `#` comments,
@@ -484,14 +508,8 @@ impl Scene {
     /// provenance record and a way to hand a scene built in code to the CLI.
     pub fn to_toml(&self) -> String {
         use toml::{Table, Value};
-        fn f(v: f64) -> Value {
-            Value::Float(v)
-        }
         fn rows(v: &[[f64; 2]]) -> Value {
             Value::Array(v.iter().map(|p| Value::Array(vec![f(p[0]), f(p[1])])).collect())
-        }
-        fn table(items: Vec<(&str, Value)>) -> Value {
-            Value::Table(items.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
         }
         let s = &self.suspension;
         let mut doc = Table::new();
@@ -542,49 +560,11 @@ impl Scene {
             hydro.push(("ewald_xi", f(xi)));
         }
         doc.insert("hydrodynamics".into(), table(hydro));
-        let contact = match &self.contact {
-            ContactModel::None => None,
-            ContactModel::Hard(c) => {
-                Some(vec![("model", "hard".into()), ("roughness", f(c.roughness())), ("friction", f(c.friction()))])
-            }
-            ContactModel::Asperity(c) => {
-                let mut t = vec![
-                    ("model", "asperity".into()),
-                    ("roughness", f(c.roughness())),
-                    ("friction", f(c.friction())),
-                    ("force_factor", f(c.force_factor())),
-                ];
-                match c.law() {
-                    AsperityLaw::Hyperbolic => t.push(("law", "hyperbolic".into())),
-                    AsperityLaw::Linear => t.push(("law", "linear".into())),
-                    AsperityLaw::InversePower { exponent } => {
-                        t.push(("law", "inverse_power".into()));
-                        t.push(("exponent", f(exponent)));
-                    }
-                }
-                Some(t)
-            }
-        };
-        if let Some(c) = contact {
-            doc.insert("contact".into(), table(c));
+        if let Some(c) = contact_table(&self.contact) {
+            doc.insert("contact".into(), c);
         }
         if let Some(r) = &self.run {
-            let scheme = match r.step.scheme {
-                crate::dynamics::Scheme::BogackiShampine32 => "bs32",
-                crate::dynamics::Scheme::DormandPrince54 => "dp54",
-            };
-            doc.insert(
-                "run".into(),
-                table(vec![
-                    ("strain", f(r.strain)),
-                    ("output_every", f(r.cadence.output_every)),
-                    ("checkpoint_every", Value::Integer(r.cadence.checkpoint_every as i64)),
-                    ("max_step", f(r.step.max_step)),
-                    ("tolerance", f(r.step.tolerance)),
-                    ("min_step", f(r.step.min_step)),
-                    ("scheme", scheme.into()),
-                ]),
-            );
+            doc.insert("run".into(), run_table(r));
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
         format!(
@@ -592,6 +572,61 @@ impl Scene {
             env!("CARGO_PKG_VERSION")
         )
     }
+}
+
+fn f(v: f64) -> toml::Value {
+    toml::Value::Float(v)
+}
+
+fn table(items: Vec<(&str, toml::Value)>) -> toml::Value {
+    toml::Value::Table(items.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
+}
+
+/// The `[contact]` table of a contact model, every default filled (`None` for smooth spheres);
+/// as in [`Scene::to_toml`], which writes it.
+pub fn contact_table(contact: &ContactModel) -> Option<toml::Value> {
+    let items = match contact {
+        ContactModel::None => None,
+        ContactModel::Hard(c) => {
+            Some(vec![("model", "hard".into()), ("roughness", f(c.roughness())), ("friction", f(c.friction()))])
+        }
+        ContactModel::Asperity(c) => {
+            let mut t = vec![
+                ("model", "asperity".into()),
+                ("roughness", f(c.roughness())),
+                ("friction", f(c.friction())),
+                ("force_factor", f(c.force_factor())),
+            ];
+            match c.law() {
+                AsperityLaw::Hyperbolic => t.push(("law", "hyperbolic".into())),
+                AsperityLaw::Linear => t.push(("law", "linear".into())),
+                AsperityLaw::InversePower { exponent } => {
+                    t.push(("law", "inverse_power".into()));
+                    t.push(("exponent", f(exponent)));
+                }
+            }
+            Some(t)
+        }
+    };
+    items.map(table)
+}
+
+/// The `[run]` table of run settings, every default filled; as in [`Scene::to_toml`], which
+/// writes it.
+pub fn run_table(r: &RunSettings) -> toml::Value {
+    let scheme = match r.step.scheme {
+        crate::dynamics::Scheme::BogackiShampine32 => "bs32",
+        crate::dynamics::Scheme::DormandPrince54 => "dp54",
+    };
+    table(vec![
+        ("strain", f(r.strain)),
+        ("output_every", f(r.cadence.output_every)),
+        ("checkpoint_every", toml::Value::Integer(r.cadence.checkpoint_every as i64)),
+        ("max_step", f(r.step.max_step)),
+        ("tolerance", f(r.step.tolerance)),
+        ("min_step", f(r.step.min_step)),
+        ("scheme", scheme.into()),
+    ])
 }
 
 /// The cell a run of `suspension` moves in: the reproducing cell of a `domain.kind =
@@ -773,6 +808,7 @@ impl Scene {
             }
         };
         let contact = resolve_contact(&f.contact, f.hydrodynamics.lubrication)?;
+        let mut seeding = None;
         let positions = match (given, &f.particles.random) {
             (Some(p), _) => p,
             (None, Some(r)) => {
@@ -796,13 +832,14 @@ impl Scene {
                         return Err(InputError::new("particles.random", "needs a periodic or reproducing domain"));
                     }
                 };
+                // rough spheres start with every gap above their roughness height
+                let min_gap = min_gap_for_roughness(contact.roughness());
                 let method = match r.method {
                     Some(SeedMethodName::Rsa) => SeedMethod::RandomSequentialAddition,
                     Some(SeedMethodName::Compression) => SeedMethod::Compression,
-                    None => SeedMethod::for_area_fraction(r.n as f64 * std::f64::consts::PI / lattice.area()),
+                    None => SeedMethod::for_seeding(r.n as f64 * std::f64::consts::PI / lattice.area(), min_gap),
                 };
-                // rough spheres start with every gap above their roughness height
-                let min_gap = contact.roughness().map_or(crate::seeding::DEFAULT_MIN_GAP, |d| 1.01 * d);
+                seeding = Some(Seeding { method, min_gap });
                 let p = seed_in(&lattice, r.n, r.seed, method, min_gap)
                     .map_err(|e| InputError::new(format!("particles.random ({})", e.what), e.why))?;
                 p.into_iter().map(|x| [x[0] * radius, x[1] * radius]).collect()
@@ -841,12 +878,12 @@ impl Scene {
                 return Err(InputError::new(
                     format!("particles.positions[{i}] and [{j}]"),
                     format!(
-                        "are at gap {:e} a, below the roughness height contact.roughness = {delta}: rough spheres cannot start with their asperities overlapping",
+                        "are at gap {:e} a, below the roughness height contact.roughness = {delta}: rough spheres cannot start with their asperities overlapping (a random start seeded for this roughness keeps every gap above it: particles.random with this [contact] table, or Suspension.random(..., roughness = δ) in Python)",
                         r / radius - 2.0
                     ),
                 ));
             }
         }
-        Ok(Self { suspension, hydrodynamics, cell, run, contact })
+        Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding })
     }
 }

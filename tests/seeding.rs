@@ -2,6 +2,7 @@
 
 use monolayer_sd::geometry::pairs_within;
 use monolayer_sd::lattice::Lattice;
+use monolayer_sd::scene::Scene;
 use monolayer_sd::seeding::lattices::{hexagonal, square};
 use monolayer_sd::seeding::rng::splitmix64;
 use monolayer_sd::seeding::{
@@ -9,6 +10,7 @@ use monolayer_sd::seeding::{
 };
 use monolayer_sd::structure::bond_order;
 use std::f64::consts::PI;
+use std::path::Path;
 use std::time::Instant;
 
 /// Smallest centre distance over all pairs, by brute force over minimum images (the minimum
@@ -345,4 +347,53 @@ fn timings() {
     }
     let (lat, x) = hexagonal(100, 100, 0.75).unwrap();
     println!("hexagonal 0.75: {:?}", bond_order(&lat, &x).unwrap());
+}
+
+/// Every default is accepted by the check it feeds: the seeding method chosen for an area
+/// fraction `c` and a roughness height δ (gap-widened fraction `c(1 + 1.01δ)²`) seeds without
+/// error wherever the widened fraction is within the compression's reach, and a scene that
+/// leaves the method, the lubrication cut-off, ξ and the mesh to their defaults parses (its
+/// cost checks included) and solves with either method.
+#[test]
+fn every_default_choice_passes_its_own_checks() {
+    use monolayer_sd::seeding::{min_gap_for_roughness, COMPRESSION_MAX_AREA_FRACTION};
+    let mut checked = 0;
+    for roughness in [None, Some(0.001), Some(0.01), Some(0.03)] {
+        let gap = min_gap_for_roughness(roughness);
+        for k in 1..=40 {
+            let c = 0.02 * k as f64;
+            if c * (1.0 + gap) * (1.0 + gap) > COMPRESSION_MAX_AREA_FRACTION {
+                continue;
+            }
+            let method = SeedMethod::for_seeding(c, gap);
+            let o = SeedOptions { min_gap: gap, method, ..SeedOptions::new(40, c, 3) };
+            let (lattice, x) = seed(&o).unwrap_or_else(|e| panic!("c = {c}, δ = {roughness:?}, {method:?}: {e}"));
+            assert!(min_distance_brute(&lattice, &x) >= 2.0 * (1.0 + gap), "c = {c}, δ = {roughness:?}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 140, "{checked} cases");
+    // the rough scene at c = 0.5 (δ widens it past RSA's reach): seeded by compression, no error
+    let scene = |extra: &str, c: f64| {
+        format!(
+            "[fluid]\nviscosity = 1.0\n[particles]\nradius = 1.0\nrandom = {{ n = 100, area_fraction = {c} }}\n\
+             [domain]\nkind = \"reproducing\"\n[flow]\nfour_roll = {{ lambda = 0.0, rate = 1.0 }}\n{extra}"
+        )
+    };
+    let rough = "[hydrodynamics]\nlubrication = true\n[contact]\nmodel = \"hard\"\nroughness = 0.01\n";
+    let sc = Scene::from_toml_str(&scene(rough, 0.5), Path::new(".")).unwrap();
+    assert_eq!(sc.seeding.map(|s| s.method), Some(SeedMethod::Compression));
+    let smooth = Scene::from_toml_str(&scene("", 0.5), Path::new(".")).unwrap();
+    assert_eq!(smooth.seeding.map(|s| s.method), Some(SeedMethod::RandomSequentialAddition));
+    // default cut-off, ξ and mesh, dense and fast, dilute to dense
+    for c in [0.05, 0.4, 0.7] {
+        for method in ["dense", "fast"] {
+            let h = format!("[hydrodynamics]\nlubrication = true\nmethod = \"{method}\"\n");
+            let sc = Scene::from_toml_str(&scene(&h, c), Path::new("."))
+                .unwrap_or_else(|e| panic!("c = {c}, {method}: the defaults are refused: {e}"));
+            let sol =
+                sc.hydrodynamics.build().solve(&sc.suspension).unwrap_or_else(|e| panic!("c = {c}, {method}: {e}"));
+            assert!(sol.velocities.iter().flatten().all(|v| v.is_finite()), "c = {c}, {method}");
+        }
+    }
 }

@@ -345,9 +345,12 @@ impl Suspension {
 
     /// A random non-overlapping monolayer (scene key `particles.random = { n, area_fraction,
     /// seed, method }`) in the reproducing cell of `flow` (default) or a square cell
-    /// (`lattice="square"`), of area `n π a² / area_fraction`.
+    /// (`lattice="square"`), of area `n π a² / area_fraction`. For rough spheres give their
+    /// `roughness` δ/a (the `[contact]` table's): every gap is then seeded above it, as a scene
+    /// file with that `[contact]` table seeds it, and the default method is chosen from the
+    /// gap-widened fraction.
     #[staticmethod]
-    #[pyo3(signature = (n, area_fraction, flow = None, seed = 0, method = None, lattice = "reproducing", radius = 1.0, viscosity = 1.0))]
+    #[pyo3(signature = (n, area_fraction, flow = None, seed = 0, method = None, lattice = "reproducing", radius = 1.0, viscosity = 1.0, roughness = None))]
     #[allow(clippy::too_many_arguments)]
     fn random(
         py: Python<'_>,
@@ -359,8 +362,17 @@ impl Suspension {
         lattice: &str,
         radius: f64,
         viscosity: f64,
+        roughness: Option<f64>,
     ) -> PyResult<Self> {
-        use monolayer_sd::seeding::{seed_in, SeedMethod, DEFAULT_MIN_GAP as SEED_GAP};
+        use monolayer_sd::seeding::{min_gap_for_roughness, seed_in, SeedMethod};
+        if let Some(d) = roughness {
+            if !(d.is_finite() && d > 0.0 && d < 0.05) {
+                return Err(PyValueError::new_err(format!(
+                    "contact.roughness: must be a finite roughness height δ/a in (0, 0.05) for a random start, got {d}"
+                )));
+            }
+        }
+        let seed_gap = min_gap_for_roughness(roughness);
         if !(radius.is_finite() && radius > 0.0) {
             return Err(PyValueError::new_err(format!(
                 "particles.radius: must be a positive finite length, got {radius}"
@@ -393,7 +405,7 @@ impl Suspension {
         let Domain::Periodic(l) = &domain else { unreachable!("random starts are periodic") };
         let reduced = l.scaled(1.0 / radius);
         let method = match method {
-            None => SeedMethod::for_area_fraction(n as f64 * std::f64::consts::PI / reduced.area()),
+            None => SeedMethod::for_seeding(n as f64 * std::f64::consts::PI / reduced.area(), seed_gap),
             Some("rsa") => SeedMethod::RandomSequentialAddition,
             Some("compression") => SeedMethod::Compression,
             Some(other) => {
@@ -405,7 +417,7 @@ impl Suspension {
         let flow = flow.unwrap_or_else(LinearFlow::quiescent);
         let inner = py.detach(|| {
             on_pool(|| {
-                let p = seed_in(&reduced, n, seed, method, SEED_GAP)
+                let p = seed_in(&reduced, n, seed, method, seed_gap)
                     .map_err(|e| InputError::new(format!("particles.random ({})", e.what), e.why))?;
                 let p = p.into_iter().map(|x| [x[0] * radius, x[1] * radius]).collect();
                 RsSuspension::new(radius, viscosity, p, vec![], vec![], domain, flow, HydrodynamicLevel::FTS)
@@ -892,6 +904,7 @@ impl Scene {
             cell: susp.cell.clone(),
             run: self.run,
             contact: self.contact,
+            seeding: None,
         }
     }
 }
@@ -991,6 +1004,7 @@ impl Scene {
             cell: suspension.cell.clone(),
             run: None,
             contact: monolayer_sd::contact::ContactModel::None,
+            seeding: None,
         };
         let text = base.to_toml();
         let mut doc: toml::Table = text.parse().map_err(|e| PyRuntimeError::new_err(format!("{e}")))?;

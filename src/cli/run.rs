@@ -69,7 +69,15 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
     let dir = &opts.out_dir;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     run.add_standard_outputs(dir, &digest(&text));
-    run.set_provenance(provenance(scene_path, &text, &hydro.describe(), &settings, &sc.contact, opts.resume));
+    run.set_provenance(provenance(
+        scene_path,
+        &text,
+        &hydro.describe(),
+        &settings,
+        &sc.contact,
+        sc.seeding,
+        opts.resume,
+    ));
     run.show_progress(opts.progress);
     if let Some(flag) = &opts.stop {
         run.stop_when(flag.clone());
@@ -102,16 +110,19 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
 
 /// The provenance block of `summary.json`: version and git commit of this binary, the scene
 /// file (its path, FNV-1a hash of its text — the fingerprint checkpoints carry — and its tables
-/// as JSON), the resolved settings every default filled (solver, run, contact) and whether this
-/// process resumed a checkpoint. The summary adds the threads and the wall time.
+/// as JSON), the resolved settings every default filled (the solver; the `[run]` and `[contact]`
+/// tables as JSON objects of their scene keys; how a random start was seeded, the method chosen
+/// by default included) and whether this process resumed a checkpoint. The summary adds the threads and the wall time.
 fn provenance(
     path: &Path,
     text: &str,
     solver: &str,
     settings: &monolayer_sd::run::RunSettings,
     contact: &monolayer_sd::contact::ContactModel,
+    seeding: Option<monolayer_sd::scene::Seeding>,
     resumed: bool,
 ) -> serde_json::Value {
+    let json = |t: Option<toml::Value>| t.and_then(|t| serde_json::to_value(t).ok()).unwrap_or(serde_json::Value::Null);
     let scene = toml::from_str::<toml::Table>(text)
         .ok()
         .and_then(|t| serde_json::to_value(t).ok())
@@ -124,8 +135,9 @@ fn provenance(
         "scene": scene,
         "resolved": {
             "solver": solver,
-            "run": format!("{settings:?}"),
-            "contact": format!("{contact:?}"),
+            "run": json(Some(monolayer_sd::scene::run_table(settings))),
+            "contact": json(monolayer_sd::scene::contact_table(contact)),
+            "seeding": seeding.map_or(serde_json::Value::Null, |s| s.to_json()),
         },
         "resumed": resumed,
     })

@@ -102,15 +102,48 @@ pub enum SeedMethod {
 }
 
 impl SeedMethod {
-    /// The default method for an area fraction: RSA up to [`RSA_MAX_AREA_FRACTION`],
-    /// compression above.
+    /// The default method for an area fraction with the default gap [`DEFAULT_MIN_GAP`]: RSA up
+    /// to [`RSA_MAX_AREA_FRACTION`], compression above ([`Self::for_seeding`] with that gap).
     pub fn for_area_fraction(area_fraction: f64) -> Self {
-        if area_fraction <= RSA_MAX_AREA_FRACTION {
+        Self::for_seeding(area_fraction, DEFAULT_MIN_GAP)
+    }
+
+    /// The default method for area fraction `c` seeded with relative gap `min_gap`: RSA when
+    /// the *effective* fraction `c(1 + min_gap)²` of the gap-widened disks is within RSA's reach
+    /// (the same test [`seed`] applies to RSA), compression otherwise. A widened gap (rough
+    /// spheres, [`min_gap_for_roughness`]) thus moves the choice to compression before RSA
+    /// would refuse it.
+    ///
+    /// ```
+    /// use monolayer_sd::seeding::{min_gap_for_roughness, SeedMethod};
+    /// assert_eq!(SeedMethod::for_area_fraction(0.5), SeedMethod::RandomSequentialAddition);
+    /// // δ = 0.01 widens the disks: c = 0.5 becomes 0.52, beyond RSA
+    /// let gap = min_gap_for_roughness(Some(0.01));
+    /// assert_eq!(SeedMethod::for_seeding(0.5, gap), SeedMethod::Compression);
+    /// ```
+    pub fn for_seeding(area_fraction: f64, min_gap: f64) -> Self {
+        if within_reach(area_fraction, min_gap, RSA_MAX_AREA_FRACTION) {
             Self::RandomSequentialAddition
         } else {
             Self::Compression
         }
     }
+}
+
+/// The relative gap ([`SeedOptions::min_gap`]) a random start is seeded with: for rough
+/// spheres of roughness height `δ` (radii) `1.01 δ` — centre distances `r ≥ 2a(1 + 1.01 δ)`,
+/// surface gaps of at least `2.02 δ a`, so no pair starts with its asperities in contact —
+/// and [`DEFAULT_MIN_GAP`] for smooth ones. Scene files and the Python module both seed with it.
+pub fn min_gap_for_roughness(roughness: Option<f64>) -> f64 {
+    roughness.map_or(DEFAULT_MIN_GAP, |d| 1.01 * d)
+}
+
+/// Whether area fraction `c`, widened by the relative gap `min_gap`, is within a method's
+/// `limit`: `c ≤ limit` and the effective fraction `c(1 + min_gap)² ≤ limit + 0.005` (a tiny
+/// gap, as the default, must not push a request at the limit over it).
+fn within_reach(c: f64, min_gap: f64, limit: f64) -> bool {
+    let effective = c * (1.0 + min_gap) * (1.0 + min_gap);
+    c <= limit && effective <= limit + 0.005
 }
 
 /// What [`seed`] should make: `n` disks of radius 1 at area fraction `c = nπ/A` in a
@@ -238,10 +271,9 @@ fn check_area_fraction(c: f64, method: SeedMethod, min_gap: f64) -> Result<(), I
             ),
         ));
     }
-    // The gap makes the disks effectively larger; a tiny gap (the default) may not push a
-    // request at the limit over it, so the effective fraction gets a tolerance of 0.005.
+    // The gap makes the disks effectively larger (`within_reach`).
     let effective = c * (1.0 + min_gap) * (1.0 + min_gap);
-    let over = |limit: f64| c > limit || effective > limit + 0.005;
+    let over = |limit: f64| !within_reach(c, min_gap, limit);
     let gap_note =
         if min_gap > 0.0 { format!(" (with min_gap = {min_gap}: effectively {effective:.6})") } else { String::new() };
     match method {

@@ -23,7 +23,6 @@ pub mod dense;
 pub mod fast;
 pub mod force_form;
 pub mod krylov;
-pub mod ordering;
 pub mod saddle;
 pub mod schur;
 
