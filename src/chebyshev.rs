@@ -86,7 +86,7 @@ impl<const NF: usize> ChebTable<NF> {
     pub fn eval(&self, x: f64) -> [f64; NF] {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if crate::cpu::has_avx2() {
                 // SAFETY: the CPU has AVX2 (checked just above).
                 return unsafe { self.eval_avx2(x) };
             }

@@ -27,6 +27,7 @@
 
 pub mod chebyshev;
 pub mod contact;
+pub(crate) mod cpu;
 pub mod dynamics;
 pub mod error;
 pub mod farfield;

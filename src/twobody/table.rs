@@ -151,7 +151,7 @@ impl<const M: usize> MappedTable<M> {
     pub fn interpolate(&self, xi: f64) -> [f64; M] {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if crate::cpu::has_avx2() {
                 // SAFETY: the CPU has AVX2 (checked just above).
                 return unsafe { self.interpolate_avx2(xi) };
             }
