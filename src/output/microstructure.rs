@@ -379,7 +379,8 @@ fn viridis(t: f64) -> plotters::style::RGBColor {
 
 /// A polar map of `g(r, θ)`: every bin drawn as its annular sector in the plane of the
 /// separation `(x, y)/a` (flow direction to the right), coloured from 0 to `g_top =
-/// clamp(max g, 1.5, 4)` (saturated above), with the contact circle `r = 2a` and a colour bar.
+/// max(max g, 1.5)`, so the contact peak is the brightest bin, with the contact circle `r = 2a`
+/// and a colour bar.
 pub fn polar_map(path: &Path, title: &str, g: &PairDistribution) -> PlotResult {
     polar_map_of(path, title, g.bins(), |ir, it| g.g(ir, it))
 }
@@ -401,7 +402,7 @@ pub fn polar_map_of(path: &Path, title: &str, b: &PairBins, g: impl Fn(usize, us
             .map(|(ir, it)| g(ir, it))
             .filter(|v| v.is_finite())
             .fold(0.0f64, f64::max)
-            .clamp(1.5, 4.0);
+            .max(1.5);
         let rm = b.r_max();
         let mut chart = ChartBuilder::on(&left)
             .caption(title, ("sans-serif", 20))

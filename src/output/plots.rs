@@ -24,6 +24,27 @@ pub(crate) fn tmp_png(path: &Path) -> std::path::PathBuf {
 
 pub(crate) type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
+/// Decimals of the tick labels of a linear axis spanning `range`: enough for steps of about a
+/// tenth of it (plotters places about ten ticks), none for large ranges.
+fn tick_decimals(range: f64) -> usize {
+    if range.is_finite() && range > 0.0 {
+        (-(range / 10.0).log10().floor()).clamp(0.0, 9.0) as usize
+    } else {
+        1
+    }
+}
+
+/// A linear axis's tick label with `decimals` decimals, zero written without a sign (a tick at
+/// −1e-17 reads "0.0", not "-0.0").
+fn tick_label(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.parse::<f64>() == Ok(0.0) {
+        format!("{:.decimals$}", 0.0)
+    } else {
+        s
+    }
+}
+
 /// Renames the drawn temporary `tmp` over `path`, or removes it when drawing or renaming failed;
 /// errors name the plot's path.
 pub(crate) fn finish_png(tmp: &Path, path: &Path, drawn: PlotResult) -> PlotResult {
@@ -40,13 +61,16 @@ pub(crate) fn finish_png(tmp: &Path, path: &Path, drawn: PlotResult) -> PlotResu
     r
 }
 
-/// A line plot of one or more named series `(x, y)` against a shared x axis.
+/// A line plot of one or more named series `(x, y)` against a shared x axis; with `window`
+/// `Some(x₀)` the stretch `x ≥ x₀` is shaded and named "averaging window" in the legend. A
+/// legend is drawn only when it has two entries or more (a single series is named by the axis).
 pub fn line_plot(
     path: &Path,
     title: &str,
     xlabel: &str,
     ylabel: &str,
     series: &[(&str, Vec<(f64, f64)>)],
+    window: Option<f64>,
 ) -> PlotResult {
     ensure_font();
     let tmp = tmp_png(path);
@@ -68,13 +92,31 @@ pub fn line_plot(
             x1 = x0 + 1.0;
         }
         let pad = if y1 > y0 { 0.08 * (y1 - y0) } else { 0.5 * y0.abs().max(1.0) };
+        let (ylo, yhi) = (y0 - pad, y1 + pad);
         let mut chart = ChartBuilder::on(&root)
             .caption(title, ("sans-serif", 24))
             .margin(15)
             .x_label_area_size(45)
             .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
-        chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 15)).draw()?;
+            .build_cartesian_2d(x0..x1, ylo..yhi)?;
+        let (dx, dy) = (tick_decimals(x1 - x0), tick_decimals(yhi - ylo));
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .x_label_formatter(&|v| tick_label(*v, dx))
+            .y_label_formatter(&|v| tick_label(*v, dy))
+            .label_style(("sans-serif", 15))
+            .draw()?;
+        let shade = RGBColor(255, 200, 80).mix(0.25);
+        let mut entries = series.len();
+        if let Some(w) = window.filter(|w| w.is_finite() && *w < x1) {
+            chart
+                .draw_series(std::iter::once(Rectangle::new([(w.max(x0), ylo), (x1, yhi)], shade.filled())))?
+                .label("averaging window")
+                .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 20, y + 6)], shade.filled()));
+            entries += 1;
+        }
         let colors = [BLUE, RED, GREEN, MAGENTA, BLACK];
         for (i, (name, v)) in series.iter().enumerate() {
             let c = colors[i % colors.len()];
@@ -83,12 +125,14 @@ pub fn line_plot(
                 .label(*name)
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 15))
-            .draw()?;
+        if entries > 1 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .draw()?;
+        }
         root.present()?;
         Ok(())
     })();
@@ -127,7 +171,15 @@ pub fn errorbar_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, serie
             .x_label_area_size(45)
             .y_label_area_size(70)
             .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad)..(y1 + ypad))?;
-        chart.configure_mesh().x_desc(xlabel).y_desc(ylabel).label_style(("sans-serif", 15)).draw()?;
+        let (dx, dy) = (tick_decimals(x1 - x0 + 2.0 * xpad), tick_decimals(y1 - y0 + 2.0 * ypad));
+        chart
+            .configure_mesh()
+            .x_desc(xlabel)
+            .y_desc(ylabel)
+            .x_label_formatter(&|v| tick_label(*v, dx))
+            .y_label_formatter(&|v| tick_label(*v, dy))
+            .label_style(("sans-serif", 15))
+            .draw()?;
         let colors = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN, RGBColor(255, 140, 0), RGBColor(128, 0, 128)];
         for (i, (name, v)) in series.iter().enumerate() {
             let c = colors[i % colors.len()];
@@ -149,12 +201,14 @@ pub fn errorbar_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, serie
                 chart.draw_series([Circle::new((p.0, p.1), 3, c.filled())])?;
             }
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()?;
+        if series.len() > 1 {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 13))
+                .draw()?;
+        }
         root.present()?;
         Ok(())
     })();
@@ -202,12 +256,15 @@ pub fn snapshot(
             .x_label_area_size(45)
             .y_label_area_size(60)
             .build_cartesian_2d((cx - span / 2.0)..(cx + span / 2.0), (cy - span / 2.0)..(cy + span / 2.0))?;
+        let d = tick_decimals(span);
         chart
             .configure_mesh()
             .light_line_style(WHITE.mix(0.0))
             .bold_line_style(BLACK.mix(0.08))
-            .x_desc("x")
-            .y_desc("y")
+            .x_desc(format!("x (scene length unit; radius a = {})", short(radius)))
+            .y_desc("y (scene length unit)")
+            .x_label_formatter(&|v| tick_label(*v, d))
+            .y_label_formatter(&|v| tick_label(*v, d))
             .label_style(("sans-serif", 15))
             .draw()?;
         let (w, h) = chart.plotting_area().dim_in_pixel();
@@ -320,6 +377,10 @@ pub fn log_log_plot(
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
             chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 4, c.filled())))?;
         }
+        if series.len() < 2 {
+            root.present()?;
+            return Ok(());
+        }
         chart
             .configure_series_labels()
             .position(match legend {
@@ -370,32 +431,75 @@ impl super::Output for RunPlots {
             run.samples.iter().map(|s| (s.strain, s.response.map(|r| get(&r)).unwrap_or(f64::NAN))).collect::<Vec<_>>()
         };
         if run.samples.iter().any(|s| s.response.is_some_and(|r| r.viscosity_ratio.is_finite())) {
+            // the window summary.json averages over (MSER-5, else the second half)
+            let (_, start) = super::summary::averaging_window(run.samples);
+            let window = run.samples.get(start).map(|s| s.strain);
             line_plot(
                 &self.dir.join("viscosity.png"),
-                "Effective viscosity",
+                "Effective viscosity (η_dilute = 10μac/3, c the area fraction)",
                 "strain",
-                "η_E / η_dilute",
+                "η / η_dilute",
                 &[("viscosity ratio", series(&|r| r.viscosity_ratio))],
+                window,
             )
             .map_err(e)?;
             line_plot(
                 &self.dir.join("normal_stress.png"),
-                "Normal stress differences",
+                "Normal stress differences (G = √(2E:E), the strain rate)",
                 "strain",
-                "N / (μ a c dγ/dt)",
+                "N / (μ a c G)",
                 &[("in plane", series(&|r| r.normal_in_plane)), ("out of plane", series(&|r| r.normal_out_of_plane))],
+                window,
             )
             .map_err(e)?;
         }
-        let time = run.samples.last().map(|s| s.time).unwrap_or(0.0);
         snapshot(
             &self.dir.join("snapshot.png"),
-            &format!("t = {time:.3}"),
+            &snapshot_title(run.samples.last()),
             run.last.lattice,
             run.last.positions,
             run.last.radius,
         )
         .map_err(e)?;
         Ok(())
+    }
+}
+
+/// The snapshot's title: the strain of the last sample (its time if the strain is zero).
+fn snapshot_title(last: Option<&super::Sample>) -> String {
+    match last {
+        Some(s) if s.strain > 0.0 => format!("Final configuration, strain {:.3}", s.strain),
+        Some(s) => format!("Final configuration, t = {:.3}", s.time),
+        None => "Configuration".to_string(),
+    }
+}
+
+/// A number with up to four significant figures and no trailing zeros (1, 0.5, 2.5e-6).
+fn short(v: f64) -> String {
+    let s = format!("{v:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() || s == "-0" || (s.parse::<f64>() == Ok(0.0) && v != 0.0) {
+        format!("{v:.3e}")
+    } else {
+        s.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tick_labels_have_no_negative_zero_and_enough_decimals() {
+        assert_eq!(tick_label(-1e-17, 1), "0.0");
+        assert_eq!(tick_label(-0.0, 2), "0.00");
+        assert_eq!(tick_label(-0.25, 2), "-0.25");
+        // about ten ticks over the range: 0.3 → steps of 0.03, 40 → steps of 4
+        assert_eq!(tick_decimals(0.3), 2);
+        assert_eq!(tick_decimals(2.0), 1);
+        assert_eq!(tick_decimals(40.0), 0);
+        assert_eq!(short(1.0), "1");
+        assert_eq!(short(0.5), "0.5");
+        assert_eq!(short(2.5e-6), "2.500e-6");
     }
 }
