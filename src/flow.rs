@@ -51,6 +51,22 @@ impl LinearFlow {
     }
 
     /// The four-roll-mill flow `L = rate·[[0, 1], [λ, 0]]` (λ = 1 strain, 0 shear, −1 rotation).
+    ///
+    /// ```
+    /// use monolayer_sd::flow::{FlowClass, LinearFlow};
+    /// // λ = 0 is simple shear u = (G y, 0): vorticity −G/2, rate of strain E_xy = G/2
+    /// let shear = LinearFlow::four_roll(0.0, 2.0)?;
+    /// assert_eq!(shear, LinearFlow::new([[0.0, 2.0], [0.0, 0.0]])?);
+    /// assert_eq!(shear.class(), FlowClass::Parabolic);
+    /// assert_eq!(shear.angular_velocity(), -1.0);
+    /// assert_eq!(shear.strain_rate().xy, 1.0);
+    /// assert_eq!(shear.velocity_at([0.0, 3.0]), [6.0, 0.0]);
+    /// assert_eq!(LinearFlow::four_roll(1.0, 1.0)?.class(), FlowClass::Hyperbolic);
+    /// assert_eq!(LinearFlow::four_roll(-0.5, 1.0)?.class(), FlowClass::Elliptic);
+    /// // a gradient with a trace is not an incompressible in-plane flow
+    /// assert!(LinearFlow::new([[1.0, 0.0], [0.0, 0.0]]).unwrap_err().to_string().contains("traceless"));
+    /// # Ok::<(), monolayer_sd::error::InputError>(())
+    /// ```
     pub fn four_roll(lambda: f64, rate: f64) -> Result<Self, InputError> {
         if !lambda.is_finite() || !rate.is_finite() {
             return Err(InputError::new("four_roll", "lambda and rate must be finite"));

@@ -176,6 +176,28 @@ pub fn digest(text: &str) -> String {
 }
 
 /// The time loop of one run with its outputs.
+///
+/// ```
+/// use monolayer_sd::prelude::*;
+/// // a pair of spheres in simple shear in free space, to strain 1 with a sample every 0.25
+/// // (and one at the start)
+/// let shear = LinearFlow::four_roll(0.0, 1.0)?;
+/// let x = vec![[-3.0, 0.5], [3.0, -0.5]];
+/// let pair = Suspension::new(1.0, 1.0, x, vec![], vec![], Domain::Unbounded, shear, HydrodynamicLevel::FTS)?;
+/// let solver = DenseSolver::new();
+/// let settings = RunSettings::new(1.0, OutputCadence::new(0.25, 10)?, StepControl::default())?;
+/// let mut run = Run::new(&solver, pair, Cell::Unbounded, settings)?;
+/// run.start()?;
+/// run.run_to_end()?;
+/// let strains: Vec<f64> = run.samples().iter().map(|s| s.strain).collect();
+/// assert_eq!(strains, [0.0, 0.25, 0.5, 0.75, 1.0]);
+/// // the flow is odd in x and so is the pair: it stays symmetric about the origin while the
+/// // upper sphere is carried downstream (+x) and the lower one upstream
+/// let p = &run.simulation().state.positions;
+/// assert!((p[0][0] + p[1][0]).abs() < 1e-9 && (p[0][1] + p[1][1]).abs() < 1e-9);
+/// assert!((p[0][0] - (-3.0 + 0.5)).abs() < 0.05, "{:?}", p[0]);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub struct Run<'a> {
     sim: Simulation<'a>,
     method: &'static str,

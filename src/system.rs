@@ -56,6 +56,21 @@ impl Suspension {
     /// viscosity, non-finite or absurdly distant positions, overlapping spheres (`r < 2a`, with
     /// minimum images in a periodic cell), a cell too small for one sphere, wrong array lengths,
     /// a periodic scene with a net external force, or an FT scene in a straining flow.
+    ///
+    /// ```
+    /// use monolayer_sd::prelude::*;
+    /// // two spheres of radius 2 (any length unit) in a periodic cell of side 40, fluid at rest
+    /// let cell = Lattice::new([40.0, 0.0], [0.0, 40.0])?;
+    /// let at_rest = LinearFlow::quiescent();
+    /// let s = Suspension::new(2.0, 1e-3, vec![[0.0, 0.0], [5.0, 0.0]], vec![], vec![], Domain::Periodic(cell), at_rest, HydrodynamicLevel::FTS)?;
+    /// let c = 2.0 * std::f64::consts::PI * 2.0 * 2.0 / (40.0 * 40.0);
+    /// assert!((s.area_fraction().unwrap() - c).abs() < 1e-15);
+    /// // overlapping spheres are refused, naming the pair
+    /// let err = Suspension::new(1.0, 1.0, vec![[0.0, 0.0], [1.5, 0.0]], vec![], vec![], Domain::Unbounded, at_rest, HydrodynamicLevel::FTS)
+    ///     .unwrap_err();
+    /// assert_eq!(err.to_string(), "positions[0] and [1]: overlap: centre distance 1.5 < 2a = 2");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     #[allow(clippy::too_many_arguments)]
     pub fn new(
         radius: f64,

@@ -159,3 +159,15 @@ fn lattice_report_lists_the_lattice_and_refuses_a_bad_area() {
         assert!(err.contains("--area: must be"), "{err}");
     }
 }
+
+#[test]
+fn help_text_has_no_rustdoc_link_syntax() {
+    // clap takes its help from the doc comments; intra-doc links (``[`x::Y`]``) read as noise
+    for sub in ["solve", "run", "sweep", "report", "bench", "lattice"] {
+        let o = bin().args([sub, "--help"]).output().unwrap();
+        assert!(o.status.success(), "{sub} --help");
+        let help = String::from_utf8_lossy(&o.stdout);
+        assert!(help.contains("Usage:"), "{sub} --help:\n{help}");
+        assert!(!help.contains("[`") && !help.contains("`]"), "{sub} --help:\n{help}");
+    }
+}

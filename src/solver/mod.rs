@@ -18,6 +18,12 @@
 //!
 //! [`HydrodynamicSettings`] is every hydrodynamic setting of a scene, resolved (defaults filled,
 //! validated once) and turned into a solver by [`HydrodynamicSettings::build`].
+//!
+//! The fast solver's resistance problem is solved in the force form of [`force_form`] (Sierou &
+//! Brady). [`saddle`] is the saddle-point formulation of Fiore & Swan that it was measured
+//! against and replaced (MINRES iterations grow like `√N` in a monolayer: [`force_form`], "Why
+//! not the saddle point"; theory.md, "Accelerated solve"); no solver calls it, it is kept with its tests
+//! (`tests/krylov.rs`, against the dense resistance solve) so that the comparison can be rerun.
 
 pub mod dense;
 pub mod fast;
@@ -132,6 +138,33 @@ pub struct PlanTimings {
 /// configurations and load cases since the plan was made or last [`reset`](Self::reset) (warm
 /// starts and reused neighbour lists change it at the tolerance level and in the last bits, and
 /// never depend on timing or threads' scheduling).
+///
+/// ```
+/// use monolayer_sd::prelude::*;
+/// use monolayer_sd::seeding::{seed, SeedOptions};
+/// use monolayer_sd::solver::relative_errors;
+/// // gaps of at least 0.02 a, so that moving every sphere by 10⁻³ a overlaps none
+/// let (cell, x) = seed(&SeedOptions { min_gap: 0.01, ..SeedOptions::new(40, 0.3, 7) })?;
+/// let shear = LinearFlow::four_roll(0.0, 1.0)?;
+/// let at = |x: Vec<[f64; 2]>| {
+///     Suspension::new(1.0, 1.0, x, vec![], vec![], Domain::Periodic(cell.clone()), shear, HydrodynamicLevel::FTS)
+/// };
+/// let solver = FastSolver::new(1e-4)?;
+/// let mut plan = solver.plan();
+/// // plan → update → solve, for two configurations a small step apart
+/// let first = at(x.clone())?;
+/// let nudge = |i: usize, p: &[f64; 2]| [p[0] + 1e-3 * (i as f64).sin(), p[1] + 1e-3 * (i as f64).cos()];
+/// let moved = at(x.iter().enumerate().map(|(i, p)| nudge(i, p)).collect())?;
+/// for (time, s) in [(0.0, &first), (0.01, &moved)] {
+///     let problem = plan.update(s, time)?;
+///     let sol = problem.solve(s.forces(), s.torques(), true)?;
+///     // the same answer as a fresh solve, to the tolerance (warm starts and reused lists)
+///     let (dv, ds) = relative_errors(&sol, &solver.solve(s)?, s);
+///     assert!(dv < 1e-4 && ds < 1e-4, "{dv:e} {ds:e}");
+/// }
+/// assert_eq!(plan.timings().updates, 2);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub trait SolverPlan {
     /// Prepares the configuration `s` at time `time` (any unit; used only to extrapolate the
     /// warm start of the first solve from earlier configurations), reusing what earlier
@@ -222,8 +255,10 @@ pub trait PreparedProblem {
 pub enum Method {
     /// Dense O(N³) reference ([`dense::DenseSolver`]), the default.
     #[default]
+    #[value(help = "dense O(N³) reference, the default")]
     Dense,
     /// Accelerated solver ([`fast::FastSolver`]; periodic domains).
+    #[value(help = "accelerated Stokesian Dynamics (periodic domains)")]
     Fast,
 }
 
@@ -291,6 +326,24 @@ impl HydrodynamicSettings {
     }
 
     /// The solver these settings describe.
+    ///
+    /// ```
+    /// use monolayer_sd::prelude::*;
+    /// use monolayer_sd::seeding::{seed, SeedOptions};
+    /// use monolayer_sd::solver::relative_errors;
+    /// // 40 spheres at area fraction 0.3 in a periodic cell, in simple shear, with lubrication
+    /// let (cell, x) = seed(&SeedOptions::new(40, 0.3, 7))?;
+    /// let shear = LinearFlow::four_roll(0.0, 1.0)?;
+    /// let s = Suspension::new(1.0, 1.0, x, vec![], vec![], Domain::Periodic(cell), shear, HydrodynamicLevel::FTS)?;
+    /// let settings = HydrodynamicSettings { lubrication: Some(LubricationParameters::default()), ..Default::default() };
+    /// settings.check_cost(&s)?;
+    /// let dense = settings.build().solve(&s)?;
+    /// // the accelerated solver at its default tolerance 1e-4 agrees with the dense reference
+    /// let fast = settings.clone().with_method(Method::Fast).build().solve(&s)?;
+    /// let (velocity_error, stresslet_error) = relative_errors(&fast, &dense, &s);
+    /// assert!(velocity_error < 1e-4 && stresslet_error < 1e-4, "{velocity_error:e} {stresslet_error:e}");
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
     pub fn build(&self) -> Box<dyn HydrodynamicSolver + Sync> {
         match self.method {
             Method::Dense => {

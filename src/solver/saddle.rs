@@ -51,6 +51,13 @@
 //! `R_rr + (M∞⁻¹)_rr`. `S` is factorised by sparse Cholesky with AMD ordering (a monolayer's
 //! near-field graph is nearly planar, so the fill is small); if that fails its 3×3 diagonal
 //! blocks are used (block Jacobi) and the report says so.
+//!
+//! # Why it is here
+//!
+//! No solver calls it: the fast solver uses the force form of [`super::force_form`], whose
+//! module documentation ("Why not the saddle point") gives the measurement that decided it.
+//! This module is that comparison, kept runnable: `tests/krylov.rs` checks it against the dense
+//! resistance solve and measures its preconditioner.
 
 use super::check_krylov_input;
 use super::krylov::{

@@ -203,6 +203,34 @@ pub fn load(path: &Path) -> Result<Sweep, InputError> {
 
 /// Parses sweep text; `dir` resolves `base` and relative `particles.file` paths, `default_name`
 /// names a sweep without `name`.
+///
+/// ```
+/// use monolayer_sd::study::sweep::parse;
+/// use std::path::Path;
+/// let text = r#"
+/// [scene]
+/// fluid = { viscosity = 1.0 }
+/// particles = { radius = 1.0, random = { n = 50, area_fraction = 0.2, seed = 1 } }
+/// domain = { kind = "reproducing" }
+/// flow = { four_roll = { lambda = 0.0, rate = 1.0 } }
+/// run = { strain = 2.0, output_every = 0.1 }
+/// [axes]
+/// "flow.four_roll.lambda" = [1.0, 0.0, -0.5]
+/// "particles.random.seed" = [1, 2]
+/// "#;
+/// let sw = parse(text, Path::new("."), "lambda_seed")?;
+/// // the full product, the first axis slowest; every point's scene parsed and validated
+/// assert_eq!(sw.points.len(), 6);
+/// assert_eq!(sw.points[2].name, "p002");
+/// assert_eq!(sw.points[2].params[0].1.as_float(), Some(0.0));
+/// assert_eq!(sw.points[2].params[1].1.as_integer(), Some(1));
+/// assert_eq!(sw.seed_axis.as_deref(), Some("particles.random.seed"));
+/// assert_eq!((sw.strains[5], sw.sizes[5]), (2.0, 50));
+/// // a value the scene refuses is named with its point
+/// let bad = text.replace("-0.5", "-2.0");
+/// assert!(parse(&bad, Path::new("."), "bad").unwrap_err().to_string().contains("point p004"));
+/// # Ok::<(), monolayer_sd::error::InputError>(())
+/// ```
 pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputError> {
     let f: SweepFile = toml::from_str(text).map_err(|e| err("sweep file", e.to_string().trim().to_string()))?;
     let (mut base, base_dir) = match (&f.base, &f.scene) {
