@@ -6,9 +6,10 @@ particle stress gives the monolayer's viscosity η = Σ:E/(2E:E), plotted as the
 dilute value (10/3)μac (1 at c → 0). Several seeds per c give an error bar. A snapshot is not a
 steady-state average (for that, run a scene's [run] with monolayer_sd.Simulation).
 
-    python python/examples/viscosity_vs_c.py [--n 200] [--seeds 3] [--out viscosity_vs_c.png]
+    python python/examples/viscosity_vs_c.py [--n 200] [--seeds 3] [--out out/viscosity_vs_c.png]
 """
 import argparse
+import os
 
 import matplotlib
 
@@ -24,7 +25,7 @@ def main():
     ap.add_argument("--n", type=int, default=200, help="spheres per snapshot")
     ap.add_argument("--seeds", type=int, default=3, help="snapshots per area fraction")
     ap.add_argument("--fractions", type=str, default="0.05,0.1,0.2,0.3,0.4,0.5,0.6")
-    ap.add_argument("--out", default="viscosity_vs_c.png")
+    ap.add_argument("--out", default="out/viscosity_vs_c.png", help="the PNG (its directory is made)")
     args = ap.parse_args()
 
     shear = m.Flow.four_roll(0.0, 1.0)  # u = (y, 0)
@@ -49,6 +50,7 @@ def main():
     ax.set_ylabel(r"$\eta / (\frac{10}{3}\mu a c)$")
     ax.set_title(f"snapshots in shear, N = {args.n}, FTS + lubrication", fontsize=10)
     fig.tight_layout()
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     fig.savefig(args.out, dpi=120)
     print(f"wrote {args.out}")
 

@@ -226,7 +226,9 @@ class Simulation:
         checkpoint) and returns :func:`read_run` of the directory; without, nothing is written
         and None is returned. ``callback(state)`` is called at every output time with a
         :class:`State`; returning ``False`` stops the run there (what was written stays, the
-        last checkpoint can be resumed)."""
+        last checkpoint can be resumed). Every call is a new run from the scene's start (strain
+        0), unless ``resume=True`` continues from ``out_dir``'s checkpoint: the Simulation keeps
+        no state between calls."""
         if callback is None:
             if out_dir is None:
                 raise ValueError("out_dir: give an output directory or a callback (else the run is lost)")
@@ -251,7 +253,9 @@ class Simulation:
     ) -> "Iterator[State]":
         """The run's states at its output times, as an iterator (the run steps on its own thread,
         one state ahead; ``next`` waits with the GIL released). ``out_dir`` as in :meth:`run`.
-        Stop early with ``.close()`` (or by dropping the iterator)."""
+        Stop early with ``.close()`` (or by dropping the iterator). Like :meth:`run`, each call
+        starts a new run from the scene's start (strain 0), not from where an earlier call
+        ended, unless ``resume=True`` continues from ``out_dir``'s checkpoint."""
         native = _native.run_states(
             self.scene, None if out_dir is None else os.fspath(out_dir), resume, self.method, strain
         )

@@ -76,10 +76,14 @@ class Suspension:
         lattice: Literal["reproducing", "square"] = "reproducing",
         radius: float = 1.0,
         viscosity: float = 1.0,
+        roughness: Optional[float] = None,
     ) -> Suspension:
         """A reproducible random non-overlapping monolayer (scene key ``particles.random = { n,
         area_fraction, seed, method }``): RSA up to area fraction 0.5, compression above (or as
-        ``method`` says), in the reproducing cell of ``flow`` or a square cell."""
+        ``method`` says), in the reproducing cell of ``flow`` or a square cell. For rough
+        spheres give their ``roughness`` δ/a (the ``[contact]`` table's): every gap is then
+        seeded above it, as a scene file with that table seeds it, and the default method is
+        chosen from the gap-widened area fraction."""
     @property
     def positions(self) -> F64Array:
         """Centres (N, 2) (a copy)."""
