@@ -396,4 +396,23 @@ fn every_default_choice_passes_its_own_checks() {
             assert!(sol.velocities.iter().flatten().all(|v| v.is_finite()), "c = {c}, {method}");
         }
     }
+    // the fast far field's default ξ, cut-offs and mesh pass its cost check (what `check_cost`
+    // applies) from 2 to 10⁶ spheres, dilute to dense, at tolerances 1e-2 … 1e-6, in the square
+    // cell and in a cell of aspect ratio 4 (a reproducing cell is close to square)
+    use monolayer_sd::farfield::fast::FastParameters;
+    use monolayer_sd::solver::fast::{MeshCost, FAR_FIELD_SHARE};
+    for n in [2usize, 10, 100, 10_000, 1_000_000] {
+        for c in [0.05, 0.4, 0.8] {
+            for tol in [1e-2, 1e-4, 1e-6] {
+                for aspect in [1.0, 4.0] {
+                    let area = n as f64 * PI / c;
+                    let lx = (area * aspect).sqrt();
+                    let lattice = Lattice::new([lx, 0.0], [0.0, area / lx]).unwrap();
+                    let p = FastParameters::from_tolerance(FAR_FIELD_SHARE * tol);
+                    let cost = MeshCost::estimate(&lattice, n, &p);
+                    cost.check().unwrap_or_else(|e| panic!("N = {n}, c = {c}, tol {tol}, aspect {aspect}: {e}"));
+                }
+            }
+        }
+    }
 }

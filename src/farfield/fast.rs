@@ -158,7 +158,7 @@ impl FastParameters {
     /// The rules, for `n` particles in the cell of `lattice` (ε = tolerance, `L = ln(1/ε)`,
     /// `c = nπ/A` the area fraction):
     ///
-    /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`), balancing the
+    /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`; `4/√A` in a cell below 16 a²), balancing the
     ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4;
     /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
     ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
@@ -175,7 +175,14 @@ impl FastParameters {
         let l = (1.0 / eps).ln();
         let area = lattice.area();
         let c = (n.max(1) as f64 * PI / area).min(0.9);
-        let xi = self.xi.unwrap_or_else(|| (XI_REFERENCE * (c / 0.4).sqrt()).clamp(4.0 / area.sqrt(), 1.0));
+        let xi = self.xi.unwrap_or_else(|| {
+            let lo = 4.0 / area.sqrt();
+            if lo >= 1.0 {
+                lo
+            } else {
+                (XI_REFERENCE * (c / 0.4).sqrt()).clamp(lo, 1.0)
+            }
+        });
         let real_cutoff = self.real_cutoff.unwrap_or(2.0 + (l - 1.0).max(1.0).sqrt() / xi);
         let wave_cutoff = self.wave_cutoff.unwrap_or(2.0 * xi * (l + 1.0).sqrt());
         let sigma = self.oversampling;
