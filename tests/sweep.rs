@@ -517,10 +517,23 @@ fn bad_sweeps_are_refused_naming_the_axis_or_point_and_nothing_is_overwritten() 
         text(&o).contains("estimate: probe runs from the start")
             && text(&o).contains("p000 (N = 9, to strain")
             && text(&o).contains("p001 (N = 9, to strain")
-            && text(&o).contains("core-hours"),
+            && text(&o).contains(" core-seconds")
+            && !text(&o).contains("hard contact"),
         "{}",
         text(&o)
     );
+    // a few CPU-seconds read as such, not as "0.00 core-hours"; the estimate's caveat about
+    // the growing cost of hard contact only for a sweep with hard contact
+    let base = std::fs::read_to_string(d.join("base.toml")).unwrap();
+    std::fs::write(d.join("base.toml"), format!("{base}[contact]\nmodel = \"hard\"\nroughness = 0.01\n")).unwrap();
+    std::fs::write(d.join("s.toml"), with("\"flow.four_roll.lambda\" = [1, 0.5]")).unwrap();
+    let o = bin().arg("sweep").arg(d.join("s.toml")).arg("--dry-run").output().unwrap();
+    assert!(
+        o.status.success() && text(&o).contains(" core-seconds — measured at the start of a run: with hard contact"),
+        "{}",
+        text(&o)
+    );
+    std::fs::write(d.join("base.toml"), base).unwrap();
     let cases: [(&str, &[&str]); 8] = [
         // an unknown key in an existing table: the scene's deny_unknown_fields names it
         ("\"run.max_stpe\" = [0.1]", &["point p000 (run.max_stpe = 0.1)", "unknown field `max_stpe`"]),

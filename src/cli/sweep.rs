@@ -119,8 +119,8 @@ fn cpu_seconds() -> f64 {
 /// A probe of one point: its scene run as `monolayer-sd run` would (solver, contact model,
 /// step control), from its start to strain `min(PROBE_STRAIN, its strain)` or until it has used
 /// [`PROBE_CPU_SECONDS`], on the calling thread's pool. Returns (CPU s per sphere and unit
-/// strain, evaluations per unit strain, strain reached).
-fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
+/// strain, evaluations per unit strain, strain reached, whether the point has hard contact).
+fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64, bool)> {
     use monolayer_sd::contact::resolve::LcpMethod;
     use monolayer_sd::dynamics::Simulation;
     use monolayer_sd::scene::Scene;
@@ -128,6 +128,7 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
     let Some(settings) = sc.run else { bail!("the point has no [run] table") };
     let cell = sc.run_cell()?;
     let n = sc.suspension.len() as f64;
+    let hard = matches!(sc.contact, monolayer_sd::contact::ContactModel::Hard(_));
     let solver = sc.hydrodynamics.build();
     let lcp = LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
     let mut sim =
@@ -140,7 +141,7 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
     }
     let cpu = cpu_seconds() - c0;
     let reached = sim.state.time * sim.rate();
-    Ok((cpu / (n * reached), sim.state.evaluations as f64 / reached, reached))
+    Ok((cpu / (n * reached), sim.state.evaluations as f64 / reached, reached, hard))
 }
 
 /// The cost estimate of `--dry-run`: a one-point pilot of the first and of the last point (the
@@ -156,20 +157,21 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64)> {
 fn estimate(sw: &Sweep) -> anyhow::Result<String> {
     let mut probed = Vec::new();
     for i in [0, sw.points.len() - 1] {
-        if probed.iter().any(|(j, _, _, _)| *j == i) {
+        if probed.iter().any(|(j, _)| *j == i) {
             continue;
         }
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().context("a one-thread pool for the probe")?;
-        let (c, e, reached) = pool
+        let p = pool
             .install(|| probe(&sw.points[i].scene_text, sw.strains[i]))
             .with_context(|| format!("probing point {}", sw.points[i].name))?;
-        probed.push((i, c, e, reached));
+        probed.push((i, p));
     }
-    let per_sphere_strain = probed.iter().map(|t| t.1).sum::<f64>() / probed.len() as f64;
+    let per_sphere_strain = probed.iter().map(|(_, p)| p.0).sum::<f64>() / probed.len() as f64;
     let core_seconds: f64 = sw.strains.iter().zip(&sw.sizes).map(|(s, n)| per_sphere_strain * *n as f64 * s).sum();
+    let hard = probed.iter().any(|(_, p)| p.3);
     let shown = probed
         .iter()
-        .map(|(i, c, e, reached)| {
+        .map(|(i, (c, e, reached, _))| {
             format!(
                 "{} (N = {}, to strain {:.2}) {:.3} CPU-s per sphere and unit strain, {:.0} evaluations per unit strain",
                 sw.points[*i].name, sw.sizes[*i], reached, c, e
@@ -177,10 +179,32 @@ fn estimate(sw: &Sweep) -> anyhow::Result<String> {
         })
         .collect::<Vec<_>>()
         .join("; ");
+    let caveat = if hard {
+        " — measured at the start of a run: with hard contact the cost per unit strain kept growing over the first strain units in the pilots (docs/studies.md), so take it as a lower bound"
+    } else {
+        ""
+    };
     Ok(format!(
-        "estimate: probe runs from the start (to strain ≤ {PROBE_STRAIN} or {PROBE_CPU_SECONDS} CPU-s) on one thread: {shown}; at their mean rate, ∝ N × strain, the sweep needs ≈ {:.2} core-hours — measured at the start of a run: with hard contact the cost per unit strain kept growing over the first strain units in the pilots (docs/studies.md), so take it as a lower bound there\n",
-        core_seconds / 3600.0
+        "estimate: probe runs from the start (to strain ≤ {PROBE_STRAIN} or {PROBE_CPU_SECONDS} CPU-s) on one thread: {shown}; at their mean rate, ∝ N × strain, the sweep needs ≈ {}{caveat}\n",
+        core_time(core_seconds)
     ))
+}
+
+/// A cost in core time in the largest unit that keeps it at or above one (core-hours,
+/// core-minutes, core-seconds; below one core-second, core-seconds), to two significant figures
+/// or whole units: 0.004 core-hours reads "14 core-seconds".
+fn core_time(core_seconds: f64) -> String {
+    let (value, unit) = if core_seconds >= 3600.0 {
+        (core_seconds / 3600.0, "core-hours")
+    } else if core_seconds >= 60.0 {
+        (core_seconds / 60.0, "core-minutes")
+    } else {
+        (core_seconds, "core-seconds")
+    };
+    // two significant figures below 10 (0.0034, 0.52, 4.7), whole units above
+    let digits =
+        if value > 0.0 && value.is_finite() { (1 - value.log10().floor() as i64).clamp(0, 9) as usize } else { 0 };
+    format!("{value:.digits$} {unit}")
 }
 
 /// Sends SIGTERM to a child (it checkpoints and exits 75).
