@@ -88,6 +88,26 @@ pub struct RunSettings {
     pub cadence: OutputCadence,
     /// Time-step control.
     pub step: StepControl,
+    /// Which optional files [`Run::add_standard_outputs`] writes.
+    pub files: RunFiles,
+}
+
+/// The optional files of a run directory (`[run] trajectory`, `[run] plots`): both on by
+/// default. A study that keeps its finished points in the repository turns them off: the time
+/// series, summary and microstructure are what its report and readers need, and a trajectory
+/// is ~50 KB per unit strain at N = 100.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RunFiles {
+    /// `trajectory.xyz` (positions at every output time).
+    pub trajectory: bool,
+    /// The PNG plots (viscosity, normal stresses, snapshot, pair distribution).
+    pub plots: bool,
+}
+
+impl Default for RunFiles {
+    fn default() -> Self {
+        Self { trajectory: true, plots: true }
+    }
 }
 
 impl RunSettings {
@@ -115,8 +135,20 @@ impl RunSettings {
                 ),
             ));
         }
-        Ok(Self { strain, cadence, step })
+        Ok(Self { strain, cadence, step, files: RunFiles::default() })
     }
+}
+
+/// CPU time of this process so far (user + system, s), from `getrusage(RUSAGE_SELF)`; NaN if
+/// the call fails.
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes into the zeroed struct we own; no other memory is touched
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + 1e-6 * v.tv_usec as f64;
+    t(u.ru_utime) + t(u.ru_stime)
 }
 
 /// What a restart needs: the dynamical state, how far the outputs got (and where each output
@@ -314,17 +346,24 @@ impl<'a> Run<'a> {
         self.outputs.push(output);
     }
 
-    /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz`, the
-    /// PNG plots, the microstructure (`microstructure.json`, `pair_distribution.csv`/`.png`,
-    /// contacts at the simulation's roughness height), and `summary.json` last (its presence
-    /// marks a finished run), with checkpoints in `checkpoint.json` stamped with `scene_digest`.
+    /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz` (unless
+    /// [`RunFiles::trajectory`] is off), the PNG plots (unless [`RunFiles::plots`] is off), the
+    /// microstructure (`microstructure.json`, `pair_distribution.csv` and, with the plots,
+    /// `.png`; contacts at the simulation's roughness height), and `summary.json` last (its
+    /// presence marks a finished run), with checkpoints in `checkpoint.json` stamped with
+    /// `scene_digest`.
     pub fn add_standard_outputs(&mut self, dir: &Path, scene_digest: &str) {
         use crate::output::microstructure::Microstructure;
         use crate::output::{plots::RunPlots, summary::Summary, timeseries::TimeSeries, trajectory::Trajectory};
         self.add_output(Box::new(TimeSeries::new(&dir.join("timeseries.csv"))));
-        self.add_output(Box::new(Trajectory::new(&dir.join("trajectory.xyz"))));
-        self.add_output(Box::new(RunPlots::new(dir)));
-        self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness())));
+        let files = self.settings.files;
+        if files.trajectory {
+            self.add_output(Box::new(Trajectory::new(&dir.join("trajectory.xyz"))));
+        }
+        if files.plots {
+            self.add_output(Box::new(RunPlots::new(dir)));
+        }
+        self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness()).with_plot(files.plots)));
         self.add_output(Box::new(Summary::new(&dir.join("summary.json"))));
         self.checkpoint_to(&dir.join("checkpoint.json"), scene_digest);
     }
@@ -385,13 +424,14 @@ impl<'a> Run<'a> {
             }
             None => (None, None, None),
         };
-        // global ψ₆, lengths in radii (not computed in free space)
-        let psi6 = match lattice {
+        // global and mean local ψ₆, lengths in radii (not computed in free space)
+        let (psi6, psi6_local) = match lattice {
             Some(l) => {
                 let pos: Vec<[f64; 2]> = state.positions.iter().map(|p| [p[0] / a, p[1] / a]).collect();
-                crate::structure::bond_order(&l.scaled(1.0 / a), &pos)?.global
+                let order = crate::structure::bond_order(&l.scaled(1.0 / a), &pos)?;
+                (order.global, order.mean_local)
             }
-            None => 0.0,
+            None => (0.0, 0.0),
         };
         Ok(Sample {
             step: state.steps,
@@ -404,6 +444,7 @@ impl<'a> Run<'a> {
             contact,
             contacts_per_particle: if rough { contacts_per_particle(&contacts.lambda, n, 0.0) } else { 0.0 },
             psi6,
+            psi6_local,
         })
     }
 
@@ -603,6 +644,7 @@ impl<'a> Run<'a> {
             b
         });
         let t_wall = Instant::now();
+        let (cpu_start, from_strain) = (process_cpu_seconds(), self.sim.state.time * g);
         while self.outputs_done <= n_out {
             // a stop request is honoured at an output time (before the final one), where a
             // checkpoint holds everything a resume needs: the state there, the samples before
@@ -668,6 +710,8 @@ impl<'a> Run<'a> {
             forced_steps: state.forced,
             evaluations: state.evaluations,
             wall_seconds: wall,
+            cpu_seconds: process_cpu_seconds() - cpu_start,
+            from_strain,
             method: self.method,
             solvers: &self.solvers,
             gap_floor: self.sim.control().min_gap,

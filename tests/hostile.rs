@@ -1,4 +1,4 @@
-//! Issue 10: a hostile user's inputs, each refused or bounded — never a panic, a hang, an
+//! A hostile user's inputs, each refused or bounded — never a panic, a hang, an
 //! unbounded allocation, a silently ignored setting or a checkpoint that lies. Every case runs
 //! the release binary (or the library) and states the expected outcome.
 
@@ -6,16 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_monolayer-sd"))
-}
+mod common;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("monolayer-sd-hostile-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{bin, fresh_dir as tmpdir};
 
 /// 16 spheres on a 4×4 grid in a 16×16 periodic cell (as configs/periodic_mixed_flow.toml).
 fn periodic16(hydro: &str) -> String {
@@ -90,8 +83,8 @@ fn a_huge_lubrication_cutoff_is_refused_at_once_with_its_range() {
 
 #[test]
 fn a_costly_ewald_xi_is_refused_with_its_estimate_before_any_work() {
-    // (fast ξ = 1e-3 on these 16 spheres is no longer refused: its 1.8e7 pair images in the
-    // present storage need ~1.7 GB (`MeshCost` after round 2, session 4), within the 8 GB allowed; it solves in ~5 s. ξ = 1e-4 needs ~114 GB.)
+    // (fast ξ = 1e-3 on these 16 spheres is not refused: its 1.8e7 pair images in the
+    // present storage need ~1.7 GB (`MeshCost`), within the 8 GB allowed; it solves in ~5 s. ξ = 1e-4 needs ~114 GB.)
     let d = tmpdir("xi");
     for (method, xi) in
         [("dense", "100"), ("dense", "10"), ("dense", "1e-3"), ("dense", "0.003"), ("fast", "100"), ("fast", "1e-4")]

@@ -163,7 +163,7 @@ impl FastParameters {
     /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
     ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
     ///   (relative, `‖ΔM∞ x‖/‖M∞ x‖` for random `x`, measured at ε = 3.3e-3 … 3.3e-9 and
-    ///   c = 0.1 … 0.5; docs/performance.md, "Round 2 (session 8): the real-space cut-off"),
+    ///   c = 0.1 … 0.5; docs/performance.md "The real-space cut-off"),
     ///   about the wave-space truncation's share and below the window's, which dominates;
     /// * `k_max = 2ξ √(L + 1)`: the wave-space kernel decays like `exp(−k²/4ξ²)`;
     /// * ES window for ε at oversampling σ (`EsWindow::for_tolerance`, FINUFFT's rule

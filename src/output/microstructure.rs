@@ -38,6 +38,7 @@ pub struct Microstructure {
     bins: PairBins,
     roughness: Option<f64>,
     file: AppendFile,
+    plot: bool,
 }
 
 /// One sample's record, as read back from the sidecar.
@@ -56,7 +57,13 @@ impl Microstructure {
 
     /// As [`Self::new`] with other bins.
     pub fn with_bins(dir: &Path, roughness: Option<f64>, bins: PairBins) -> Self {
-        Self { dir: dir.to_path_buf(), bins, roughness, file: AppendFile::new(&dir.join(SAMPLES_FILE)) }
+        Self { dir: dir.to_path_buf(), bins, roughness, file: AppendFile::new(&dir.join(SAMPLES_FILE)), plot: true }
+    }
+
+    /// Draws `pair_distribution.png` at the end (the default) or not.
+    pub fn with_plot(mut self, plot: bool) -> Self {
+        self.plot = plot;
+        self
     }
 
     /// The largest surface gap of a contact (radii): `δ(1 + 10⁻³)` for rough spheres,
@@ -232,6 +239,8 @@ impl Microstructure {
         let mean_contacts: f64 = p.iter().enumerate().map(|(k, p)| k as f64 * p).sum();
         let psi: Vec<f64> = rows[start..].iter().map(|s| s.psi6).collect();
         let (psi_mean, psi_err) = if periodic { block_average(&psi) } else { (f64::NAN, f64::NAN) };
+        let local: Vec<f64> = rows[start..].iter().map(|s| s.psi6_local).collect();
+        let (local_mean, local_err) = if periodic { block_average(&local) } else { (f64::NAN, f64::NAN) };
         let b = self.bins;
         let radial = periodic.then(|| g.radial());
         let json = serde_json::json!({
@@ -244,12 +253,15 @@ impl Microstructure {
             "psi6_mean": psi_mean,
             "psi6_stderr": psi_err,
             "psi6_definition": "global six-fold bond order |<psi6>| = |(1/N) sum_j psi6_j| of each sample (the psi6 column of timeseries.csv; neighbours within 1.3 d_hex, structure::bond_order); mean over the window with the block-averaged standard error (Flyvbjerg & Petersen 1989), as summary.json; null in free space",
+            "psi6_local_mean": local_mean,
+            "psi6_local_stderr": local_err,
+            "psi6_local_definition": "mean local six-fold bond order (1/N) sum_j |psi6_j| of each sample (the psi6_local column of timeseries.csv; the same neighbours as psi6); mean over the window with the block-averaged standard error, as psi6; null in free space",
             "contact_number_distribution": p,
             "mean_contact_number": mean_contacts,
             "contacts_definition": self.contacts_definition(),
             "contact_gap": self.contact_gap(),
             "pair_distribution": periodic.then_some("pair_distribution.csv"),
-            "pair_distribution_plot": periodic.then_some("pair_distribution.png"),
+            "pair_distribution_plot": (periodic && self.plot).then_some("pair_distribution.png"),
             "pair_bins": {
                 "r_min": b.r_min(), "r_max": b.r_max(), "nr": b.nr(), "ntheta": b.ntheta(),
                 "dr": b.dr(), "dtheta_deg": 360.0 / b.ntheta() as f64,
@@ -333,9 +345,11 @@ impl Output for Microstructure {
     fn finish(&mut self, run: &RunRecord) -> anyhow::Result<()> {
         self.file.sync_len()?;
         let (json, pairs) = self.render(run)?;
-        if let Some((csv, g)) = pairs {
+        if let Some((csv, _)) = &pairs {
             let path = self.dir.join("pair_distribution.csv");
             write_atomically(&path, csv.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+        }
+        if let Some((_, g)) = pairs.as_ref().filter(|_| self.plot) {
             let rows = run.samples;
             let (_, start) = averaging_window(rows);
             let title = format!(
@@ -344,7 +358,7 @@ impl Output for Microstructure {
                 rows.last().map(|s| s.strain).unwrap_or(0.0),
                 g.frames()
             );
-            polar_map(&self.dir.join("pair_distribution.png"), &title, &g)
+            polar_map(&self.dir.join("pair_distribution.png"), &title, g)
                 .map_err(|e| anyhow::anyhow!("plotting: {e}"))?;
         }
         let path = self.dir.join("microstructure.json");

@@ -2,7 +2,7 @@
 //! block-averaged standard errors, the transient fit, the step counters, the wall time.
 
 use super::{write_atomically, Frame, Output, RunRecord, Sample};
-use crate::rheology::{block_average, fit_transient, steady_window, SteadyWindow};
+use crate::rheology::{block_average, fit_transient, steady_window, FlowResponse, SteadyWindow};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -86,6 +86,8 @@ impl Summary {
                 "viscosity_ratio": avg(&|s| s.response.map(|r| r.viscosity_ratio)),
                 "normal_in_plane": avg(&|s| s.response.map(|r| r.normal_in_plane)),
                 "normal_out_of_plane": avg(&|s| s.response.map(|r| r.normal_out_of_plane)),
+                "N1": avg(&|s| s.response.map(first_normal)),
+                "N2": avg(&|s| s.response.map(second_normal)),
                 "sigma_xx": avg(&|s| s.stress.map(|t| t.xx)),
                 "sigma_xy": avg(&|s| s.stress.map(|t| t.xy)),
                 "sigma_yy": avg(&|s| s.stress.map(|t| t.yy)),
@@ -95,6 +97,8 @@ impl Summary {
                 "viscosity_ratio": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.viscosity_ratio)),
                 "normal_in_plane": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.normal_in_plane)),
                 "normal_out_of_plane": avg(&|s| s.contact.and_then(|c| c.response).map(|r| r.normal_out_of_plane)),
+                "N1": avg(&|s| s.contact.and_then(|c| c.response).map(first_normal)),
+                "N2": avg(&|s| s.contact.and_then(|c| c.response).map(second_normal)),
                 "hydrodynamic_viscosity_ratio": avg(&|s| Some(s.response?.viscosity_ratio - s.contact?.response?.viscosity_ratio)),
                 "contacts_per_particle": avg(&|s| Some(s.contacts_per_particle)),
             })),
@@ -117,10 +121,24 @@ impl Summary {
                 "meaning": "gaps (radii) below the floor are not resolved: lubrication is held at its value there and overlapping pairs are separated to it; applied = some output saw a gap below it",
             },
             "provenance": provenance(run),
-            "normalisation": "viscosity = Σ:E/(2E:E) (μa units); ratio to (10/3)μac; normal stresses / (μ a γ̇ c), γ̇ = √(2E:E); see docs/theory.md",
+            "normalisation": "viscosity = Σ:E/(2E:E) (μa units); ratio to (10/3)μac; normal stresses / (μ a γ̇ c), γ̇ = √(2E:E); N1 = Σ11 − Σ22, N2 = Σ22 − Σzz in the frame where E is simple shear's (1 flow, 2 gradient; x, y in simple shear): N1 = N_in, N2 = −N_out − N_in/2; see docs/theory.md",
         });
         Ok(serde_json::to_string_pretty(&summary)?)
     }
+}
+
+/// The first normal stress difference `N1 = Σ11 − Σ22` in the frame where the flow's rate of
+/// strain has simple shear's form (1 the flow direction, 2 the gradient direction: x and y of
+/// simple shear `u = (γ̇y, 0)`): the in-plane difference `N_in` of [`crate::rheology`].
+fn first_normal(r: FlowResponse) -> f64 {
+    r.normal_in_plane
+}
+
+/// The second normal stress difference `N2 = Σ22 − Σzz` in the same frame (z the vorticity
+/// direction): with `Σ11 + Σ22 = Σxx + Σyy` (a rotation keeps the trace) and
+/// `N_out = Σzz − (Σ11 + Σ22)/2`, `N2 = −N_out − N1/2`.
+fn second_normal(r: FlowResponse) -> f64 {
+    -r.normal_out_of_plane - 0.5 * r.normal_in_plane
 }
 
 /// The version of this crate (`CARGO_PKG_VERSION`).
@@ -147,6 +165,9 @@ fn provenance(run: &RunRecord) -> serde_json::Value {
     p.entry("git_commit").or_insert_with(|| GIT_COMMIT.into());
     p.insert("threads".into(), rayon::current_num_threads().into());
     p.insert("wall_seconds".into(), run.wall_seconds.into());
+    // with the strain this process covered: what a study's cost estimate is calibrated on
+    p.insert("cpu_seconds".into(), serde_json::json!(run.cpu_seconds.is_finite().then_some(run.cpu_seconds)));
+    p.insert("from_strain".into(), run.from_strain.into());
     serde_json::Value::Object(p)
 }
 
@@ -175,5 +196,31 @@ impl Output for Summary {
         write_atomically(&self.path, text.as_bytes()).with_context(|| format!("writing {}", self.path.display()))?;
         self.text = Some(text);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rheology::flow_response;
+    use crate::sector::InPlaneTensor;
+
+    /// N1 and N2 are the lab-frame differences `Σxx − Σyy`, `Σyy − Σzz` (over μaγ̇c) for every
+    /// member of the four-roll family, whose rate of strain has simple shear's form in the lab
+    /// frame (docs/theory.md "Rheology"); γ̇ = G(1 + λ).
+    #[test]
+    fn n1_and_n2_are_the_lab_frame_differences_for_the_four_roll_family() {
+        let stress = InPlaneTensor { xx: 0.7, xy: 2.0, yy: -0.3, zz: 0.45 };
+        for (lambda, rate) in [(0.0, 1.0), (0.5, 2.0), (-0.4, 0.3), (1.0, 1.5)] {
+            let e = 0.5 * rate * (1.0 + lambda);
+            let strain = InPlaneTensor { xx: 0.0, xy: e, yy: 0.0, zz: 0.0 };
+            let (mu, a, c) = (1.3, 0.8, 0.25);
+            let r = flow_response(&stress, &strain, mu, a, c).unwrap();
+            let scale = mu * a * rate * (1.0 + lambda) * c;
+            let n1 = (stress.xx - stress.yy) / scale;
+            let n2 = (stress.yy - stress.zz) / scale;
+            assert!((first_normal(r) - n1).abs() < 1e-14 * n1.abs(), "λ = {lambda}: N1 {} vs {n1}", first_normal(r));
+            assert!((second_normal(r) - n2).abs() < 1e-14 * n2.abs(), "λ = {lambda}: N2 {} vs {n2}", second_normal(r));
+        }
     }
 }

@@ -24,8 +24,8 @@ pub(super) const ROWS_AHEAD: usize = 3;
 /// transposed in registers (8×8) and added to `acc_b` one aligned register a lane. The block
 /// stream and the scattered `b` rows are prefetched in software ([`BLOCK_AHEAD`],
 /// [`ROWS_AHEAD`]): the store (64 bytes a pair, 17 MB at N = 10⁴) is read once an apply, and the
-/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md, "Round 2
-/// (session 8): real-space kernel", measures it (−30 % time at 10⁴, +6.5 instructions a pair).
+/// hardware prefetcher stops at every 4 kB page (eight blocks); docs/performance.md "The real-space
+/// kernel" measures it (−30 % time at 10⁴, +6.5 instructions a pair).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA; `x.len() == acc.len() ≤ i32::MAX / 8` (checked by the

@@ -19,10 +19,10 @@ pub(super) const LANES_SINGLE: usize = 8;
 /// pair-frame entries and the pair's direction `(cos θ, sin θ)` are stored in `f32` (64 bytes a
 /// pair image instead of 120; at N = 10⁶, 1.7 GB instead of 3.2 GB) and the pair kernel's
 /// arithmetic (rotations and `M₀` products) runs in `f32` too, eight pairs to an AVX2 register
-/// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance: docs/performance.md,
-/// "Round 2 (session 5)", measures the far-field error against dense before and after); so are
-/// the sums over the pairs of a particle (per-thread `f32` accumulators, added to the `f64`
-/// result once: "Round 2 (session 7)" measures that change, 2e-8 relative). Tighter tolerances
+/// (relative rounding 6e-8 an operation, ≥ 16× below the tolerance); so are the sums over the
+/// pairs of a particle (per-thread `f32` accumulators, added to the `f64` result once): one
+/// apply moves by 2e-8 relative, and the far-field error against dense is unchanged
+/// (docs/performance.md "The real-space kernel"). Tighter tolerances
 /// keep `f64` throughout.
 pub const SINGLE_PRECISION_TOLERANCE: f64 = 1e-6;
 
