@@ -113,9 +113,16 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
     let names: Vec<&str> = ref_report.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(
         names,
-        ["normal_stress_vs_c.png", "report.csv", "report.md", "viscosity_vs_c.png", "viscosity_vs_lambda.png"]
+        [
+            "normal_stress_vs_c.png",
+            "order_vs_c.png",
+            "report.csv",
+            "report.md",
+            "viscosity_vs_c.png",
+            "viscosity_vs_lambda.png"
+        ]
     );
-    let csv = String::from_utf8_lossy(&ref_report[1].1).into_owned();
+    let csv = String::from_utf8_lossy(&ref_report[2].1).into_owned();
     // 6 groups (3 λ × 2 c), each of 2 finished seeds, averaged across them
     assert_eq!(csv.lines().count(), 7, "{csv}");
     assert!(csv
@@ -142,7 +149,7 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
     assert_eq!(f[6], format!("{:.6e}", (a + b) / 2.0));
     assert_eq!(f[7], format!("{:.6e}", (a - b).abs() / 2.0), "s/√2 of two values is |a − b|/2");
     // the runs are too short for MSER-5: every group is flagged, not silently averaged
-    let md = String::from_utf8_lossy(&ref_report[2].1).into_owned();
+    let md = String::from_utf8_lossy(&ref_report[3].1).into_owned();
     assert!(md.contains("p000: not steady (too short to judge"), "{md}");
 
     // the same sweep, cut after 5 points
@@ -195,7 +202,7 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
     }
     assert_eq!(&report(&out), ref_report, "the report differs from the uninterrupted sweep's");
     assert!(
-        String::from_utf8_lossy(&ref_report[1].1).contains("psi6"),
+        String::from_utf8_lossy(&ref_report[2].1).contains("psi6"),
         "every run writes microstructure.json: a ψ6 column"
     );
     // ψ6 is picked up from each point's microstructure.json (here two overwritten by hand)
@@ -206,7 +213,7 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
         std::fs::write(out.join(format!("points/{name}/microstructure.json")), m).unwrap();
     }
     let with_psi = report(&out);
-    let csv = String::from_utf8_lossy(&with_psi[1].1).into_owned();
+    let csv = String::from_utf8_lossy(&with_psi.iter().find(|(n, _)| n == "report.csv").unwrap().1).into_owned();
     let col = csv.lines().next().unwrap().split(',').position(|h| h == "psi6").expect("a psi6 column");
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!((rows[0][col], rows[0][col + 1], rows[0][col + 2]), ("5.000000e-1", "2.500000e-1", "2"));
