@@ -10,6 +10,7 @@ macro_rules! note {
 
 mod bench;
 mod lattice_report;
+mod lock;
 mod report;
 mod run;
 mod sweep;
@@ -67,7 +68,12 @@ enum Command {
         /// the checkpoint's (otherwise refused); summary.json records every change.
         #[arg(long, requires = "resume")]
         allow_change: bool,
-        /// Threads (default: RAYON_NUM_THREADS, else SLURM_CPUS_PER_TASK, else one per core).
+        /// Start afresh in an OUT that holds a run (checkpoint.json or summary.json), replacing
+        /// it (otherwise refused: continue it with --resume).
+        #[arg(long, conflicts_with = "resume")]
+        overwrite: bool,
+        /// Threads (default: RAYON_NUM_THREADS, else SLURM_CPUS_PER_TASK, else one per core;
+        /// at most 4 per core).
         #[arg(long)]
         threads: Option<usize>,
     },
@@ -169,30 +175,92 @@ enum Command {
     },
 }
 
-/// A flag set by SIGTERM, SIGINT or SIGUSR1 (Slurm's warning before the time limit); a second
-/// such signal ends the process at once (exit 1).
+/// Signals closer together than this (ms) are one stop request: Slurm sends SIGTERM to every
+/// process of a job (the batch shell, `run_point.sh`, the run) and the scripts forward what
+/// they get, so one scancel or time limit reaches the run two or three times within
+/// milliseconds.
+pub const SIGNAL_WINDOW_MS: u64 = 2000;
+
+/// Monotonic clock in ms (`clock_gettime(CLOCK_MONOTONIC)`, async-signal-safe), at least 1.
+fn monotonic_ms() -> u64 {
+    let mut t = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut t) };
+    (t.tv_sec as u64).saturating_mul(1000).saturating_add(t.tv_nsec as u64 / 1_000_000).max(1)
+}
+
+/// A flag set by SIGTERM, SIGINT or SIGUSR1 (Slurm's warning before the time limit). Every
+/// such signal within [`SIGNAL_WINDOW_MS`] of the first is the same request; one that comes
+/// later ends the process at once (exit 1: a second Ctrl-C, or the time limit's SIGTERM long
+/// after the warning's SIGUSR1 when no checkpoint could be reached).
 fn stop_flag() -> anyhow::Result<Arc<AtomicBool>> {
     use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
+    use std::sync::atomic::{AtomicU64, Ordering};
     let flag = Arc::new(AtomicBool::new(false));
+    let first = Arc::new(AtomicU64::new(0));
     for sig in [SIGTERM, SIGINT, SIGUSR1] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, flag.clone()).context("installing signal handlers")?;
-        signal_hook::flag::register(sig, flag.clone()).context("installing signal handlers")?;
+        let (flag, first) = (flag.clone(), first.clone());
+        let action = move || {
+            let now = monotonic_ms();
+            match first.compare_exchange(0, now, Ordering::SeqCst, Ordering::SeqCst) {
+                Ok(_) => flag.store(true, Ordering::SeqCst),
+                Err(t0) if now.saturating_sub(t0) > SIGNAL_WINDOW_MS => signal_hook::low_level::exit(1),
+                Err(_) => {}
+            }
+        };
+        // SAFETY: the action only reads the monotonic clock, touches atomics and calls _exit,
+        // all async-signal-safe
+        unsafe { signal_hook::low_level::register(sig, action) }.context("installing signal handlers")?;
     }
     Ok(flag)
 }
 
-/// Sets rayon's global pool: `--threads`, else (when RAYON_NUM_THREADS is unset, which rayon
-/// reads itself) SLURM_CPUS_PER_TASK.
-fn configure_threads(threads: Option<usize>) -> anyhow::Result<()> {
-    let n = match threads {
-        Some(0) => anyhow::bail!("--threads must be at least 1"),
-        Some(n) => Some(n),
-        None if std::env::var_os("RAYON_NUM_THREADS").is_none() => {
-            std::env::var("SLURM_CPUS_PER_TASK").ok().and_then(|v| v.trim().parse::<usize>().ok()).filter(|&n| n > 0)
+/// The most threads a process runs per core: more only adds switching (and `--threads 100000`
+/// would start a hundred thousand threads).
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The threads asked for: `--threads`, else `RAYON_NUM_THREADS` (0 or empty: unset, as rayon
+/// reads it), else `SLURM_CPUS_PER_TASK`; `None` when none is given (one per core). Refuses 0,
+/// a value that is not a whole number, and more than [`MAX_THREADS_PER_CORE`] per core of this
+/// machine, naming where the value came from.
+pub fn requested_threads(explicit: Option<usize>) -> anyhow::Result<Option<usize>> {
+    let env = |k: &str| -> anyhow::Result<Option<usize>> {
+        match std::env::var(k) {
+            Ok(v) if v.trim().is_empty() => Ok(None),
+            Ok(v) => match v.trim().parse::<usize>() {
+                Ok(0) => Ok(None),
+                Ok(n) => Ok(Some(n)),
+                Err(_) => anyhow::bail!("{k} = {v:?} is not a whole number of threads"),
+            },
+            Err(std::env::VarError::NotPresent) => Ok(None),
+            Err(std::env::VarError::NotUnicode(v)) => anyhow::bail!("{k} = {v:?} is not a whole number of threads"),
         }
-        None => None,
     };
-    if let Some(n) = n {
+    let (n, source) = match explicit {
+        Some(0) => anyhow::bail!("--threads must be at least 1"),
+        Some(n) => (n, "--threads"),
+        None => match env("RAYON_NUM_THREADS")? {
+            Some(n) => (n, "RAYON_NUM_THREADS"),
+            None => match env("SLURM_CPUS_PER_TASK")? {
+                Some(n) => (n, "SLURM_CPUS_PER_TASK"),
+                None => return Ok(None),
+            },
+        },
+    };
+    let cores = std::thread::available_parallelism().map(|c| c.get()).unwrap_or(1);
+    let most = MAX_THREADS_PER_CORE * cores;
+    if n > most {
+        anyhow::bail!(
+            "{source} = {n} threads is more than {MAX_THREADS_PER_CORE} per core of this machine ({cores} cores: at most {most})"
+        );
+    }
+    Ok(Some(n))
+}
+
+/// Sets rayon's global pool to [`requested_threads`] (rayon's default, one per core, when
+/// none is asked for).
+fn configure_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = requested_threads(threads)? {
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting the threads")?;
     }
     Ok(())
@@ -235,7 +303,7 @@ fn run() -> anyhow::Result<i32> {
                 None => print_stdout(&json)?,
             }
         }
-        Command::Run { scene, out, resume, method, allow_change, threads } => {
+        Command::Run { scene, out, resume, method, allow_change, overwrite, threads } => {
             configure_threads(threads)?;
             let stop = stop_flag()?;
             let opts = run::RunOptions {
@@ -245,6 +313,7 @@ fn run() -> anyhow::Result<i32> {
                 method,
                 allow_change,
                 stop: Some(stop),
+                overwrite,
             };
             match on_pool(|| run::run(&scene, &opts))? {
                 run::RunEnd::Finished(summary) => {

@@ -42,14 +42,17 @@ pub struct RunOptions {
     pub allow_change: bool,
     /// Set to stop the run at the next output time, with a checkpoint.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Start afresh over a directory that holds a run (a checkpoint or a summary).
+    pub overwrite: bool,
 }
 
 /// Runs a scene's `[run]` and writes `timeseries.csv`, `trajectory.xyz`, PNG plots,
 /// `checkpoint.json` and, last, `summary.json` into the output directory. Returns the
 /// summary's JSON text (or that the run was stopped, after a checkpoint).
 pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
-    let text = std::fs::read_to_string(scene_path).with_context(|| format!("reading {}", scene_path.display()))?;
+    let text = monolayer_sd::scene::read_input(scene_path, "scene file")?;
     let sc = Scene::from_path(scene_path)?;
+    let fingerprint = fingerprint(&text, scene_path)?;
     let Some(settings) = sc.run else {
         bail!(InputError::new("run", "the scene has no [run] table (strain, output_every, ...)"));
     };
@@ -67,8 +70,8 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
     run.describe_solver(&hydro.describe());
     run.allow_solver_change(opts.allow_change);
     let dir = &opts.out_dir;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    run.add_standard_outputs(dir, &digest(&text));
+    let _lock = own_run_dir(dir, opts)?;
+    run.add_standard_outputs(dir, &fingerprint);
     run.set_provenance(provenance(scene_path, &text, &hydro.describe(), &settings, &sc.contact, opts.resume));
     run.show_progress(opts.progress);
     if let Some(flag) = &opts.stop {
@@ -98,6 +101,41 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
         }
     }
     Ok(RunEnd::Finished(summary))
+}
+
+/// Takes the run directory's lock (`DIR/run.lock`, held until this process ends) and, for a
+/// fresh start, refuses a directory that already holds a run — its `checkpoint.json` or
+/// `summary.json` — unless `--overwrite` was given: a finished or interrupted run is continued
+/// with `--resume` or replaced on purpose, never overwritten by accident.
+fn own_run_dir(dir: &Path, opts: &RunOptions) -> anyhow::Result<crate::lock::DirLock> {
+    let lock = crate::lock::DirLock::acquire(dir, "run.lock", "run directory")?;
+    if !opts.resume && !opts.overwrite {
+        for f in ["summary.json", "checkpoint.json"] {
+            if dir.join(f).exists() {
+                bail!(
+                    "{} holds a run ({f}): continue it with --resume, or pass --overwrite to start afresh and replace it; nothing was written",
+                    dir.display()
+                );
+            }
+        }
+    }
+    Ok(lock)
+}
+
+/// The fingerprint a checkpoint carries of its scene: the FNV-1a of the scene's text and, when
+/// it names a positions file (`particles.file`), of that file's bytes too — an edited
+/// positions file is another scene.
+fn fingerprint(text: &str, scene_path: &Path) -> anyhow::Result<String> {
+    let base = scene_path.parent().unwrap_or(Path::new("."));
+    let files = monolayer_sd::scene::input_files(text, base)?;
+    if files.is_empty() {
+        return Ok(digest(text));
+    }
+    let mut t = text.to_string();
+    for (_, h) in &files {
+        t += &format!("\n# input file fnv1a64 {h}");
+    }
+    Ok(digest(&t))
 }
 
 /// The provenance block of `summary.json`: version and git commit of this binary, the scene

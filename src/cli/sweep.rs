@@ -59,13 +59,11 @@ const PROBE_STRAIN: f64 = 1.0;
 /// CPU-time budget of one probe run (s).
 const PROBE_CPU_SECONDS: f64 = 20.0;
 
-/// The number of threads available to this sweep in all.
-pub fn total_threads(explicit: Option<usize>) -> usize {
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.trim().parse::<usize>().ok()).filter(|&n| n > 0);
-    explicit
-        .or_else(|| env("RAYON_NUM_THREADS"))
-        .or_else(|| env("SLURM_CPUS_PER_TASK"))
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+/// The number of threads available to this sweep in all ([`crate::requested_threads`], else
+/// the cores).
+pub fn total_threads(explicit: Option<usize>) -> anyhow::Result<usize> {
+    Ok(crate::requested_threads(explicit)?
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)))
 }
 
 /// Runs `monolayer-sd sweep`; returns the process's exit code.
@@ -92,6 +90,9 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
         return Ok(0);
     }
     let Some(dir) = &o.out else { bail!("--out DIR is required (except with --dry-run)") };
+    // one process prepares and runs a sweep directory: held until this process and every
+    // run it started have ended
+    let lock = crate::lock::DirLock::acquire(dir, sweep::LOCK_FILE, "sweep directory")?;
     let inv =
         Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
     sweep::prepare(&sw, dir, &o.file.display().to_string(), inv)?;
@@ -101,7 +102,7 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
             let _ = writeln!(err, "wrote {} ({} points)", written.join(", "), sw.points.len());
             Ok(0)
         }
-        None => run_local(&sw, dir, o),
+        None => run_local(&sw, dir, o, &lock),
     }
 }
 
@@ -198,9 +199,13 @@ fn tail(path: &Path) -> String {
 
 /// Runs the sweep's unfinished points as child processes (`monolayer-sd run`, `--resume` when
 /// a checkpoint is there), `jobs` at a time, each with its share of the threads.
-fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
+fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLock) -> anyhow::Result<i32> {
     let exe = std::env::current_exe().context("finding this program (to run the points)")?;
-    let share = (total_threads(o.threads) / o.jobs).max(1);
+    let total = total_threads(o.threads)?;
+    if o.jobs > total {
+        bail!("--jobs {} is more than the {total} threads of this sweep: each point needs one", o.jobs);
+    }
+    let share = (total / o.jobs).max(1);
     let todo: Vec<&sweep::Point> =
         sw.points.iter().filter(|p| point_state(&point_dir(dir, &p.name)) != PointState::Complete).collect();
     let complete_before = sw.points.len() - todo.len();
@@ -239,6 +244,8 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions) -> anyhow::Result<i32> {
             cmd.env("RAYON_NUM_THREADS", share.to_string()).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
             // its own process group: a Ctrl-C reaches this process only, which forwards one SIGTERM
             std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            // it keeps the sweep's lock open and gets SIGTERM if this process dies
+            lock.share_with(&mut cmd);
             let child = cmd.spawn().with_context(|| format!("starting {} for point {}", exe.display(), p.name))?;
             running.push((child, p));
             started += 1;
@@ -358,8 +365,12 @@ fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec
         .with_context(|| format!("making {} executable", script.display()))?;
     let s = &sw.slurm;
     let time = o.time.clone().or_else(|| s.time.clone()).unwrap_or_else(|| "24:00:00".into());
-    check_time(&time)?;
+    let lead = s.signal_lead_seconds.unwrap_or(300);
+    check_time(&time, lead)?;
     let cpus = o.threads.or(s.cpus_per_task).unwrap_or(1);
+    if cpus == 0 {
+        bail!("--threads must be at least 1");
+    }
     let dir_abs = std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_path_buf());
     match e {
         Emit::Slurm => {
@@ -368,7 +379,6 @@ fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec
                 (1, None) => String::new(),
                 (1, Some(k)) | (k, _) => format!("%{k}"),
             };
-            let lead = s.signal_lead_seconds.unwrap_or(300);
             let mut t = String::from("#!/bin/bash\n");
             t += &format!("#SBATCH --job-name={}\n", sw.name);
             t += &format!("#SBATCH --array=0-{}{throttle}\n", n - 1);
@@ -458,16 +468,12 @@ walltime.per_directory = "{time}"
     )
 }
 
-/// Checks a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`, digits only.
-fn check_time(t: &str) -> anyhow::Result<()> {
-    let (d, rest) = match t.split_once('-') {
-        Some((d, r)) => (Some(d), r),
-        None => (None, t),
-    };
-    let parts: Vec<&str> = rest.split(':').collect();
-    let digits = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
-    if d.is_some_and(|d| !digits(d)) || parts.len() > 3 || !parts.iter().all(|p| digits(p)) {
-        bail!("--time / [slurm] time = {t:?} is not a Slurm time limit (e.g. 24:00:00 or 1-12:00:00)");
+/// Checks the time limit of one task (`--time` or `[slurm] time`, [`sweep::slurm_time_seconds`])
+/// against the signal lead.
+fn check_time(t: &str, lead: u64) -> anyhow::Result<()> {
+    let secs = sweep::slurm_time_seconds(t).map_err(|e| anyhow::anyhow!("--time / [slurm] time = {e}"))?;
+    if lead >= secs {
+        bail!("the time limit {t} is not longer than the signal lead {lead} s ([slurm] signal_lead_seconds, default 300)");
     }
     Ok(())
 }

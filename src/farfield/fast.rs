@@ -150,7 +150,8 @@ impl FastParameters {
     /// `c = nπ/A` the area fraction):
     ///
     /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`), balancing the
-    ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4;
+    ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4 (in a cell
+    ///   smaller than 16 a², 4/√A > 1, the lower bound wins);
     /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
     ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
     ///   (relative, `‖ΔM∞ x‖/‖M∞ x‖` for random `x`, measured at ε = 3.3e-3 … 3.3e-9 and
@@ -166,7 +167,8 @@ impl FastParameters {
         let l = (1.0 / eps).ln();
         let area = lattice.area();
         let c = (n.max(1) as f64 * PI / area).min(0.9);
-        let xi = self.xi.unwrap_or_else(|| (XI_REFERENCE * (c / 0.4).sqrt()).clamp(4.0 / area.sqrt(), 1.0));
+        // at most 1, but never below 4/√A (a cell smaller than 16 a², e.g. one or two spheres)
+        let xi = self.xi.unwrap_or_else(|| (XI_REFERENCE * (c / 0.4).sqrt()).min(1.0).max(4.0 / area.sqrt()));
         let real_cutoff = self.real_cutoff.unwrap_or(2.0 + (l - 1.0).max(1.0).sqrt() / xi);
         let wave_cutoff = self.wave_cutoff.unwrap_or(2.0 * xi * (l + 1.0).sqrt());
         let sigma = self.oversampling;

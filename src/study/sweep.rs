@@ -97,6 +97,101 @@ pub struct SlurmSettings {
     pub extra: Option<Vec<String>>,
 }
 
+/// Seconds of a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`, digits
+/// only, minutes and seconds below 60 after the first field, hours below 24 after days, and
+/// more than zero (0 means "no limit" to Slurm, where the lead signal never comes).
+pub fn slurm_time_seconds(t: &str) -> Result<u64, String> {
+    let bad = |why: &str| format!("{t:?} is not a Slurm time limit ({why}; e.g. 24:00:00 or 1-12:00:00)");
+    let (days, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let num = |s: &str| -> Result<u64, String> {
+        if s.is_empty() || s.len() > 9 || !s.chars().all(|c| c.is_ascii_digit()) {
+            return Err(bad("digits only"));
+        }
+        s.parse::<u64>().map_err(|_| bad("digits only"))
+    };
+    let parts = rest.split(':').map(num).collect::<Result<Vec<u64>, String>>()?;
+    let below = |x: u64, n: u64, what: &str| if x < n { Ok(x) } else { Err(bad(&format!("{what} must be below {n}"))) };
+    let secs = match (days, parts.as_slice()) {
+        (None, [m]) => m * 60,
+        (None, [m, s]) => m * 60 + below(*s, 60, "seconds")?,
+        (None, [h, m, s]) => h * 3600 + below(*m, 60, "minutes")? * 60 + below(*s, 60, "seconds")?,
+        (Some(d), [h]) => num(d)? * 86400 + below(*h, 24, "hours")? * 3600,
+        (Some(d), [h, m]) => num(d)? * 86400 + below(*h, 24, "hours")? * 3600 + below(*m, 60, "minutes")? * 60,
+        (Some(d), [h, m, s]) => {
+            num(d)? * 86400 + below(*h, 24, "hours")? * 3600 + below(*m, 60, "minutes")? * 60 + below(*s, 60, "seconds")?
+        }
+        _ => return Err(bad("at most three fields H:M:S")),
+    };
+    if secs == 0 {
+        return Err(bad("zero is no limit at all"));
+    }
+    Ok(secs)
+}
+
+/// Refuses a string that would not stay one `#SBATCH` value: empty, or with a character
+/// outside `allowed` (control characters — a newline would start a shell line — never pass).
+fn slurm_word(key: &str, v: &str, allowed: impl Fn(char) -> bool, what: &str) -> Result<(), InputError> {
+    if v.is_empty() || v.len() > 256 || v.chars().any(|c| c.is_control() || !allowed(c)) {
+        return Err(err(key, format!("= {v:?} is not {what}")));
+    }
+    Ok(())
+}
+
+impl SlurmSettings {
+    /// Checks every value before a script is written: the time limit's format, counts of at
+    /// least 1, a signal lead shorter than the limit and within Slurm's 65535 s, and names
+    /// made of the characters Slurm names use (`extra`: an option `-…` without control
+    /// characters), so no value can add a line to the script.
+    pub fn validate(&self) -> Result<(), InputError> {
+        let limit = match &self.time {
+            Some(t) => Some(slurm_time_seconds(t).map_err(|e| err("slurm.time", e))?),
+            None => None,
+        };
+        if self.cpus_per_task == Some(0) {
+            return Err(err("slurm.cpus_per_task", "must be at least 1"));
+        }
+        if self.max_running == Some(0) {
+            return Err(err("slurm.max_running", "must be at least 1 (tasks running at once)"));
+        }
+        if let Some(l) = self.signal_lead_seconds {
+            if !(1..=65535).contains(&l) {
+                return Err(err("slurm.signal_lead_seconds", format!("= {l} must lie in [1, 65535] (Slurm's range)")));
+            }
+            if limit.is_some_and(|t| l >= t) {
+                return Err(err("slurm.signal_lead_seconds", format!("= {l} s is not shorter than the time limit")));
+            }
+        }
+        let name_char = |c: char| c.is_ascii_alphanumeric() || "_.-,:@+=".contains(c);
+        if let Some(p) = &self.partition {
+            slurm_word("slurm.partition", p, name_char, "a Slurm partition name (letters, digits, _ . - ,)")?;
+        }
+        if let Some(a) = &self.account {
+            slurm_word("slurm.account", a, name_char, "a Slurm account name (letters, digits, _ . - ,)")?;
+        }
+        for (i, x) in self.extra.iter().flatten().enumerate() {
+            slurm_word(&format!("slurm.extra[{i}]"), x, |c| c != '\\', "an sbatch option without control characters")?;
+            if !x.starts_with('-') {
+                return Err(err(format!("slurm.extra[{i}]"), format!("= {x:?} is not an sbatch option (-… or --…)")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Checks a sweep's name: it names a Slurm job and appears in the emitted scripts, so it is
+/// letters, digits and `_ . - + , = @` (the default, the sweep file's stem, too).
+fn check_name(name: &str) -> Result<(), InputError> {
+    slurm_word(
+        "name",
+        name,
+        |c| c.is_ascii_alphanumeric() || "_.-+,=@".contains(c),
+        "a sweep name (letters, digits, _ . - + , = @; it names the Slurm job)",
+    )
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SweepFile {
@@ -194,8 +289,7 @@ pub fn inline(v: &Value) -> String {
 /// Reads, expands and validates the sweep file at `path`: every point's scene is built and
 /// checked before anything is written or run.
 pub fn load(path: &Path) -> Result<Sweep, InputError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| err(format!("sweep file {}", path.display()), format!("cannot be read: {e}")))?;
+    let text = crate::scene::read_input(path, "sweep file")?;
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "sweep".into());
     parse(&text, dir, &stem)
@@ -205,11 +299,14 @@ pub fn load(path: &Path) -> Result<Sweep, InputError> {
 /// names a sweep without `name`.
 pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputError> {
     let f: SweepFile = toml::from_str(text).map_err(|e| err("sweep file", e.to_string().trim().to_string()))?;
+    let name = f.name.clone().unwrap_or_else(|| default_name.to_string());
+    check_name(&name)?;
+    let slurm = f.slurm.clone().unwrap_or_default();
+    slurm.validate()?;
     let (mut base, base_dir) = match (&f.base, &f.scene) {
         (Some(b), None) => {
             let p = dir.join(b);
-            let t = std::fs::read_to_string(&p)
-                .map_err(|e| err("base", format!("the base scene {} cannot be read: {e}", p.display())))?;
+            let t = crate::scene::read_input(&p, "the base scene").map_err(|e| err("base", format!("{}: {}", e.what, e.why)))?;
             let tree: Table =
                 toml::from_str(&t).map_err(|e| err("base", format!("{}: {}", p.display(), e.to_string().trim())))?;
             (tree, p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(".")))
@@ -252,11 +349,6 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
                 format!("axes.{key}"),
                 format!("mixes types: {} is {} but {} is {k0}", inline(bad), kind(bad), inline(&values[0])),
             ));
-        }
-        for (i, v) in values.iter().enumerate() {
-            if values[..i].contains(v) {
-                return Err(err(format!("axes.{key}"), format!("lists the value {} twice", inline(v))));
-            }
         }
         axes.push(Axis { key, values });
     }
@@ -302,15 +394,15 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
             (seeds.len() == 1).then(|| seeds[0].clone())
         }
     };
-    let count = list.len() * axes.iter().map(|a| a.values.len()).product::<usize>();
-    if count > 1_000_000 {
-        return Err(err("axes", format!("expand to {count} points, more than 10⁶")));
-    }
+    let count = point_count(&list, &axes)?;
+    check_repeats(&list, &axes)?;
     let width = (count.max(1) - 1).to_string().len().max(3);
     let mut points = Vec::with_capacity(count);
     let mut strains = Vec::with_capacity(count);
     let mut sizes = Vec::with_capacity(count);
     let per_list: usize = axes.iter().map(|a| a.values.len()).product();
+    let mut inputs: Vec<Vec<String>> = Vec::with_capacity(count);
+    let mut file_hashes = std::collections::HashMap::new();
     for l in &list {
         for j in 0..per_list {
             // mixed-radix digits of j, the last axis fastest
@@ -333,32 +425,110 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
             let scene_text =
                 toml::to_string(&tree).map_err(|e| err(what("scene"), format!("cannot be written as TOML: {e}")))?;
             let scene = Scene::from_toml_str(&scene_text, &base_dir).map_err(|e| err(what(&e.what), e.why))?;
-            let Some(run) = scene.run else {
+            // the cell a run needs (a periodic domain must be "reproducing"): refused now, not
+            // when the point runs
+            scene.run_cell().map_err(|e| err(what(&e.what), e.why))?;
+            let Some(run) = &scene.run else {
                 return Err(err(what("run"), "the scene has no [run] table: every point of a sweep is a run"));
             };
+            inputs.push(input_hashes(&scene_text, &base_dir, &mut file_hashes).map_err(|e| err(what(&e.what), e.why))?);
             strains.push(run.strain);
             sizes.push(scene.suspension.len());
             points.push(Point { index, name, params, scene_text });
         }
     }
     let mut h = crate::output::Fnv64::default();
-    for p in &points {
+    for (p, files) in points.iter().zip(&inputs) {
         h.update(p.name.as_bytes());
         h.update(&[0]);
         h.update(p.scene_text.as_bytes());
         h.update(&[0]);
+        // the bytes of the files it reads (particles.file), not only their paths
+        for f in files {
+            h.update(f.as_bytes());
+            h.update(&[0]);
+        }
     }
     Ok(Sweep {
-        name: f.name.clone().unwrap_or_else(|| default_name.to_string()),
+        name,
         axes,
         seed_axis,
         points,
         keys,
         strains,
         sizes,
-        slurm: f.slurm.unwrap_or_default(),
+        slurm,
         hash: h.hex(),
     })
+}
+
+/// The most points a sweep expands to.
+pub const MAX_POINTS: usize = 1_000_000;
+
+/// The point count, `list × Π axis lengths`, in checked arithmetic and refused above
+/// [`MAX_POINTS`] before anything per point (or per pair of values) is done.
+fn point_count(list: &[Vec<(String, Value)>], axes: &[Axis]) -> Result<usize, InputError> {
+    let count = axes.iter().try_fold(list.len(), |c, a| c.checked_mul(a.values.len()).filter(|&c| c <= MAX_POINTS));
+    count.ok_or_else(|| {
+        let shown: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
+        err(
+            "axes",
+            format!(
+                "expand to more than {MAX_POINTS} points ({} list entries × axes of {}), the limit of a sweep",
+                list.len(),
+                shown.join(" × ")
+            ),
+        )
+    })
+}
+
+/// Refuses a value listed twice on an axis and two `[[points]]` entries that set the same
+/// keys to the same values (they would be two runs of one point, reported as two seeds): a
+/// hash set of each value's inline TOML, linear in the values.
+fn check_repeats(list: &[Vec<(String, Value)>], axes: &[Axis]) -> Result<(), InputError> {
+    for a in axes {
+        let mut seen = std::collections::HashSet::with_capacity(a.values.len());
+        for v in &a.values {
+            if !seen.insert(inline(v)) {
+                return Err(err(format!("axes.{}", a.key), format!("lists the value {} twice", inline(v))));
+            }
+        }
+    }
+    let mut seen = std::collections::HashMap::with_capacity(list.len());
+    for (i, l) in list.iter().enumerate() {
+        let mut entry: Vec<String> = l.iter().map(|(k, v)| format!("{k} = {}", inline(v))).collect();
+        entry.sort();
+        if let Some(j) = seen.insert(entry.join(", "), i) {
+            return Err(err(
+                format!("points[{i}]"),
+                format!("repeats points[{j}] (the same keys and values): one point would run twice and count as two seeds"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The FNV-1a hashes of the input files a point's scene reads (`particles.file`), each file
+/// read once per sweep (`cache`, by path).
+fn input_hashes(
+    scene_text: &str,
+    base_dir: &Path,
+    cache: &mut std::collections::HashMap<PathBuf, String>,
+) -> Result<Vec<String>, InputError> {
+    let toml: Table = toml::from_str(scene_text).map_err(|e| err("scene", e.to_string()))?;
+    let Some(file) = toml.get("particles").and_then(|p| p.get("file")).and_then(Value::as_str) else {
+        return Ok(Vec::new());
+    };
+    let path = base_dir.join(file);
+    if let Some(h) = cache.get(&path) {
+        return Ok(vec![h.clone()]);
+    }
+    let files = crate::scene::input_files(scene_text, base_dir)?;
+    let hashes: Vec<String> = files.into_iter().map(|(_, h)| h).collect();
+    if let Some(h) = hashes.first() {
+        cache.insert(path, h.clone());
+    }
+    Ok(hashes)
 }
 
 /// `manifest.json` of a sweep directory: what the sweep is (its hash, name, keys, points with
@@ -439,6 +609,10 @@ impl Manifest {
     }
 }
 
+/// The lock file of a sweep directory (held by the process that prepares or runs it); the only
+/// entry a fresh sweep directory may hold.
+pub const LOCK_FILE: &str = "sweep.lock";
+
 /// The directory of point `name` in the sweep directory `dir`.
 pub fn point_dir(dir: &Path, name: &str) -> PathBuf {
     dir.join("points").join(name)
@@ -468,7 +642,7 @@ pub fn prepare(sweep: &Sweep, dir: &Path, sweep_file: &str, invocation: Invocati
         manifest.invocations = old.invocations;
     } else if dir.exists() {
         let mut entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-        if entries.next().is_some() {
+        if entries.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE)) {
             bail!(
                 "{} exists, is not empty and holds no sweep (no manifest.json): refusing to write into it; choose another --out",
                 dir.display()
@@ -487,7 +661,11 @@ pub fn prepare(sweep: &Sweep, dir: &Path, sweep_file: &str, invocation: Invocati
             }
         }
     }
+    // the manifest first: a preparation cut short (a full disk) leaves a directory that the
+    // same sweep recognises and completes
     std::fs::create_dir_all(dir.join("points")).with_context(|| format!("creating {}", dir.display()))?;
+    manifest.invocations.push(invocation);
+    write_atomically(&dir.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
     for (p, mp) in sweep.points.iter().zip(&manifest.points) {
         let pd = point_dir(dir, &p.name);
         std::fs::create_dir_all(&pd).with_context(|| format!("creating {}", pd.display()))?;
@@ -499,8 +677,6 @@ pub fn prepare(sweep: &Sweep, dir: &Path, sweep_file: &str, invocation: Invocati
         let json = serde_json::json!({ "point": p.name, "index": p.index, "sweep": sweep.name, "params": params });
         write_atomically(&pd.join("params.json"), serde_json::to_string_pretty(&json)?.as_bytes())?;
     }
-    manifest.invocations.push(invocation);
-    write_atomically(&dir.join("manifest.json"), serde_json::to_string_pretty(&manifest)?.as_bytes())?;
     Ok(manifest)
 }
 
