@@ -33,6 +33,11 @@ impl LinearFlow {
     /// Relative tolerance on `tr L` (relative to the largest entry).
     pub const TRACE_TOLERANCE: f64 = 1e-12;
 
+    /// The range of the flow's rate, the largest `|L_ij|` (1/time; 0, no flow, apart): a
+    /// product of two rates (`Δ = −det L`, `|L|²`) stays inside the normal floats at both ends
+    /// (1e±200), and a rate's inverse (the time scale) too.
+    pub const RATE_RANGE: (f64, f64) = (1e-100, 1e100);
+
     /// A flow from its velocity gradient `L_ij = ∂u_i/∂x_j`; it must be finite and traceless
     /// (the in-plane flow of a monolayer is incompressible in the imposed part).
     pub fn new(gradient: [[f64; 2]; 2]) -> Result<Self, InputError> {
@@ -40,6 +45,16 @@ impl LinearFlow {
             return Err(InputError::new("gradient", "has a non-finite entry"));
         }
         let scale = gradient.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        if scale != 0.0 && !(Self::RATE_RANGE.0..=Self::RATE_RANGE.1).contains(&scale) {
+            return Err(InputError::new(
+                "gradient",
+                format!(
+                    "has its largest entry {scale:e}, outside [{:e}, {:e}] (1/time): products of two rates (Δ = −det L, the cell's period) must neither overflow nor underflow",
+                    Self::RATE_RANGE.0,
+                    Self::RATE_RANGE.1
+                ),
+            ));
+        }
         let tr = gradient[0][0] + gradient[1][1];
         if tr.abs() > Self::TRACE_TOLERANCE * scale.max(f64::MIN_POSITIVE) && tr != 0.0 {
             return Err(InputError::new(
@@ -100,13 +115,19 @@ impl LinearFlow {
         -(l[0][0] * l[1][1] - l[0][1] * l[1][0])
     }
 
-    /// Hyperbolic, parabolic or elliptic (relative tolerance `1e-12` on Δ against `|L|²`).
+    /// Hyperbolic, parabolic or elliptic (relative tolerance `1e-12` on Δ against `|L|²`),
+    /// decided on `L` divided by the power of two nearest its largest entry — an exact
+    /// rescaling, so a flow and any multiple of it by a power of two get the same class, and
+    /// no rate is squared out of range.
     pub fn class(&self) -> FlowClass {
-        let scale: f64 = self.gradient.iter().flatten().map(|v| v * v).sum();
-        if scale == 0.0 {
+        let m = self.gradient.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        if m == 0.0 {
             return FlowClass::Quiescent;
         }
-        let d = self.discriminant();
+        let k = 2f64.powi(-(m.log2().round() as i32));
+        let unit = Self { gradient: self.gradient.map(|r| r.map(|v| v * k)) };
+        let scale: f64 = unit.gradient.iter().flatten().map(|v| v * v).sum();
+        let d = unit.discriminant();
         if d.abs() <= 1e-12 * scale {
             FlowClass::Parabolic
         } else if d > 0.0 {
@@ -132,5 +153,24 @@ mod tests {
         assert!(LinearFlow::new([[1.0, 0.0], [0.0, 0.0]]).is_err());
         assert!(LinearFlow::new([[f64::NAN, 0.0], [0.0, 0.0]]).is_err());
         assert!(LinearFlow::four_roll(2.0, 1.0).is_err());
+    }
+
+    #[test]
+    fn the_class_is_the_rate_one_class_at_both_ends_of_the_rate_range_and_beyond_is_refused() {
+        let (lo, hi) = LinearFlow::RATE_RANGE;
+        for lambda in [-1.0, -0.5, -1e-13, 0.0, 1e-13, 1e-3, 0.5, 1.0] {
+            let one = LinearFlow::four_roll(lambda, 1.0).unwrap().class();
+            for rate in [lo, 3.7 * lo, 1e-50, 1e50, hi / 3.7, hi, -hi] {
+                assert_eq!(LinearFlow::four_roll(lambda, rate).unwrap().class(), one, "λ = {lambda}, rate {rate:e}");
+            }
+        }
+        let g = [[0.3, 1.0], [0.2, -0.3]];
+        let one = LinearFlow::new(g).unwrap().class();
+        assert_eq!(LinearFlow::new(g.map(|r| r.map(|v| v * hi))).unwrap().class(), one);
+        assert_eq!(LinearFlow::new(g.map(|r| r.map(|v| v * lo / 0.2))).unwrap().class(), one);
+        for rate in [1e160, 1e-200, 1e300, 2.0 * hi, 0.5 * lo] {
+            let e = LinearFlow::four_roll(0.5, rate).unwrap_err();
+            assert!(e.why.contains("outside [1e-100, 1e100]"), "{rate:e}: {}", e.why);
+        }
     }
 }

@@ -36,8 +36,9 @@ pub enum Outcome {
         /// Wall time of this call (s).
         wall_seconds: f64,
     },
-    /// A stop was requested ([`Run::stop_when`]): the run went on to the next output time,
-    /// wrote a checkpoint there and returned; [`Run::resume`] continues it bit for bit.
+    /// A stop was requested ([`Run::stop_when`]): the run ended after its current step and
+    /// wrote the checkpoint of the last output time passed; [`Run::resume`] continues it bit
+    /// for bit from there.
     Interrupted {
         /// Outputs written (the checkpoint's `outputs_done`).
         outputs_done: u64,
@@ -79,6 +80,10 @@ impl OutputCadence {
 /// Most outputs a run may write (`run.strain / run.output_every`): 10⁵.
 pub const MAX_OUTPUTS: u64 = 100_000;
 
+/// Most steps a run may need at the least (`run.strain / run.max_step`): 10⁸, beyond what any
+/// run finishes (days at the cheapest step of a few spheres).
+pub const MAX_LEAST_STEPS: f64 = 1e8;
+
 /// Everything a run is told (scene table `[run]`), resolved.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RunSettings {
@@ -115,8 +120,28 @@ impl RunSettings {
                 ),
             ));
         }
+        let least = strain / step.max_step;
+        if least > MAX_LEAST_STEPS {
+            return Err(InputError::new(
+                "strain",
+                format!(
+                    "= {strain} needs at least {least:e} steps of max_step = {}, more than {MAX_LEAST_STEPS:e}: a run that cannot finish",
+                    step.max_step
+                ),
+            ));
+        }
         Ok(Self { strain, cadence, step })
     }
+}
+
+/// Where a run stands at an output time: what its checkpoint there holds.
+struct OutputTime {
+    state: State,
+    outputs_done: u64,
+    /// Samples recorded before this output time.
+    samples: usize,
+    /// One [`Output::mark`] per output.
+    marks: Vec<u64>,
 }
 
 /// What a restart needs: the dynamical state, how far the outputs got (and where each output
@@ -195,7 +220,7 @@ pub struct Run<'a> {
     hashed: Vec<(u64, Fnv64)>,
     /// Callers watching the samples (not outputs: no file, nothing in the checkpoint).
     observers: Vec<Observer<'a>>,
-    /// Set from outside (a signal handler) to stop at the next output time with a checkpoint.
+    /// Set from outside (a signal handler) to stop after the current step with a checkpoint.
     stop: Option<Arc<AtomicBool>>,
     /// What `summary.json` records of where the run came from.
     provenance: Option<serde_json::Value>,
@@ -255,11 +280,11 @@ impl<'a> Run<'a> {
         }
     }
 
-    /// A stop request: when `flag` is set (e.g. by a signal handler), [`Self::run`] finishes
-    /// the current output interval (the steps are cut to land on the next output time anyway),
-    /// writes that output and a checkpoint, and returns [`Outcome::Interrupted`]. Checked
-    /// between steps. The checkpoint sits at an output time like every other, so a resume
-    /// reproduces the uninterrupted run bit for bit; the delay is at most one output interval.
+    /// A stop request: when `flag` is set (e.g. by a signal handler), [`Self::run`] ends after
+    /// the step under way, writes the checkpoint of the output time the current interval began
+    /// at and returns [`Outcome::Interrupted`]. The checkpoint sits at an output time like every
+    /// other, so a resume redoes the interrupted interval and reproduces the uninterrupted run
+    /// bit for bit; the delay is at most one step (the work lost at most one output interval).
     pub fn stop_when(&mut self, flag: Arc<AtomicBool>) {
         self.stop = Some(flag);
     }
@@ -403,10 +428,45 @@ impl<'a> Run<'a> {
     }
 
     fn write_checkpoint(&mut self) -> anyhow::Result<()> {
+        if self.checkpoint.is_none() {
+            return Ok(());
+        }
+        let marks = self.outputs.iter_mut().map(|o| o.mark()).collect::<anyhow::Result<Vec<u64>>>()?;
+        let at = OutputTime {
+            state: self.sim.state.clone(),
+            outputs_done: self.outputs_done,
+            samples: self.samples.len(),
+            marks,
+        };
+        self.write_checkpoint_at(at)
+    }
+
+    /// Where the outputs stand at this output time, without syncing them: the byte length of
+    /// every file output (its [`Output::mark`] by that trait's contract), the mark of the others.
+    fn output_time(&mut self, state: &State) -> anyhow::Result<OutputTime> {
+        let mut marks = Vec::with_capacity(self.outputs.len());
+        for o in &mut self.outputs {
+            marks.push(match o.file() {
+                Some(p) => {
+                    std::fs::metadata(p).with_context(|| format!("reading the length of {}", p.display()))?.len()
+                }
+                None => o.mark()?,
+            });
+        }
+        Ok(OutputTime { state: state.clone(), outputs_done: self.outputs_done, samples: self.samples.len(), marks })
+    }
+
+    /// Writes the checkpoint of the output time `at` (the current one, or the last one passed
+    /// when a stop request cuts an interval short): the output files are synced first, and
+    /// the checkpoint vouches for their first `at.marks` bytes only.
+    fn write_checkpoint_at(&mut self, at: OutputTime) -> anyhow::Result<()> {
         let Some((path, digest)) = self.checkpoint.clone() else { return Ok(()) };
         // a resumed run starts from the state alone: so does this one from here
         self.sim.reset_plan();
-        let marks = self.outputs.iter_mut().map(|o| o.mark()).collect::<anyhow::Result<Vec<u64>>>()?;
+        for o in &mut self.outputs {
+            o.mark()?;
+        }
+        let marks = at.marks;
         self.hashed.resize(self.outputs.len(), (0, Fnv64::default()));
         let mut files = Vec::with_capacity(marks.len());
         for ((o, &m), (done, hash)) in self.outputs.iter().zip(&marks).zip(&mut self.hashed) {
@@ -423,10 +483,10 @@ impl<'a> Run<'a> {
             files.push(Some(FileMark { file, bytes: m, fnv1a64: hash.hex() }));
         }
         let mut ck = Checkpoint {
-            state: self.sim.state.clone(),
-            outputs_done: self.outputs_done,
+            state: at.state,
+            outputs_done: at.outputs_done,
             marks,
-            samples: self.samples.clone(),
+            samples: self.samples[..at.samples].to_vec(),
             scene_digest: digest,
             files,
             solvers: self.solvers.clone(),
@@ -562,7 +622,8 @@ impl<'a> Run<'a> {
     }
 
     /// Runs to the target strain, or until a stop is requested ([`Self::stop_when`]): then
-    /// the run is checkpointed at the next output time and [`Outcome::Interrupted`] returned.
+    /// the run is checkpointed at the last output time passed and [`Outcome::Interrupted`]
+    /// returned.
     pub fn run(&mut self) -> anyhow::Result<Outcome> {
         let g = self.sim.rate();
         let every = self.settings.cadence.output_every / g;
@@ -604,6 +665,12 @@ impl<'a> Run<'a> {
             }
             // the state is at an output time: the next step's start evaluation is that output
             let state_now = self.sim.state.clone();
+            // a stop request between the steps of this interval checkpoints here
+            let here = if self.checkpoint.is_some() && self.outputs_done < n_out {
+                Some(self.output_time(&state_now)?)
+            } else {
+                None
+            };
             if self.outputs_done == n_out {
                 let ev = self.sim.evaluation_now()?;
                 let lat = self.sim.lattice_now();
@@ -614,13 +681,30 @@ impl<'a> Run<'a> {
             }
             let mut first = true;
             let t_next = ((self.outputs_done + 1) as f64 * every).min(t_end);
-            while self.sim.state.time < t_next * (1.0 - 1e-12) - 1e-300 {
+            let inside = |t: f64| t < t_next * (1.0 - 1e-12) - 1e-300;
+            while inside(self.sim.state.time) {
                 let rep = self.sim.step(t_next - self.sim.state.time)?;
                 if first {
                     let sample =
                         self.sample(&rep.start, &rep.contacts, rep.lattice.as_ref(), &state_now, rep.min_gap)?;
                     self.record(sample, &state_now.positions, rep.lattice.as_ref())?;
                     first = false;
+                }
+                if inside(self.sim.state.time) && self.stop_requested() {
+                    // honoured within one step (at the interval's end, by the output time):
+                    // the checkpoint of the output time this interval began at, from which a
+                    // resume redoes the interval bit for bit
+                    if let Some(at) = here {
+                        self.write_checkpoint_at(at)?;
+                    }
+                    if let Some(b) = bar {
+                        b.finish_and_clear();
+                    }
+                    return Ok(Outcome::Interrupted {
+                        outputs_done: self.outputs_done,
+                        strain: state_now.time * g,
+                        wall_seconds: t_wall.elapsed().as_secs_f64(),
+                    });
                 }
             }
             self.outputs_done += 1;

@@ -373,8 +373,7 @@ pub fn read_input(path: &Path, what: &str) -> Result<String, InputError> {
 /// with the FNV-1a hash of its bytes: what a checkpoint and a sweep manifest fingerprint
 /// besides the scene's text, so an edited positions file is another scene.
 pub fn input_files(text: &str, base_dir: &Path) -> Result<Vec<(PathBuf, String)>, InputError> {
-    let f: SceneFile =
-        toml::from_str(text).map_err(|e| InputError::new("scene", e.to_string().trim().to_string()))?;
+    let f: SceneFile = toml::from_str(text).map_err(|e| InputError::new("scene", e.to_string().trim().to_string()))?;
     let Some(file) = f.particles.file else { return Ok(Vec::new()) };
     let path = base_dir.join(file);
     let text = read_input(&path, "particles.file")?;
@@ -588,8 +587,11 @@ impl Scene {
                 }
                 .into(),
             ),
-            ("tolerance", f(h.fast.tolerance)),
         ];
+        // the fast solver's tolerance; a dense scene refuses the key
+        if h.method == Method::Fast {
+            hydro.push(("tolerance", f(h.fast.tolerance)));
+        }
         if let Some(l) = &h.lubrication {
             hydro.push(("lubrication_cutoff", f(l.cutoff())));
         }
@@ -857,13 +859,29 @@ impl Scene {
                 };
                 // rough spheres start with every gap above their roughness height
                 let min_gap = contact.roughness().map_or(crate::seeding::DEFAULT_MIN_GAP, |d| 1.01 * d);
-                let p = seed_in(&lattice, r.n, r.seed, method, min_gap)
-                    .map_err(|e| InputError::new(format!("particles.random ({})", e.what), e.why))?;
+                let p = seed_in(&lattice, r.n, r.seed, method, min_gap).map_err(|e| {
+                    match (e.what.as_str(), contact.roughness()) {
+                        ("seeding.min_gap", Some(d)) => InputError::new(
+                            "contact.roughness",
+                            format!(
+                                "= {d} a is too high for a random start, whose gaps are seeded above it: min_gap {}",
+                                e.why
+                            ),
+                        ),
+                        _ => InputError::new(format!("particles.random ({})", e.what), e.why),
+                    }
+                })?;
                 p.into_iter().map(|x| [x[0] * radius, x[1] * radius]).collect()
             }
             (None, None) => unreachable!("one of positions, file, random was checked to be present"),
         };
         let h = f.hydrodynamics;
+        if h.method == Method::Dense && h.tolerance.is_some() {
+            return Err(InputError::new(
+                "hydrodynamics.tolerance",
+                "is the fast solver's (GMRES) tolerance, but method = \"dense\" solves directly: remove the key or set method = \"fast\"",
+            ));
+        }
         let hydrodynamics = h.resolve(Some(&domain))?;
         let level = match h.level {
             LevelName::FTS => HydrodynamicLevel::FTS,

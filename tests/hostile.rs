@@ -1,4 +1,4 @@
-//! Issue 10: a hostile user's inputs, each refused or bounded — never a panic, a hang, an
+//! A hostile user's inputs, each refused or bounded — never a panic, a hang, an
 //! unbounded allocation, a silently ignored setting or a checkpoint that lies. Every case runs
 //! the release binary (or the library) and states the expected outcome.
 
@@ -470,4 +470,407 @@ fn a_cell_too_elongated_for_the_mesh_is_refused_by_name() {
     assert!(e.contains("domain") && e.contains("elongated"), "{e}");
     let square = Lattice::square((7e4f64 * 20.0).sqrt()).unwrap();
     MeshCost::estimate(&square, 400_000, &params).check().unwrap();
+}
+
+// ---- ownership of output directories, content fingerprints, bounded costs
+
+/// A dense run of 6 spheres to strain 0.6 (12 outputs, a checkpoint every 2): seconds long, so
+/// a second process can meet it.
+fn long_run() -> String {
+    small_run("", "strain = 0.6\noutput_every = 0.05\ncheckpoint_every = 2")
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0)
+}
+
+fn spawn_run(scene: &Path, out: &Path, extra: &[&str]) -> std::process::Child {
+    bin()
+        .arg("run")
+        .arg(scene)
+        .arg("--out")
+        .arg(out)
+        .args(["--threads", "1"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_for_samples(p: &Path, n: usize, child: &mut std::process::Child) {
+    let t0 = Instant::now();
+    while lines(p) < n {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before writing {n} lines");
+        assert!(t0.elapsed() < Duration::from_secs(120), "the run wrote no samples");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+#[test]
+fn a_second_run_into_a_directory_in_use_is_refused_naming_the_holder_and_the_first_stays_whole() {
+    let d = tmpdir("two-runs");
+    let scene = write(&d, "s.toml", &long_run());
+    let reference = d.join("alone");
+    run_ok(&scene, &reference, &["--threads", "1"]);
+    let out = d.join("shared");
+    let mut first = spawn_run(&scene, &out, &[]);
+    wait_for_samples(&out.join("timeseries.csv"), 3, &mut first);
+    for extra in [&[][..], &["--resume"], &["--overwrite"]] {
+        let o = bin().arg("run").arg(&scene).arg("--out").arg(&out).args(extra).output().unwrap();
+        let e = refused(&o, &["is in use", &format!("pid {}", first.id()), "run.lock", "nothing was written"]);
+        assert!(!e.contains("started"), "{e}");
+    }
+    let o = first.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // the first run's files are those of the run alone, and its checkpoint vouches for them
+    for f in ["timeseries.csv", "trajectory.xyz", "microstructure.samples"] {
+        assert_eq!(std::fs::read(out.join(f)).unwrap(), std::fs::read(reference.join(f)).unwrap(), "{f}");
+    }
+    run_ok(&scene, &out, &["--resume", "--threads", "1"]);
+    assert_eq!(
+        std::fs::read(out.join("timeseries.csv")).unwrap(),
+        std::fs::read(reference.join("timeseries.csv")).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_finished_or_interrupted_run_is_never_started_over_without_overwrite() {
+    let d = tmpdir("overwrite");
+    let scene = write(&d, "s.toml", &small_run("", RUN));
+    let other = write(&d, "o.toml", &small_run("", RUN).replace("seed = 3", "seed = 4"));
+    let out = d.join("o");
+    run_ok(&scene, &out, &[]);
+    let before = std::fs::read(out.join("summary.json")).unwrap();
+    let o = bin().arg("run").arg(&other).arg("--out").arg(&out).output().unwrap();
+    refused(&o, &["holds a run", "--resume", "--overwrite", "nothing was written"]);
+    assert_eq!(std::fs::read(out.join("summary.json")).unwrap(), before, "the finished run was touched");
+    // the same with only a checkpoint (an interrupted run)
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    let o = bin().arg("run").arg(&other).arg("--out").arg(&out).output().unwrap();
+    refused(&o, &["holds a run (checkpoint.json)"]);
+    run_ok(&other, &out, &["--overwrite"]);
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["provenance"]["scene_file"].as_str().unwrap().ends_with("o.toml"));
+    let o = bin().arg("run").arg(&scene).arg("--out").arg(&out).args(["--resume", "--overwrite"]).output().unwrap();
+    refused(&o, &["cannot be used with"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn sigkill_at_varied_moments_then_resume_reproduces_the_run_with_the_lock_in_place() {
+    let d = tmpdir("sigkill");
+    let scene = write(&d, "s.toml", &long_run());
+    let reference = d.join("alone");
+    run_ok(&scene, &reference, &["--threads", "1"]);
+    let ts = std::fs::read(reference.join("timeseries.csv")).unwrap();
+    let total = String::from_utf8_lossy(&ts).lines().count();
+    // kill after 2, 5 and 9 samples of a fresh start, then after 2 more samples of each resume
+    for at in [3, 6, 10] {
+        let out = d.join(format!("killed-{at}"));
+        let mut child = spawn_run(&scene, &out, &[]);
+        wait_for_samples(&out.join("timeseries.csv"), at, &mut child);
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let mut kills = 1;
+        loop {
+            // the lock died with the process: the resume (or a fresh start when no checkpoint
+            // was written yet) is never refused as "in use"
+            let resume = out.join("checkpoint.json").is_file();
+            let extra: &[&str] = if resume { &["--resume"] } else { &[] };
+            let mut child = spawn_run(&scene, &out, extra);
+            let done = lines(&out.join("timeseries.csv"));
+            let t0 = Instant::now();
+            while child.try_wait().unwrap().is_none() && lines(&out.join("timeseries.csv")) < done + 2 {
+                assert!(t0.elapsed() < Duration::from_secs(120));
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            if kills < 3 && child.try_wait().unwrap().is_none() {
+                child.kill().unwrap();
+                child.wait().unwrap();
+                kills += 1;
+                continue;
+            }
+            let o = child.wait_with_output().unwrap();
+            assert!(o.status.success(), "after {kills} kills: {}", stderr(&o));
+            break;
+        }
+        for f in ["timeseries.csv", "trajectory.xyz", "microstructure.samples"] {
+            assert_eq!(
+                std::fs::read(out.join(f)).unwrap(),
+                std::fs::read(reference.join(f)).unwrap(),
+                "{f} after kills at {at}"
+            );
+        }
+        assert_eq!(lines(&out.join("timeseries.csv")), total);
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn an_edited_positions_file_is_another_scene_to_a_resume() {
+    let d = tmpdir("positions-content");
+    let pos: Vec<String> =
+        (0..6).map(|k| format!("{}, {}", 2.5 * (k % 3) as f64 + 1.2, 4.0 * (k / 3) as f64 + 1.5)).collect();
+    std::fs::write(d.join("p.csv"), pos.join("\n")).unwrap();
+    let scene = write(
+        &d,
+        "s.toml",
+        "[fluid]\nviscosity = 1.0\n[particles]\nradius = 1.0\nfile = \"p.csv\"\n[domain]\nkind = \"reproducing\"\narea = 60.0\n\
+         [flow]\nfour_roll = { lambda = 0.0, rate = 1.0 }\n[run]\nstrain = 0.1\noutput_every = 0.05\n",
+    );
+    let out = d.join("o");
+    run_ok(&scene, &out, &[]);
+    run_ok(&scene, &out, &["--resume"]);
+    std::fs::write(d.join("p.csv"), pos.join("\n").replacen("1.2, 1.5", "1.25, 1.5", 1)).unwrap();
+    let o = bin().arg("run").arg(&scene).arg("--out").arg(&out).arg("--resume").output().unwrap();
+    refused(&o, &["scene"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn input_files_are_read_with_a_limit_devices_refused_and_a_byte_order_mark_dropped() {
+    let (o, t) = solve(Path::new("/dev/zero"));
+    refused(&o, &["/dev/zero", "is a device"]);
+    assert!(t < Duration::from_secs(20));
+    let d = tmpdir("input-files");
+    let big = d.join("big.toml");
+    let f = std::fs::File::create(&big).unwrap();
+    f.set_len(monolayer_sd::scene::MAX_INPUT_BYTES + 1).unwrap();
+    refused(&solve(&big).0, &["larger than 256 MiB"]);
+    // a BOM before the first centre: all 16 spheres are read (the first is not a header)
+    let pos: Vec<String> =
+        (0..16).map(|k| format!("{}, {}", 2.0 + 4.0 * (k % 4) as f64, 2.0 + 4.0 * (k / 4) as f64)).collect();
+    std::fs::write(d.join("p.csv"), format!("\u{feff}{}\n", pos.join("\n"))).unwrap();
+    let scene = periodic16("").replace(&format!("positions = [{}]", periodic16_positions()), "file = \"p.csv\"");
+    let p = write(&d, "s.toml", &scene);
+    let o = solve(&p).0;
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["particles"].as_array().unwrap().len(), 16);
+    // a first line that is neither a header of names nor two numbers is an error, not a header
+    std::fs::write(d.join("p.csv"), format!("2.0; 2.0\n{}\n", pos[1..].join("\n"))).unwrap();
+    refused(&solve(&p).0, &["particles.file", "line 1"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+fn periodic16_positions() -> String {
+    let pos: Vec<String> =
+        (0..16).map(|k| format!("[{}, {}]", 2.0 + 4.0 * (k % 4) as f64, 2.0 + 4.0 * (k / 4) as f64)).collect();
+    pos.join(", ")
+}
+
+#[test]
+fn one_or_two_random_spheres_solve_fast_without_a_panic() {
+    let d = tmpdir("tiny-fast");
+    for n in [1, 2] {
+        let p = write(&d, "s.toml", &small_run("method = \"fast\"", RUN).replace("n = 6", &format!("n = {n}")));
+        let (o, _) = solve(&p);
+        assert!(o.status.success(), "n = {n}: {}", stderr(&o));
+        let o = bin()
+            .arg("sweep")
+            .arg("--dry-run")
+            .arg("--no-estimate")
+            .arg(write(&d, "w.toml", "base = \"s.toml\"\n[axes]\n\"particles.random.seed\" = [1, 2]\n"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "n = {n}: {}", stderr(&o));
+    }
+    for args in
+        [&["--sizes", "1,2", "--dense-max", "2"][..], &["--sizes", "--accuracy", "1"], &["--sizes", "--hard", "2"]]
+    {
+        let o = bin().arg("bench").args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn thread_counts_and_bench_sizes_are_bounded_before_any_work() {
+    let d = tmpdir("threads");
+    let p = write(&d, "s.toml", &small_run("", RUN));
+    let cores = std::thread::available_parallelism().unwrap().get();
+    let too_many = (4 * cores + 1).to_string();
+    let o = bin().arg("run").arg(&p).arg("--out").arg(d.join("o")).args(["--threads", &too_many]).output().unwrap();
+    refused(&o, &["--threads", "more than 4 per core"]);
+    for (k, v) in [("RAYON_NUM_THREADS", "abc"), ("RAYON_NUM_THREADS", "100000"), ("SLURM_CPUS_PER_TASK", "-3")] {
+        let o = bin()
+            .arg("run")
+            .arg(&p)
+            .arg("--out")
+            .arg(d.join("o"))
+            .env_remove("RAYON_NUM_THREADS")
+            .env(k, v)
+            .output()
+            .unwrap();
+        refused(&o, &[k]);
+    }
+    assert!(!d.join("o").join("timeseries.csv").exists(), "nothing runs before the threads are settled");
+    for (args, needle) in [
+        (&["--sizes", "1000000000"][..], "--sizes: 1000000000 must lie in [1, 1000000]"),
+        (&["--sizes", "0"], "must lie in [1,"),
+        (&["--sizes", "--accuracy", "100000000"], "--accuracy 100000000 must lie in [1, 2000]"),
+        (&["--sizes", "--hard", "1000000000"], "--hard"),
+        (&["--sizes", "--tolerance", "1e-300"], "--tolerance"),
+    ] {
+        let (o, t) = timed(bin().arg("bench").args(args));
+        refused(&o, &[needle]);
+        assert!(t < Duration::from_secs(20), "{args:?}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn rates_at_both_ends_of_the_range_give_the_rate_one_cell_and_beyond_are_refused() {
+    let cell = |rate: &str| {
+        let o = bin().args(["lattice", "--lambda", "0.5", "--rate", rate]).output().unwrap();
+        assert!(o.status.success(), "{rate}: {}", stderr(&o));
+        let t = String::from_utf8_lossy(&o.stdout).into_owned();
+        // the basis lines: the cell is a function of λ alone; the period scales as 1/rate
+        t.lines()
+            .filter(|l| l.contains("b1") || l.contains("b2") || l.contains("τ·G"))
+            .map(|l| l.split("(G =").next().unwrap_or(l).to_string())
+            .collect::<Vec<_>>()
+    };
+    let one = cell("1");
+    assert!(!one.is_empty());
+    assert_eq!(cell("1e100"), one);
+    assert_eq!(cell("1e-100"), one);
+    for rate in ["1e160", "1e-200", "1e300"] {
+        let o = bin().args(["lattice", "--lambda", "0.5", "--rate", rate]).output().unwrap();
+        refused(&o, &["outside [1e-100, 1e100]"]);
+    }
+    let d = tmpdir("rates");
+    let p = write(&d, "s.toml", &periodic16("").replace("rate = 1.0", "rate = 1e160"));
+    refused(&solve(&p).0, &["flow.", "1e160", "outside [1e-100, 1e100]"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_stop_request_is_honoured_within_one_step_and_the_resume_is_bit_for_bit() {
+    use monolayer_sd::dynamics::Simulation;
+    use monolayer_sd::run::{digest, Outcome, Run};
+    use monolayer_sd::scene::Scene;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    let d = tmpdir("stop-within-a-step");
+    // two output intervals of at least 10 steps each (max_step 0.05); no regular checkpoint
+    let text = small_run("", "strain = 1.0\noutput_every = 0.5\ncheckpoint_every = 100");
+    // runs into `out`; `stop_at = Some(k)`: a stop is requested while output k is recorded,
+    // i.e. during the first step of interval k
+    let go = |out: &Path, stop_at: Option<u64>, resume: bool| {
+        let sc = Scene::from_toml_str(&text, &d).unwrap();
+        let solver = sc.hydrodynamics.build();
+        let settings = sc.run.unwrap();
+        let cell = sc.run_cell().unwrap();
+        let sim = Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step).unwrap();
+        let mut run = Run::from_simulation(sim, settings);
+        std::fs::create_dir_all(out).unwrap();
+        run.add_standard_outputs(out, &digest(&text));
+        let flag = Arc::new(AtomicBool::new(false));
+        run.stop_when(flag.clone());
+        if let Some(k) = stop_at {
+            let mut seen = 0;
+            run.observe(Box::new(move |_, _| {
+                if seen == k {
+                    flag.store(true, Ordering::SeqCst);
+                }
+                seen += 1;
+                true
+            }));
+        }
+        if resume {
+            run.resume().unwrap();
+        } else {
+            run.start().unwrap();
+        }
+        let outcome = run.run().unwrap();
+        let s = &run.simulation().state;
+        (outcome, s.steps, s.time)
+    };
+    let reference = d.join("alone");
+    let (outcome, steps, _) = go(&reference, None, false);
+    assert!(matches!(outcome, Outcome::Finished { .. }), "{outcome:?}");
+    assert!(steps >= 20, "{steps} steps");
+    let files = ["timeseries.csv", "trajectory.xyz", "microstructure.samples"];
+    for k in [0u64, 1] {
+        let out = d.join(format!("stopped-{k}"));
+        let (outcome, steps_then, time) = go(&out, Some(k), false);
+        // stopped after the step under way, not at the end of the interval: the checkpoint is
+        // that of output k, where the interval began
+        let Outcome::Interrupted { outputs_done, strain, .. } = outcome else { panic!("{outcome:?}") };
+        assert_eq!((outputs_done, strain), (k, 0.5 * k as f64));
+        assert!(time < 0.5 * (k + 1) as f64 - 1e-9, "the interval was not finished: t = {time}");
+        if k == 0 {
+            assert_eq!(steps_then, 1, "one step, then the stop");
+        }
+        let ck: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("checkpoint.json")).unwrap()).unwrap();
+        assert_eq!(ck["outputs_done"], k);
+        assert!(!out.join("summary.json").exists());
+        let (outcome, _, _) = go(&out, None, true);
+        assert!(matches!(outcome, Outcome::Finished { .. }), "{outcome:?}");
+        for f in files {
+            assert_eq!(
+                std::fs::read(out.join(f)).unwrap(),
+                std::fs::read(reference.join(f)).unwrap(),
+                "{f}, stop at {k}"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn settings_that_would_be_ignored_or_never_finish_are_refused_by_name() {
+    let d = tmpdir("silent");
+    let contact = |c: &str| small_run("lubrication = true", RUN) + "[contact]\n" + c + "\n";
+    let cases: Vec<(String, &[&str])> = vec![
+        // 2·10¹³ steps at max_step 0.05
+        (small_run("", "strain = 1e12\noutput_every = 1e7"), &["run.strain", "steps", "cannot finish"]),
+        (small_run("", "strain = 0.2\ntolerance = 1e-300"), &["run.tolerance", "below 1e-12"]),
+        (small_run("method = \"dense\"\ntolerance = 1e-3", RUN), &["hydrodynamics.tolerance", "dense"]),
+        (contact("model = \"hard\"\nroughness = 1e-12"), &["contact.roughness", "gap floor"]),
+        (
+            contact("model = \"asperity\"\nroughness = 0.01\nforce_factor = 1e-300"),
+            &["contact.force_factor", "gap floor"],
+        ),
+    ];
+    for (scene, needles) in &cases {
+        let p = write(&d, "s.toml", scene);
+        let (o, t) = solve(&p);
+        refused(&o, needles);
+        assert!(t < Duration::from_secs(20));
+    }
+    // the studied asperities pass the softness check
+    let p = write(&d, "s.toml", &contact("model = \"asperity\"\nroughness = 0.0034\nforce_factor = 1e-4"));
+    assert!(solve(&p).0.status.success());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_huge_dilute_cell_is_refused_by_its_cost_before_anything_is_allocated() {
+    // 16 spheres in a 10⁸ a × 10⁸ a cell: ξ follows the cell (4/√A), r_c ≈ 7.5·10⁷ a and the
+    // real-space tables on [2, r_c] would take ≈ 1.4 TB
+    let d = tmpdir("huge-cell");
+    let p = write(
+        &d,
+        "s.toml",
+        &periodic16("method = \"fast\"").replace("[[16.0, 0.0], [0.0, 16.0]]", "[[1e8, 0.0], [0.0, 1e8]]"),
+    );
+    let (o, t) = solve(&p);
+    refused(&o, &["hydrodynamics.domain", "too large for its spheres", "GB", "method = \"dense\""]);
+    assert!(t < Duration::from_secs(5), "{t:?}");
+    // the estimate covers the tables: measured peak RSS of a solve of this cell at side 10⁵ a
+    // (r_c ≈ 7.5·10⁴ a) 1.32 GB, estimated 1.17 GB
+    use monolayer_sd::farfield::fast::FastParameters;
+    use monolayer_sd::lattice::Lattice;
+    use monolayer_sd::solver::fast::{MeshCost, FAR_FIELD_SHARE};
+    let params = FastParameters::from_tolerance(FAR_FIELD_SHARE * 1e-4);
+    let cost = MeshCost::estimate(&Lattice::square(1e5).unwrap(), 16, &params);
+    assert!((1.0e9..1.5e9).contains(&cost.bytes), "{:.3e} bytes", cost.bytes);
+    cost.check().unwrap();
+    let _ = std::fs::remove_dir_all(&d);
 }

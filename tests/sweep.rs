@@ -602,3 +602,233 @@ fn the_project_s_study_files_validate_with_their_point_counts() {
         assert!(text(&o).contains(&format!("{points} points, every scene valid")), "{file}: {}", text(&o));
     }
 }
+
+// ---- one writer per sweep directory; Slurm's signals; values that reach a script
+
+/// A sweep of 4 points of 9 spheres, each to strain 1 with an output every 0.025: long enough
+/// for a second process to meet the first.
+fn slow_sweep(d: &Path) -> PathBuf {
+    let f = d.join("slow.toml");
+    std::fs::write(
+        &f,
+        SWEEP.replace("strain = 0.15", "strain = 1.0").replace("output_every = 0.05", "output_every = 0.025").replace(
+            "\"flow.four_roll.lambda\" = [1, 0.5, 0]\nparticles.random.area_fraction = [0.2, 0.3]\n",
+            "\"flow.four_roll.lambda\" = [1, 0.5]\n",
+        ),
+    )
+    .unwrap();
+    f
+}
+
+fn spawn_sweep(file: &Path, out: &Path) -> std::process::Child {
+    bin()
+        .arg("sweep")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .args(["--jobs", "2", "--threads", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_until(what: &str, mut f: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !f() {
+        assert!(t0.elapsed() < Duration::from_secs(120), "timed out waiting for {what}");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn started(out: &Path) -> bool {
+    std::fs::read_to_string(out.join("points/p000/timeseries.csv")).map(|t| t.lines().count() >= 3).unwrap_or(false)
+}
+
+#[test]
+fn a_second_sweep_into_a_directory_in_use_is_refused_and_a_killed_sweep_leaves_no_point_running_twice() {
+    let d = dir("two-sweeps");
+    let f = slow_sweep(&d);
+    let alone = d.join("alone");
+    let o = sweep(&f, &alone, &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = d.join("shared");
+    let mut first = spawn_sweep(&f, &out);
+    wait_until("the first sweep's first samples", || started(&out));
+    let o = sweep(&f, &out, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("is in use") && text(&o).contains(&format!("pid {}", first.id())), "{}", text(&o));
+    // SIGKILL: the sweep cannot forward anything; its runs get SIGTERM from the kernel and keep
+    // the directory locked until they have checkpointed and exited
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let mut refusals = 0;
+    let o = loop {
+        let o = sweep(&f, &out, &[]);
+        if o.status.code() == Some(2) && text(&o).contains("is in use") {
+            refusals += 1;
+            std::thread::sleep(Duration::from_millis(100));
+            continue;
+        }
+        break o;
+    };
+    assert!(o.status.success(), "after {refusals} refusals: {}", text(&o));
+    assert!(text(&o).contains("0 failed"), "{}", text(&o));
+    for i in 0..4 {
+        let p = out.join(format!("points/p{i:03}"));
+        assert!(!p.join("failed.json").exists(), "p{i:03} failed: a run met another in its directory");
+        for file in ["timeseries.csv", "trajectory.xyz"] {
+            assert_eq!(
+                std::fs::read(p.join(file)).unwrap(),
+                std::fs::read(alone.join(format!("points/p{i:03}/{file}"))).unwrap(),
+                "p{i:03}/{file}"
+            );
+        }
+    }
+    assert_eq!(report(&out), report(&alone));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn slurm_s_sigterm_to_the_whole_process_group_of_a_point_checkpoints_and_exits_75() {
+    let d = dir("slurm-term");
+    let f = slow_sweep(&d);
+    let out = d.join("out");
+    let o = sweep(&f, &out, &["--emit", "slurm", "--time", "0:10:00"]);
+    assert!(o.status.success(), "{}", text(&o));
+    // run_point.sh in its own process group, as Slurm runs a job's processes: the signal
+    // reaches the script and the run at once, and the script forwards it once more
+    let mut cmd = Command::new("bash");
+    cmd.arg(out.join("run_point.sh")).arg(out.join("points/p000")).env("SLURM_CPUS_PER_TASK", "1");
+    std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+    let child = cmd.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    wait_until("the point's first samples", || started(&out));
+    // SAFETY: kill(2) of the process group we created
+    unsafe {
+        libc::kill(-(child.id() as libc::pid_t), libc::SIGTERM);
+    }
+    let o = child.wait_with_output().unwrap();
+    let log = std::fs::read_to_string(out.join("points/p000/run.log")).unwrap();
+    assert_eq!(o.status.code(), Some(75), "{}\n{log}", text(&o));
+    assert!(log.contains("stopped by a signal") && log.contains("continue with --resume"), "{log}");
+    assert!(out.join("points/p000/checkpoint.json").is_file());
+    assert!(!out.join("points/p000/summary.json").exists());
+    // and the point resumes from it
+    let o = Command::new("bash").arg(out.join("run_point.sh")).arg(out.join("points/p000")).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn sweep_counts_repeats_and_slurm_values_are_checked_before_any_work() {
+    let d = dir("bounds");
+    std::fs::write(
+        d.join("base.toml"),
+        SWEEP[SWEEP.find("[scene.fluid]").unwrap()..SWEEP.find("[axes]").unwrap()].replace("[scene.", "["),
+    )
+    .unwrap();
+    // 64 axes of 2 values wrap a 64-bit count to 0
+    let wrap: String = (0..64).map(|i| format!("\"run.k{i}\" = [1, 2]\n")).collect();
+    // 3·10⁶ values: the limit comes before the duplicate check
+    let long = format!(
+        "\"particles.random.seed\" = [{}]\n",
+        (0..3_000_000).map(|i| i.to_string()).collect::<Vec<_>>().join(",")
+    );
+    let with = |top: &str, axes: &str| format!("{top}\nbase = \"base.toml\"\n[axes]\n{axes}\n");
+    let seeds = "\"particles.random.seed\" = [1, 2]";
+    let cases: Vec<(String, &[&str])> = vec![
+        (with("", &wrap), &["axes", "more than 1000000 points"]),
+        (with("", &long), &["axes", "more than 1000000 points"]),
+        (with("", "\"particles.random.seed\" = [1, 2, 1]"), &["lists the value 1 twice"]),
+        (
+            format!("base = \"base.toml\"\n[[points]]\n\"flow.four_roll.lambda\" = 1\n[[points]]\n\"flow.four_roll.lambda\" = 1\n"),
+            &["points[1]", "repeats points[0]"],
+        ),
+        (with("name = \"a\\nrm -rf ~\"", seeds), &["name", "not a sweep name"]),
+        (with("[slurm]\npartition = \"x\\nrm -rf ~\"", seeds), &["slurm.partition"]),
+        (with("[slurm]\nextra = [\"--mem=1G\\nrm -rf ~\"]", seeds), &["slurm.extra[0]"]),
+        (with("[slurm]\nextra = [\"mem=1G\"]", seeds), &["slurm.extra[0]", "not an sbatch option"]),
+        (with("[slurm]\ntime = \"99:99:99\"", seeds), &["slurm.time", "minutes must be below 60"]),
+        (with("[slurm]\ntime = \"0\"", seeds), &["slurm.time", "zero"]),
+        (with("[slurm]\nmax_running = 0", seeds), &["slurm.max_running", "at least 1"]),
+        (with("[slurm]\ncpus_per_task = 0", seeds), &["slurm.cpus_per_task", "at least 1"]),
+        (with("[slurm]\ntime = \"0:10:00\"\nsignal_lead_seconds = 600", seeds), &["slurm.signal_lead_seconds"]),
+        // a periodic cell that does not move with the flow fails now, not when the point runs
+        (with("", "\"domain.kind\" = [\"periodic\"]"), &["point p000", "domain"]),
+    ];
+    for (sweep_text, needles) in &cases {
+        let f = d.join("s.toml");
+        std::fs::write(&f, sweep_text).unwrap();
+        let t0 = Instant::now();
+        let o = bin().arg("sweep").arg(&f).args(["--dry-run", "--no-estimate"]).output().unwrap();
+        let shown = &sweep_text[..sweep_text.len().min(120)];
+        assert_eq!(o.status.code(), Some(2), "{shown}: {}", text(&o));
+        assert!(t0.elapsed() < Duration::from_secs(60), "{shown}");
+        for n in *needles {
+            assert!(text(&o).contains(n), "{shown}: `{n}` not in {}", text(&o));
+        }
+    }
+    // --time on the command line gets the same check; nothing is written for it
+    let f = d.join("s.toml");
+    std::fs::write(&f, with("", seeds)).unwrap();
+    let o = bin()
+        .arg("sweep")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("o"))
+        .args(["--emit", "slurm", "--time", "1-25"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("hours must be below 24"), "{}", text(&o));
+    assert!(!d.join("o/sweep.slurm").exists());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_sweep_s_hash_covers_the_contents_of_its_positions_file() {
+    let d = dir("positions-hash");
+    let pos: Vec<String> =
+        (0..6).map(|k| format!("{}, {}", 2.5 * (k % 3) as f64 + 1.2, 4.0 * (k / 3) as f64 + 1.5)).collect();
+    std::fs::write(d.join("p.csv"), pos.join("\n")).unwrap();
+    std::fs::write(
+        d.join("base.toml"),
+        "[fluid]\nviscosity = 1.0\n[particles]\nradius = 1.0\nfile = \"p.csv\"\n[domain]\nkind = \"reproducing\"\narea = 60.0\n\
+         [flow]\nfour_roll = { lambda = 0.0, rate = 1.0 }\n[run]\nstrain = 0.1\noutput_every = 0.05\n",
+    )
+    .unwrap();
+    let f = d.join("s.toml");
+    std::fs::write(&f, "base = \"base.toml\"\n[axes]\n\"flow.four_roll.lambda\" = [0, 0.5]\n").unwrap();
+    let out = d.join("out");
+    let o = bin().arg("sweep").arg(&f).arg("--out").arg(&out).args(["--emit", "row"]).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::write(d.join("p.csv"), pos.join("\n").replacen("1.2, 1.5", "1.25, 1.5", 1)).unwrap();
+    let o = bin().arg("sweep").arg(&f).arg("--out").arg(&out).args(["--emit", "row"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("holds another sweep"), "{}", text(&o));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn report_flags_what_it_could_not_use() {
+    let (reference_dir, _) = reference();
+    let d = dir("report-flags");
+    let out = d.join("out");
+    let cp = Command::new("cp").arg("-r").arg(reference_dir).arg(&out).status().unwrap();
+    assert!(cp.success());
+    let _ = std::fs::remove_dir_all(out.join("report"));
+    std::fs::write(out.join("points/p000/summary.json"), "{}").unwrap();
+    let p1 = out.join("points/p001/summary.json");
+    let mut s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p1).unwrap()).unwrap();
+    s["terminal"]["viscosity_ratio"]["mean"] = serde_json::Value::Null;
+    std::fs::write(&p1, serde_json::to_string(&s).unwrap()).unwrap();
+    std::fs::write(out.join("points/p002/microstructure.json"), "garbage").unwrap();
+    let o = bin().arg("report").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(md.contains("11 of 12 points finished"), "{md}");
+    assert!(md.contains("p000: not counted as finished: summary.json holds no results"), "{md}");
+    assert!(md.contains("p001: viscosity_ratio: no finite mean"), "{md}");
+    assert!(md.contains("p002: microstructure.json is not JSON"), "{md}");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -109,8 +109,39 @@ fn fitted_exponent(points: &[(f64, f64)]) -> f64 {
     num / den
 }
 
+/// Checks every size before anything is seeded: the scaling sizes and the hard case at most
+/// [`monolayer_sd::scene::MAX_RANDOM_SPHERES`] (the fast solver's tested range), the accuracy
+/// table's N at most the dense solver's limit (it is solved densely), all at least 1, and the
+/// tolerance and area fraction in their ranges.
+fn check_options(o: &BenchOptions) -> anyhow::Result<()> {
+    use monolayer_sd::scene::MAX_RANDOM_SPHERES;
+    use monolayer_sd::solver::dense::DenseSolver;
+    let in_range = |what: &str, n: usize, most: usize, why: &str| {
+        if (1..=most).contains(&n) {
+            Ok(())
+        } else {
+            Err(anyhow::anyhow!("{what} {n} must lie in [1, {most}] ({why})"))
+        }
+    };
+    for &n in &o.sizes {
+        in_range("--sizes:", n, MAX_RANDOM_SPHERES, "the fast solver's tested range")?;
+    }
+    if let Some(n) = o.accuracy_n {
+        in_range("--accuracy", n, DenseSolver::MAX_PARTICLES, "it is solved densely too")?;
+    }
+    if let Some(n) = o.hard_n {
+        in_range("--hard", n, MAX_RANDOM_SPHERES, "the fast solver's tested range")?;
+    }
+    if !(o.area_fraction > 0.0 && o.area_fraction < 0.9) {
+        anyhow::bail!("--area-fraction {} must lie in (0, 0.9)", o.area_fraction);
+    }
+    FastSettings::new(o.tolerance, o.xi).context("--tolerance / --xi")?;
+    Ok(())
+}
+
 /// Runs the benchmark and returns its report (Markdown).
 pub fn bench(o: &BenchOptions) -> anyhow::Result<String> {
+    check_options(o)?;
     let mut out = String::new();
     if let Some(dir) = &o.plot_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;

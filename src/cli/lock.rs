@@ -45,8 +45,9 @@ impl DirLock {
                     let _ = file.read_to_string(&mut holder);
                     let holder = holder.trim();
                     let holder = if holder.is_empty() { "another process (it has not yet said which)" } else { holder };
+                    let runs = if what == "sweep directory" { " (or the runs it started, still running)" } else { "" };
                     bail!(
-                        "{} is in use: another process holds its lock {} — {holder} (or the runs it started, still running); nothing was written. Wait for it to end, or choose another directory",
+                        "{} is in use: another process holds its lock {} — {holder}{runs}; nothing was written. Wait for it to end, or choose another directory",
                         dir.display(),
                         path.display()
                     );
@@ -68,8 +69,11 @@ impl DirLock {
             std::process::id(),
             std::env::args().collect::<Vec<_>>().join(" ")
         );
-        let written =
-            file.set_len(0).and_then(|_| file.rewind()).and_then(|_| file.write_all(line.as_bytes())).and_then(|_| file.flush());
+        let written = file
+            .set_len(0)
+            .and_then(|_| file.rewind())
+            .and_then(|_| file.write_all(line.as_bytes()))
+            .and_then(|_| file.flush());
         written.with_context(|| format!("writing the lock file {}", path.display()))?;
         Ok(Self { file: Some(file) })
     }

@@ -40,7 +40,7 @@ pub struct RunOptions {
     pub method: Option<Method>,
     /// Let a resume continue with other solver settings than the checkpoint's.
     pub allow_change: bool,
-    /// Set to stop the run at the next output time, with a checkpoint.
+    /// Set to stop the run after its current step, with a checkpoint.
     pub stop: Option<Arc<AtomicBool>>,
     /// Start afresh over a directory that holds a run (a checkpoint or a summary).
     pub overwrite: bool,

@@ -92,6 +92,7 @@ pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
     let Some(dir) = &o.out else { bail!("--out DIR is required (except with --dry-run)") };
     // one process prepares and runs a sweep directory: held until this process and every
     // run it started have ended
+    sweep::refuse_foreign(dir)?;
     let lock = crate::lock::DirLock::acquire(dir, sweep::LOCK_FILE, "sweep directory")?;
     let inv =
         Invocation { command_line: o.command_line.clone(), version: VERSION.into(), git_commit: GIT_COMMIT.into() };
@@ -321,7 +322,7 @@ fn run_point_script(exe: &Path) -> String {
 # Runs one point of a monolayer-sd sweep (written by `monolayer-sd sweep --emit`; docs/studies.md).
 #   run_point.sh points/NAME
 # Complete (summary.json present): nothing to do. A checkpoint present: resume it.
-# SIGUSR1 or SIGTERM: the run finishes its output interval, checkpoints and exits 75.
+# SIGUSR1 or SIGTERM: the run ends its current step, checkpoints and exits 75.
 set -u
 dir=$1
 bin=${{MONOLAYER_SD:-{exe}}}
@@ -401,8 +402,9 @@ fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec
                 r#"# Sweep `{name}` ({n} points), written by `monolayer-sd sweep --emit slurm` (docs/studies.md).
 # Submit: sbatch {script}
 # Task i runs point i (run_point.sh: skipped when complete, resumed from its checkpoint if any).
-# {lead} s before the time limit Slurm sends SIGUSR1: the run checkpoints at its next output and
-# exits 75; the task then requeues itself and the requeued task resumes (bit for bit).
+# {lead} s before the time limit Slurm sends SIGUSR1: the run checkpoints after its current step and
+# exits 75; the task then requeues itself and the requeued task resumes (bit for bit). Where
+# self-requeue is not allowed, the task ends with exit 75 and its checkpoint: submit again.
 set -u
 cd {dir} || exit 1
 points=({names})
@@ -473,7 +475,9 @@ walltime.per_directory = "{time}"
 fn check_time(t: &str, lead: u64) -> anyhow::Result<()> {
     let secs = sweep::slurm_time_seconds(t).map_err(|e| anyhow::anyhow!("--time / [slurm] time = {e}"))?;
     if lead >= secs {
-        bail!("the time limit {t} is not longer than the signal lead {lead} s ([slurm] signal_lead_seconds, default 300)");
+        bail!(
+            "the time limit {t} is not longer than the signal lead {lead} s ([slurm] signal_lead_seconds, default 300)"
+        );
     }
     Ok(())
 }

@@ -50,6 +50,13 @@ fn check_roughness(roughness: f64) -> Result<(), InputError> {
             format!("must be a positive finite height in sphere radii (δ/a, e.g. 1e-2 or 1e-3), got {roughness}"),
         ));
     }
+    let floor = crate::twobody::DEFAULT_MIN_GAP;
+    if roughness <= floor {
+        return Err(InputError::new(
+            "roughness",
+            format!("is {roughness:e} radii, not above the gap floor {floor:e} a that the time stepping holds every pair at: no contact could occur"),
+        ));
+    }
     if roughness >= MAX_ROUGHNESS {
         return Err(InputError::new(
             "roughness",
@@ -163,6 +170,18 @@ impl AsperityContact {
             ));
         }
         law.validate()?;
+        // too soft: the typical contact load 2·6πμa²G ([`asperity`], "Normalisation") would
+        // squeeze a pair to the gap floor, and the law would hold nothing apart
+        let floor = crate::twobody::DEFAULT_MIN_GAP;
+        let squeezed = asperity::equilibrium_gap(law, roughness, force_factor / (roughness * roughness), 2.0);
+        if !(squeezed > floor) {
+            return Err(InputError::new(
+                "force_factor",
+                format!(
+                    "is {force_factor:e}: the typical contact load 2·6πμa²G would squeeze the asperities of height {roughness} a to a gap of {squeezed:.3e} a, not above the gap floor {floor:e} a (they would hold nothing apart); raise it (studied: 1e-4 … 3e-4)"
+                ),
+            ));
+        }
         check_friction(friction)?;
         Ok(Self { roughness, force_factor, law, friction })
     }

@@ -201,6 +201,15 @@ impl StepControl {
         pos("tolerance", self.tolerance)?;
         pos("min_step", self.min_step)?;
         pos("min_gap", self.min_gap)?;
+        if self.tolerance < 1e-12 {
+            return Err(InputError::new(
+                "tolerance",
+                format!(
+                    "= {:e} is below 1e-12, the round-off of a step's error estimate: no step would pass (every one forced at min_step)",
+                    self.tolerance
+                ),
+            ));
+        }
         if self.tolerance >= 0.1 {
             return Err(InputError::new(
                 "tolerance",

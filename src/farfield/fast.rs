@@ -1530,6 +1530,17 @@ fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis, nodes: usize)
     ChebTable::new(2.0, hi, panels, nodes, |r| basis.frame_block(r, &real.eval(r)))
 }
 
+/// Bytes of the two real-space tables on `[2, r_c]` ([`real_space_table`] and
+/// [`frame_space_table`]: 12 values a node, 16 nodes a panel of width 1/4, and 8 (`f64` pair
+/// store) or 6 (`single`) nodes a panel of width 1/16): ≈ 18 kB per radius of `r_c`, so a
+/// cut-off that follows a huge dilute cell (`r_c` ∝ its side) is paid for here.
+pub fn real_space_table_bytes(real_cutoff: f64, single: bool) -> f64 {
+    let (hi, panels) = real_space_panels(real_cutoff);
+    let frame_panels = ((hi - 2.0) * 16.0).ceil().max(1.0);
+    let frame_nodes = if single { FRAME_NODES_SINGLE } else { FRAME_NODES_DOUBLE } as f64;
+    (panels as f64 * 16.0 + frame_panels * frame_nodes) * 12.0 * 8.0
+}
+
 /// Chebyshev table of the 12 real-space radial derivatives on `[2, r_c]`: panels of width ≤ 0.25,
 /// 16 nodes each (interpolation error ≲ 1e-14 relative to the block scale, see the tests).
 fn real_space_table(ewald: &QuasiTwoDEwald, rc: f64) -> ChebTable<12> {

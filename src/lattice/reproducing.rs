@@ -174,11 +174,18 @@ pub fn deformation(flow: &LinearFlow, t: f64) -> [[f64; 2]; 2] {
 /// Largest singular value of `L` (1/time): for the four-roll family `L = G[[0,1],[λ,0]]`, `|λ| ≤ 1`,
 /// it is the rate `G`, so `τ·G` is the "period in strain units" of lattice-table.md.
 pub fn flow_rate_scale(flow: &LinearFlow) -> f64 {
-    let l = flow.gradient();
+    // computed on L divided by the power of two nearest its largest entry (exact), so that
+    // |L|⁴ neither overflows nor underflows anywhere in the accepted rate range
+    let m = flow.gradient().iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 {
+        return 0.0;
+    }
+    let k = 2f64.powi(-(m.log2().round() as i32));
+    let l = flow.gradient().map(|r| r.map(|v| v * k));
     let f2: f64 = l.iter().flatten().map(|v| v * v).sum();
     let d = det(l).abs();
     let disc = (f2 * f2 - 4.0 * d * d).max(0.0).sqrt();
-    (0.5 * (f2 + disc)).sqrt()
+    (0.5 * (f2 + disc)).sqrt() / k
 }
 
 /// Cell shape used for elliptic (rotation-dominated) flows.

@@ -44,7 +44,8 @@ pub struct Sample {
     pub stress: Option<InPlaneTensor>,
     /// Viscosity and normal stress differences of `stress` (`None` in free space or without strain).
     pub response: Option<FlowResponse>,
-    /// Smallest surface gap `r − 2a`, in radii.
+    /// Smallest surface gap `r − 2a`, in radii (`+∞` with no pair: `timeseries.csv` leaves
+    /// it empty).
     pub min_gap: f64,
     /// Overlapping pairs resolved by separation so far.
     pub overlaps: u64,

@@ -28,7 +28,7 @@ impl TimeSeries {
         let (st, r) = (s.stress, s.response);
         let (cs, cr) = (s.contact.map(|c| c.stress), s.contact.and_then(|c| c.response));
         format!(
-            "{},{:e},{:e},{},{},{},{},{},{},{},{},{:e},{},{},{},{},{},{},{},{:e},{:e}",
+            "{},{:e},{:e},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e}",
             s.step,
             s.time,
             s.strain,
@@ -40,7 +40,8 @@ impl TimeSeries {
             f(r.map(|r| r.viscosity_ratio)),
             f(r.map(|r| r.normal_in_plane)),
             f(r.map(|r| r.normal_out_of_plane)),
-            s.min_gap,
+            // empty with no pair (one sphere): its infinite smallest gap
+            f(Some(s.min_gap).filter(|g| g.is_finite())),
             s.overlaps,
             f(cs.map(|t| t.xx)),
             f(cs.map(|t| t.xy)),

@@ -200,11 +200,12 @@ pub fn seed_in(
         return Err(InputError::new("seeding.n", "is 0; a monolayer needs at least one sphere"));
     }
     let c = n as f64 * PI / lattice.area();
-    check_area_fraction(c, method, min_gap).map_err(|e| {
-        InputError::new(
+    check_area_fraction(c, method, min_gap).map_err(|e| match e.what.as_str() {
+        "seeding.area_fraction" => InputError::new(
             "seeding.n",
             format!("= {n} in a cell of area {:.6} gives area fraction {}", lattice.area(), e.why),
-        )
+        ),
+        _ => e,
     })?;
     if lattice.shortest_vector() < 2.0 * (1.0 + min_gap) {
         return Err(InputError::new(

@@ -133,7 +133,7 @@ impl EwaldCost {
                 "ewald_xi",
                 format!(
                     "= {} (1/a) makes the periodic sum too costly for this cell (area {:.4} a²): {:.3e} real-space \
-                     images a pair and {:.3e} reciprocal vectors, about {t:.3e} s and {:.2} GB to set up, against \
+                     images a pair and {:.3e} reciprocal vectors, about {t:.3e} s and {:.3e} GB to set up, against \
                      {t0:.2e} s at the default ξ = {:.4} (at most {MAX_EWALD_COST_RATIO}× that, or {EWALD_FLOOR_SECONDS} s); \
                      the answer does not depend on ξ, so leave it out or choose one nearer the default",
                     self.xi,

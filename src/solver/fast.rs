@@ -191,8 +191,9 @@ impl Default for FastSettings {
 impl FastSettings {
     /// Checks the tolerance (in (0, 1)) and `ewald_xi` (positive, finite).
     pub fn new(tolerance: f64, ewald_xi: Option<f64>) -> Result<Self, InputError> {
-        if !(tolerance.is_finite() && tolerance > 0.0 && tolerance < 1.0) {
-            return Err(InputError::new("tolerance", format!("must lie in (0, 1), got {tolerance}")));
+        // below 1e-14 a relative residual is round-off: GMRES would iterate to its cap
+        if !(tolerance.is_finite() && (1e-14..1.0).contains(&tolerance)) {
+            return Err(InputError::new("tolerance", format!("must lie in [1e-14, 1), got {tolerance}")));
         }
         super::dense::check_ewald_xi(ewald_xi)?;
         Ok(Self { tolerance, ewald_xi })
@@ -222,8 +223,12 @@ pub struct MeshCost {
     /// weights and mesh-order buffers (and a 24-byte `f32` copy of the sources in `f32` mode),
     /// per pair image its stored block (64 bytes with the entries and direction in `f32` at
     /// far-field tolerances ≥ [`crate::farfield::fast::SINGLE_PRECISION_TOLERANCE`], else 120)
-    /// and per candidate 16 bytes (twice while the list is collected).
+    /// and per candidate 16 bytes (twice while the list is collected), and the real-space
+    /// tables on `[2, r_c]` ([`crate::farfield::fast::real_space_table_bytes`]).
     pub bytes: f64,
+    /// Whether ξ was given (`ewald_xi`) rather than chosen from the tolerance and the cell:
+    /// what a refusal blames.
+    pub xi_given: bool,
 }
 
 /// Largest memory a fast far field may need: 8 GB (a 10⁶-sphere far field at c = 0.4, tol 1e-4,
@@ -260,8 +265,20 @@ impl MeshCost {
         let pair = if single { 64.0 } else { 120.0 };
         // a candidate: 16 bytes, twice while the list is collected (measured at N = 10⁶, skin 1:
         // 3.88 GB, skin 0: 3.18 GB)
-        let bytes = mesh + modes + particles + pair_images * pair + candidates * 32.0;
-        Self { xi: r.xi, real_cutoff: r.real_cutoff, mesh_points, mesh: r.mesh, pair_images, candidates, bytes }
+        // the real-space tables on [2, r_c]: r_c grows with the side of a dilute cell
+        let tables = crate::farfield::fast::real_space_table_bytes(r.real_cutoff, single);
+        let bytes = mesh + modes + particles + pair_images * pair + candidates * 32.0 + tables;
+        let xi_given = params.xi.is_some();
+        Self {
+            xi: r.xi,
+            real_cutoff: r.real_cutoff,
+            mesh_points,
+            mesh: r.mesh,
+            pair_images,
+            candidates,
+            bytes,
+            xi_given,
+        }
     }
 
     /// Refuses a far field too large for memory, with the estimate, and a cell so elongated
@@ -279,20 +296,34 @@ impl MeshCost {
             ));
         }
         if self.mesh_points > MAX_MESH_POINTS || self.bytes > MAX_FAST_BYTES || !self.bytes.is_finite() {
-            return Err(InputError::new(
-                "ewald_xi",
-                format!(
-                    "= {} (1/a) makes the fast far field too large for this cell: mesh of {:.3e} points (at most \
-                     {MAX_MESH_POINTS:e}), {:.3e} real-space pair images within r_c = {:.4} a, about {:.2} GB (at \
-                     most {:.0} GB); leave ewald_xi out (chosen from the tolerance) or choose one nearer 0.35",
-                    self.xi,
-                    self.mesh_points,
-                    self.pair_images,
-                    self.real_cutoff,
-                    self.bytes / 1e9,
-                    MAX_FAST_BYTES / 1e9
-                ),
-            ));
+            let cost = format!(
+                "mesh of {:.3e} points (at most {MAX_MESH_POINTS:e}), {:.3e} real-space pair images within r_c = {:.4e} a, \
+                 about {:.3e} GB (at most {:.0} GB)",
+                self.mesh_points,
+                self.pair_images,
+                self.real_cutoff,
+                self.bytes / 1e9,
+                MAX_FAST_BYTES / 1e9
+            );
+            return Err(if self.xi_given {
+                InputError::new(
+                    "ewald_xi",
+                    format!(
+                        "= {} (1/a) makes the fast far field too large for this cell: {cost}; leave ewald_xi out \
+                         (chosen from the tolerance) or choose one nearer 0.35",
+                        self.xi
+                    ),
+                )
+            } else {
+                InputError::new(
+                    "domain",
+                    format!(
+                        "is too large for its spheres for the fast far field (ξ = {:.3e}/a chosen for its area fraction): \
+                         {cost}; use a smaller cell, more spheres, or method = \"dense\"",
+                        self.xi
+                    ),
+                )
+            });
         }
         Ok(())
     }

@@ -38,6 +38,8 @@ struct PointResult {
     window: (f64, f64),
     steady_warning: Option<String>,
     measures: Vec<Option<(f64, f64)>>,
+    /// What of this point's files could not be used (flagged; a measure left out).
+    problems: Vec<String>,
 }
 
 /// The measures of a report: column name, and where the value sits (`summary.json` path, or
@@ -103,29 +105,61 @@ fn mean_se(v: &Value) -> Option<(f64, f64)> {
     Some((v["mean"].as_f64()?, v["standard_error"].as_f64()?))
 }
 
-fn read_point(pd: &Path) -> anyhow::Result<PointResult> {
+/// Reads a finished point's `summary.json` (and `microstructure.json`): `Err` with the reason
+/// when the summary holds no results (not JSON, or no `terminal` averages: the point is not
+/// counted as finished); every measure whose mean is null or not finite, and a
+/// `microstructure.json` that is there but unreadable, is left out and named in `problems`.
+fn read_point(pd: &Path) -> Result<PointResult, String> {
     let p = pd.join("summary.json");
-    let s: Value =
-        serde_json::from_str(&std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?)
-            .with_context(|| format!("{} is not JSON", p.display()))?;
+    let text = std::fs::read_to_string(&p).map_err(|e| format!("summary.json cannot be read: {e}"))?;
+    let s: Value = serde_json::from_str(&text).map_err(|e| format!("summary.json is not JSON: {e}"))?;
+    if !s["terminal"].is_object() {
+        return Err("summary.json holds no results (no `terminal` averages)".into());
+    }
+    let mut problems = Vec::new();
     let w = &s["averaged_over_strain"];
     let window = (w[0].as_f64().unwrap_or(f64::NAN), w[1].as_f64().unwrap_or(f64::NAN));
+    if !(window.0.is_finite() && window.1.is_finite()) {
+        problems.push("summary.json has no averaging window (`averaged_over_strain`)".to_string());
+    }
     let steady_warning = s["steady_state"]["warning"].as_str().map(str::to_string);
-    let micro = std::fs::read_to_string(pd.join("microstructure.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<Value>(&t).ok());
+    let micro = match std::fs::read_to_string(pd.join("microstructure.json")) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => {
+            problems.push(format!("microstructure.json cannot be read ({e}): ψ6 left out"));
+            None
+        }
+        Ok(t) => match serde_json::from_str::<Value>(&t) {
+            Ok(v) if v["psi6_mean"].as_f64().is_some_and(f64::is_finite) => Some(v),
+            Ok(_) => {
+                problems.push("microstructure.json has no finite psi6_mean: ψ6 left out".to_string());
+                None
+            }
+            Err(e) => {
+                problems.push(format!("microstructure.json is not JSON ({e}): ψ6 left out"));
+                None
+            }
+        },
+    };
     let measures = MEASURES
         .iter()
-        .map(|(_, path)| {
+        .map(|(name, path)| {
             if *path == "microstructure" {
                 let m = micro.as_ref()?;
-                Some((m["psi6_mean"].as_f64()?, m["psi6_stderr"].as_f64().unwrap_or(f64::NAN)))
-            } else {
-                mean_se(get(&s, path))
+                return Some((m["psi6_mean"].as_f64()?, m["psi6_stderr"].as_f64().unwrap_or(f64::NAN)));
             }
+            let v = get(&s, path);
+            let got = mean_se(v).filter(|(m, _)| m.is_finite());
+            // absent is "not measured" (smooth spheres have no contacts; α is null when the fit
+            // sits on its bounds); a measure that is there without a finite mean is flagged
+            let present = if *name == "alpha" { false } else { !v.is_null() };
+            if got.is_none() && (present || path.starts_with("terminal.")) {
+                problems.push(format!("{name}: no finite mean in summary.json (null or NaN), left out"));
+            }
+            got
         })
         .collect();
-    Ok(PointResult { window, steady_warning, measures })
+    Ok(PointResult { window, steady_warning, measures, problems })
 }
 
 /// Gathers the report of the sweep directory `dir` (its `manifest.json` and point directories).
@@ -168,15 +202,18 @@ pub fn gather(dir: &Path) -> anyhow::Result<Report> {
         g.members.push(p.name.clone());
         let pd = point_dir(dir, &p.name);
         match point_state(&pd) {
-            PointState::Complete => {
-                let r = read_point(&pd)?;
-                if let Some(w) = &r.steady_warning {
-                    g.flags.push(format!("{}: not steady ({w})", p.name));
+            PointState::Complete => match read_point(&pd) {
+                Ok(r) => {
+                    if let Some(w) = &r.steady_warning {
+                        g.flags.push(format!("{}: not steady ({w})", p.name));
+                    }
+                    g.flags.extend(r.problems.iter().map(|why| format!("{}: {why}", p.name)));
+                    results[gi].push(r);
+                    g.finished += 1;
+                    finished += 1;
                 }
-                results[gi].push(r);
-                g.finished += 1;
-                finished += 1;
-            }
+                Err(why) => g.flags.push(format!("{}: not counted as finished: {why}", p.name)),
+            },
             PointState::Interrupted => g.flags.push(format!("{}: interrupted (checkpoint, no summary)", p.name)),
             PointState::Failed(msg) => g.flags.push(format!("{}: failed ({})", p.name, one_line(&msg))),
             PointState::Pending => g.flags.push(format!("{}: missing (never ran)", p.name)),
@@ -206,10 +243,14 @@ pub fn combine(runs: &[(f64, f64)]) -> Option<Estimate> {
         [] => None,
         [(m, e)] => Some(Estimate { mean: *m, standard_error: *e, runs: 1 }),
         _ => {
+            // scaled by the largest magnitude: means near f64::MAX neither overflow the sum
+            // nor the squares
             let n = runs.len() as f64;
-            let mean = runs.iter().map(|r| r.0).sum::<f64>() / n;
-            let var = runs.iter().map(|r| (r.0 - mean).powi(2)).sum::<f64>() / (n - 1.0);
-            Some(Estimate { mean, standard_error: (var / n).sqrt(), runs: runs.len() })
+            let scale = runs.iter().map(|r| r.0.abs()).fold(0.0, f64::max);
+            let scale = if scale > 0.0 && scale.is_finite() { scale } else { 1.0 };
+            let mean = runs.iter().map(|r| r.0 / scale).sum::<f64>() / n;
+            let var = runs.iter().map(|r| (r.0 / scale - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            Some(Estimate { mean: mean * scale, standard_error: (var / n).sqrt() * scale, runs: runs.len() })
         }
     }
 }

@@ -121,7 +121,10 @@ pub fn slurm_time_seconds(t: &str) -> Result<u64, String> {
         (Some(d), [h]) => num(d)? * 86400 + below(*h, 24, "hours")? * 3600,
         (Some(d), [h, m]) => num(d)? * 86400 + below(*h, 24, "hours")? * 3600 + below(*m, 60, "minutes")? * 60,
         (Some(d), [h, m, s]) => {
-            num(d)? * 86400 + below(*h, 24, "hours")? * 3600 + below(*m, 60, "minutes")? * 60 + below(*s, 60, "seconds")?
+            num(d)? * 86400
+                + below(*h, 24, "hours")? * 3600
+                + below(*m, 60, "minutes")? * 60
+                + below(*s, 60, "seconds")?
         }
         _ => return Err(bad("at most three fields H:M:S")),
     };
@@ -306,7 +309,8 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
     let (mut base, base_dir) = match (&f.base, &f.scene) {
         (Some(b), None) => {
             let p = dir.join(b);
-            let t = crate::scene::read_input(&p, "the base scene").map_err(|e| err("base", format!("{}: {}", e.what, e.why)))?;
+            let t = crate::scene::read_input(&p, "the base scene")
+                .map_err(|e| err("base", format!("{}: {}", e.what, e.why)))?;
             let tree: Table =
                 toml::from_str(&t).map_err(|e| err("base", format!("{}: {}", p.display(), e.to_string().trim())))?;
             (tree, p.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(".")))
@@ -449,17 +453,7 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
             h.update(&[0]);
         }
     }
-    Ok(Sweep {
-        name,
-        axes,
-        seed_axis,
-        points,
-        keys,
-        strains,
-        sizes,
-        slurm,
-        hash: h.hex(),
-    })
+    Ok(Sweep { name, axes, seed_axis, points, keys, strains, sizes, slurm, hash: h.hex() })
 }
 
 /// The most points a sweep expands to.
@@ -501,7 +495,9 @@ fn check_repeats(list: &[Vec<(String, Value)>], axes: &[Axis]) -> Result<(), Inp
         if let Some(j) = seen.insert(entry.join(", "), i) {
             return Err(err(
                 format!("points[{i}]"),
-                format!("repeats points[{j}] (the same keys and values): one point would run twice and count as two seeds"),
+                format!(
+                    "repeats points[{j}] (the same keys and values): one point would run twice and count as two seeds"
+                ),
             ));
         }
     }
@@ -613,6 +609,23 @@ impl Manifest {
 /// entry a fresh sweep directory may hold.
 pub const LOCK_FILE: &str = "sweep.lock";
 
+/// Refuses a directory that exists, is not empty (but for [`LOCK_FILE`]) and holds no sweep
+/// (no `manifest.json`): a sweep never writes into someone else's directory, not even its lock.
+pub fn refuse_foreign(dir: &Path) -> anyhow::Result<()> {
+    use anyhow::{bail, Context};
+    if dir.join("manifest.json").exists() || !dir.exists() {
+        return Ok(());
+    }
+    let mut entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
+    if entries.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE)) {
+        bail!(
+            "{} exists, is not empty and holds no sweep (no manifest.json): refusing to write into it; choose another --out",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 /// The directory of point `name` in the sweep directory `dir`.
 pub fn point_dir(dir: &Path, name: &str) -> PathBuf {
     dir.join("points").join(name)
@@ -640,14 +653,8 @@ pub fn prepare(sweep: &Sweep, dir: &Path, sweep_file: &str, invocation: Invocati
             );
         }
         manifest.invocations = old.invocations;
-    } else if dir.exists() {
-        let mut entries = std::fs::read_dir(dir).with_context(|| format!("reading {}", dir.display()))?;
-        if entries.any(|e| e.map_or(true, |e| e.file_name() != LOCK_FILE)) {
-            bail!(
-                "{} exists, is not empty and holds no sweep (no manifest.json): refusing to write into it; choose another --out",
-                dir.display()
-            );
-        }
+    } else {
+        refuse_foreign(dir)?;
     }
     for p in &sweep.points {
         let scene = point_dir(dir, &p.name).join("scene.toml");
