@@ -61,6 +61,11 @@ pub struct Sample {
     /// area fraction for the neighbour cutoff).
     #[serde(default)]
     pub psi6: f64,
+    /// Mean local six-fold order `(1/N) Σⱼ |ψ₆ⱼ|` ([`crate::structure::BondOrder::mean_local`],
+    /// the same neighbours): ≈ 0.4–0.6 in a dense liquid of disks, towards 1 where every disk sits
+    /// in a hexagonal crystallite, whatever the crystallites' orientations; 0 in free space.
+    #[serde(default)]
+    pub psi6_local: f64,
 }
 
 /// The contact part of a sample: `Σᶜ = −(1/A) Σ_pairs sym(r ⊗ F)` and its flow response (the
@@ -105,6 +110,10 @@ pub struct RunRecord<'a> {
     pub evaluations: u64,
     /// Wall time of this process's part of the run (s).
     pub wall_seconds: f64,
+    /// CPU time (user + system, every thread) of this process's part of the run (s).
+    pub cpu_seconds: f64,
+    /// The strain this process's part of the run started from (0, or where it resumed).
+    pub from_strain: f64,
     /// The solver's name (of the last stretch, see `solvers`).
     pub method: &'a str,
     /// Every stretch of the run with its solver (one unless a resume allowed a change).
