@@ -268,6 +268,15 @@ impl StepControl {
                 ),
             ));
         }
+        if self.tolerance < 1e-12 {
+            return Err(InputError::new(
+                "tolerance",
+                format!(
+                    "= {:e} is below 1e-12, the round-off of a step's error estimate: no step would pass (every one forced at min_step)",
+                    self.tolerance
+                ),
+            ));
+        }
         if self.tolerance >= 0.1 {
             return Err(InputError::new(
                 "tolerance",

@@ -158,8 +158,9 @@ impl FastParameters {
     /// The rules, for `n` particles in the cell of `lattice` (ε = tolerance, `L = ln(1/ε)`,
     /// `c = nπ/A` the area fraction):
     ///
-    /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`; `4/√A` in a cell below 16 a²), balancing the
-    ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4;
+    /// * `ξ = 0.35 √(c/0.4)` ([`XI_REFERENCE`], clamped to `[4/√A, 1]`), balancing the
+    ///   real-space work (∝ c r_c²) against the mesh work (∝ ξ²A) — theory.md §4 (in a cell
+    ///   smaller than 16 a², 4/√A > 1, the lower bound wins);
     /// * `r_c = 2 + √(L − 1)/ξ` (`L − 1` at least 1): the real-space kernel decays like
     ///   `exp(−ξ²(r − 2a)²)`; this `r_c` leaves a real-space truncation error of 0.03–0.07 ε
     ///   (relative, `‖ΔM∞ x‖/‖M∞ x‖` for random `x`, measured at ε = 3.3e-3 … 3.3e-9 and
@@ -175,14 +176,8 @@ impl FastParameters {
         let l = (1.0 / eps).ln();
         let area = lattice.area();
         let c = (n.max(1) as f64 * PI / area).min(0.9);
-        let xi = self.xi.unwrap_or_else(|| {
-            let lo = 4.0 / area.sqrt();
-            if lo >= 1.0 {
-                lo
-            } else {
-                (XI_REFERENCE * (c / 0.4).sqrt()).clamp(lo, 1.0)
-            }
-        });
+        // at most 1, but never below 4/√A (a cell smaller than 16 a², e.g. one or two spheres)
+        let xi = self.xi.unwrap_or_else(|| (XI_REFERENCE * (c / 0.4).sqrt()).min(1.0).max(4.0 / area.sqrt()));
         let real_cutoff = self.real_cutoff.unwrap_or(2.0 + (l - 1.0).max(1.0).sqrt() / xi);
         let wave_cutoff = self.wave_cutoff.unwrap_or(2.0 * xi * (l + 1.0).sqrt());
         let sigma = self.oversampling;
@@ -680,6 +675,17 @@ fn frame_space_table(real: &ChebTable<12>, basis: &PairFrameBasis, nodes: usize)
     let hi = real.hi();
     let panels = (((hi - 2.0) * 16.0).ceil() as usize).max(1);
     ChebTable::new(2.0, hi, panels, nodes, |r| basis.frame_block(r, &real.eval(r)))
+}
+
+/// Bytes of the two real-space tables on `[2, r_c]` ([`real_space_table`] and
+/// [`frame_space_table`]: 12 values a node, 16 nodes a panel of width 1/4, and 8 (`f64` pair
+/// store) or 6 (`single`) nodes a panel of width 1/16): ≈ 18 kB per radius of `r_c`, so a
+/// cut-off that follows a huge dilute cell (`r_c` ∝ its side) is paid for here.
+pub fn real_space_table_bytes(real_cutoff: f64, single: bool) -> f64 {
+    let (hi, panels) = real_space_panels(real_cutoff);
+    let frame_panels = ((hi - 2.0) * 16.0).ceil().max(1.0);
+    let frame_nodes = if single { FRAME_NODES_SINGLE } else { FRAME_NODES_DOUBLE } as f64;
+    (panels as f64 * 16.0 + frame_panels * frame_nodes) * 12.0 * 8.0
 }
 
 /// Chebyshev table of the 12 real-space radial derivatives on `[2, r_c]`: panels of width ≤ 0.25,
