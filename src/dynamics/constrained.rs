@@ -277,7 +277,10 @@ mod tests {
         let (e, dt) = (0.7, 0.03);
         let c = super::exp_minus_linear([[e, 0.0], [0.0, -e]], dt);
         let x: f64 = e * dt;
-        assert!((c[0][0] - (x.exp() - 1.0 - x)).abs() < 1e-16 && (c[1][1] - ((-x).exp() - 1.0 + x)).abs() < 1e-16);
+        // the references by exp_m1 (e^x − 1 − x ≈ x²/2 loses four digits to cancellation by exp);
+        // the series agrees to 2.7e-15 relative
+        let (p, m) = (x.exp_m1() - x, (-x).exp_m1() + x);
+        assert!((c[0][0] - p).abs() < 1e-14 * p && (c[1][1] - m).abs() < 1e-14 * m, "{c:?} against {p:e}, {m:e}");
         assert_eq!(super::exp_minus_linear([[0.0, 1.0], [0.0, 0.0]], dt), [[0.0; 2]; 2]);
     }
 }
