@@ -755,7 +755,7 @@ fn sweep_counts_repeats_and_slurm_values_are_checked_before_any_work() {
         "\"particles.random.seed\" = [{}]\n",
         (0..3_000_000).map(|i| i.to_string()).collect::<Vec<_>>().join(",")
     );
-    let with = |top: &str, axes: &str| format!("{top}\nbase = \"base.toml\"\n[axes]\n{axes}\n");
+    let with = |top: &str, axes: &str| format!("base = \"base.toml\"\n{top}\n[axes]\n{axes}\n");
     let seeds = "\"particles.random.seed\" = [1, 2]";
     let cases: Vec<(String, &[&str])> = vec![
         (with("", &wrap), &["axes", "more than 1000000 points"]),
