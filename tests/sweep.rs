@@ -762,7 +762,7 @@ fn sweep_counts_repeats_and_slurm_values_are_checked_before_any_work() {
         (with("", &long), &["axes", "more than 1000000 points"]),
         (with("", "\"particles.random.seed\" = [1, 2, 1]"), &["lists the value 1 twice"]),
         (
-            format!("base = \"base.toml\"\n[[points]]\n\"flow.four_roll.lambda\" = 1\n[[points]]\n\"flow.four_roll.lambda\" = 1\n"),
+            "base = \"base.toml\"\n[[points]]\n\"flow.four_roll.lambda\" = 1\n[[points]]\n\"flow.four_roll.lambda\" = 1\n".to_string(),
             &["points[1]", "repeats points[0]"],
         ),
         (with("name = \"a\\nrm -rf ~\"", seeds), &["name", "not a sweep name"]),

@@ -174,7 +174,7 @@ impl AsperityContact {
         // squeeze a pair to the gap floor, and the law would hold nothing apart
         let floor = crate::twobody::DEFAULT_MIN_GAP;
         let squeezed = asperity::equilibrium_gap(law, roughness, force_factor / (roughness * roughness), 2.0);
-        if !(squeezed > floor) {
+        if squeezed.is_nan() || squeezed <= floor {
             return Err(InputError::new(
                 "force_factor",
                 format!(
