@@ -227,17 +227,22 @@ fn a_run_writes_its_microstructure_and_a_resume_reproduces_it_byte_for_byte() {
     assert_eq!(m["window"]["from_strain"], summary["averaged_over_strain"][0]);
     assert_eq!(m["window"]["to_strain"], summary["averaged_over_strain"][1]);
     let samples = m["window"]["samples"].as_u64().unwrap() as usize;
-    // ψ6: the mean of the time series' last column over the window
+    // ψ6 and the mean local ψ6: the means of the time series' last two columns over the window
     let ts = String::from_utf8(first[3].clone()).unwrap();
     let mut lines = ts.lines();
     assert!(lines.next().unwrap().ends_with(",contacts_per_particle,psi6,psi6_local"));
-    let psi: Vec<f64> = lines.map(|l| l.rsplit(',').next().unwrap().parse().unwrap()).collect();
-    assert_eq!(psi.len(), 9);
-    assert!(psi.iter().all(|&p| (0.0..=1.0).contains(&p)));
-    let tail = &psi[psi.len() - samples..];
-    let mean = tail.iter().sum::<f64>() / tail.len() as f64;
-    assert!((m["psi6_mean"].as_f64().unwrap() - mean).abs() < 1e-12);
-    assert!(m["psi6_stderr"].as_f64().unwrap() >= 0.0);
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.rsplit(',').take(2).map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 9);
+    for (col, key) in [(1, "psi6"), (0, "psi6_local")] {
+        let v: Vec<f64> = rows.iter().map(|r| r[col]).collect();
+        assert!(v.iter().all(|&p| (0.0..=1.0).contains(&p)), "{key}: {v:?}");
+        let tail = &v[v.len() - samples..];
+        let mean = tail.iter().sum::<f64>() / tail.len() as f64;
+        assert!((m[format!("{key}_mean")].as_f64().unwrap() - mean).abs() < 1e-12, "{key}");
+        assert!(m[format!("{key}_stderr")].as_f64().unwrap() >= 0.0, "{key}");
+    }
+    // the local order is at least the global one (|Σ ψ6j| ≤ Σ |ψ6j|)
+    assert!(rows.iter().all(|r| r[0] >= r[1] - 1e-15), "{rows:?}");
     // contact numbers: fractions summing to 1; hard contacts are pairs at δ = 0.02
     let p: Vec<f64> =
         m["contact_number_distribution"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
