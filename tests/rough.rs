@@ -728,3 +728,40 @@ fn stiff_asperities_are_refused_or_reject_the_step_instead_of_ending_the_run() {
         }
     }
 }
+
+/// A smooth pair passing its partner at a gap of 8.8e-5 a in simple shear (entry offset 0.3 a,
+/// just outside the limiting trajectory): the constrained Euler step follows the pair equations
+/// through the close approach, converging at first order in its exit offset (equal to the entry
+/// offset by the smooth pair's reversibility) and its closest gap, because each step ends a
+/// hindered pair's gap at its linearised value. (A straight move, which opens the gap by
+/// `(v_⊥Δt)²/4a` a step while the pair turns about its partner, passes at 1.9e-3 a and leaves at
+/// 1.11 a at the default step, 0.79e-3 a and 0.90 a at a quarter of it.)
+#[test]
+fn the_euler_step_follows_a_smooth_pair_through_a_close_approach() {
+    use monolayer_sd::dynamics::Scheme;
+    let (x0, y0) = (8.0, 0.3);
+    let reference = pair_trajectory_in_shear(x0, y0, None, TrajectoryOptions::default()).unwrap();
+    let h_ref = reference.closest_distance - 2.0;
+    assert!((reference.exit_offset - y0).abs() < 1e-6 && (h_ref - 8.81e-5).abs() < 1e-7, "{reference:?}");
+    let mut exit_errors = Vec::new();
+    let mut gap_errors = Vec::new();
+    for k in [0.01, 0.005, 0.0025] {
+        let control = StepControl {
+            scheme: Scheme::ConstrainedEuler,
+            max_displacement: k,
+            max_step: 2.5 * k,
+            ..StepControl::default()
+        };
+        let (y, smallest, overlaps, projections) = pass_with(ContactModel::None, x0, y0, control);
+        println!(
+            "max_displacement {k}: exit {y:.6} (entry {y0}), closest gap {smallest:.4e} (pair equations {h_ref:.4e})"
+        );
+        assert_eq!((overlaps, projections), (0, 0));
+        exit_errors.push((y - y0).abs());
+        gap_errors.push((smallest / h_ref - 1.0).abs());
+    }
+    // measured: exit errors 0.198, 0.077, 0.035; closest gap 28 %, 15 %, 7.7 % low
+    assert!(exit_errors.windows(2).all(|e| e[0] / e[1] > 1.7 && e[0] / e[1] < 3.5), "exit {exit_errors:?}");
+    assert!(exit_errors[2] < 0.05 && gap_errors[0] < 0.35 && gap_errors[2] < 0.1, "{exit_errors:?} {gap_errors:?}");
+    assert!(gap_errors.windows(2).all(|e| e[0] > e[1]), "closest gap {gap_errors:?}");
+}

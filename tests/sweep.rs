@@ -868,6 +868,7 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_size", 3 * 4),
         ("smooth_crystal", 3 * 3 * 6),
         ("smooth_dilute", 4 * 3),
+        ("smooth_dp54", 14 * 7),
         ("smooth_scheme", 2 * 2 * 2 * 2),
     ];
     let base = root().join("docs/studies");

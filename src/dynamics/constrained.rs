@@ -40,6 +40,7 @@ use crate::contact::resolve::{solve_constrained, StepConstraint};
 use crate::contact::{contact_pairs, ContactModel, ContactPair};
 use crate::error::SolveError;
 use crate::system::Domain;
+use crate::twobody::relative_motion::pair_functions;
 
 /// Largest relative step of a pair's gap per unit strain the reach of the contact problem
 /// covers, beyond the particles' own non-affine moves: two touching spheres in a linear flow
@@ -193,6 +194,9 @@ impl<'a> Simulation<'a> {
                 return Err(SolveError::NonFinite("a particle position after a step".into()));
             }
             let ts = t + dt;
+            if !midpoint {
+                self.remove_curvature(&p0, t, &mut y, ts, c.reach);
+            }
             // every gap must end at or above the floor (the contact problem's tolerance is
             // half its band above it; rounding of the positions is far below)
             let slack = 1e-6 * floor;
@@ -242,6 +246,95 @@ impl<'a> Simulation<'a> {
         }
     }
 }
+
+impl<'a> Simulation<'a> {
+    /// The end of an Euler step with each close pair's gap at its linearised value.
+    ///
+    /// A straight move `Δd` of a pair's separation `d₀` lengthens it by
+    /// `|d₀ + Δd| − |d₀| − n̂₀·Δd ≈ |Δd_⊥|²/2r` beyond the linearised gap change `n̂₀·Δd`: a pair
+    /// turning about its partner at the tangential rate `v_⊥` is pushed apart by `(v_⊥Δt)²/4a`
+    /// a step. In a sheared suspension `v_⊥Δt` is a few 10⁻³ a and a lubricated gap 10⁻⁶–10⁻³ a,
+    /// so the straight move would open every turning pair's gap by up to several times itself
+    /// and bias the lubrication stress low; the exact motion of a pair in a linear flow turns
+    /// the separation with the pair, changing its length only through the normal velocity.
+    /// The second-order gap change of a pair in a linear flow is
+    /// `½Δt² d(n̂·v)/dt = ½Δt² (|v_⊥|²/r + n̂·v̇)`, of which the straight move keeps only the
+    /// first term: right where the pair's relative motion is affine (`v̇ = L v`, zero in simple
+    /// shear), wrong where lubrication hinders the normal motion, `n̂·v = r(1 − A) n̂·E·n̂`
+    /// (`A`, the Batchelor–Green radial hindrance, → 1 at contact), and the pair turns with
+    /// `n̂·v̇ ≈ −|v_⊥|²/r`. So each pair within `reach` (length) at the step's start has its end
+    /// gap set to `h₀ + n̂₀·Δd + (1 − A(r₀)) e`, `e` the straight move's excess over its
+    /// linearised gap: the excess removed in proportion to the hindrance. The gaps move along
+    /// their end lines of centres, half the difference to each sphere
+    /// (Gauss–Seidel over the pairs until every difference is below 10⁻³ of the floor, at most
+    /// [`CURVATURE_PASSES`] passes). Those gaps are the ones the contact problem bounds,
+    /// `h ≥ h*`, so the step ends every pair in reach at or above the floor; a cluster whose
+    /// targets cannot all be met (more pairs than freedoms) ends at the passes' compromise,
+    /// and where that compromise leaves a pair below the floor, the correction is halved
+    /// (down to 1/64, then dropped) back towards the straight move, which keeps every gap at or
+    /// above its linearised value. `p0` are the positions at time `t`, `y` the straight move's
+    /// ends at `ts`, corrected in place.
+    fn remove_curvature(&self, p0: &[[f64; 2]], t: f64, y: &mut [[f64; 2]], ts: f64, reach: f64) {
+        let a = self.radius();
+        let pairs = contact_pairs(&self.domain_at(t), p0, a, reach);
+        if pairs.is_empty() {
+            return;
+        }
+        let end = self.domain_at(ts);
+        // (pair, the image shift at the end, the end gap the linearisation predicts)
+        let targets: Vec<(usize, usize, [f64; 2], f64)> = pairs
+            .iter()
+            .map(|p| {
+                let d1 = Self::separation(&end, y, p.i, p.j);
+                let shift = [d1[0] - (y[p.i][0] - y[p.j][0]), d1[1] - (y[p.i][1] - y[p.j][1])];
+                let dd = [d1[0] - p.separation[0], d1[1] - p.separation[1]];
+                let linear = p.gap + p.normal[0] * dd[0] + p.normal[1] * dd[1];
+                let excess = d1[0].hypot(d1[1]) - 2.0 * a - linear;
+                let hindrance = pair_functions(p.distance / a).a.clamp(0.0, 1.0);
+                (p.i, p.j, shift, linear + (1.0 - hindrance) * excess)
+            })
+            .collect();
+        let straight = y.to_vec();
+        let tolerance = 1e-3 * self.floor();
+        for _ in 0..CURVATURE_PASSES {
+            let mut worst: f64 = 0.0;
+            for &(i, j, s, target) in &targets {
+                let d = [y[i][0] - y[j][0] + s[0], y[i][1] - y[j][1] + s[1]];
+                let r = d[0].hypot(d[1]);
+                let excess = r - 2.0 * a - target;
+                worst = worst.max(excess.abs());
+                let k = 0.5 * excess / r;
+                y[i][0] -= k * d[0];
+                y[i][1] -= k * d[1];
+                y[j][0] += k * d[0];
+                y[j][1] += k * d[1];
+            }
+            if worst <= tolerance {
+                break;
+            }
+        }
+        // an over-constrained cluster's compromise may leave a pair below the floor, which the
+        // straight move (every gap at or above its linearised value) never does: back off
+        // towards the straight move until no pair in reach is below the floor
+        let below = |y: &[[f64; 2]]| {
+            targets.iter().any(|&(i, j, s, _)| {
+                let d = [y[i][0] - y[j][0] + s[0], y[i][1] - y[j][1] + s[1]];
+                d[0].hypot(d[1]) - 2.0 * a < self.floor()
+            })
+        };
+        let corrected = y.to_vec();
+        let mut share = 1.0;
+        while below(y) && share > 0.0 {
+            share = if share > 1.0 / 64.0 { 0.5 * share } else { 0.0 };
+            for ((v, c), s) in y.iter_mut().zip(&corrected).zip(&straight) {
+                *v = [s[0] + share * (c[0] - s[0]), s[1] + share * (c[1] - s[1])];
+            }
+        }
+    }
+}
+
+/// Most Gauss–Seidel passes of [`Simulation::remove_curvature`] a step.
+const CURVATURE_PASSES: usize = 50;
 
 /// `exp(LΔt) − I − LΔt` for a 2×2 velocity gradient `l` (1/time) and a step `dt` (time), by its
 /// series `Σ_{k≥2} (LΔt)^k/k!` summed to rounding (`|LΔt|` is at most a few hundredths here).
