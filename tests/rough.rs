@@ -676,7 +676,8 @@ fn the_constrained_schemes_hold_a_colliding_pair_at_contact_and_converge_at_thei
         errors.push(e.abs());
     }
     println!("errors {errors:?}");
-    assert!(errors[0] / errors[1] > 1.5 && errors[0] / errors[1] < 2.5, "Euler: {errors:?}");
+    // measured: Euler 0.029, 0.013 (the gap-consistent step; a straight move is off by 0.18, 0.10)
+    assert!(errors[0] / errors[1] > 1.5 && errors[0] / errors[1] < 2.5 && errors[0] < 0.06, "Euler: {errors:?}");
     assert!(errors[2] / errors[3] > 3.0 && errors[3] / errors[4] > 3.0, "midpoint: {errors:?}");
     assert!(errors[4] < 5e-3, "midpoint at 0.0025: {errors:?}");
 }

@@ -870,6 +870,7 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_dilute", 4 * 3),
         ("smooth_dp54", 14 * 7),
         ("smooth_scheme", 2 * 2 * 2 * 2),
+        ("smooth_step", 5 * 3),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)
