@@ -7,7 +7,10 @@
 //! Euler, one evaluation per step: at the state `x` the hydrodynamics is solved together with
 //! the non-penetration problem over the coming step `Δt`,
 //! `λ ≥ 0 ⟂ (h − h*)/Δt + ḣ ≥ 0` for every pair within reach
-//! ([`crate::contact::resolve::solve_constrained`]), and the positions move by `Δt U`. The gap
+//! ([`crate::contact::resolve::solve_constrained`]), and the positions move by `Δt U`, each
+//! hindered close pair's gap then set back to its linearised value
+//! (`Simulation::remove_curvature`: a straight move would open a pair turning about its
+//! partner by `(v_⊥Δt)²/4a`, as large as a lubricated gap). The gap
 //! of two points moving at constant velocities is convex in time, so the linearised gap is a
 //! lower bound and the step keeps every pair in reach at `h ≥ h*` up to the complementarity
 //! tolerance. `h*` is the middle of the landing band of the adaptive schemes' events, so hard
@@ -248,32 +251,25 @@ impl<'a> Simulation<'a> {
 }
 
 impl<'a> Simulation<'a> {
-    /// The end of an Euler step with each close pair's gap at its linearised value.
+    /// The end of an Euler step with each hindered close pair's gap at its linearised value.
     ///
     /// A straight move `Δd` of a pair's separation `d₀` lengthens it by
-    /// `|d₀ + Δd| − |d₀| − n̂₀·Δd ≈ |Δd_⊥|²/2r` beyond the linearised gap change `n̂₀·Δd`: a pair
-    /// turning about its partner at the tangential rate `v_⊥` is pushed apart by `(v_⊥Δt)²/4a`
-    /// a step. In a sheared suspension `v_⊥Δt` is a few 10⁻³ a and a lubricated gap 10⁻⁶–10⁻³ a,
-    /// so the straight move would open every turning pair's gap by up to several times itself
-    /// and bias the lubrication stress low; the exact motion of a pair in a linear flow turns
-    /// the separation with the pair, changing its length only through the normal velocity.
-    /// The second-order gap change of a pair in a linear flow is
-    /// `½Δt² d(n̂·v)/dt = ½Δt² (|v_⊥|²/r + n̂·v̇)`, of which the straight move keeps only the
-    /// first term: right where the pair's relative motion is affine (`v̇ = L v`, zero in simple
-    /// shear), wrong where lubrication hinders the normal motion, `n̂·v = r(1 − A) n̂·E·n̂`
-    /// (`A`, the Batchelor–Green radial hindrance, → 1 at contact), and the pair turns with
-    /// `n̂·v̇ ≈ −|v_⊥|²/r`. So each pair within `reach` (length) at the step's start has its end
-    /// gap set to `h₀ + n̂₀·Δd + (1 − A(r₀)) e`, `e` the straight move's excess over its
-    /// linearised gap: the excess removed in proportion to the hindrance. The gaps move along
-    /// their end lines of centres, half the difference to each sphere
-    /// (Gauss–Seidel over the pairs until every difference is below 10⁻³ of the floor, at most
-    /// [`CURVATURE_PASSES`] passes). Those gaps are the ones the contact problem bounds,
-    /// `h ≥ h*`, so the step ends every pair in reach at or above the floor; a cluster whose
-    /// targets cannot all be met (more pairs than freedoms) ends at the passes' compromise,
-    /// and where that compromise leaves a pair below the floor, the correction is halved
-    /// (down to 1/64, then dropped) back towards the straight move, which keeps every gap at or
-    /// above its linearised value. `p0` are the positions at time `t`, `y` the straight move's
-    /// ends at `ts`, corrected in place.
+    /// `e = |d₀ + Δd| − |d₀| − n̂₀·Δd ≈ |Δd_⊥|²/2r` beyond the linearised change `n̂₀·Δd`. The
+    /// exact second-order change is `½Δt² d(n̂·v)/dt = ½Δt² (|v_⊥|²/r + n̂·v̇)`: the straight
+    /// move is right where the relative motion is affine (`v̇ = L v`, zero in simple shear) and
+    /// wrong where lubrication hinders the normal motion (`n̂·v = r(1 − A) n̂·E·n̂`, `A` the
+    /// Batchelor–Green radial hindrance, → 1 at contact) and the pair turns about its partner
+    /// (`n̂·v̇ ≈ −|v_⊥|²/r`). There `e ≈ (v_⊥Δt)²/4a` is 10⁻⁶–10⁻⁵ a a step in a sheared
+    /// suspension, as large as a lubricated gap, and would open the gaps and bias the stress
+    /// low. So each pair within `reach` (length) at the step's start gets the end gap
+    /// `h₀ + n̂₀·Δd + (1 − A(r₀)) e`: the excess removed in proportion to the hindrance. The
+    /// spheres move along the end lines of centres, half the difference each (Gauss–Seidel
+    /// until every difference is below 10⁻³ of the floor, at most [`CURVATURE_PASSES`]
+    /// passes). These gaps are at or above the linearised ones the contact problem bounds,
+    /// `h ≥ h*`; a cluster with more pairs than freedoms ends at the passes' compromise, and
+    /// where that leaves a pair below the floor the correction is halved back towards the
+    /// straight move (down to 1/64, then dropped). `p0` are the positions at time `t`, `y` the
+    /// straight move's ends at `ts`, corrected in place.
     fn remove_curvature(&self, p0: &[[f64; 2]], t: f64, y: &mut [[f64; 2]], ts: f64, reach: f64) {
         let a = self.radius();
         let pairs = contact_pairs(&self.domain_at(t), p0, a, reach);
