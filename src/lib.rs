@@ -25,6 +25,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod brownian;
 pub mod chebyshev;
 pub mod contact;
 pub(crate) mod cpu;

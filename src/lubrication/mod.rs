@@ -176,7 +176,7 @@ pub fn overlapping_pairs(positions: &[[f64; 2]], domain: &Domain, radius: f64) -
         .collect()
 }
 
-fn overlap_error(o: &Overlap) -> SolveError {
+pub(crate) fn overlap_error(o: &Overlap) -> SolveError {
     let what = if o.i == o.j {
         format!("positions[{}] and its own periodic image", o.i)
     } else {

@@ -54,6 +54,19 @@ impl Rng {
         result
     }
 
+    /// The raw state (to save in a checkpoint; [`Self::from_state`] restores it).
+    pub fn state(&self) -> [u64; 4] {
+        self.s
+    }
+
+    /// A standard normal deviate by the Box–Muller transform of two uniforms (the cosine
+    /// branch; the sine branch is not kept, so the state alone defines the stream).
+    pub fn normal(&mut self) -> f64 {
+        let u1 = 1.0 - self.uniform(); // (0, 1]
+        let u2 = self.uniform();
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    }
+
     /// A uniform double in `[0, 1)` (the top 53 bits).
     pub fn uniform(&mut self) -> f64 {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)

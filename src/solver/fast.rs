@@ -21,7 +21,10 @@
 use super::force_form::{ForceFormOptions, ForceFormPlan, NearFieldBlocks};
 use super::krylov::{KrylovOptions, KrylovReport, LinearOperator};
 use super::schur::{Preconditioning, SchurCache, SchurSolver};
-use super::{physical_solution_in, reduced, HydrodynamicSolver, PlanTimings, PreparedProblem, Solution, SolverPlan};
+use super::{
+    physical_solution_in, reduced, HydrodynamicSolver, PlanTimings, PreparedProblem, ResistanceOperators, Solution,
+    SolverPlan,
+};
 use crate::error::{InputError, SolveError};
 use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
 use crate::lattice::Lattice;
@@ -560,6 +563,72 @@ impl FastProblem<'_> {
 impl PreparedProblem for FastProblem<'_> {
     fn solve(&self, forces: &[[f64; 2]], torques: &[f64], with_flow: bool) -> Result<Solution, SolveError> {
         self.solve_with_report(forces, torques, with_flow).map(|(sol, _)| sol)
+    }
+
+    fn operators(&self) -> Option<&dyn ResistanceOperators> {
+        Some(self)
+    }
+}
+
+impl ResistanceOperators for FastProblem<'_> {
+    fn particles(&self) -> usize {
+        self.suspension.len()
+    }
+
+    fn unknowns(&self) -> usize {
+        if self.suspension.level() == HydrodynamicLevel::FTS {
+            DOF
+        } else {
+            RIGID_DOF
+        }
+    }
+
+    fn far_field(&self, x: &[f64], y: &mut [f64]) {
+        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
+        if self.unknowns() == DOF {
+            op.apply(x, y);
+        } else {
+            let n = self.suspension.len();
+            let ft = FtFarFieldOperator {
+                fts: op,
+                x6: RefCell::new(vec![0.0; DOF * n]),
+                y6: RefCell::new(vec![0.0; DOF * n]),
+            };
+            ft.apply(x, y);
+        }
+    }
+
+    fn near_field(&self) -> Option<&LubricationMatrix> {
+        self.near_field.as_ref()
+    }
+
+    fn solve_rhs(&self, rhs: Vec<f64>) -> Result<super::force_form::ForceFormSolution, SolveError> {
+        let near = self.near_field.as_ref().map(|r| r as &dyn NearFieldBlocks);
+        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
+        let sol = if self.unknowns() == DOF {
+            self.plan.solve_rhs(&op, near, rhs, None)?
+        } else {
+            let n = self.suspension.len();
+            let ft = FtFarFieldOperator {
+                fts: op,
+                x6: RefCell::new(vec![0.0; DOF * n]),
+                y6: RefCell::new(vec![0.0; DOF * n]),
+            };
+            self.plan.solve_rhs(&ft, near, rhs, None)?
+        };
+        if !sol.krylov.converged {
+            return Err(SolveError::NotConverged(format!(
+                "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
+                sol.krylov.iterations,
+                sol.krylov.relative_residual,
+                KRYLOV_SHARE * self.tolerance
+            )));
+        }
+        Ok(sol)
+    }
+
+    fn tolerance(&self) -> f64 {
+        self.tolerance
     }
 }
 

@@ -629,6 +629,104 @@ impl ForceFormPlan {
             }
         }
         drop(r_e);
+        let Iterated { lam, velocities, krylov, iteration_seconds, far_field_seconds, near_field_seconds } =
+            self.iterate(m_inf, r_nf, b, initial, n, d)?;
+        let mut stresslets = Vec::new();
+        if d == DOF {
+            // s = λ_s + (R_nf (v, −e∞))_s
+            let mut t = vec![0.0; DOF * n];
+            if let Some(r) = r_nf {
+                let mut full = vec![0.0; DOF * n];
+                for p in 0..n {
+                    full[DOF * p..DOF * p + RIGID_DOF]
+                        .copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
+                    for q in 0..3 {
+                        full[DOF * p + RIGID_DOF + q] = -einf_components[q];
+                    }
+                }
+                r.mul_vec(&full, &mut t);
+            }
+            stresslets = (0..n)
+                .flat_map(|p| (0..3).map(move |q| (p, q)))
+                .map(|(p, q)| lam[DOF * p + RIGID_DOF + q] + t[DOF * p + RIGID_DOF + q])
+                .collect();
+        }
+        if velocities.iter().chain(&stresslets).any(|t| !t.is_finite()) {
+            return Err(SolveError::NonFinite("force-form velocities or stresslets".into()));
+        }
+        Ok(ForceFormSolution {
+            velocities,
+            stresslets_on_fluid: stresslets,
+            far_field_forces: lam,
+            krylov,
+            schur: self.used.clone(),
+            factorisation_seconds: self.factorisation_seconds,
+            iteration_seconds,
+            far_field_seconds,
+            near_field_seconds,
+        })
+    }
+
+    /// Solves the force form for a general right-hand side: `λ_r + R_rr (M∞ λ)_r = rhs_r`,
+    /// `(M∞ λ)_s = rhs_s` (`rhs` is `dN`, the rigid rows first in each particle's `d`), with
+    /// `v = (M∞ λ)_r` recovered as in the module documentation. The Brownian velocities
+    /// (`crate::brownian`) are such solves: a fluctuating far-field velocity enters as a
+    /// per-particle strain and a near-field load. The answer's `stresslets_on_fluid` is empty
+    /// (what the stresslet is depends on what `rhs` stands for).
+    pub fn solve_rhs(
+        &self,
+        m_inf: &dyn LinearOperator,
+        r_nf: Option<&dyn NearFieldBlocks>,
+        rhs: Vec<f64>,
+        initial: Option<&[f64]>,
+    ) -> Result<ForceFormSolution, SolveError> {
+        let (n, d) = (self.n, self.dof);
+        if m_inf.dim() != d * n || rhs.len() != d * n || r_nf.is_some() != self.near {
+            return Err(InputError::new(
+                "force-form plan",
+                format!(
+                    "was built for {n} particles × {d} unknowns (near field: {}), given M∞ of dimension {} and a \
+                     right-hand side of {} (near field: {})",
+                    self.near,
+                    m_inf.dim(),
+                    rhs.len(),
+                    r_nf.is_some()
+                ),
+            )
+            .into());
+        }
+        if let Some(i) = rhs.iter().position(|v| !v.is_finite()) {
+            return Err(InputError::new(format!("force-form right-hand side[{i}]"), "is not finite").into());
+        }
+        let Iterated { lam, velocities, krylov, iteration_seconds, far_field_seconds, near_field_seconds } =
+            self.iterate(m_inf, r_nf, rhs, initial, n, d)?;
+        if velocities.iter().any(|t| !t.is_finite()) {
+            return Err(SolveError::NonFinite("force-form velocities".into()));
+        }
+        Ok(ForceFormSolution {
+            velocities,
+            stresslets_on_fluid: Vec::new(),
+            far_field_forces: lam,
+            krylov,
+            schur: self.used.clone(),
+            factorisation_seconds: self.factorisation_seconds,
+            iteration_seconds,
+            far_field_seconds,
+            near_field_seconds,
+        })
+    }
+
+    /// GMRES on the force form for the right-hand side `b` (`dN`: rigid rows `f + R_rs e∞`,
+    /// strain rows `−e∞`, or those of [`Self::solve_rhs`]), then the velocities `v̂` of the module documentation.
+    fn iterate(
+        &self,
+        m_inf: &dyn LinearOperator,
+        r_nf: Option<&dyn NearFieldBlocks>,
+        b: Vec<f64>,
+        initial: Option<&[f64]>,
+        n: usize,
+        d: usize,
+    ) -> Result<Iterated, SolveError> {
         // the rigid part of b, kept for the velocity correction; b itself becomes Ã⁻¹ b (fewer
         // vectors of dN held through GMRES)
         let mut b_rigid = vec![0.0; RIGID_DOF * n];
@@ -696,41 +794,26 @@ impl ForceFormPlan {
             schur.solve_in_place(&mut g);
             velocities.iter_mut().zip(&g).for_each(|(v, c)| *v += c);
         }
-        let mut stresslets = Vec::new();
-        if d == DOF {
-            // s = λ_s + (R_nf (v, −e∞))_s
-            let mut t = vec![0.0; DOF * n];
-            if let Some(r) = r_nf {
-                let mut full = vec![0.0; DOF * n];
-                for p in 0..n {
-                    full[DOF * p..DOF * p + RIGID_DOF]
-                        .copy_from_slice(&velocities[RIGID_DOF * p..RIGID_DOF * p + RIGID_DOF]);
-                    for q in 0..3 {
-                        full[DOF * p + RIGID_DOF + q] = -einf_components[q];
-                    }
-                }
-                r.mul_vec(&full, &mut t);
-            }
-            stresslets = (0..n)
-                .flat_map(|p| (0..3).map(move |q| (p, q)))
-                .map(|(p, q)| lam[DOF * p + RIGID_DOF + q] + t[DOF * p + RIGID_DOF + q])
-                .collect();
-        }
-        if velocities.iter().chain(&stresslets).any(|t| !t.is_finite()) {
-            return Err(SolveError::NonFinite("force-form velocities or stresslets".into()));
-        }
-        Ok(ForceFormSolution {
+        Ok(Iterated {
+            lam,
             velocities,
-            stresslets_on_fluid: stresslets,
-            far_field_forces: lam,
             krylov,
-            schur: self.used.clone(),
-            factorisation_seconds: self.factorisation_seconds,
             iteration_seconds,
             far_field_seconds: op.far_seconds.get(),
             near_field_seconds: op.near_seconds.get(),
         })
     }
+}
+
+/// What [`ForceFormPlan::iterate`] returns: the far-field forces, the velocities, the Krylov
+/// report and the times.
+struct Iterated {
+    lam: Vec<f64>,
+    velocities: Vec<f64>,
+    krylov: KrylovReport,
+    iteration_seconds: f64,
+    far_field_seconds: f64,
+    near_field_seconds: f64,
 }
 
 /// Solves the SD resistance problem `R = M∞⁻¹ + R_nf` for the far-field forces (module

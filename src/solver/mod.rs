@@ -247,6 +247,34 @@ pub trait PreparedProblem {
     /// quiescent and the answer is the pure response to the loads (`U = M F`), which is what a
     /// contact-force solve superposes.
     fn solve(&self, forces: &[[f64; 2]], torques: &[f64], with_flow: bool) -> Result<Solution, SolveError>;
+
+    /// The reduced operators of this configuration, for right-hand sides other than loads and
+    /// an imposed flow (the Brownian velocities of [`crate::brownian`]); `None` (the default)
+    /// for a method that does not expose them (the dense reference, whose Brownian sampler
+    /// factorises its own matrices).
+    fn operators(&self) -> Option<&dyn ResistanceOperators> {
+        None
+    }
+}
+
+/// The operators of a prepared resistance problem in reduced units (`a = μ = 1`, `d` unknowns a
+/// particle: 6 at FTS, 3 at FT), as the force form of [`force_form`] combines them.
+pub trait ResistanceOperators {
+    /// Number of particles `N`.
+    fn particles(&self) -> usize;
+    /// Unknowns a particle `d` of the far-field operator (6 at FTS, 3 at FT).
+    fn unknowns(&self) -> usize;
+    /// `y = M∞ x` (`dN`), the far-field grand mobility with the `k = 0` convention of
+    /// `farfield::ewald`.
+    fn far_field(&self, x: &[f64], y: &mut [f64]);
+    /// The near-field resistance `R_nf`, if any.
+    fn near_field(&self) -> Option<&crate::lubrication::LubricationMatrix>;
+    /// The force form with right-hand side `rhs` (`dN`: `λ_r + R_rr (M∞ λ)_r = rhs_r`,
+    /// `(M∞ λ)_s = rhs_s`; [`force_form::ForceFormPlan::solve_rhs`]): its far-field forces `λ`
+    /// and rigid velocities `v = (M∞ λ)_r` (`3N`). Errors when the Krylov solve does not converge.
+    fn solve_rhs(&self, rhs: Vec<f64>) -> Result<force_form::ForceFormSolution, SolveError>;
+    /// The relative accuracy the solves are made to (the method's tolerance).
+    fn tolerance(&self) -> f64;
 }
 
 /// Which solver computes the hydrodynamics (scene key `hydrodynamics.method`, CLI `--method`).

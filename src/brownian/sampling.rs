@@ -1,0 +1,363 @@
+//! Brownian velocities of one configuration, dense (exact) and fast (matrix-free), in reduced
+//! units: `v = ((U_B)/a, Ω_B)` per particle (`3N`) with covariance `M_B = R_B⁻¹` (module
+//! documentation of [`super`]); the physical velocities are `√(2kT/(μa³Δt))` times these (`a`
+//! times for the translations).
+
+use super::lanczos::{sqrt_times, LanczosSqrt};
+use super::near_noise::NearFieldNoise;
+use super::{remove_net_force, zero_net_force_basis};
+use crate::error::{InputError, SolveError};
+use crate::lubrication::{LubricationMatrix, LubricationParameters};
+use crate::sector::{DOF, RIGID_DOF};
+use crate::seeding::rng::Rng;
+use crate::solver::dense::DenseSolver;
+use crate::solver::ResistanceOperators;
+use crate::system::{Domain, HydrodynamicLevel, Suspension};
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+
+/// Most Lanczos steps of one far-field square root.
+pub const MAX_LANCZOS_STEPS: usize = 400;
+
+/// The exact Brownian sampler of the dense reference: `R_B = (K + R_nf)_rr` formed and
+/// factorised by Cholesky, `R_B = L Lᵀ`; a sample is `v = L⁻ᵀ w` (covariance
+/// `L⁻ᵀ L⁻¹ = R_B⁻¹`). Also the split route of the fast sampler with exact pieces
+/// ([`Self::velocity_from`]), against which the fast one is checked with the same normals.
+pub struct DenseBrownian {
+    n: usize,
+    d: usize,
+    /// `K^{1/2}`-like map of the far-field normals to the far-field Brownian force:
+    /// `Q A^{-1/2} Qᵀ` (`dN × dN`), `A = Qᵀ M∞ Q`.
+    far_force: Mat<f64>,
+    resistance: Mat<f64>,
+    factor: faer::linalg::solvers::Llt<f64>,
+    lower: Mat<f64>,
+    near: Option<NearFieldNoise>,
+}
+
+impl DenseBrownian {
+    /// Forms `R_B` for `s` with the far field of the dense reference (Ewald ξ `ewald_xi`, or its
+    /// default) and the near field `lubrication`. Errors when `A = Qᵀ M∞ Q` or `R_B` is not
+    /// positive definite.
+    pub fn new(
+        s: &Suspension,
+        ewald_xi: Option<f64>,
+        lubrication: Option<&LubricationParameters>,
+    ) -> Result<Self, SolveError> {
+        let n = s.len();
+        if n > DenseSolver::MAX_PARTICLES {
+            return Err(SolveError::TooLarge(format!(
+                "{n} particles is too many for the dense Brownian sampler (at most {})",
+                DenseSolver::MAX_PARTICLES
+            )));
+        }
+        if lubrication.is_none() && matches!(s.domain(), Domain::Periodic(_)) {
+            return Err(no_near_field());
+        }
+        let solver = match ewald_xi {
+            Some(xi) => DenseSolver::new().ewald_xi(xi),
+            None => DenseSolver::new(),
+        };
+        let m6 = solver.far_field_matrix(s);
+        let d = if s.level() == HydrodynamicLevel::FTS { DOF } else { RIGID_DOF };
+        let keep: Vec<usize> = (0..n).flat_map(|p| (0..d).map(move |q| DOF * p + q)).collect();
+        let m = Mat::from_fn(d * n, d * n, |i, j| 0.5 * (m6[(keep[i], keep[j])] + m6[(keep[j], keep[i])]));
+        let q = match s.domain() {
+            Domain::Periodic(_) => zero_net_force_basis(n, d),
+            Domain::Unbounded => Mat::identity(d * n, d * n),
+        };
+        let a = q.transpose() * &m * &q;
+        let a = Mat::from_fn(a.nrows(), a.ncols(), |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
+        let eig = a.self_adjoint_eigen(Side::Lower).map_err(|_| SolveError::NonFinite("Qᵀ M∞ Q".into()))?;
+        let (z, lam) = (eig.U(), eig.S());
+        if !(0..a.nrows()).all(|k| lam[k] > 0.0) {
+            return Err(SolveError::NotPositiveDefinite("the far-field mobility on zero net force, Qᵀ M∞ Q"));
+        }
+        let scaled = |p: f64| {
+            let zl = Mat::from_fn(z.nrows(), z.ncols(), |i, k| z[(i, k)] * lam[k].powf(p));
+            &q * (&zl * z.transpose()) * q.transpose()
+        };
+        let k = scaled(-1.0);
+        let far_force = scaled(-0.5);
+        let rigid: Vec<usize> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |c| d * p + c)).collect();
+        let nf = match lubrication {
+            Some(p) => Some(LubricationMatrix::from_suspension(s, p)?.to_dense()),
+            None => None,
+        };
+        let resistance = Mat::from_fn(RIGID_DOF * n, RIGID_DOF * n, |i, j| {
+            let (pi, ci, pj, cj) = (i / RIGID_DOF, i % RIGID_DOF, j / RIGID_DOF, j % RIGID_DOF);
+            let near = nf
+                .as_ref()
+                .map_or(0.0, |r| 0.5 * (r[(DOF * pi + ci, DOF * pj + cj)] + r[(DOF * pj + cj, DOF * pi + ci)]));
+            0.5 * (k[(rigid[i], rigid[j])] + k[(rigid[j], rigid[i])]) + near
+        });
+        let factor = resistance.llt(Side::Lower).map_err(|_| {
+            SolveError::NotPositiveDefinite(
+                "the Brownian resistance R_B (without a near field a periodic monolayer's mean motion is unresisted)",
+            )
+        })?;
+        let lower = factor.L().to_owned();
+        let near = match lubrication {
+            Some(p) => Some(NearFieldNoise::new(s, p)?),
+            None => None,
+        };
+        Ok(Self { n, d, far_force, resistance, factor, lower, near })
+    }
+
+    /// `R_B` (`3N × 3N`, reduced units).
+    pub fn resistance(&self) -> &Mat<f64> {
+        &self.resistance
+    }
+
+    /// The Cholesky factor `L` (`R_B = L Lᵀ`).
+    pub fn factor(&self) -> &Mat<f64> {
+        &self.lower
+    }
+
+    /// `M_B = R_B⁻¹` (`3N × 3N`).
+    pub fn mobility(&self) -> Mat<f64> {
+        self.factor.solve(Mat::<f64>::identity(RIGID_DOF * self.n, RIGID_DOF * self.n))
+    }
+
+    /// The pair noise of the near field, if any.
+    pub fn near_noise(&self) -> Option<&NearFieldNoise> {
+        self.near.as_ref()
+    }
+
+    /// A sample `v = L⁻ᵀ w` for `3N` fresh normals.
+    pub fn sample(&self, rng: &mut Rng) -> Vec<f64> {
+        let w: Vec<f64> = (0..RIGID_DOF * self.n).map(|_| rng.normal()).collect();
+        self.velocity_of_normals(&w)
+    }
+
+    /// `v = L⁻ᵀ w` (back substitution).
+    pub fn velocity_of_normals(&self, w: &[f64]) -> Vec<f64> {
+        let l = &self.lower;
+        let dim = w.len();
+        let mut v = w.to_vec();
+        for i in (0..dim).rev() {
+            let mut acc = v[i];
+            for j in i + 1..dim {
+                acc -= l[(j, i)] * v[j];
+            }
+            v[i] = acc / l[(i, i)];
+        }
+        v
+    }
+
+    /// The split route with exact pieces: far-field Brownian force `Q A^{-1/2} Qᵀ w₁` (`w₁`:
+    /// `dN` normals), near-field load `f₂` from `w₂` (6 a pair image), `v = R_B⁻¹ (…)_r`.
+    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("far-field Brownian normals", w_far.len(), self.d * self.n)?;
+        let w = Mat::from_fn(w_far.len(), 1, |i, _| w_far[i]);
+        let f = &self.far_force * &w;
+        let f2 = match &self.near {
+            Some(nn) => nn.load_from(w_near)?,
+            None => vec![0.0; RIGID_DOF * self.n],
+        };
+        let rhs = Mat::from_fn(RIGID_DOF * self.n, 1, |i, _| f[(self.d * (i / RIGID_DOF) + i % RIGID_DOF, 0)] + f2[i]);
+        let v = self.factor.solve(&rhs);
+        Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
+    }
+}
+
+/// The refusal of a periodic Brownian sampler without a near field.
+fn no_near_field() -> SolveError {
+    InputError::new(
+        "brownian",
+        "in a periodic cell needs the near field (hydrodynamics.lubrication): without it the mean motion of the \
+         monolayer is unresisted and its Brownian displacement undefined",
+    )
+    .into()
+}
+
+fn check_len(what: &str, got: usize, want: usize) -> Result<(), SolveError> {
+    if got != want {
+        return Err(InputError::new(what, format!("are {got}, expected {want}")).into());
+    }
+    Ok(())
+}
+
+/// How one fast Brownian sample went.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FastSampleReport {
+    /// Lanczos steps of the far-field square root.
+    pub lanczos_steps: usize,
+    /// The relative change of its last step.
+    pub lanczos_change: f64,
+    /// GMRES iterations of the force-form solve.
+    pub krylov_iterations: usize,
+}
+
+/// The Brownian sampler of the fast solver: never forms `M∞^{1/2}` or `R_B`.
+///
+/// 1. `g = (P M∞ P)^{1/2} P w₁` by Lanczos on the far-field operator ([`super::lanczos`]), `P`
+///    the projector on zero net force (`dN`): the far-field Brownian force is `K g`, whose
+///    covariance is `K = (P M∞ P)⁺` (the Banchio–Brady term `M∞^{-1/2} w₁` with the net-force
+///    mode removed), and `g` is the fluctuating far-field velocity it stands for.
+/// 2. `f₂` from the pair square roots ([`NearFieldNoise`]).
+/// 3. `R_B v = (K g)_r + f₂` solved in the force form with `λ = K (V − g)`, `V = (v, 0)`: `λ`
+///    has zero net force and `M∞ λ = V − g − U α` for a uniform velocity `α` (2 unknowns: the
+///    null space of `Qᵀ`), so
+///    `λ_r + R_rr (M∞ λ)_r = f₂ − R_rr g_r − Σ_c α_c R_rr u_c`, `(M∞ λ)_s = −g_s`,
+///    `v = (M∞ λ)_r + g_r + Σ_c α_c u_c` (`u_c`: unit velocity `c` of every particle). By
+///    linearity `λ = λ₀ + Σ α_c λ_c`, the two `λ_c` solved once per configuration
+///    ([`Self::new`]); `α` from the 2×2 system "net force of `λ` = 0".
+///
+/// A periodic cell needs a near field: without one `R_B u_c = 0` (a uniform translation of the
+/// whole monolayer meets no resistance once the net-force mode's mobility is unbounded) and the
+/// 2×2 system is singular.
+pub struct FastBrownian<'a> {
+    ops: &'a dyn ResistanceOperators,
+    near: Option<NearFieldNoise>,
+    /// Per uniform direction `c`: `v_c + u_c` and the net far-field force of `λ_c`.
+    uniform: Vec<(Vec<f64>, [f64; 2])>,
+    tol: f64,
+}
+
+impl<'a> FastBrownian<'a> {
+    /// The sampler for the prepared operators `ops` of `s` and the near field `lubrication`
+    /// they were built with (the same parameters: the pair noise is computed from them).
+    pub fn new(
+        ops: &'a dyn ResistanceOperators,
+        s: &Suspension,
+        lubrication: Option<&LubricationParameters>,
+    ) -> Result<Self, SolveError> {
+        let (n, d) = (ops.particles(), ops.unknowns());
+        if n != s.len() || ops.near_field().is_some() != lubrication.is_some() {
+            return Err(InputError::new(
+                "Brownian sampler",
+                format!(
+                    "operators for {n} particles (near field: {}) do not match the suspension of {} (near field: {})",
+                    ops.near_field().is_some(),
+                    s.len(),
+                    lubrication.is_some()
+                ),
+            )
+            .into());
+        }
+        let periodic = matches!(s.domain(), Domain::Periodic(_));
+        let near = match lubrication {
+            Some(p) => Some(NearFieldNoise::new(s, p)?),
+            None => None,
+        };
+        let mut uniform = Vec::new();
+        if periodic {
+            let Some(r) = ops.near_field() else {
+                return Err(no_near_field());
+            };
+            for c in 0..2 {
+                let mut u = vec![0.0; RIGID_DOF * n];
+                (0..n).for_each(|p| u[RIGID_DOF * p + c] = 1.0);
+                let mut ru = vec![0.0; RIGID_DOF * n];
+                r.mul_rigid(&u, &mut ru);
+                let mut rhs = vec![0.0; d * n];
+                for p in 0..n {
+                    for q in 0..RIGID_DOF {
+                        rhs[d * p + q] = -ru[RIGID_DOF * p + q];
+                    }
+                }
+                let sol = ops.solve_rhs(rhs)?;
+                let v: Vec<f64> = sol.velocities.iter().zip(&u).map(|(a, b)| a + b).collect();
+                uniform.push((v, net_force(&sol.far_field_forces, d)));
+            }
+            let det = uniform[0].1[0] * uniform[1].1[1] - uniform[1].1[0] * uniform[0].1[1];
+            let scale = uniform.iter().flat_map(|u| u.1).fold(0.0f64, |m, v| m.max(v.abs()));
+            if det.is_nan() || det.abs() <= 1e-12 * scale * scale {
+                return Err(SolveError::NotPositiveDefinite(
+                    "the near-field resistance to a uniform translation of the monolayer",
+                ));
+            }
+        }
+        let tol = crate::solver::fast::KRYLOV_SHARE * ops.tolerance();
+        Ok(Self { ops, near, uniform, tol })
+    }
+
+    /// The pair noise of the near field, if any.
+    pub fn near_noise(&self) -> Option<&NearFieldNoise> {
+        self.near.as_ref()
+    }
+
+    /// The velocity for given normals: `w_far` (`dN`) and `w_near` (6 a pair image).
+    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        check_len("far-field Brownian normals", w_far.len(), d * n)?;
+        let periodic = !self.uniform.is_empty();
+        let mut b = w_far.to_vec();
+        if periodic {
+            remove_net_force(&mut b, d);
+        }
+        let mut y = vec![0.0; d * n];
+        let mut apply = |x: &[f64], out: &mut [f64]| {
+            y.copy_from_slice(x);
+            if periodic {
+                remove_net_force(&mut y, d);
+            }
+            self.ops.far_field(&y, out);
+            if periodic {
+                remove_net_force(out, d);
+            }
+        };
+        let LanczosSqrt { x: mut g, iterations, last_change } =
+            sqrt_times(&mut apply, &b, self.tol, MAX_LANCZOS_STEPS)?;
+        if periodic {
+            remove_net_force(&mut g, d);
+        }
+        let f2 = match &self.near {
+            Some(nn) => nn.load_from(w_near)?,
+            None => vec![0.0; RIGID_DOF * n],
+        };
+        let gr: Vec<f64> =
+            (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| g[d * p + q]).collect();
+        let mut rg = vec![0.0; RIGID_DOF * n];
+        if let Some(r) = self.ops.near_field() {
+            r.mul_rigid(&gr, &mut rg);
+        }
+        let mut rhs = vec![0.0; d * n];
+        for p in 0..n {
+            for q in 0..RIGID_DOF {
+                rhs[d * p + q] = f2[RIGID_DOF * p + q] - rg[RIGID_DOF * p + q];
+            }
+            for q in RIGID_DOF..d {
+                rhs[d * p + q] = -g[d * p + q];
+            }
+        }
+        let sol = self.ops.solve_rhs(rhs)?;
+        let mut v: Vec<f64> = sol.velocities.iter().zip(&gr).map(|(a, b)| a + b).collect();
+        if periodic {
+            // α from [net(λ_0) net(λ_1)] α = −net(λ₀)
+            let n0 = net_force(&sol.far_field_forces, d);
+            let (g0, g1) = (self.uniform[0].1, self.uniform[1].1);
+            let det = g0[0] * g1[1] - g1[0] * g0[1];
+            let alpha = [(-n0[0] * g1[1] + n0[1] * g1[0]) / det, (-n0[1] * g0[0] + n0[0] * g0[1]) / det];
+            for (c, (vc, _)) in self.uniform.iter().enumerate() {
+                v.iter_mut().zip(vc).for_each(|(a, b)| *a += alpha[c] * b);
+            }
+        }
+        let report = FastSampleReport {
+            lanczos_steps: iterations,
+            lanczos_change: last_change,
+            krylov_iterations: sol.krylov.iterations,
+        };
+        Ok((v, report))
+    }
+
+    /// A sample for fresh normals from `rng` (the far-field ones first, then the pairs').
+    pub fn sample(&self, rng: &mut Rng) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        let w_far: Vec<f64> = (0..d * n).map(|_| rng.normal()).collect();
+        let pairs = self.near.as_ref().map_or(0, |nn| nn.pair_count());
+        let w_near: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
+        self.velocity_from(&w_far, &w_near)
+    }
+}
+
+/// The net far-field force `(Σ_p λ_{p,x}, Σ_p λ_{p,y})` of `λ` (`d` unknowns a particle).
+fn net_force(lam: &[f64], d: usize) -> [f64; 2] {
+    let mut s = [0.0; 2];
+    for p in lam.chunks(d) {
+        s[0] += p[0];
+        s[1] += p[1];
+    }
+    s
+}

@@ -1,0 +1,266 @@
+//! Brownian velocities of fixed configurations (src/brownian): the Brownian resistance `R_B` as
+//! the unbounded-net-force-mobility limit, the exact pieces (Cholesky, pair square roots), and
+//! the fluctuation–dissipation theorem — sampled covariance = `M_B = R_B⁻¹` to sampling error,
+//! dense and fast, periodic monolayers with lubrication and gaps below 0.05 a.
+
+mod common;
+
+use common::*;
+use faer::linalg::solvers::DenseSolveCore;
+use faer::{Mat, Side};
+use monolayer_sd::brownian::sampling::{DenseBrownian, FastBrownian};
+use monolayer_sd::flow::LinearFlow;
+use monolayer_sd::lubrication::{LubricationMatrix, LubricationParameters};
+use monolayer_sd::seeding::rng::Rng as StreamRng;
+use monolayer_sd::seeding::{seed, squeeze_close_pairs, SeedOptions};
+use monolayer_sd::solver::dense::DenseSolver;
+use monolayer_sd::solver::fast::FastSolver;
+use monolayer_sd::system::{Domain, Suspension};
+
+/// A periodic monolayer of `n` spheres (radius 1) at area fraction `c` whose close pairs are
+/// pulled to gaps 1e-6 … 1e-2 a; returns it and its smallest gap.
+fn monolayer(n: usize, c: f64, s: u64) -> (Suspension, f64) {
+    let (cell, x) = seed(&SeedOptions::new(n, c, s)).unwrap();
+    let mut rng = StreamRng::seed_from_u64(s);
+    let (x, gap, _) = squeeze_close_pairs(&cell, x, &mut rng).unwrap();
+    (suspension(x, Domain::Periodic(cell), LinearFlow::quiescent(), 1.0, 1.0), gap)
+}
+
+fn sym_eigenvalues(m: &Mat<f64>) -> Vec<f64> {
+    let s = Mat::from_fn(m.nrows(), m.ncols(), |i, j| 0.5 * (m[(i, j)] + m[(j, i)]));
+    s.self_adjoint_eigenvalues(Side::Lower).unwrap()
+}
+
+fn rigid_block(m: &Mat<f64>, n: usize) -> Mat<f64> {
+    let idx: Vec<usize> = (0..n).flat_map(|p| (0..3).map(move |q| 6 * p + q)).collect();
+    Mat::from_fn(3 * n, 3 * n, |i, j| m[(idx[i], idx[j])])
+}
+
+fn rel(a: &Mat<f64>, b: &Mat<f64>) -> f64 {
+    (a - b).norm_l2() / b.norm_l2()
+}
+
+/// The whitened covariance statistic of samples `v` (rows) against `R_B = L Lᵀ`: with `y = Lᵀ v`
+/// the samples are standard normal when their covariance is `R_B⁻¹`, and
+/// `T = K ‖Ĉ_y − I‖²_F / (d(d + 1))` (`Ĉ_y = Σ y yᵀ / K`, `K` samples, dimension `d`) has
+/// expectation 1; a covariance `s R_B⁻¹` raises it by about `K (s − 1)²/(d + 1)`.
+fn whitened_statistic(samples: &[Vec<f64>], l: &Mat<f64>) -> f64 {
+    let d = l.nrows();
+    let k = samples.len() as f64;
+    let mut c = Mat::<f64>::zeros(d, d);
+    for v in samples {
+        let y: Vec<f64> = (0..d).map(|i| (i..d).map(|j| l[(j, i)] * v[j]).sum()).collect();
+        for i in 0..d {
+            for j in 0..d {
+                c[(i, j)] += y[i] * y[j] / k;
+            }
+        }
+    }
+    let id = Mat::<f64>::identity(d, d);
+    k * (&c - &id).squared_norm_l2() / (d * (d + 1)) as f64
+}
+
+/// The entrywise statistic `max_ij |Ĉ_ij − C_ij| / √((C_ii C_jj + C_ij²)/K)` (each entry's
+/// sampling standard deviation for Gaussian samples).
+fn entrywise_statistic(samples: &[Vec<f64>], target: &Mat<f64>) -> f64 {
+    let d = target.nrows();
+    let k = samples.len() as f64;
+    let mut c = Mat::<f64>::zeros(d, d);
+    for v in samples {
+        for i in 0..d {
+            for j in 0..d {
+                c[(i, j)] += v[i] * v[j] / k;
+            }
+        }
+    }
+    let mut worst = 0.0f64;
+    for i in 0..d {
+        for j in i..d {
+            let t = target[(i, j)];
+            let sd = ((target[(i, i)] * target[(j, j)] + t * t) / k).sqrt();
+            worst = worst.max((c[(i, j)] - t).abs() / sd);
+        }
+    }
+    worst
+}
+
+#[test]
+fn brownian_resistance_is_the_unbounded_net_force_mobility_limit() {
+    let params = LubricationParameters::default();
+    for (n, c, s) in [(20, 0.35, 1u64), (30, 0.4, 2), (16, 0.3, 3)] {
+        let (susp, gap) = monolayer(n, c, s);
+        assert!(gap < 0.05, "a close pair: smallest gap {gap:e}");
+        let m = DenseSolver::new().far_field_matrix(&susp);
+        let ev = sym_eigenvalues(&m);
+        // the k = 0 convention: exactly two negative eigenvalues (the net-force modes)
+        assert!(ev[1] < 0.0 && ev[2] > 0.0, "N = {n}: eigenvalues of M∞ {:?}", &ev[..3]);
+        let nf = LubricationMatrix::from_suspension(&susp, &params).unwrap().to_dense();
+        let b = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+        // (M∞ + X N U Uᵀ)⁻¹ + R_nf → R_B as X → ∞ (the error falls like 1/X)
+        let mut errors = Vec::new();
+        for x in [10.0, 100.0, 1000.0] {
+            let mx = Mat::from_fn(6 * n, 6 * n, |i, j| m[(i, j)] + if i % 6 == j % 6 && i % 6 < 2 { x } else { 0.0 });
+            let r = mx.partial_piv_lu().inverse() + &nf;
+            errors.push(rel(&rigid_block(&r, n), b.resistance()));
+        }
+        // measured 1.3e-9 … 5.6e-7 at X = 10, falling exactly like 1/X
+        assert!(errors[0] < 5e-6, "N = {n}: {errors:?}");
+        for w in errors.windows(2) {
+            assert!((w[0] / w[1] - 10.0).abs() < 0.5, "N = {n}: not 1/X: {errors:?}");
+        }
+        let er = sym_eigenvalues(b.resistance());
+        // measured 0.115–0.163: positive definite
+        assert!(er[0] > 0.05, "N = {n}: smallest eigenvalue of R_B {:e}", er[0]);
+        // the Cholesky factor reproduces R_B to round-off
+        let l = b.factor();
+        let llt = l * l.transpose();
+        let e = rel(&llt, b.resistance());
+        assert!(e < 1e-14, "L Lᵀ vs R_B: {e:e}");
+        // the pair square roots: Σ_p (E S)(E S)ᵀ = R_nf,rr (no block clipped)
+        let noise = b.near_noise().unwrap();
+        assert_eq!(noise.clipped(), 0, "indefinite pair blocks");
+        let cols = 6 * noise.pair_count();
+        let mut es = Mat::<f64>::zeros(3 * n, cols);
+        for k in 0..cols {
+            let mut w = vec![0.0; cols];
+            w[k] = 1.0;
+            let f = noise.load_from(&w).unwrap();
+            for i in 0..3 * n {
+                es[(i, k)] = f[i];
+            }
+        }
+        let cov = &es * es.transpose();
+        let e = rel(&cov, &rigid_block(&nf, n));
+        assert!(e < 1e-13, "pair square roots vs R_nf,rr: {e:e}");
+        println!(
+            "N = {n}, c = {c}, smallest gap {gap:.2e}: M∞ eigenvalues {:.3e}, {:.3e}, {:.3e}; R_B smallest {:.3e}; \
+             limit errors {:.2e}, {:.2e}, {:.2e}; {} pair images, smallest relative pair eigenvalue {:.2e}",
+            ev[0],
+            ev[1],
+            ev[2],
+            er[0],
+            errors[0],
+            errors[1],
+            errors[2],
+            noise.pair_count(),
+            noise.smallest_relative_eigenvalue()
+        );
+    }
+}
+
+#[test]
+fn deterministic_relative_velocities_differ_little_from_the_brownian_mobility() {
+    // on loads without net force, R_rr⁻¹ of the solver and R_B⁻¹ give the same relative
+    // velocities up to the k = 0 convention's effect on the net near-field force
+    let params = LubricationParameters::default();
+    let (susp, _) = monolayer(20, 0.35, 1);
+    let n = susp.len();
+    let m = DenseSolver::new().far_field_matrix(&susp);
+    let nf = LubricationMatrix::from_suspension(&susp, &params).unwrap().to_dense();
+    let r = m.partial_piv_lu().inverse() + &nf;
+    let mx = rigid_block(&r, n).partial_piv_lu().inverse();
+    let b = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+    let mb = b.mobility();
+    let mut rng = Rng(7);
+    let mut f: Vec<f64> = (0..3 * n).map(|_| rng.next_f64() - 0.5).collect();
+    monolayer_sd::brownian::remove_net_force(&mut f, 3);
+    let fm = Mat::from_fn(3 * n, 1, |i, _| f[i]);
+    let mut u = [&mx * &fm, &mb * &fm];
+    for x in u.iter_mut() {
+        let mut v: Vec<f64> = (0..3 * n).map(|i| x[(i, 0)]).collect();
+        monolayer_sd::brownian::remove_net_force(&mut v, 3);
+        *x = Mat::from_fn(3 * n, 1, |i, _| v[i]);
+    }
+    let d = rel(&u[0], &u[1]);
+    // measured 2.5e-4
+    assert!(d < 2.5e-3 && d > 2.5e-5, "relative-velocity difference {d:e}");
+}
+
+#[test]
+fn dense_split_route_samples_have_the_fdt_covariance() {
+    // the split F_B = K^{1/2} w₁ + Σ_p S_p w_p, v = R_B⁻¹ F_B, with exact pieces
+    let params = LubricationParameters::default();
+    let (susp, gap) = monolayer(20, 0.35, 1);
+    let b = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+    let pairs = b.near_noise().unwrap().pair_count();
+    let mut rng = StreamRng::seed_from_u64(11);
+    let k = 4000;
+    let samples: Vec<Vec<f64>> = (0..k)
+        .map(|_| {
+            let w1: Vec<f64> = (0..6 * susp.len()).map(|_| rng.normal()).collect();
+            let w2: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
+            b.velocity_from(&w1, &w2).unwrap()
+        })
+        .collect();
+    let t = whitened_statistic(&samples, b.factor());
+    let target = b.mobility();
+    let z = entrywise_statistic(&samples, &target);
+    // a target 20 % off: T rises by about K·0.04/61 ≈ 2.6
+    let l_wrong = b.factor() * faer::Scale(1.2f64.sqrt());
+    let t_wrong = whitened_statistic(&samples, &l_wrong);
+    println!("dense split route, N = 20, gap {gap:.1e}, K = {k}: T = {t:.4} (1 expected), T for 1.2 R_B {t_wrong:.3}, max entry z {z:.3}");
+    // the spread of T is about 2/d ≈ 0.03 (d = 60)
+    assert!((t - 1.0).abs() < 0.15, "T = {t}");
+    assert!(t_wrong > 2.0, "T for a wrong target {t_wrong}");
+    // 1830 entries: the largest |z| of that many near-normal deviates is about 3.5–4
+    assert!(z < 5.5, "max entry z {z}");
+}
+
+#[test]
+fn fast_sampler_matches_the_dense_split_route_for_the_same_normals() {
+    let params = LubricationParameters::default();
+    for (n, c, s, tol) in [(20, 0.35, 1u64, 1e-4), (30, 0.4, 2, 1e-6)] {
+        let (susp, gap) = monolayer(n, c, s);
+        let b = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+        let solver = FastSolver::new(tol).unwrap().with_lubrication(params);
+        let problem = solver.prepare_fast(&susp).unwrap();
+        let fast = FastBrownian::new(&problem, &susp, Some(&params)).unwrap();
+        let pairs = b.near_noise().unwrap().pair_count();
+        assert_eq!(pairs, fast.near_noise().unwrap().pair_count());
+        let mut rng = StreamRng::seed_from_u64(s + 20);
+        let mut worst = 0.0f64;
+        for _ in 0..3 {
+            let w1: Vec<f64> = (0..6 * n).map(|_| rng.normal()).collect();
+            let w2: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
+            let vd = b.velocity_from(&w1, &w2).unwrap();
+            let (vf, report) = fast.velocity_from(&w1, &w2).unwrap();
+            let e = (vf.iter().zip(&vd).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+                / vd.iter().map(|b| b * b).sum::<f64>())
+            .sqrt();
+            worst = worst.max(e);
+            println!(
+                "N = {n}, tol {tol:e}, gap {gap:.1e}: relative error {e:.2e}, {} Lanczos steps (change {:.1e}), {} GMRES iterations",
+                report.lanczos_steps, report.lanczos_change, report.krylov_iterations
+            );
+        }
+        assert!(worst < tol, "fast vs dense Brownian velocity: {worst:e} at tolerance {tol:e}");
+    }
+}
+
+#[test]
+fn fast_samples_have_the_fdt_covariance() {
+    let params = LubricationParameters::default();
+    let (susp, _) = monolayer(16, 0.3, 3);
+    let b = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+    let solver = FastSolver::new(1e-4).unwrap().with_lubrication(params);
+    let problem = solver.prepare_fast(&susp).unwrap();
+    let fast = FastBrownian::new(&problem, &susp, Some(&params)).unwrap();
+    let mut rng = StreamRng::seed_from_u64(5);
+    let k = 1000;
+    let samples: Vec<Vec<f64>> = (0..k).map(|_| fast.sample(&mut rng).unwrap().0).collect();
+    let t = whitened_statistic(&samples, b.factor());
+    let z = entrywise_statistic(&samples, &b.mobility());
+    println!("fast sampler, N = 16, K = {k}: T = {t:.4}, max entry z {z:.3}");
+    assert!((t - 1.0).abs() < 0.15, "T = {t}");
+    assert!(z < 5.5, "max entry z {z}");
+}
+
+#[test]
+fn a_periodic_sampler_without_near_field_is_refused() {
+    let (susp, _) = monolayer(16, 0.3, 3);
+    let solver = FastSolver::new(1e-4).unwrap();
+    let problem = solver.prepare_fast(&susp).unwrap();
+    let err = FastBrownian::new(&problem, &susp, None).err().expect("refused").to_string();
+    assert!(err.contains("needs the near field"), "{err}");
+    assert!(DenseBrownian::new(&susp, None, None).is_err());
+}
