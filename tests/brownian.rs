@@ -264,3 +264,114 @@ fn a_periodic_sampler_without_near_field_is_refused() {
     assert!(err.contains("needs the near field"), "{err}");
     assert!(DenseBrownian::new(&susp, None, None).is_err());
 }
+
+fn free_pair(r: f64) -> Suspension {
+    suspension(vec![[0.0, 0.0], [r, 0.0]], Domain::Unbounded, LinearFlow::quiescent(), 1.0, 1.0)
+}
+
+/// Relative mobilities `(G, H)` along and across the line of centres of a free pair at `r`
+/// (reduced), from `M_B`: `M11 + M22 − M12 − M21` on x and on y.
+fn relative_mobilities(r: f64, params: &LubricationParameters) -> (f64, f64) {
+    let m = DenseBrownian::new(&free_pair(r), None, Some(params)).unwrap().mobility();
+    let rel = |c: usize| m[(c, c)] + m[(3 + c, 3 + c)] - m[(c, 3 + c)] - m[(3 + c, c)];
+    (rel(0), rel(1))
+}
+
+#[test]
+fn rfd_drift_of_a_free_pair_is_the_divergence_of_its_relative_mobility() {
+    // independent truth: for M_rel = G(r) d d + H(r)(I − d d) in the plane, the relative drift
+    // is ∇·M_rel = (G′ + (G − H)/r) d; G′ by central differences in r alone
+    use monolayer_sd::brownian::drift::{rfd_divergence, DEFAULT_RFD_DELTA};
+    let params = LubricationParameters::default();
+    for gap in [0.05, 0.5] {
+        let r = 2.0 + gap;
+        let h = 1e-4 * gap;
+        let (g, hh) = relative_mobilities(r, &params);
+        let (gp, _) = relative_mobilities(r + h, &params);
+        let (gm, _) = relative_mobilities(r - h, &params);
+        let exact = (gp - gm) / (2.0 * h) + (g - hh) / r;
+        let s = free_pair(r);
+        let mut mob = |s: &Suspension, w: &[f64]| DenseBrownian::new(s, None, Some(&params))?.mobility_times(w);
+        let mut rng = StreamRng::seed_from_u64(3);
+        let k = 20000;
+        let (mut sum, mut sum2, mut across, mut total) = (0.0, 0.0, 0.0, 0.0);
+        for _ in 0..k {
+            let w: Vec<f64> = (0..6).map(|_| rng.normal()).collect();
+            let d = rfd_divergence(&s, &w, DEFAULT_RFD_DELTA, &mut mob).unwrap();
+            let rel_x = d[3] - d[0];
+            sum += rel_x;
+            sum2 += rel_x * rel_x;
+            across += d[4] - d[1];
+            total += d[3] + d[0];
+        }
+        let kf = k as f64;
+        let mean = sum / kf;
+        let se = ((sum2 / kf - mean * mean) / kf).sqrt();
+        println!(
+            "gap {gap}: exact relative drift {exact:.5e} (G = {g:.4e}, H = {hh:.4e}), RFD mean {mean:.5e} ± {se:.1e} (K = {k}); \
+             across {:.2e}, sum {:.2e}",
+            across / kf,
+            total / kf
+        );
+        assert!((mean - exact).abs() < 4.0 * se, "gap {gap}: RFD {mean:e} ± {se:e} vs {exact:e}");
+        // a wrong drift (e.g. G′ alone, the 1D formula) is many standard errors away
+        assert!((mean - (gp - gm) / (2.0 * h)).abs() > 10.0 * se, "the (G − H)/r term is resolved");
+        assert!((across / kf).abs() < 4.0 * se && (total / kf).abs() < 8.0 * se);
+    }
+}
+
+#[test]
+fn far_pair_coupling_mobilities_approach_the_rpy_limit() {
+    // b_∥ = (1/6πμa)(3a/2r − a³/r³), b_⊥ = (1/6πμa)(3a/4r + a³/2r³): the 1/r coupling of two
+    // spheres in the plane; M_B has in addition the stresslet constraint's O(r⁻⁴)
+    let six_pi = 6.0 * std::f64::consts::PI;
+    let mut prev = f64::INFINITY;
+    for r in [6.0, 12.0, 24.0, 48.0] {
+        let m = DenseBrownian::new(&free_pair(r), None, None).unwrap().mobility();
+        let b_par = (1.5 / r - 1.0 / r.powi(3)) / six_pi;
+        let b_perp = (0.75 / r + 0.5 / r.powi(3)) / six_pi;
+        let e_par = (m[(0, 3)] - b_par).abs() / b_par;
+        let e_perp = (m[(1, 4)] - b_perp).abs() / b_perp;
+        let e_self = (m[(0, 0)] * six_pi - 1.0).abs();
+        println!("r = {r}: coupling errors ∥ {e_par:.2e}, ⊥ {e_perp:.2e}; self {e_self:.2e}");
+        let worst = e_par.max(e_perp);
+        // measured: the relative coupling error is 10.9–12.5 r⁻⁶ (64× per doubling)
+        assert!(worst < prev / 32.0, "r = {r}: {worst:e} after {prev:e}");
+        assert!(worst * r.powi(6) < 20.0, "r = {r}: {worst:e}");
+        // the self mobility along the line of centres: x^a_11 = 1 − 15/(4r⁴) + O(r⁻⁶)
+        // (Batchelor 1976; measured 3.42 at r = 6, 3.67–3.72 beyond)
+        if r >= 24.0 {
+            assert!((e_self * r.powi(4) - 3.75).abs() < 0.1, "r = {r}: self {e_self:e}");
+        }
+        prev = worst;
+    }
+}
+
+#[test]
+fn short_time_self_diffusion_of_a_dilute_layer_is_the_stokes_einstein_value() {
+    // nine spheres 30 radii apart in free space, physical units a = 1.5, μ = 2, kT = 0.7,
+    // Δt = 0.01: ⟨Δx²⟩ = 2 D0 Δt per direction, D0 = kT/6πμa; ⟨Δθ²⟩ = 2 D_r Δt, D_r = kT/8πμa³
+    let (a, mu, kt, dt) = (1.5, 2.0, 0.7, 0.01);
+    let pos: Vec<[f64; 2]> = (0..9).map(|k| [30.0 * a * (k % 3) as f64, 30.0 * a * (k / 3) as f64]).collect();
+    let s = suspension(pos, Domain::Unbounded, LinearFlow::quiescent(), a, mu);
+    let b = DenseBrownian::new(&s, None, Some(&LubricationParameters::default())).unwrap();
+    let scale = monolayer_sd::brownian::velocity_scale(kt, mu, a, dt);
+    let mut rng = StreamRng::seed_from_u64(9);
+    let k = 4000;
+    let (mut msd, mut msr) = (0.0, 0.0);
+    for _ in 0..k {
+        let v = b.sample(&mut rng);
+        for p in 0..9 {
+            let (dx, dy) = (a * scale * v[3 * p] * dt, a * scale * v[3 * p + 1] * dt);
+            msd += dx * dx + dy * dy;
+            msr += (scale * v[3 * p + 2] * dt).powi(2);
+        }
+    }
+    let pi = std::f64::consts::PI;
+    let d = msd / (k as f64 * 9.0 * 4.0 * dt) / (kt / (6.0 * pi * mu * a));
+    let dr = msr / (k as f64 * 9.0 * 2.0 * dt) / (kt / (8.0 * pi * mu * a.powi(3)));
+    // sampling error √(2/(2·9K)) = 0.53 % (translation), √(2/(9K)) = 0.75 % (rotation)
+    println!("D_s/D0 = {d:.4}, D_r/D_r0 = {dr:.4} (K = {k})");
+    assert!((d - 1.0).abs() < 4.0 * 0.0053, "D_s/D0 = {d}");
+    assert!((dr - 1.0).abs() < 4.0 * 0.0075, "D_r/D_r0 = {dr}");
+}

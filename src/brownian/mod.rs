@@ -46,11 +46,19 @@
 //! Units: reduced (`a = μ = 1`), velocities `(U/a, Ω)`; a physical Brownian velocity is the
 //! reduced sample times `√(2kT/(μa³Δt))` (and `a` for the translations).
 
+pub mod drift;
 pub mod lanczos;
 pub mod near_noise;
 pub mod sampling;
 
 use faer::Mat;
+
+/// The factor `√(2kT/(μa³Δt))` from reduced Brownian velocities `(U/a, Ω)` (covariance `M_B`)
+/// to physical ones (covariance `2kT/Δt · M_B` in physical units): `U = a · factor · v`,
+/// `Ω = factor · v`. `kT` in force × length, `viscosity` μ, `radius` a, `dt` Δt.
+pub fn velocity_scale(kt: f64, viscosity: f64, radius: f64, dt: f64) -> f64 {
+    (2.0 * kt / (viscosity * radius.powi(3) * dt)).sqrt()
+}
 
 /// Subtracts from `x` (`d` unknowns a particle) the mean of its two translational slots: the
 /// orthogonal projection `P` on zero net force.

@@ -124,6 +124,13 @@ impl DenseBrownian {
         self.near.as_ref()
     }
 
+    /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`).
+    pub fn mobility_times(&self, f: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("rigid load", f.len(), RIGID_DOF * self.n)?;
+        let v = self.factor.solve(Mat::from_fn(f.len(), 1, |i, _| f[i]));
+        Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
+    }
+
     /// A sample `v = L⁻ᵀ w` for `3N` fresh normals.
     pub fn sample(&self, rng: &mut Rng) -> Vec<f64> {
         let w: Vec<f64> = (0..RIGID_DOF * self.n).map(|_| rng.normal()).collect();
@@ -307,6 +314,24 @@ impl<'a> FastBrownian<'a> {
             Some(nn) => nn.load_from(w_near)?,
             None => vec![0.0; RIGID_DOF * n],
         };
+        let (v, krylov_iterations) = self.solve_with(&f2, &g)?;
+        Ok((v, FastSampleReport { lanczos_steps: iterations, lanczos_change: last_change, krylov_iterations }))
+    }
+
+    /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`), one force-form solve; with the number of
+    /// GMRES iterations.
+    pub fn mobility_times(&self, f: &[f64]) -> Result<(Vec<f64>, usize), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        check_len("rigid load", f.len(), RIGID_DOF * n)?;
+        self.solve_with(f, &vec![0.0; d * n])
+    }
+
+    /// `v = R_B⁻¹ ((K g)_r + f₂)` for the far-field velocity `g` (`dN`, zero net force) and the
+    /// rigid load `f₂` (`3N`): the force-form solve and the net-force constraint of the type's
+    /// documentation.
+    fn solve_with(&self, f2: &[f64], g: &[f64]) -> Result<(Vec<f64>, usize), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        let periodic = !self.uniform.is_empty();
         let gr: Vec<f64> =
             (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| g[d * p + q]).collect();
         let mut rg = vec![0.0; RIGID_DOF * n];
@@ -334,12 +359,7 @@ impl<'a> FastBrownian<'a> {
                 v.iter_mut().zip(vc).for_each(|(a, b)| *a += alpha[c] * b);
             }
         }
-        let report = FastSampleReport {
-            lanczos_steps: iterations,
-            lanczos_change: last_change,
-            krylov_iterations: sol.krylov.iterations,
-        };
-        Ok((v, report))
+        Ok((v, sol.krylov.iterations))
     }
 
     /// A sample for fresh normals from `rng` (the far-field ones first, then the pairs').
