@@ -375,3 +375,38 @@ fn short_time_self_diffusion_of_a_dilute_layer_is_the_stokes_einstein_value() {
     assert!((d - 1.0).abs() < 4.0 * 0.0053, "D_s/D0 = {d}");
     assert!((dr - 1.0).abs() < 4.0 * 0.0075, "D_r/D_r0 = {dr}");
 }
+
+#[test]
+fn fast_rfd_follows_the_dense_one_to_the_solver_tolerance() {
+    // the RFD divides the difference of two solves by δ; the fast solves' error does not blow up
+    // by 1/δ because a cold-started solve's error is a smooth function of the configuration
+    use monolayer_sd::brownian::drift::rfd_divergence;
+    let params = LubricationParameters::default();
+    let (susp, _) = monolayer(16, 0.3, 3);
+    let mut rng = StreamRng::seed_from_u64(17);
+    let w: Vec<f64> = (0..3 * susp.len()).map(|_| rng.normal()).collect();
+    let norm = |v: &[f64]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let mut dense_mob = |s: &Suspension, w: &[f64]| DenseBrownian::new(s, None, Some(&params))?.mobility_times(w);
+    let mut errors = Vec::new();
+    for delta in [1e-5, 1e-3] {
+        let reference = rfd_divergence(&susp, &w, delta, &mut dense_mob).unwrap();
+        for tol in [1e-4, 1e-8] {
+            let solver = FastSolver::new(tol).unwrap().with_lubrication(params);
+            let mut fast_mob = |s: &Suspension, w: &[f64]| {
+                let problem = solver.prepare_fast(s)?;
+                let b = FastBrownian::new(&problem, s, Some(&params))?;
+                b.mobility_times(w).map(|(v, _)| v)
+            };
+            let d = rfd_divergence(&susp, &w, delta, &mut fast_mob).unwrap();
+            let e = norm(&d.iter().zip(&reference).map(|(a, b)| a - b).collect::<Vec<_>>()) / norm(&reference);
+            println!("δ = {delta:e}, tol {tol:e}: fast RFD vs dense {e:.2e}");
+            errors.push((delta, tol, e));
+        }
+    }
+    for (delta, tol, e) in errors {
+        // measured 6.7e-4 … 6.8e-4 at tol 1e-4 and 2.3e-7 … 1.1e-6 at 1e-8 (the dense
+        // reference's round-off over δ), the same for δ = 1e-5 and 1e-3
+        let bound = if tol > 1e-6 { 5e-3 } else { 1e-5 };
+        assert!(e < bound, "δ = {delta:e}, tol {tol:e}: {e:e}");
+    }
+}
