@@ -5,7 +5,9 @@
 //! the generalised forces `(F_x, F_y, T_z, s1, s2, s3)` exerted on the fluid and the generalised
 //! velocities `(U_x − u∞_x, U_y − u∞_y, Ω_z − Ω∞_z, e1, e2, e3)` (`monolayer_sd::sector`).
 
-use crate::{input_err, on_pool, solve_err, Suspension};
+use crate::errors::{input_err, solve_err};
+use crate::pool::on_pool;
+use crate::suspension::Suspension;
 use monolayer_sd::error::InputError;
 use monolayer_sd::farfield::fast::{FastFarField, FastParameters};
 use monolayer_sd::farfield::kernel::{free_space_derivatives, pair_block, self_block};

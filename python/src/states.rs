@@ -2,7 +2,9 @@
 //! Python one output time at a time (an iterator of states, or a callback), the GIL released
 //! while the run steps.
 
-use crate::{array_n2, input_err, on_pool, run_err};
+use crate::arrays::array_n2;
+use crate::errors::{input_err, run_err};
+use crate::pool::on_pool;
 use monolayer_sd::contact::resolve::LcpMethod;
 use monolayer_sd::contact::ContactModel;
 use monolayer_sd::dynamics::{Cell, Simulation};
@@ -250,7 +252,7 @@ impl Drop for RunStates {
 
 /// Builds a [`RunJob`] from a scene (`strain` overrides `run.strain`).
 pub(crate) fn job_of(
-    scene: &crate::Scene,
+    scene: &crate::scene::Scene,
     out_dir: Option<PathBuf>,
     resume: bool,
     method: Option<&str>,
@@ -268,7 +270,7 @@ pub(crate) fn job_of(
     let cell = monolayer_sd::scene::run_cell(susp.cell.as_ref(), &susp.inner).map_err(input_err)?;
     let mut hydro = scene.hydrodynamics.get().settings.clone();
     if let Some(m) = method {
-        hydro.method = crate::parse_method(m)?;
+        hydro.method = crate::hydrodynamics::parse_method(m)?;
     }
     hydro.check_cost(&susp.inner).map_err(|e| input_err(e.under("hydrodynamics")))?;
     Ok(RunJob {

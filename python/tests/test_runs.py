@@ -7,22 +7,28 @@ import pytest
 import monolayer_sd as m
 from conftest import CONFIGS
 
-SCENE = """
+def scene_text(n=20, area_fraction=0.3, seed=1, strain=0.2, output_every=0.05, contact=""):
+    """A random start of `n` spheres in a reproducing cell of simple shear, lubricated, with a
+    `[run]` table (and the `contact` table's text, if any)."""
+    return f"""
 [fluid]
 viscosity = 1.0
 [particles]
 radius = 1.0
-random = { n = 20, area_fraction = 0.3, seed = 1 }
+random = {{ n = {n}, area_fraction = {area_fraction}, seed = {seed} }}
 [domain]
 kind = "reproducing"
 [flow]
-four_roll = { lambda = 0.0, rate = 1.0 }
+four_roll = {{ lambda = 0.0, rate = 1.0 }}
 [hydrodynamics]
 lubrication = true
-[run]
-strain = 0.2
-output_every = 0.05
+{contact}[run]
+strain = {strain}
+output_every = {output_every}
 """
+
+
+SCENE = scene_text()
 
 
 def test_simulation_writes_a_run_that_read_run_reads(tmp_path):
@@ -131,3 +137,48 @@ def test_scene_from_parts_validates_its_tables():
         m.Scene.from_parts(s, h, contact={"model": "hard"})
     with pytest.raises(ValueError, match=r"run\.max_step"):
         m.Scene.from_parts(s, h, run={"strain": 1.0, "max_step": [1, 2]})
+
+
+ROUGH = scene_text(n=100, area_fraction=0.5, seed=3, strain=0.02, output_every=0.01,
+                   contact='[contact]\nmodel = "hard"\nroughness = 0.01\n')
+
+
+def smallest_surface_gap(s):
+    """The smallest surface gap / a over all pairs and their periodic images (±2 cells)."""
+    x = s.positions
+    b = s.lattice
+    d = x[:, None, :] - x[None, :, :]
+    best = np.inf
+    for i in range(-2, 3):
+        for j in range(-2, 3):
+            r = np.linalg.norm(d + i * b[0] + j * b[1], axis=-1)
+            if i == 0 and j == 0:
+                np.fill_diagonal(r, np.inf)
+            best = min(best, r.min())
+    return best / s.radius - 2.0
+
+
+def test_rough_random_start_is_seeded_above_the_asperities_and_runs_as_the_cli_does(tmp_path, cli):
+    """`Suspension.random(..., roughness=δ)` at c = 0.5 with the default method: every surface
+    gap at least 2δa (both spheres' asperities clear), the same centres as the scene file with
+    that `[contact]` table, and a rough-contact run of it gives the CLI's time series."""
+    import subprocess
+
+    delta = 0.01
+    s = m.Suspension.random(100, 0.5, flow=m.Flow.four_roll(0.0, 1.0), seed=3, roughness=delta)
+    assert s.area_fraction == pytest.approx(0.5, rel=1e-12)
+    assert smallest_surface_gap(s) >= 2.0 * delta
+    # a smooth start of the same stream is not held to that gap
+    smooth = m.Suspension.random(100, 0.5, flow=m.Flow.four_roll(0.0, 1.0), seed=3)
+    assert smallest_surface_gap(smooth) < 2.0 * delta
+    sc_file = m.Scene.from_toml(ROUGH)
+    np.testing.assert_array_equal(s.positions, sc_file.suspension.positions)
+    (tmp_path / "rough.toml").write_text(ROUGH)
+    subprocess.run([str(cli), "run", str(tmp_path / "rough.toml"), "--out", str(tmp_path / "cli")], check=True,
+                   capture_output=True)
+    sc = m.Scene.from_parts(s, sc_file.hydrodynamics, run={"strain": 0.02, "output_every": 0.01},
+                            contact={"model": "hard", "roughness": delta})
+    m.Simulation(sc).run(tmp_path / "py")
+    ts, _ = m.read_run(tmp_path / "py", as_frame=False)
+    assert np.all(ts["viscosity_ratio"] > 1.0)
+    assert (tmp_path / "cli" / "timeseries.csv").read_bytes() == (tmp_path / "py" / "timeseries.csv").read_bytes()
