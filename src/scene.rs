@@ -653,6 +653,18 @@ fn table(items: Vec<(&str, toml::Value)>) -> toml::Value {
     toml::Value::Table(items.into_iter().map(|(k, v)| (k.to_string(), v)).collect())
 }
 
+/// The contact model a scene's TOML text names in `[contact] model`: `"smooth"` when it names
+/// none (no `[contact]` table, or `model = "none"`), else the name as written (`"hard"`,
+/// `"asperity"`). Text that does not parse reads as smooth: the name groups the points of a
+/// sweep by model (their cost per sphere and unit strain), it validates nothing.
+pub fn contact_model_name(scene_text: &str) -> String {
+    let t: toml::Table = toml::from_str(scene_text).unwrap_or_default();
+    match t.get("contact").and_then(|c| c.get("model")).and_then(|m| m.as_str()) {
+        None | Some("none") => "smooth".into(),
+        Some(m) => m.into(),
+    }
+}
+
 /// The `[contact]` table of a contact model, every default filled (`None` for smooth spheres);
 /// as in [`Scene::to_toml`], which writes it.
 pub fn contact_table(contact: &ContactModel) -> Option<toml::Value> {

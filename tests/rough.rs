@@ -19,16 +19,9 @@ fn shear() -> LinearFlow {
     LinearFlow::new([[0.0, 1.0], [0.0, 0.0]]).unwrap()
 }
 
-/// A pair started at relative position (−x0, y0) in simple shear, stepped with the default
-/// controls until it crosses x = +x0: the outgoing offset, the smallest gap seen (radii) and the
-/// counters (overlaps, projections).
-fn pass(model: ContactModel, x0: f64, y0: f64) -> (f64, f64, u64, u64) {
-    pass_with(model, x0, y0, StepControl::default())
-}
-
-fn pass_with(model: ContactModel, x0: f64, y0: f64, control: StepControl) -> (f64, f64, u64, u64) {
-    let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
-    let s = Suspension::new(
+/// Two spheres of radius 1 in free space in simple shear, the second at (−x0, y0) from the first.
+fn pair_in_shear(x0: f64, y0: f64) -> Suspension {
+    Suspension::new(
         1.0,
         1.0,
         vec![[0.0, 0.0], [-x0, y0]],
@@ -38,7 +31,19 @@ fn pass_with(model: ContactModel, x0: f64, y0: f64, control: StepControl) -> (f6
         shear(),
         HydrodynamicLevel::FTS,
     )
-    .unwrap();
+    .unwrap()
+}
+
+/// A pair started at relative position (−x0, y0) in simple shear, stepped with the default
+/// controls until it crosses x = +x0: the outgoing offset, the smallest gap seen (radii) and the
+/// counters (overlaps, projections).
+fn pass(model: ContactModel, x0: f64, y0: f64) -> (f64, f64, u64, u64) {
+    pass_with(model, x0, y0, StepControl::default())
+}
+
+fn pass_with(model: ContactModel, x0: f64, y0: f64, control: StepControl) -> (f64, f64, u64, u64) {
+    let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
+    let s = pair_in_shear(x0, y0);
     let mut sim =
         Simulation::new(&solver, s, Cell::Unbounded, control).unwrap().with_contact(model, LcpMethod::Dense).unwrap();
     let rel = |sim: &Simulation| {
@@ -693,17 +698,7 @@ fn stiff_asperities_are_refused_or_reject_the_step_instead_of_ending_the_run() {
     use monolayer_sd::dynamics::Scheme;
     let delta = 1e-2;
     let solver = dense_solver_with_lubrication(4.0, 1e-6).unwrap();
-    let s = Suspension::new(
-        1.0,
-        1.0,
-        vec![[0.0, 0.0], [-8.0, 0.3]],
-        vec![],
-        vec![],
-        Domain::Unbounded,
-        shear(),
-        HydrodynamicLevel::FTS,
-    )
-    .unwrap();
+    let s = pair_in_shear(8.0, 0.3);
     let too_stiff = ContactModel::Asperity(AsperityContact::new(delta, 1e4).unwrap());
     let msg = match Simulation::new(&solver, s, Cell::Unbounded, StepControl::default())
         .unwrap()

@@ -72,3 +72,30 @@ fn model_errors_carry_their_scene_keys() {
         assert!(e.to_string().starts_with(&format!("{key}:")), "expected `{key}: …`, got `{e}`");
     }
 }
+
+/// The contact model a scene's text names (what a sweep's cost estimate groups its points by) is
+/// the model the scene resolves to, for every example scene and for its resolved TOML; no
+/// `[contact]` table and `model = "none"` both read as smooth.
+#[test]
+fn the_contact_model_named_in_a_scene_is_the_one_it_resolves_to() {
+    use monolayer_sd::contact::ContactModel;
+    use monolayer_sd::scene::contact_model_name;
+    let mut seen = std::collections::BTreeSet::new();
+    for p in configs() {
+        let text = std::fs::read_to_string(&p).unwrap();
+        let sc = Scene::from_path(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        let resolved = match sc.contact {
+            ContactModel::None => "smooth",
+            ContactModel::Hard(_) => "hard",
+            ContactModel::Asperity(_) => "asperity",
+        };
+        assert_eq!(contact_model_name(&text), resolved, "{}", p.display());
+        assert_eq!(contact_model_name(&sc.to_toml()), resolved, "{}: resolved TOML", p.display());
+        seen.insert(resolved);
+    }
+    assert!(seen.contains("smooth") && seen.contains("hard"), "the examples name {seen:?}");
+    let asperity = "[contact]\nmodel = \"asperity\"\nroughness = 0.01\nforce_factor = 2e-4\n";
+    assert_eq!(contact_model_name(asperity), "asperity");
+    assert_eq!(contact_model_name("[contact]\nmodel = \"none\"\n"), "smooth");
+    assert_eq!(contact_model_name("[fluid]\nviscosity = 1.0\n"), "smooth");
+}

@@ -32,34 +32,49 @@ fn text(o: &Output) -> String {
     format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
 }
 
-/// The tiny sweep: 3 λ × 2 c × 2 seeds = 12 runs of 9 spheres to strain 0.15.
-const SWEEP: &str = r#"
-name = "tiny"
+/// A sweep file of 9 lubricated spheres at c = 0.3 in a four-roll flow (λ = 0.5), solved by the
+/// fast method: `head` before the scene (name, discard), `run` the `[scene.run]` keys past
+/// `strain` (which is `strain`), `axes` the `[axes]` table.
+fn sweep_text(head: &str, strain: f64, run: &str, axes: &str) -> String {
+    format!(
+        r#"{head}
 [scene.fluid]
 viscosity = 1.0
 [scene.particles]
 radius = 1.0
-random = { n = 9, area_fraction = 0.3, seed = 1 }
+random = {{ n = 9, area_fraction = 0.3, seed = 1 }}
 [scene.domain]
 kind = "reproducing"
 [scene.flow]
-four_roll = { lambda = 0.5, rate = 1.0 }
+four_roll = {{ lambda = 0.5, rate = 1.0 }}
 [scene.hydrodynamics]
 lubrication = true
 method = "fast"
 [scene.run]
-strain = 0.15
+strain = {strain}
 output_every = 0.05
 checkpoint_every = 1
-[axes]
-"flow.four_roll.lambda" = [1, 0.5, 0]
+{run}[axes]
+{axes}"#
+    )
+}
+
+/// The tiny sweep: 3 λ × 2 c × 2 seeds = 12 runs of 9 spheres to strain 0.15.
+static SWEEP: std::sync::LazyLock<String> = std::sync::LazyLock::new(|| {
+    sweep_text(
+        r#"name = "tiny""#,
+        0.15,
+        "",
+        r#""flow.four_roll.lambda" = [1, 0.5, 0]
 particles.random.area_fraction = [0.2, 0.3]
 "particles.random.seed" = [1, 2]
-"#;
+"#,
+    )
+});
 
 fn sweep_file(d: &Path) -> PathBuf {
     let f = d.join("tiny.toml");
-    std::fs::write(&f, SWEEP).unwrap();
+    std::fs::write(&f, SWEEP.as_str()).unwrap();
     f
 }
 
@@ -897,31 +912,14 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
 
 /// A study kept in a repository: trajectory and plots off, and the files a finished point does
 /// not need discarded (2 λ × 2 c = 4 runs of 9 spheres to strain 0.3).
-const STUDY: &str = r#"
-name = "kept"
-discard = ["checkpoint.json", "microstructure.samples", "pair_distribution.csv"]
-[scene.fluid]
-viscosity = 1.0
-[scene.particles]
-radius = 1.0
-random = { n = 9, area_fraction = 0.3, seed = 1 }
-[scene.domain]
-kind = "reproducing"
-[scene.flow]
-four_roll = { lambda = 0.5, rate = 1.0 }
-[scene.hydrodynamics]
-lubrication = true
-method = "fast"
-[scene.run]
-strain = 0.3
-output_every = 0.05
-checkpoint_every = 1
-trajectory = false
-plots = false
-[axes]
-"flow.four_roll.lambda" = [1, 0.5]
-particles.random.area_fraction = [0.2, 0.3]
-"#;
+fn study_text() -> String {
+    sweep_text(
+        "name = \"kept\"\ndiscard = [\"checkpoint.json\", \"microstructure.samples\", \"pair_distribution.csv\"]",
+        0.3,
+        "trajectory = false\nplots = false\n",
+        "\"flow.four_roll.lambda\" = [1, 0.5]\nparticles.random.area_fraction = [0.2, 0.3]\n",
+    )
+}
 
 /// Copies a directory tree (the files of a study as a fresh clone has them).
 fn copy_tree(from: &Path, to: &Path) {
@@ -941,7 +939,7 @@ fn copy_tree(from: &Path, to: &Path) {
 fn a_study_moved_to_a_fresh_checkout_continues_from_its_files_and_reports_the_same_bytes() {
     let d = dir("kept");
     let file = d.join("kept.toml");
-    std::fs::write(&file, STUDY).unwrap();
+    std::fs::write(&file, study_text()).unwrap();
     // the uninterrupted study
     let whole = d.join("whole");
     let o = sweep(&file, &whole, &[]);

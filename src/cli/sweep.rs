@@ -205,15 +205,6 @@ fn core_time(core_seconds: f64) -> String {
     format!("{value:.digits$} {unit}")
 }
 
-/// The contact model of a point's scene from its `[contact]` (`smooth` without one).
-fn model_of(scene_text: &str) -> String {
-    let t: toml::Table = toml::from_str(scene_text).unwrap_or_default();
-    match t.get("contact").and_then(|c| c.get("model")).and_then(|m| m.as_str()) {
-        None | Some("none") => "smooth".into(),
-        Some(m) => m.into(),
-    }
-}
-
 /// The strain a point's time series reached (its last row), 0 without one.
 fn strain_reached(pd: &Path) -> f64 {
     let t = std::fs::read_to_string(pd.join("timeseries.csv")).unwrap_or_default();
@@ -235,7 +226,8 @@ pub fn status(sw: &Sweep, dir: &Path) -> anyhow::Result<String> {
     let mut todo: Vec<(String, f64)> = Vec::new();
     for (i, p) in sw.points.iter().enumerate() {
         let pd = point_dir(dir, &p.name);
-        let (n, strain, model) = (sw.sizes[i] as f64, sw.strains[i], model_of(&p.scene_text));
+        let (n, strain, model) =
+            (sw.sizes[i] as f64, sw.strains[i], monolayer_sd::scene::contact_model_name(&p.scene_text));
         match point_state(&pd) {
             PointState::Complete => {
                 done += 1;

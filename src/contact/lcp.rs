@@ -400,24 +400,16 @@ pub fn solve_bbpgd_box<E>(
         gnew.iter_mut().zip(q).for_each(|(x, b)| *x += b);
         // d = λ⁺ − λ, Wd = g⁺ − g: f along the (feasible) segment λ + t d is the quadratic
         // f + t g·d + ½t² d·Wd, so the safeguard costs no extra application
+        // (held in `new` and `gnew`)
         let (mut gd, mut dwd) = (0.0, 0.0);
         for i in 0..m {
             let (d, wd) = (new[i] - lambda[i], gnew[i] - g[i]);
+            (new[i], gnew[i]) = (d, wd);
             gd += g[i] * d;
             dwd += d * wd;
         }
-        let fmax = recent.iter().fold(f64::NEG_INFINITY, |a: f64, &b| a.max(b));
-        let f_full = recent.back().copied().unwrap_or(0.0) + gd + 0.5 * dwd;
-        let t = if f_full <= fmax + 1e-4 * gd || dwd <= 0.0 { 1.0 } else { (-gd / dwd).clamp(0.0, 1.0) };
-        let (mut ss, mut sy, mut yy) = (0.0, 0.0, 0.0);
-        for i in 0..m {
-            let (s, y) = (t * (new[i] - lambda[i]), t * (gnew[i] - g[i]));
-            lambda[i] += s;
-            g[i] += y;
-            ss += s * s;
-            sy += s * y;
-            yy += y * y;
-        }
+        let t = step_length(&recent, recent.back().copied().unwrap_or(0.0) + gd + 0.5 * dwd, gd, dwd);
+        let moved = advance(lambda, &mut g, t, &new, &gnew);
         if t < 1.0 {
             for (i, v) in lambda.iter_mut().enumerate() {
                 *v = clamp(*v, i);
@@ -431,9 +423,7 @@ pub fn solve_bbpgd_box<E>(
         if residual <= options.tolerance {
             return Ok(BbReport { iterations: k, applications, residual, converged: true });
         }
-        if sy > 0.0 {
-            alpha = if k % 2 == 1 { ss / sy } else { sy / yy };
-        }
+        alpha = next_alpha(k, alpha, moved);
     }
     Ok(BbReport { iterations: options.max_iterations, applications, residual, converged: false })
 }
@@ -533,19 +523,10 @@ pub fn solve_bbpgd_warm<E>(
         applications += 1;
         let gd = dot(g, &d);
         let dwd = dot(&d, &wd);
-        let fmax = recent.iter().fold(f64::NEG_INFINITY, |a: f64, &b| a.max(b));
-        let t = if f + gd + 0.5 * dwd <= fmax + 1e-4 * gd || dwd <= 0.0 { 1.0 } else { (-gd / dwd).clamp(0.0, 1.0) };
+        let t = step_length(&recent, f + gd + 0.5 * dwd, gd, dwd);
         accept(t);
         f += t * gd + 0.5 * t * t * dwd;
-        let (mut ss, mut sy, mut yy) = (0.0, 0.0, 0.0);
-        for i in 0..m {
-            let (s, y) = (t * d[i], t * wd[i]);
-            lambda[i] += s;
-            g[i] += y;
-            ss += s * s;
-            sy += s * y;
-            yy += y * y;
-        }
+        let moved = advance(lambda, g, t, &d, &wd);
         if t < 1.0 {
             // λ + t d stays in the box exactly up to rounding; entries that rounding took
             // below zero are already at zero to that precision
@@ -561,11 +542,54 @@ pub fn solve_bbpgd_warm<E>(
         if residual <= options.tolerance {
             return Ok(WarmReport { iterations: k, applications, residual, converged: true, alpha0: alpha_first });
         }
-        if sy > 0.0 {
-            alpha = if k % 2 == 1 { ss / sy } else { sy / yy };
-        }
+        alpha = next_alpha(k, alpha, moved);
     }
     Ok(WarmReport { iterations: options.max_iterations, applications, residual, converged: false, alpha0: alpha_first })
+}
+
+/// The step length along `d` of a projected Barzilai–Borwein iteration: the full step when the
+/// objective after it, `f_full`, stays within the non-monotone Armijo margin (`1e-4 g·d`) of the
+/// largest of the `recent` objectives, or when `W` shows no positive curvature along `d`
+/// (`d·Wd ≤ 0`); else the exact minimiser `−g·d / d·Wd` of the quadratic on the segment,
+/// clamped to `[0, 1]`.
+fn step_length(recent: &std::collections::VecDeque<f64>, f_full: f64, gd: f64, dwd: f64) -> f64 {
+    let fmax = recent.iter().fold(f64::NEG_INFINITY, |a: f64, &b| a.max(b));
+    if f_full <= fmax + 1e-4 * gd || dwd <= 0.0 {
+        1.0
+    } else {
+        (-gd / dwd).clamp(0.0, 1.0)
+    }
+}
+
+/// Takes the step `s = t d`: `λ += s` and, the objective being quadratic, its gradient
+/// `g += y` with `y = t Wd` (`wd`); returns `(s·s, s·y, y·y)`, what the next Barzilai–Borwein
+/// step length is made of.
+fn advance(lambda: &mut [f64], g: &mut [f64], t: f64, d: &[f64], wd: &[f64]) -> (f64, f64, f64) {
+    let (mut ss, mut sy, mut yy) = (0.0, 0.0, 0.0);
+    for i in 0..lambda.len() {
+        let (s, y) = (t * d[i], t * wd[i]);
+        lambda[i] += s;
+        g[i] += y;
+        ss += s * s;
+        sy += s * y;
+        yy += y * y;
+    }
+    (ss, sy, yy)
+}
+
+/// The Barzilai–Borwein step length after iteration `k`, alternating BB1 `s·s / s·y` (odd `k`)
+/// and BB2 `s·y / y·y` (even `k`); `alpha` is kept when the step measured no positive
+/// curvature (`s·y ≤ 0`).
+fn next_alpha(k: usize, alpha: f64, (ss, sy, yy): (f64, f64, f64)) -> f64 {
+    if sy > 0.0 {
+        if k % 2 == 1 {
+            ss / sy
+        } else {
+            sy / yy
+        }
+    } else {
+        alpha
+    }
 }
 
 #[cfg(test)]

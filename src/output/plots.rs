@@ -2,6 +2,8 @@
 //! depends on the fonts a machine has). Every plot is written atomically.
 
 use crate::lattice::Lattice;
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 use std::path::Path;
@@ -43,6 +45,48 @@ fn tick_label(v: f64, decimals: usize) -> String {
     } else {
         s
     }
+}
+
+/// A chart with two linear axes on a bitmap.
+type LinearChart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// A chart on a linear `x × y` range with its caption `(title, font size)`, its axes named
+/// `(x label, y label)` and ticked with as many decimals as each range needs.
+fn linear_chart<'a, 'b>(
+    root: &'a DrawingArea<BitMapBackend<'b>, Shift>,
+    (title, size): (&str, u32),
+    (x0, x1): (f64, f64),
+    (y0, y1): (f64, f64),
+    (xlabel, ylabel): (&str, &str),
+) -> Result<LinearChart<'a, 'b>, Box<dyn std::error::Error>> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(title, ("sans-serif", size))
+        .margin(15)
+        .x_label_area_size(45)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    let (dx, dy) = (tick_decimals(x1 - x0), tick_decimals(y1 - y0));
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .x_label_formatter(&|v| tick_label(*v, dx))
+        .y_label_formatter(&|v| tick_label(*v, dy))
+        .label_style(("sans-serif", 15))
+        .draw()?;
+    Ok(chart)
+}
+
+/// The legend of the series drawn on `chart` (labels in font size `size`), boxed in the upper
+/// right.
+fn legend_box<'a, 'b: 'a>(chart: &mut LinearChart<'a, 'b>, size: u32) -> PlotResult {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .label_font(("sans-serif", size))
+        .draw()?;
+    Ok(())
 }
 
 /// Renames the drawn temporary `tmp` over `path`, or removes it when drawing or renaming failed;
@@ -93,21 +137,7 @@ pub fn line_plot(
         }
         let pad = if y1 > y0 { 0.08 * (y1 - y0) } else { 0.5 * y0.abs().max(1.0) };
         let (ylo, yhi) = (y0 - pad, y1 + pad);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 24))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, ylo..yhi)?;
-        let (dx, dy) = (tick_decimals(x1 - x0), tick_decimals(yhi - ylo));
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .x_label_formatter(&|v| tick_label(*v, dx))
-            .y_label_formatter(&|v| tick_label(*v, dy))
-            .label_style(("sans-serif", 15))
-            .draw()?;
+        let mut chart = linear_chart(&root, (title, 24), (x0, x1), (ylo, yhi), (xlabel, ylabel))?;
         let shade = RGBColor(255, 200, 80).mix(0.25);
         let mut entries = series.len();
         if let Some(w) = window.filter(|w| w.is_finite() && *w < x1) {
@@ -126,12 +156,7 @@ pub fn line_plot(
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
         }
         if entries > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 15))
-                .draw()?;
+            legend_box(&mut chart, 15)?;
         }
         root.present()?;
         Ok(())
@@ -165,21 +190,8 @@ pub fn errorbar_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, serie
         }
         let xpad = if x1 > x0 { 0.05 * (x1 - x0) } else { 0.5 * x0.abs().max(1.0) };
         let ypad = if y1 > y0 { 0.08 * (y1 - y0) } else { 0.5 * y0.abs().max(1.0) };
-        let mut chart = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 22))
-            .margin(15)
-            .x_label_area_size(45)
-            .y_label_area_size(70)
-            .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (y0 - ypad)..(y1 + ypad))?;
-        let (dx, dy) = (tick_decimals(x1 - x0 + 2.0 * xpad), tick_decimals(y1 - y0 + 2.0 * ypad));
-        chart
-            .configure_mesh()
-            .x_desc(xlabel)
-            .y_desc(ylabel)
-            .x_label_formatter(&|v| tick_label(*v, dx))
-            .y_label_formatter(&|v| tick_label(*v, dy))
-            .label_style(("sans-serif", 15))
-            .draw()?;
+        let mut chart =
+            linear_chart(&root, (title, 22), (x0 - xpad, x1 + xpad), (y0 - ypad, y1 + ypad), (xlabel, ylabel))?;
         let colors = [BLUE, RED, GREEN, MAGENTA, BLACK, CYAN, RGBColor(255, 140, 0), RGBColor(128, 0, 128)];
         for (i, (name, v)) in series.iter().enumerate() {
             let c = colors[i % colors.len()];
@@ -202,12 +214,7 @@ pub fn errorbar_plot(path: &Path, title: &str, xlabel: &str, ylabel: &str, serie
             }
         }
         if series.len() > 1 {
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 13))
-                .draw()?;
+            legend_box(&mut chart, 13)?;
         }
         root.present()?;
         Ok(())
