@@ -33,7 +33,7 @@
 //! Pairs at centre distance `≥ cutoff` (default 4a) are left out. The relative size of what is
 //! dropped, `‖D^{-1/2} R_nf D^{-1/2}‖_F` at the cutoff (`D` = isolated-sphere diagonal), is
 //! [`pair::cutoff_truncation_error`]: 6.4e-3 at 4a (largest scaled entry 2.3e-3), 1.2e-3 at 5a,
-//! 3.4e-4 at 6a; it falls like r⁻⁶ (tests/lubrication.rs, docs/validation.md).
+//! 3.4e-4 at 6a; it falls like r⁻⁶ (tests/lubrication_matrix.rs, docs/validation.md).
 //!
 //! # Storage
 //!

@@ -70,13 +70,19 @@ pub fn max_abs(a: &faer::Mat<f64>) -> f64 {
 /// Random centres in the cell of `l` (uniform fractional coordinates), rejected when a
 /// minimum-image centre distance is ≤ 2.05 radii; radius 1.
 pub fn positions_in(l: &monolayer_sd::lattice::Lattice, n: usize, seed: u64) -> Vec<[f64; 2]> {
+    positions_apart(l, n, 2.05, seed)
+}
+
+/// `n` random centres in the cell of `l` (uniform fractional coordinates, the generator seeded
+/// `seed`), rejected when a minimum-image centre distance is ≤ `dist`.
+pub fn positions_apart(l: &monolayer_sd::lattice::Lattice, n: usize, dist: f64, seed: u64) -> Vec<[f64; 2]> {
     let mut rng = Rng(seed);
     let mut out: Vec<[f64; 2]> = Vec::new();
     while out.len() < n {
         let p = l.cartesian([rng.next_f64(), rng.next_f64()]);
         if out.iter().all(|q| {
             let d = l.minimum_image([p[0] - q[0], p[1] - q[1]]);
-            (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.05
+            (d[0] * d[0] + d[1] * d[1]).sqrt() > dist
         }) {
             out.push(p);
         }
@@ -114,4 +120,95 @@ pub fn fresh_dir(name: &str) -> std::path::PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// A jittered hexagonal patch of `nx × ny` spheres at area fraction `phi` (radius 1), with the
+/// rectangular cell that makes it periodic; then `n_close` disjoint neighbour pairs moved to gap
+/// `close_gap`.
+#[allow(clippy::too_many_arguments)]
+pub fn jittered_hex(
+    nx: usize,
+    ny: usize,
+    phi: f64,
+    jitter: f64,
+    n_close: usize,
+    close_gap: f64,
+    periodic: bool,
+    seed: u64,
+) -> (Vec<[f64; 2]>, monolayer_sd::lattice::Lattice) {
+    let spacing = (2.0 * std::f64::consts::PI / (3f64.sqrt() * phi)).sqrt();
+    let (lx, ly) = (nx as f64 * spacing, ny as f64 * spacing * 3f64.sqrt() / 2.0);
+    let lattice = monolayer_sd::lattice::Lattice::new([lx, 0.0], [0.0, ly]).unwrap();
+    let mut rng = Rng(seed);
+    let mut pos = Vec::new();
+    for row in 0..ny {
+        for col in 0..nx {
+            let x = (col as f64 + 0.5 * (row % 2) as f64) * spacing + jitter * (2.0 * rng.next_f64() - 1.0);
+            let y = row as f64 * spacing * 3f64.sqrt() / 2.0 + jitter * (2.0 * rng.next_f64() - 1.0);
+            pos.push([x, y]);
+        }
+    }
+    let sep = |pos: &[[f64; 2]], i: usize, j: usize| {
+        let d = [pos[j][0] - pos[i][0], pos[j][1] - pos[i][1]];
+        if periodic {
+            lattice.minimum_image(d)
+        } else {
+            d
+        }
+    };
+    let mut used = vec![false; pos.len()];
+    let mut moved = 0;
+    let mut tries = 0;
+    while moved < n_close && tries < 10_000 {
+        tries += 1;
+        let i = (rng.next_f64() * pos.len() as f64) as usize;
+        // nearest neighbour of i
+        let (j, _) = (0..pos.len())
+            .filter(|&j| j != i)
+            .map(|j| {
+                let d = sep(&pos, i, j);
+                (j, (d[0] * d[0] + d[1] * d[1]).sqrt())
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        if used[i] || used[j] {
+            continue;
+        }
+        let d = sep(&pos, j, i);
+        let r = (d[0] * d[0] + d[1] * d[1]).sqrt();
+        let f = (2.0 + close_gap) / r;
+        let old = pos[i];
+        pos[i] = [pos[j][0] + d[0] * f, pos[j][1] + d[1] * f];
+        let ok = (0..pos.len()).filter(|&k| k != i && k != j).all(|k| {
+            let d = sep(&pos, i, k);
+            (d[0] * d[0] + d[1] * d[1]).sqrt() > 2.0 + 1e-3
+        });
+        if ok {
+            used[i] = true;
+            used[j] = true;
+            moved += 1;
+        } else {
+            pos[i] = old;
+        }
+    }
+    assert_eq!(moved, n_close, "could not make {n_close} close pairs");
+    (pos, lattice)
+}
+
+/// A 12×12 pair matrix as a dense matrix.
+pub fn to_mat(p: &monolayer_sd::lubrication::pair::PairMatrix) -> faer::Mat<f64> {
+    use monolayer_sd::lubrication::pair::PAIR_DOF;
+    faer::Mat::from_fn(PAIR_DOF, PAIR_DOF, |i, j| p[i][j])
+}
+
+/// The eigenvalues of a symmetric matrix, ascending.
+pub fn eigenvalues(m: &faer::Mat<f64>) -> Vec<f64> {
+    m.self_adjoint_eigenvalues(faer::Side::Lower).expect("eigenvalues converge")
+}
+
+/// Scales a 6N×6N (or 12×12) matrix by the isolated-sphere diagonal: D^{-1/2} R D^{-1/2}.
+pub fn scaled(m: &faer::Mat<f64>) -> faer::Mat<f64> {
+    use monolayer_sd::sector::DOF;
+    let d = monolayer_sd::lubrication::pair::single_sphere_resistance_diagonal();
+    faer::Mat::from_fn(m.nrows(), m.ncols(), |i, j| m[(i, j)] / (d[i % DOF] * d[j % DOF]).sqrt())
 }
