@@ -439,6 +439,8 @@ fn time_apply(ff: &FastFarField, x: &[f64], reps: usize) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Apply time and error against tolerance at N = 1024 and 10⁴ (c = 0.4). Ignored: a timing and
+/// error study that asserts nothing, ≈ 16 s (the dense N = 1024 reference adds ~10 min).
 #[test]
 #[ignore]
 fn large_systems_timing_and_error() {
@@ -489,6 +491,7 @@ fn large_systems_timing_and_error() {
 }
 
 /// Cost balance of ξ and the oversampling σ at N = 10⁴, c = 0.4 (used to set `XI_REFERENCE`).
+/// Ignored: a timing study that asserts nothing, ≈ 45 s.
 #[test]
 #[ignore]
 fn xi_and_oversampling_balance() {
@@ -585,7 +588,8 @@ fn vm_hwm_mb() -> f64 {
 /// real- and wave-space cut-offs, the window width, the skin, the oversampling and the mesh; `FF_TOL_REF=1` also
 /// reports the relative error of `M∞ x` against the same far field at tol 1e-11 (built after
 /// the timings, so VmHWM stays the operator's own); `FF_REF=file` writes `M∞ x` to `file`, or,
-/// when it exists (written by another build), prints the difference from it.
+/// when it exists (written by another build), prints the difference from it. Ignored: a
+/// measuring tool driven by those variables that asserts nothing, ≈ 5 s at its defaults.
 #[test]
 #[ignore]
 fn perf_report() {

@@ -541,11 +541,13 @@ fn free_pair_suspension(x: [f64; 2]) -> Suspension {
 }
 
 // ---------------------------------------------------------------------------------------------
-// 3. Longer checks (#[ignore])
+// 3. Large matrices: the block store against faer's sparse one, and the build time
 // ---------------------------------------------------------------------------------------------
 
+/// The block-CSR product of the near-field matrix of 14 400 spheres (φ = 0.5, periodic) agrees
+/// with faer's sparse (CSC) product of the same matrix to 1e-9; the build, conversion and
+/// product times are printed (docs/validation.md, "Storage timing"), not asserted. ≈ 6 s.
 #[test]
-#[ignore]
 fn block_csr_versus_faer_sparse_matvec_timing() {
     let (pos, lattice) = jittered_hex(120, 120, 0.5, 0.1, 0, 0.0, true, 31);
     let t0 = std::time::Instant::now();
@@ -602,7 +604,9 @@ fn block_csr_versus_faer_sparse_matvec_timing() {
 
 /// Build time of `LubricationMatrix::new` against the direct reference construction at
 /// `c = 0.4` (N from `LUB_BENCH_N`, default 10⁴; repetitions from `LUB_BENCH_REPS`, default 5;
-/// minimum over the repetitions, the variants interleaved).
+/// minimum over the repetitions, the variants interleaved). Ignored: a timing study, ≈ 15 s at
+/// the default N = 10⁴ and minutes at 10⁵; its accuracy check runs in the suite at small N
+/// (`fast_matrix_matches_the_direct_construction`).
 #[test]
 #[ignore]
 fn near_field_build_timing() {

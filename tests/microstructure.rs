@@ -290,7 +290,7 @@ fn a_run_writes_its_microstructure_and_a_resume_reproduces_it_byte_for_byte() {
 }
 
 /// The analysis cost of one output at N = 10⁴ (c = 0.45): pair counts within 8a, contact
-/// numbers, ψ₆. Timing only, not a test of speed:
+/// numbers, ψ₆. Ignored: a timing report that asserts nothing (≈ 3 s):
 /// `cargo test --release --test microstructure -- --ignored --nocapture cost`
 #[test]
 #[ignore]

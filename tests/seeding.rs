@@ -310,7 +310,8 @@ fn bad_input_is_named() {
     assert!(e.why.contains("close packing"), "{}", e.why);
 }
 
-/// Timings and order parameters at N = 10², 10³, 10⁴ (and RSA at 10⁵); run with
+/// Timings and order parameters at N = 10², 10³, 10⁴ (and RSA at 10⁵). Ignored: a timing report
+/// that asserts nothing, ≈ 65 s; run with
 /// `cargo test --release --test seeding -- --ignored --nocapture`.
 #[test]
 #[ignore]

@@ -733,6 +733,8 @@ mod tests {
 mod timing {
     use super::*;
 
+    /// The cost of each part of the pair-frame near field over 200 000 distances. Ignored: a
+    /// timing report that asserts nothing (a few seconds).
     #[test]
     #[ignore]
     fn frame_parts_timing() {

@@ -179,7 +179,9 @@ mod tests {
         assert!(worst <= 1e-15, "embedded table differs from the recomputed one by {worst:.3e}");
     }
 
-    /// Writes `src/twobody/twobody_tables.bin` from the recurrences and prints its hash.
+    /// Writes `src/twobody/twobody_tables.bin` from the recurrences and prints its hash. Ignored:
+    /// it rewrites a source file (run by hand when the recurrences change); the test above checks
+    /// the embedded table against the recomputed one in the suite.
     #[test]
     #[ignore]
     fn regenerate_embedded_tables() {
