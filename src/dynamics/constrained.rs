@@ -7,7 +7,10 @@
 //! Euler, one evaluation per step: at the state `x` the hydrodynamics is solved together with
 //! the non-penetration problem over the coming step `Δt`,
 //! `λ ≥ 0 ⟂ (h − h*)/Δt + ḣ ≥ 0` for every pair within reach
-//! ([`crate::contact::resolve::solve_constrained`]), and the positions move by `Δt U`. The gap
+//! ([`crate::contact::resolve::solve_constrained`]), and the positions move by `Δt U`, each
+//! hindered close pair's gap then set back to its linearised value
+//! (`Simulation::remove_curvature`: a straight move would open a pair turning about its
+//! partner by `(v_⊥Δt)²/4a`, as large as a lubricated gap). The gap
 //! of two points moving at constant velocities is convex in time, so the linearised gap is a
 //! lower bound and the step keeps every pair in reach at `h ≥ h*` up to the complementarity
 //! tolerance. `h*` is the middle of the landing band of the adaptive schemes' events, so hard
@@ -40,6 +43,7 @@ use crate::contact::resolve::{solve_constrained, StepConstraint};
 use crate::contact::{contact_pairs, ContactModel, ContactPair};
 use crate::error::SolveError;
 use crate::system::Domain;
+use crate::twobody::relative_motion::pair_functions;
 
 /// Largest relative step of a pair's gap per unit strain the reach of the contact problem
 /// covers, beyond the particles' own non-affine moves: two touching spheres in a linear flow
@@ -193,6 +197,9 @@ impl<'a> Simulation<'a> {
                 return Err(SolveError::NonFinite("a particle position after a step".into()));
             }
             let ts = t + dt;
+            if !midpoint {
+                self.remove_curvature(&p0, t, &mut y, ts, c.reach);
+            }
             // every gap must end at or above the floor (the contact problem's tolerance is
             // half its band above it; rounding of the positions is far below)
             let slack = 1e-6 * floor;
@@ -242,6 +249,88 @@ impl<'a> Simulation<'a> {
         }
     }
 }
+
+impl<'a> Simulation<'a> {
+    /// The end of an Euler step with each hindered close pair's gap at its linearised value.
+    ///
+    /// A straight move `Δd` of a pair's separation `d₀` lengthens it by
+    /// `e = |d₀ + Δd| − |d₀| − n̂₀·Δd ≈ |Δd_⊥|²/2r` beyond the linearised change `n̂₀·Δd`. The
+    /// exact second-order change is `½Δt² d(n̂·v)/dt = ½Δt² (|v_⊥|²/r + n̂·v̇)`: the straight
+    /// move is right where the relative motion is affine (`v̇ = L v`, zero in simple shear) and
+    /// wrong where lubrication hinders the normal motion (`n̂·v = r(1 − A) n̂·E·n̂`, `A` the
+    /// Batchelor–Green radial hindrance, → 1 at contact) and the pair turns about its partner
+    /// (`n̂·v̇ ≈ −|v_⊥|²/r`). There `e ≈ (v_⊥Δt)²/4a` is 10⁻⁶–10⁻⁵ a a step in a sheared
+    /// suspension, as large as a lubricated gap, and would open the gaps and bias the stress
+    /// low. So each pair within `reach` (length) at the step's start gets the end gap
+    /// `h₀ + n̂₀·Δd + (1 − A(r₀)) e`: the excess removed in proportion to the hindrance. The
+    /// spheres move along the end lines of centres, half the difference each (Gauss–Seidel
+    /// until every difference is below 10⁻³ of the floor, at most [`CURVATURE_PASSES`]
+    /// passes). These gaps are at or above the linearised ones the contact problem bounds,
+    /// `h ≥ h*`; a cluster with more pairs than freedoms ends at the passes' compromise, and
+    /// where that leaves a pair below the floor the correction is halved back towards the
+    /// straight move (down to 1/64, then dropped). `p0` are the positions at time `t`, `y` the
+    /// straight move's ends at `ts`, corrected in place.
+    fn remove_curvature(&self, p0: &[[f64; 2]], t: f64, y: &mut [[f64; 2]], ts: f64, reach: f64) {
+        let a = self.radius();
+        let pairs = contact_pairs(&self.domain_at(t), p0, a, reach);
+        if pairs.is_empty() {
+            return;
+        }
+        let end = self.domain_at(ts);
+        // (pair, the image shift at the end, the end gap the linearisation predicts)
+        let targets: Vec<(usize, usize, [f64; 2], f64)> = pairs
+            .iter()
+            .map(|p| {
+                let d1 = Self::separation(&end, y, p.i, p.j);
+                let shift = [d1[0] - (y[p.i][0] - y[p.j][0]), d1[1] - (y[p.i][1] - y[p.j][1])];
+                let dd = [d1[0] - p.separation[0], d1[1] - p.separation[1]];
+                let linear = p.gap + p.normal[0] * dd[0] + p.normal[1] * dd[1];
+                let excess = d1[0].hypot(d1[1]) - 2.0 * a - linear;
+                let hindrance = pair_functions(p.distance / a).a.clamp(0.0, 1.0);
+                (p.i, p.j, shift, linear + (1.0 - hindrance) * excess)
+            })
+            .collect();
+        let straight = y.to_vec();
+        let tolerance = 1e-3 * self.floor();
+        for _ in 0..CURVATURE_PASSES {
+            let mut worst: f64 = 0.0;
+            for &(i, j, s, target) in &targets {
+                let d = [y[i][0] - y[j][0] + s[0], y[i][1] - y[j][1] + s[1]];
+                let r = d[0].hypot(d[1]);
+                let excess = r - 2.0 * a - target;
+                worst = worst.max(excess.abs());
+                let k = 0.5 * excess / r;
+                y[i][0] -= k * d[0];
+                y[i][1] -= k * d[1];
+                y[j][0] += k * d[0];
+                y[j][1] += k * d[1];
+            }
+            if worst <= tolerance {
+                break;
+            }
+        }
+        // an over-constrained cluster's compromise may leave a pair below the floor, which the
+        // straight move (every gap at or above its linearised value) never does: back off
+        // towards the straight move until no pair in reach is below the floor
+        let below = |y: &[[f64; 2]]| {
+            targets.iter().any(|&(i, j, s, _)| {
+                let d = [y[i][0] - y[j][0] + s[0], y[i][1] - y[j][1] + s[1]];
+                d[0].hypot(d[1]) - 2.0 * a < self.floor()
+            })
+        };
+        let corrected = y.to_vec();
+        let mut share = 1.0;
+        while below(y) && share > 0.0 {
+            share = if share > 1.0 / 64.0 { 0.5 * share } else { 0.0 };
+            for ((v, c), s) in y.iter_mut().zip(&corrected).zip(&straight) {
+                *v = [s[0] + share * (c[0] - s[0]), s[1] + share * (c[1] - s[1])];
+            }
+        }
+    }
+}
+
+/// Most Gauss–Seidel passes of [`Simulation::remove_curvature`] a step.
+const CURVATURE_PASSES: usize = 50;
 
 /// `exp(LΔt) − I − LΔt` for a 2×2 velocity gradient `l` (1/time) and a step `dt` (time), by its
 /// series `Σ_{k≥2} (LΔt)^k/k!` summed to rounding (`|LΔt|` is at most a few hundredths here).
