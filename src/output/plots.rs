@@ -47,6 +47,9 @@ fn tick_label(v: f64, decimals: usize) -> String {
     }
 }
 
+/// Largest |value| a linear axis is drawn for.
+const MAX_AXIS_VALUE: f64 = 1e100;
+
 /// A chart with two linear axes on a bitmap.
 type LinearChart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 
@@ -59,6 +62,16 @@ fn linear_chart<'a, 'b>(
     (y0, y1): (f64, f64),
     (xlabel, ylabel): (&str, &str),
 ) -> Result<LinearChart<'a, 'b>, Box<dyn std::error::Error>> {
+    // plotters steps its ticks across the range: a span that overflows (values near the
+    // largest float) never ends, so such a chart is refused instead of drawn
+    for (name, lo, hi) in [("x", x0, x1), ("y", y0, y1)] {
+        if !((hi - lo).is_finite() && lo.abs() <= MAX_AXIS_VALUE && hi.abs() <= MAX_AXIS_VALUE) {
+            return Err(format!(
+                "the {name} values span {lo:e} … {hi:e}, beyond what a linear axis shows (|value| ≤ {MAX_AXIS_VALUE:e}); not drawn"
+            )
+            .into());
+        }
+    }
     let mut chart = ChartBuilder::on(root)
         .caption(title, ("sans-serif", size))
         .margin(15)
@@ -495,6 +508,19 @@ fn short(v: f64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn values_near_the_largest_float_are_refused_not_drawn_forever() {
+        let path = std::env::temp_dir().join(format!("monolayer-sd-huge-{}.png", std::process::id()));
+        let series = vec![("huge".to_string(), vec![(0.1, 1.7e308, 1.0), (0.2, -1.7e308, 1.0)])];
+        let e = errorbar_plot(&path, "t", "x", "y", &series).unwrap_err().to_string();
+        assert!(e.contains("beyond what a linear axis shows"), "{e}");
+        assert!(!path.exists());
+        let fine = vec![("fine".to_string(), vec![(0.1, 1.0, 0.1), (0.2, 2.0, 0.1)])];
+        errorbar_plot(&path, "t", "x", "y", &fine).unwrap();
+        assert!(path.is_file());
+        let _ = std::fs::remove_file(&path);
+    }
 
     #[test]
     fn tick_labels_have_no_negative_zero_and_enough_decimals() {

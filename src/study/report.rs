@@ -302,6 +302,16 @@ fn csv_field(s: &str) -> String {
     }
 }
 
+/// A mean in a table: `decimals` decimals, or exponent form beyond 10⁶ (a mean near the
+/// largest float is a 300-digit number in fixed form).
+fn mean_text(x: f64, decimals: usize) -> String {
+    if x.abs() < 1e6 {
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
 fn e6(x: f64) -> String {
     format!("{x:.6e}")
 }
@@ -366,9 +376,9 @@ impl Report {
                         any |= e.is_some();
                         t += &match e {
                             Some(e) if e.standard_error.is_finite() => {
-                                format!(" {:.3} ± {:.1e} |", e.mean, e.standard_error)
+                                format!(" {} ± {:.1e} |", mean_text(e.mean, 3), e.standard_error)
                             }
-                            Some(e) => format!(" {:.3} |", e.mean),
+                            Some(e) => format!(" {} |", mean_text(e.mean, 3)),
                             None => " — |".into(),
                         };
                     }
@@ -436,8 +446,10 @@ impl Report {
             row.push(g.window.map(|(a, b)| format!("{a:.2}–{b:.2}")).unwrap_or_else(|| "—".into()));
             for &k in &present {
                 row.push(match g.measures[k] {
-                    Some(e) if e.standard_error.is_finite() => format!("{:.4} ± {:.2e}", e.mean, e.standard_error),
-                    Some(e) => format!("{:.4}", e.mean),
+                    Some(e) if e.standard_error.is_finite() => {
+                        format!("{} ± {:.2e}", mean_text(e.mean, 4), e.standard_error)
+                    }
+                    Some(e) => mean_text(e.mean, 4),
                     None => "—".into(),
                 });
             }
@@ -569,6 +581,13 @@ mod tests {
         assert_eq!(e.mean, 2.0);
         assert!((e.standard_error - 1.0 / 3f64.sqrt()).abs() < 1e-15);
         assert_eq!(e.runs, 3);
+    }
+
+    #[test]
+    fn table_means_near_the_largest_float_are_written_in_exponent_form() {
+        assert_eq!(mean_text(2.34567, 4), "2.3457");
+        assert_eq!(mean_text(-1.7e308, 3), "-1.700e308");
+        assert_eq!(mean_text(999_999.0, 3), "999999.000");
     }
 
     #[test]

@@ -423,7 +423,7 @@ pub fn parse(text: &str, dir: &Path, default_name: &str) -> Result<Sweep, InputE
     keys.extend(axes.iter().map(|a| a.key.clone()));
     let seed_axis = match &f.seed_axis {
         Some(k) if !keys.contains(k) => {
-            return Err(err("seed_axis", format!("= {k:?} is not an axis or a point key of this sweep")))
+            return Err(err("seed_axis", format!("{k:?} is not an axis or a point key of this sweep")))
         }
         Some(k) => Some(k.clone()),
         None => {
