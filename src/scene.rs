@@ -24,6 +24,7 @@
 //! lubrication = false
 //! ```
 
+use crate::brownian::motion::BrownianSettings;
 use crate::contact::asperity::AsperityLaw;
 use crate::contact::{AsperityContact, ContactModel, HardContact};
 use crate::dynamics::{Cell, StepControl};
@@ -300,6 +301,16 @@ pub struct ContactSection {
     pub exponent: Option<f64>,
 }
 
+/// The `[brownian]` table (Brownian motion; [`crate::brownian::motion`]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BrownianSection {
+    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` of the imposed flow (required).
+    pub peclet: f64,
+    /// Seed of the noise stream (default [`crate::brownian::motion::DEFAULT_SEED`]).
+    pub seed: Option<u64>,
+}
+
 /// A whole scene file as written.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -322,6 +333,8 @@ pub struct SceneFile {
     pub contact: ContactSection,
     /// `[run]` (only for `monolayer-sd run`)
     pub run: Option<RunSection>,
+    /// `[brownian]` (Brownian motion; default off)
+    pub brownian: Option<BrownianSection>,
 }
 
 /// A parsed and validated scene: the system and its resolved settings.
@@ -339,6 +352,8 @@ pub struct Scene {
     pub contact: ContactModel,
     /// How the random start was seeded (`particles.random`; `None` for given centres).
     pub seeding: Option<Seeding>,
+    /// Brownian motion (`[brownian]`; `None`: deterministic).
+    pub brownian: Option<BrownianSettings>,
 }
 
 /// How a scene's random start was seeded: the method (given or chosen by
@@ -636,6 +651,11 @@ impl Scene {
         }
         if let Some(r) = &self.run {
             doc.insert("run".into(), run_table(r));
+        }
+        if let Some(b) = &self.brownian {
+            // a seed read from TOML fits an i64
+            let seed = toml::Value::Integer(i64::try_from(b.seed).unwrap_or(i64::MAX));
+            doc.insert("brownian".into(), table(vec![("peclet", f(b.peclet)), ("seed", seed)]));
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
         format!(
@@ -980,6 +1000,20 @@ impl Scene {
                 ));
             }
         }
-        Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding })
+        let brownian = match &f.brownian {
+            None => None,
+            Some(b) => {
+                let Some(r) = &run else {
+                    return Err(InputError::new(
+                        "brownian",
+                        "needs a [run] table (Brownian motion is a time integration)",
+                    ));
+                };
+                let euler = r.step.scheme == crate::dynamics::Scheme::ConstrainedEuler;
+                let seed = b.seed.unwrap_or(crate::brownian::motion::DEFAULT_SEED);
+                Some(BrownianSettings::new(b.peclet, seed, suspension.flow(), euler).map_err(|e| e.under("brownian"))?)
+            }
+        };
+        Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding, brownian })
     }
 }

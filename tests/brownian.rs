@@ -410,3 +410,229 @@ fn fast_rfd_follows_the_dense_one_to_the_solver_tolerance() {
         assert!(e < bound, "δ = {delta:e}, tol {tol:e}: {e:e}");
     }
 }
+
+// ---- Brownian runs (constrained Euler with the thermal velocities) ----
+
+/// A scene of `n` spheres at area fraction `c` (seed `s`) in simple shear at rate 1, fast SD
+/// with lubrication, constrained Euler steps of `step` strain to `strain`, and `brownian` (a
+/// `[brownian]` table or nothing).
+fn brownian_scene(n: usize, c: f64, s: u64, step: f64, strain: f64, brownian: &str) -> String {
+    format!(
+        r#"
+[fluid]
+viscosity = 1.0
+[particles]
+radius = 1.0
+random = {{ n = {n}, area_fraction = {c}, seed = {s} }}
+[domain]
+kind = "reproducing"
+[flow]
+four_roll = {{ lambda = 0.0, rate = 1.0 }}
+[hydrodynamics]
+lubrication = true
+method = "fast"
+tolerance = 1e-4
+[run]
+strain = {strain}
+output_every = {strain}
+max_step = {step}
+scheme = "euler"
+{brownian}
+"#
+    )
+}
+
+/// Steps the scene `text` to its strain, calling `each(sim, before)` after every step with the
+/// positions before it; returns the simulation's final positions and lattice.
+fn run_scene(
+    text: &str,
+    mut each: impl FnMut(&monolayer_sd::dynamics::Simulation<'_>, &[[f64; 2]]),
+) -> (Vec<[f64; 2]>, monolayer_sd::lattice::Lattice, u64) {
+    use monolayer_sd::dynamics::{Cell, Simulation};
+    use monolayer_sd::scene::Scene;
+    let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
+    let solver = sc.hydrodynamics.build();
+    let settings = sc.run.unwrap();
+    let mut sim =
+        Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(sc.cell.unwrap()), settings.step).unwrap();
+    if let Some(b) = sc.brownian {
+        sim = sim.with_brownian(b, sc.hydrodynamics.lubrication).unwrap();
+    }
+    let t_end = settings.strain / sim.rate();
+    while sim.state.time < t_end * (1.0 - 1e-12) {
+        let before = sim.state.positions.clone();
+        sim.step(t_end - sim.state.time).unwrap();
+        each(&sim, &before);
+    }
+    (sim.state.positions.clone(), sim.lattice_now().unwrap(), sim.state.rejected)
+}
+
+#[test]
+fn brownian_scenes_are_validated() {
+    use monolayer_sd::scene::Scene;
+    let parse = |t: &str| Scene::from_toml_str(t, std::path::Path::new(".")).map(|s| s.brownian);
+    let ok = brownian_scene(20, 0.1, 1, 0.01, 0.1, "[brownian]\npeclet = 2.0");
+    let b = parse(&ok).unwrap().expect("a [brownian] table");
+    assert_eq!((b.peclet, b.seed), (2.0, 1), "the seed defaults to 1");
+    assert!(parse(&brownian_scene(20, 0.1, 1, 0.01, 0.1, "")).unwrap().is_none(), "off without the table");
+    // the resolved scene writes it back
+    let sc = Scene::from_toml_str(&ok, std::path::Path::new(".")).unwrap();
+    let back = Scene::from_toml_str(&sc.to_toml(), std::path::Path::new(".")).unwrap();
+    assert_eq!(back.brownian, sc.brownian);
+    for (text, words) in [
+        (ok.replace("peclet = 2.0", "peclet = -1.0"), "brownian.peclet"),
+        (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "kt"),
+        (ok.replace("scheme = \"euler\"", "scheme = \"dp54\""), "run.scheme = \"euler\""),
+        (ok.replace("scheme = \"euler\"", "scheme = \"midpoint\""), "run.scheme = \"euler\""),
+        (ok.replace("scheme = \"euler\"", ""), "run.scheme = \"euler\""),
+        (ok.replace("four_roll = { lambda = 0.0, rate = 1.0 }", "gradient = [[0.0, 0.0], [0.0, 0.0]]"), "flow"),
+        (ok.replace("four_roll = { lambda = 0.0, rate = 1.0 }", "four_roll = { lambda = -1.0, rate = 1.0 }"), "flow"),
+    ] {
+        let err = parse(&text).err().unwrap_or_else(|| panic!("accepted:\n{text}")).to_string();
+        assert!(err.contains(words), "{err}");
+    }
+    // hard contact does not see the noise, and a periodic cell needs the near field
+    use monolayer_sd::dynamics::{Cell, Simulation};
+    let go = |text: &str| {
+        let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
+        let solver = sc.hydrodynamics.build();
+        let lcp = monolayer_sd::contact::resolve::LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
+        let sim =
+            Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(sc.cell.unwrap()), sc.run.unwrap().step)
+                .unwrap()
+                .with_contact(sc.contact, lcp)
+                .unwrap();
+        sim.with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication).err().map(|e| e.to_string())
+    };
+    let hard = ok.replace("[brownian]", "[contact]\nmodel = \"hard\"\nroughness = 0.01\n[brownian]");
+    assert!(go(&hard).expect("refused").contains("[contact]"));
+    let dry = ok.replace("lubrication = true", "lubrication = false");
+    assert!(go(&dry).expect("refused").contains("hydrodynamics.lubrication"));
+    assert!(go(&ok).is_none());
+}
+
+#[test]
+fn a_huge_peclet_number_reproduces_the_deterministic_run() {
+    // the same seed draws the same normals, so the difference from the deterministic run is the
+    // thermal displacement, ∝ Pe^{-1/2} (the drift, ∝ 1/Pe, is far below)
+    let text = |b: &str| brownian_scene(20, 0.3, 2, 0.01, 0.1, b);
+    let (det, lat, _) = run_scene(&text(""), |_, _| {});
+    let diff = |pe: f64| {
+        let (x, l, _) = run_scene(&text(&format!("[brownian]\npeclet = {pe:e}")), |_, _| {});
+        assert!(l.same_lattice_as(&lat, 1e-12));
+        let num: f64 = x
+            .iter()
+            .zip(&det)
+            .map(|(a, b)| {
+                let d = l.minimum_image([a[0] - b[0], a[1] - b[1]]);
+                d[0] * d[0] + d[1] * d[1]
+            })
+            .sum();
+        (num / det.iter().map(|p| p[0] * p[0] + p[1] * p[1]).sum::<f64>()).sqrt()
+    };
+    let (d12, d16) = (diff(1e12), diff(1e16));
+    println!(
+        "relative difference from the deterministic run: Pe = 1e12 {d12:.3e}, Pe = 1e16 {d16:.3e}, ratio {:.4}",
+        d12 / d16
+    );
+    assert!(d16 < 1e-8, "{d16:e}");
+    assert!((d12 / d16 / 100.0 - 1.0).abs() < 0.01, "{d12:e} / {d16:e}");
+}
+
+#[test]
+fn dilute_sheared_layer_diffuses_transversely_at_the_short_time_self_diffusivity() {
+    // 40 spheres at c = 0.04 in simple shear at Pe = 1: kT = 6πμa³γ̇, D0 = kT/6πμa = a²γ̇, so in
+    // strain units ⟨Δy²⟩ relative to the centre of mass grows as 2 (D/D0) t, with D/D0 the
+    // mobility's tr(P M_B P)_yy/(N − 1) · 6πμa (P: relative to the centre of mass); the
+    // sampling error of Σ (Δy − Δȳ)² over K steps is √(2/(K(N − 1)))
+    let (n, steps, step) = (40usize, 240usize, 0.0025);
+    let text = brownian_scene(n, 0.04, 3, step, steps as f64 * step, "[brownian]\npeclet = 1.0");
+    let (mut sum, mut time, mut samples) = (0.0, 0.0, 0usize);
+    let mut reference = Vec::new();
+    let mut t_prev = 0.0;
+    let (_, _, rejected) = run_scene(&text, |sim, before| {
+        let lat = sim.lattice_now().unwrap();
+        let dy: Vec<f64> = sim
+            .state
+            .positions
+            .iter()
+            .zip(before)
+            .map(|(a, b)| lat.minimum_image([a[0] - b[0], a[1] - b[1]])[1])
+            .collect();
+        let mean = dy.iter().sum::<f64>() / n as f64;
+        sum += dy.iter().map(|d| (d - mean).powi(2)).sum::<f64>();
+        time += (sim.state.time - t_prev) * (n - 1) as f64;
+        t_prev = sim.state.time;
+        samples += 1;
+        if samples == 1 || samples == steps / 2 || samples == steps {
+            // the mobility's value at this configuration: tr(P M_B P)_yy/(N − 1), times 6π
+            let s = sim.initial_suspension();
+            let susp = Suspension::new(
+                1.0,
+                1.0,
+                sim.state.positions.clone(),
+                vec![],
+                vec![],
+                Domain::Periodic(lat),
+                *s.flow(),
+                s.level(),
+            )
+            .unwrap();
+            let m = DenseBrownian::new(&susp, None, Some(&LubricationParameters::default())).unwrap().mobility();
+            let yy = |i: usize, j: usize| m[(3 * i + 1, 3 * j + 1)];
+            let diag: f64 = (0..n).map(|i| yy(i, i)).sum();
+            let all: f64 = (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| yy(i, j)).sum();
+            reference.push((diag - all / n as f64) / (n - 1) as f64 * 6.0 * std::f64::consts::PI);
+        }
+    });
+    let d = sum / (2.0 * time);
+    let r = reference.iter().sum::<f64>() / reference.len() as f64;
+    let sigma = (2.0 / (samples * (n - 1)) as f64).sqrt();
+    println!(
+        "D/D0 = {d:.4} ± {sigma:.4} over {samples} steps ({rejected} rejected); the mobility's {r:.4} ({reference:.4?})"
+    );
+    // measured over 600 steps: 0.9237 ± 0.0092 against the mobility's 0.9176 at a step of
+    // 0.0025 strain; 0.9489 ± 0.0130 against 0.9157 at 0.005 — Euler–Maruyama's O(Δt) bias
+    // (the RFD estimate adds its own noise, of variance O(Δt²) a step), about 1σ here. The
+    // mobility's value is below 1 by the periodic images of the quasi-2D far field (measured
+    // 0.913–0.919 along the run)
+    assert!((d / r - 1.0).abs() < 4.0 * sigma, "D/D0 = {d} against the mobility's {r}");
+    assert!(r > 0.85 && r < 1.0, "the mobility's short-time self-diffusivity at c = 0.04: {r}");
+}
+
+#[test]
+fn a_brownian_run_resumes_bit_for_bit() {
+    // the noise stream's state is in the checkpoint: a run resumed from its last checkpoint
+    // rewrites the same files
+    let d = std::env::temp_dir().join(format!("monolayer-sd-brownian-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let scene = d.join("scene.toml");
+    let text = brownian_scene(20, 0.1, 5, 0.005, 0.12, "[brownian]\npeclet = 1.0\nseed = 7")
+        .replace("output_every = 0.12", "output_every = 0.01\ncheckpoint_every = 5");
+    std::fs::write(&scene, text).unwrap();
+    let out = d.join("out");
+    let run = |resume: bool| {
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_monolayer-sd"));
+        cmd.arg("run").arg(&scene).arg("--out").arg(&out);
+        if resume {
+            cmd.arg("--resume");
+        }
+        let o = cmd.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(false);
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
+    let (series, traj) = (read("timeseries.csv"), read("trajectory.xyz"));
+    assert_eq!(series.lines().count(), 1 + 13, "header + outputs at strain 0, 0.01, …, 0.12");
+    let checkpoint: serde_json::Value = serde_json::from_str(&read("checkpoint.json")).unwrap();
+    assert!(checkpoint.to_string().contains("\"noise\""), "the checkpoint holds the noise stream");
+    run(true);
+    assert_eq!(read("timeseries.csv"), series, "resumed time series differs from the uninterrupted run");
+    assert_eq!(read("trajectory.xyz"), traj, "resumed trajectory differs");
+    // and the noise acts: another seed moves the particles elsewhere
+    std::fs::write(&scene, std::fs::read_to_string(&scene).unwrap().replace("seed = 7", "seed = 8")).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    run(false);
+    assert_ne!(read("trajectory.xyz"), traj);
+}

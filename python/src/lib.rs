@@ -905,6 +905,7 @@ impl Scene {
             run: self.run,
             contact: self.contact,
             seeding: None,
+            brownian: None,
         }
     }
 }
@@ -1005,6 +1006,7 @@ impl Scene {
             run: None,
             contact: monolayer_sd::contact::ContactModel::None,
             seeding: None,
+            brownian: None,
         };
         let text = base.to_toml();
         let mut doc: toml::Table = text.parse().map_err(|e| PyRuntimeError::new_err(format!("{e}")))?;

@@ -48,6 +48,7 @@
 
 pub mod drift;
 pub mod lanczos;
+pub mod motion;
 pub mod near_noise;
 pub mod sampling;
 

@@ -388,6 +388,9 @@ pub fn bench_run(scene: &Path, strain: Option<f64>) -> anyhow::Result<String> {
         };
         let mut sim = Simulation::new(solver, sc.suspension.clone(), cell.clone(), settings.step)?
             .with_contact(sc.contact, lcp)?;
+        if let Some(b) = sc.brownian {
+            sim = sim.with_brownian(b, hydro.lubrication)?;
+        }
         let g = sim.rate();
         let t_end = strain / g;
         let t0 = Instant::now();

@@ -65,7 +65,10 @@ pub fn run(scene_path: &Path, opts: &RunOptions) -> anyhow::Result<RunEnd> {
     hydro.check_cost(&s).map_err(|e| e.under("hydrodynamics"))?;
     let solver = hydro.build();
     let lcp = LcpMethod::for_hydrodynamics(&hydro);
-    let sim = Simulation::new(solver.as_ref(), s, cell, settings.step)?.with_contact(sc.contact, lcp)?;
+    let mut sim = Simulation::new(solver.as_ref(), s, cell, settings.step)?.with_contact(sc.contact, lcp)?;
+    if let Some(b) = sc.brownian {
+        sim = sim.with_brownian(b, hydro.lubrication)?;
+    }
     let mut run = Run::from_simulation(sim, settings);
     run.describe_solver(&hydro.describe());
     run.allow_solver_change(opts.allow_change);

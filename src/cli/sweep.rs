@@ -131,6 +131,9 @@ fn probe(text: &str, strain: f64) -> anyhow::Result<(f64, f64, f64, bool)> {
     let lcp = LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
     let mut sim =
         Simulation::new(solver.as_ref(), sc.suspension, cell, settings.step)?.with_contact(sc.contact, lcp)?;
+    if let Some(b) = sc.brownian {
+        sim = sim.with_brownian(b, sc.hydrodynamics.lubrication)?;
+    }
     let strain = strain.min(PROBE_STRAIN);
     let t_end = strain / sim.rate();
     let c0 = process_cpu_seconds();

@@ -39,9 +39,11 @@
 //! [`FLOOR_BAND`]: super::FLOOR_BAND
 
 use super::{Cell, Evaluation, Scheme, Simulation, StepReport, CLOSE_PAIR_GAP};
+use crate::brownian::motion::thermal_velocities;
 use crate::contact::resolve::{solve_constrained, StepConstraint};
 use crate::contact::{contact_pairs, ContactModel, ContactPair};
 use crate::error::SolveError;
+use crate::seeding::rng::Rng;
 use crate::system::Domain;
 use crate::twobody::relative_motion::pair_functions;
 
@@ -148,6 +150,8 @@ impl<'a> Simulation<'a> {
         let a = self.radius();
         let floor = self.floor();
         let flow = *self.template.flow();
+        // the noise stream: a rejected step's draws are not reused
+        let mut noise = self.state.noise;
         loop {
             let midpoint = self.control.scheme == Scheme::ConstrainedMidpoint;
             let asperity = matches!(self.contact, ContactModel::Asperity(_));
@@ -192,7 +196,18 @@ impl<'a> Simulation<'a> {
                 u = ev2.solution.velocities;
             }
             let u = &u;
-            let mut y: Vec<[f64; 2]> = p0.iter().zip(u).map(|(x, v)| [x[0] + dt * v[0], x[1] + dt * v[1]]).collect();
+            // the move: the solved velocity plus, for Brownian motion, the thermal velocity
+            // (the step's controller below sees the deterministic velocity only)
+            let mut moving = u.clone();
+            if let Some(th) = &self.thermal {
+                let mut rng = Rng::from_state(noise.expect("a Brownian run's state holds its noise stream"));
+                let susp = self.suspension_at(&p0, t)?;
+                let ut = thermal_velocities(self.solver, &susp, th.lubrication.as_ref(), th.kt, dt, &mut rng)?;
+                moving.iter_mut().zip(&ut).for_each(|(m, w)| *m = [m[0] + w[0], m[1] + w[1]]);
+                noise = Some(rng.state());
+            }
+            let mut y: Vec<[f64; 2]> =
+                p0.iter().zip(&moving).map(|(x, v)| [x[0] + dt * v[0], x[1] + dt * v[1]]).collect();
             if y.iter().flatten().any(|v| !v.is_finite()) {
                 return Err(SolveError::NonFinite("a particle position after a step".into()));
             }
@@ -244,6 +259,7 @@ impl<'a> Simulation<'a> {
             self.state.positions = y;
             self.state.steps += 1;
             self.state.next_step = Some(next.max(dt_min));
+            self.state.noise = noise;
             self.fsal = None;
             return Ok(StepReport { dt, start: ev.solution, contacts: ev.contacts, lattice: ev.lattice, min_gap });
         }

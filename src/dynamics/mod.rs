@@ -334,6 +334,10 @@ pub struct State {
     /// problem is solved).
     #[serde(default)]
     pub solves: u64,
+    /// The state of the Brownian noise stream (`seeding::rng::Rng::state`); `None` for a
+    /// deterministic run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<[u64; 4]>,
 }
 
 /// One right-hand side: the hydrodynamics of a configuration at a time.
@@ -376,6 +380,8 @@ pub struct Simulation<'a> {
     /// The solver's plan, updated to every evaluated configuration (reused tables, neighbour
     /// lists, warm starts); its history is forgotten by [`Simulation::reset_plan`].
     plan: std::cell::RefCell<Box<dyn SolverPlan + 'a>>,
+    /// Brownian motion (`None`: deterministic).
+    thermal: Option<crate::brownian::motion::Thermal>,
     /// Current state.
     pub state: State,
 }
@@ -455,6 +461,7 @@ impl<'a> Simulation<'a> {
             projections: 0,
             evaluations: 0,
             solves: 0,
+            noise: None,
         };
         Ok(Self {
             solver,
@@ -467,6 +474,7 @@ impl<'a> Simulation<'a> {
             fsal: None,
             warm: std::cell::RefCell::new(ContactWarmStart::default()),
             plan: std::cell::RefCell::new(solver.plan()),
+            thermal: None,
             state,
         })
     }
@@ -520,6 +528,47 @@ impl<'a> Simulation<'a> {
         self.lcp = lcp;
         self.fsal = None;
         Ok(self)
+    }
+
+    /// Brownian motion at the settings `b` (`docs/brownian.md`): each constrained Euler step adds
+    /// the Brownian velocity and the Itô drift of the mobility with the near field
+    /// `lubrication` (the solver's) to the solved velocity before the move. The contact problem
+    /// does not see the thermal velocities, so hard contact and asperities are refused (call
+    /// after [`Self::with_contact`]); so are schemes other than Euler, and a periodic cell
+    /// without a near field (its Brownian mobility is unbounded). The noise stream starts at
+    /// `b.seed` and lives in [`State::noise`].
+    pub fn with_brownian(
+        mut self,
+        b: crate::brownian::motion::BrownianSettings,
+        lubrication: Option<crate::lubrication::LubricationParameters>,
+    ) -> Result<Self, InputError> {
+        if self.control.scheme != Scheme::ConstrainedEuler {
+            return Err(InputError::new("brownian.peclet", "needs run.scheme = \"euler\""));
+        }
+        if !matches!(self.contact, ContactModel::None) {
+            return Err(InputError::new(
+                "brownian.peclet",
+                "is not supported with [contact] (hard contact or asperities): the contact problem does not see \
+                 the thermal velocities",
+            ));
+        }
+        if lubrication.is_none() && matches!(self.template.domain(), Domain::Periodic(_)) {
+            return Err(InputError::new(
+                "brownian.peclet",
+                "in a periodic cell needs hydrodynamics.lubrication = true: without a near field the mean motion \
+                 of the monolayer is unresisted and its Brownian displacement undefined",
+            ));
+        }
+        let kt = b.thermal_energy(self.template.viscosity(), self.radius(), self.template.flow());
+        self.state.noise = Some(crate::seeding::rng::Rng::seed_from_u64(b.seed).state());
+        self.thermal = Some(crate::brownian::motion::Thermal { settings: b, kt, lubrication });
+        self.fsal = None;
+        Ok(self)
+    }
+
+    /// The Brownian part of the simulation, if any.
+    pub fn thermal(&self) -> Option<&crate::brownian::motion::Thermal> {
+        self.thermal.as_ref()
     }
 
     /// Forgets everything carried between evaluations — the solver plan's history (neighbour

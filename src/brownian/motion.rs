@@ -1,0 +1,132 @@
+//! The thermal velocities of one Euler–Maruyama step (Ermak & McCammon 1978):
+//!
+//! ```text
+//!   U_th = √(2kT/Δt) M_B^{1/2} W + kT ∇·M_B,
+//! ```
+//!
+//! the Brownian velocity from the configuration's sampler ([`super::sampling`]: the fast one on
+//! a prepared problem's operators, the dense Cholesky reference otherwise) and the Itô drift by
+//! one random finite difference ([`super::drift`]) whose two mobility products are cold-started
+//! solves at the displaced configurations (so the solver error is smooth in the displacement
+//! and is not divided by `δ`). Added to the deterministic velocity, `Δx = (U + U_th) Δt` is
+//! weakly first order.
+//!
+//! The temperature is given by the Péclet number `Pe = 6πμa³γ̇/kT` of the imposed flow,
+//! `γ̇ = √(2E:E)` (the shear rate of simple shear), so a run stays in strain units.
+
+use super::drift::{rfd_divergence, DEFAULT_RFD_DELTA};
+use super::sampling::{DenseBrownian, FastBrownian};
+use super::velocity_scale;
+use crate::error::{InputError, SolveError};
+use crate::flow::LinearFlow;
+use crate::lubrication::LubricationParameters;
+use crate::sector::RIGID_DOF;
+use crate::seeding::rng::Rng;
+use crate::solver::HydrodynamicSolver;
+use crate::system::Suspension;
+
+/// The Brownian settings of a run: the Péclet number and the seed of the noise stream.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrownianSettings {
+    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` the imposed flow's rate (positive, finite).
+    pub peclet: f64,
+    /// Seed of the noise stream.
+    pub seed: u64,
+}
+
+/// The seed of the noise stream when none is given.
+pub const DEFAULT_SEED: u64 = 1;
+
+impl BrownianSettings {
+    /// Validated settings for a run in `flow` stepped by the constrained Euler scheme
+    /// (`euler_scheme`): `peclet` positive and finite, a flow with `γ̇ = √(2E:E) > 0` (runs are
+    /// in strain units; without a rate of strain `Pe` does not fix a temperature), and only the
+    /// Euler scheme (the adaptive schemes' error control and the midpoint rule's second stage
+    /// are not defined for a noisy right-hand side).
+    pub fn new(peclet: f64, seed: u64, flow: &LinearFlow, euler_scheme: bool) -> Result<Self, InputError> {
+        if !(peclet.is_finite() && peclet > 0.0) {
+            return Err(InputError::new("peclet", format!("must be positive and finite, got {peclet}")));
+        }
+        if strain_rate(flow) <= 0.0 {
+            return Err(InputError::new(
+                "peclet",
+                "needs an imposed flow with a rate of strain (flow.gradient or flow.four_roll): Pe = 6πμa³γ̇/kT with \
+                 γ̇ = √(2E:E) fixes the temperature, and a Brownian run without flow is not supported",
+            ));
+        }
+        if !euler_scheme {
+            return Err(InputError::new(
+                "peclet",
+                "needs run.scheme = \"euler\": the adaptive schemes (dp54, bs32) and the midpoint rule are not \
+                 defined for Brownian motion",
+            ));
+        }
+        Ok(Self { peclet, seed })
+    }
+
+    /// `kT = 6πμa³γ̇/Pe` (force × length) for viscosity `mu`, radius `a` and `flow`.
+    pub fn thermal_energy(&self, mu: f64, a: f64, flow: &LinearFlow) -> f64 {
+        6.0 * std::f64::consts::PI * mu * a.powi(3) * strain_rate(flow) / self.peclet
+    }
+}
+
+/// `γ̇ = √(2E:E)` of `flow` (1/time; `E` the in-plane rate of strain).
+pub fn strain_rate(flow: &LinearFlow) -> f64 {
+    let e = flow.strain_rate();
+    (2.0 * (e.xx * e.xx + 2.0 * e.xy * e.xy + e.yy * e.yy)).sqrt()
+}
+
+/// The thermal translational velocities (length/time, one a particle) of `s` for a step `dt`
+/// (time) at temperature `kt` (force × length): the Brownian velocity of covariance
+/// `2kT/Δt · M_B` plus the RFD drift `kT ∇·M_B`, `M_B` of the near field `lubrication` (which
+/// must be the solver's). Normals are drawn from `rng`: `dN` far-field and 6 a near pair for the
+/// fast sampler (`3N` for the dense one), then `3N` for the drift direction.
+pub fn thermal_velocities(
+    solver: &dyn HydrodynamicSolver,
+    s: &Suspension,
+    lubrication: Option<&LubricationParameters>,
+    kt: f64,
+    dt: f64,
+    rng: &mut Rng,
+) -> Result<Vec<[f64; 2]>, SolveError> {
+    let (a, mu, n) = (s.radius(), s.viscosity(), s.len());
+    let brownian = {
+        let problem = solver.prepare(s)?;
+        match problem.operators() {
+            Some(ops) => FastBrownian::new(ops, s, lubrication)?.sample(rng)?.0,
+            None => DenseBrownian::new(s, None, lubrication)?.sample(rng),
+        }
+    };
+    let w: Vec<f64> = (0..RIGID_DOF * n).map(|_| rng.normal()).collect();
+    let mut mobility_times = |sd: &Suspension, w: &[f64]| -> Result<Vec<f64>, SolveError> {
+        let problem = solver.prepare(sd)?;
+        match problem.operators() {
+            Some(ops) => FastBrownian::new(ops, sd, lubrication)?.mobility_times(w).map(|(v, _)| v),
+            None => DenseBrownian::new(sd, None, lubrication)?.mobility_times(w),
+        }
+    };
+    let drift = rfd_divergence(s, &w, DEFAULT_RFD_DELTA, &mut mobility_times)?;
+    let noise = a * velocity_scale(kt, mu, a, dt);
+    let drift_scale = kt / (mu * a * a);
+    let u: Vec<[f64; 2]> = (0..n)
+        .map(|p| {
+            let k = RIGID_DOF * p;
+            [noise * brownian[k] + drift_scale * drift[k], noise * brownian[k + 1] + drift_scale * drift[k + 1]]
+        })
+        .collect();
+    if u.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(SolveError::NonFinite("a Brownian velocity".into()));
+    }
+    Ok(u)
+}
+
+/// The Brownian part of a simulation: settings, temperature, the near field of the solver.
+#[derive(Clone, Debug)]
+pub struct Thermal {
+    /// The scene's settings.
+    pub settings: BrownianSettings,
+    /// `kT` (force × length).
+    pub kt: f64,
+    /// The solver's near field (`None` without lubrication).
+    pub lubrication: Option<LubricationParameters>,
+}
