@@ -211,7 +211,7 @@ pub(crate) fn run_scene(
     progress: bool,
     strain: Option<f64>,
 ) -> PyResult<String> {
-    let job = states::job_of(scene, Some(out_dir), resume, method, progress, strain)?;
+    let job = job_of(scene, Some(out_dir), resume, method, progress, strain)?;
     let summary = py.detach(move || on_pool(move || states::execute(job, None))).map_err(run_err)?;
     Ok(summary.unwrap_or_default())
 }
@@ -227,6 +227,41 @@ pub(crate) fn run_states(
     method: Option<&str>,
     strain: Option<f64>,
 ) -> PyResult<states::RunStates> {
-    let job = states::job_of(scene, out_dir, resume, method, false, strain)?;
+    let job = job_of(scene, out_dir, resume, method, false, strain)?;
     Ok(states::RunStates::spawn(job))
+}
+
+/// Builds a [`states::RunJob`] from a scene (`strain` overrides `run.strain`).
+fn job_of(
+    scene: &Scene,
+    out_dir: Option<PathBuf>,
+    resume: bool,
+    method: Option<&str>,
+    progress: bool,
+    strain: Option<f64>,
+) -> PyResult<states::RunJob> {
+    let Some(mut settings) = scene.run else {
+        return Err(input_err(InputError::new("run", "the scene has no [run] table (strain, output_every, ...)")));
+    };
+    if let Some(st) = strain {
+        settings = RunSettings::new(st, settings.cadence, settings.step).map_err(|e| input_err(e.under("run")))?;
+    }
+    let susp = scene.suspension.get();
+    let cell = monolayer_sd::scene::run_cell(susp.cell.as_ref(), &susp.inner).map_err(input_err)?;
+    let mut hydro = scene.hydrodynamics.get().settings.clone();
+    if let Some(m) = method {
+        hydro.method = parse_method(m)?;
+    }
+    hydro.check_cost(&susp.inner).map_err(|e| input_err(e.under("hydrodynamics")))?;
+    Ok(states::RunJob {
+        suspension: susp.inner.clone(),
+        cell,
+        hydrodynamics: hydro,
+        settings,
+        contact: scene.contact,
+        text: scene.text.clone(),
+        out_dir,
+        resume,
+        progress,
+    })
 }

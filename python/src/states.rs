@@ -3,7 +3,7 @@
 //! while the run steps.
 
 use crate::arrays::array_n2;
-use crate::errors::{input_err, run_err};
+use crate::errors::run_err;
 use crate::pool::on_pool;
 use monolayer_sd::contact::resolve::LcpMethod;
 use monolayer_sd::contact::ContactModel;
@@ -248,40 +248,4 @@ impl Drop for RunStates {
             g.take();
         }
     }
-}
-
-/// Builds a [`RunJob`] from a scene (`strain` overrides `run.strain`).
-pub(crate) fn job_of(
-    scene: &crate::scene::Scene,
-    out_dir: Option<PathBuf>,
-    resume: bool,
-    method: Option<&str>,
-    progress: bool,
-    strain: Option<f64>,
-) -> PyResult<RunJob> {
-    use monolayer_sd::error::InputError;
-    let Some(mut settings) = scene.run else {
-        return Err(input_err(InputError::new("run", "the scene has no [run] table (strain, output_every, ...)")));
-    };
-    if let Some(st) = strain {
-        settings = RunSettings::new(st, settings.cadence, settings.step).map_err(|e| input_err(e.under("run")))?;
-    }
-    let susp = scene.suspension.get();
-    let cell = monolayer_sd::scene::run_cell(susp.cell.as_ref(), &susp.inner).map_err(input_err)?;
-    let mut hydro = scene.hydrodynamics.get().settings.clone();
-    if let Some(m) = method {
-        hydro.method = crate::hydrodynamics::parse_method(m)?;
-    }
-    hydro.check_cost(&susp.inner).map_err(|e| input_err(e.under("hydrodynamics")))?;
-    Ok(RunJob {
-        suspension: susp.inner.clone(),
-        cell,
-        hydrodynamics: hydro,
-        settings,
-        contact: scene.contact,
-        text: scene.text.clone(),
-        out_dir,
-        resume,
-        progress,
-    })
 }
