@@ -488,6 +488,35 @@ impl FastProblem<'_> {
         }
     }
 
+    /// Calls `f` with the far field `M∞` at the suspension's level: the FTS operator (`6N`), or
+    /// its FT block (`3N`, [`FtFarFieldOperator`]).
+    fn with_far_field<R>(&self, f: impl FnOnce(&dyn LinearOperator) -> R) -> R {
+        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
+        if self.suspension.level() == HydrodynamicLevel::FTS {
+            f(&op)
+        } else {
+            let n = self.suspension.len();
+            f(&FtFarFieldOperator {
+                fts: op,
+                x6: RefCell::new(vec![0.0; DOF * n]),
+                y6: RefCell::new(vec![0.0; DOF * n]),
+            })
+        }
+    }
+
+    /// Refuses a GMRES solve that stopped short of its share of the tolerance.
+    fn converged(&self, krylov: &KrylovReport) -> Result<(), SolveError> {
+        if krylov.converged {
+            return Ok(());
+        }
+        Err(SolveError::NotConverged(format!(
+            "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
+            krylov.iterations,
+            krylov.relative_residual,
+            KRYLOV_SHARE * self.tolerance
+        )))
+    }
+
     /// One load case (as [`PreparedProblem::solve`]) with the timings and the Krylov report.
     pub fn solve_with_report(
         &self,
@@ -504,20 +533,9 @@ impl FastProblem<'_> {
         let first_with_flow = with_flow && self.warm.borrow()[0].is_none();
         let guess = self.initial_guess(with_flow, d * s.len());
         self.timing.set(ApplyTally::default());
-        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
-        let sol = if fts {
-            let e = if with_flow { s.flow().strain_rate().components() } else { [0.0; 3] };
-            self.plan.solve(&op, near, &loads, e, guess.as_deref())?
-        } else {
-            // FT: no stresslets, and the imposed strain does not enter (as in the dense FT solve)
-            let n = s.len();
-            let ft = FtFarFieldOperator {
-                fts: op,
-                x6: RefCell::new(vec![0.0; DOF * n]),
-                y6: RefCell::new(vec![0.0; DOF * n]),
-            };
-            self.plan.solve(&ft, near, &loads, [0.0; 3], guess.as_deref())?
-        };
+        // FT: no stresslets, and the imposed strain does not enter (as in the dense FT solve)
+        let e = if fts && with_flow { s.flow().strain_rate().components() } else { [0.0; 3] };
+        let sol = self.with_far_field(|op| self.plan.solve(op, near, &loads, e, guess.as_deref()))?;
         let solve_seconds = t0.elapsed().as_secs_f64();
         let krylov_seconds = solve_seconds + self.plan.factorisation_seconds;
         if let Some(c) = &self.carry {
@@ -528,14 +546,7 @@ impl FastProblem<'_> {
             t.krylov_iterations += sol.krylov.iterations as u64;
             c.timings.set(t);
         }
-        if !sol.krylov.converged {
-            return Err(SolveError::NotConverged(format!(
-                "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
-                sol.krylov.iterations,
-                sol.krylov.relative_residual,
-                KRYLOV_SHARE * self.tolerance
-            )));
-        }
+        self.converged(&sol.krylov)?;
         if let (Some(c), true) = (&self.carry, first_with_flow) {
             c.history.borrow_mut().record(c.time, &sol.far_field_forces);
         }
@@ -584,18 +595,7 @@ impl ResistanceOperators for FastProblem<'_> {
     }
 
     fn far_field(&self, x: &[f64], y: &mut [f64]) {
-        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
-        if self.unknowns() == DOF {
-            op.apply(x, y);
-        } else {
-            let n = self.suspension.len();
-            let ft = FtFarFieldOperator {
-                fts: op,
-                x6: RefCell::new(vec![0.0; DOF * n]),
-                y6: RefCell::new(vec![0.0; DOF * n]),
-            };
-            ft.apply(x, y);
-        }
+        self.with_far_field(|op| op.apply(x, y));
     }
 
     fn near_field(&self) -> Option<&LubricationMatrix> {
@@ -604,26 +604,8 @@ impl ResistanceOperators for FastProblem<'_> {
 
     fn solve_rhs(&self, rhs: Vec<f64>) -> Result<super::force_form::ForceFormSolution, SolveError> {
         let near = self.near_field.as_ref().map(|r| r as &dyn NearFieldBlocks);
-        let op = FarFieldOperator { ff: &self.far_field, scratch: &self.scratch, timing: &self.timing };
-        let sol = if self.unknowns() == DOF {
-            self.plan.solve_rhs(&op, near, rhs, None)?
-        } else {
-            let n = self.suspension.len();
-            let ft = FtFarFieldOperator {
-                fts: op,
-                x6: RefCell::new(vec![0.0; DOF * n]),
-                y6: RefCell::new(vec![0.0; DOF * n]),
-            };
-            self.plan.solve_rhs(&ft, near, rhs, None)?
-        };
-        if !sol.krylov.converged {
-            return Err(SolveError::NotConverged(format!(
-                "GMRES stopped after {} iterations at relative residual {:.2e} (asked {:.1e})",
-                sol.krylov.iterations,
-                sol.krylov.relative_residual,
-                KRYLOV_SHARE * self.tolerance
-            )));
-        }
+        let sol = self.with_far_field(|op| self.plan.solve_rhs(op, near, rhs, None))?;
+        self.converged(&sol.krylov)?;
         Ok(sol)
     }
 

@@ -629,8 +629,8 @@ impl ForceFormPlan {
             }
         }
         drop(r_e);
-        let Iterated { lam, velocities, krylov, iteration_seconds, far_field_seconds, near_field_seconds } =
-            self.iterate(m_inf, r_nf, b, initial, n, d)?;
+        let it = self.iterate(m_inf, r_nf, b, initial, n, d)?;
+        let (lam, velocities) = (&it.lam, &it.velocities);
         let mut stresslets = Vec::new();
         if d == DOF {
             // s = λ_s + (R_nf (v, −e∞))_s
@@ -651,20 +651,7 @@ impl ForceFormPlan {
                 .map(|(p, q)| lam[DOF * p + RIGID_DOF + q] + t[DOF * p + RIGID_DOF + q])
                 .collect();
         }
-        if velocities.iter().chain(&stresslets).any(|t| !t.is_finite()) {
-            return Err(SolveError::NonFinite("force-form velocities or stresslets".into()));
-        }
-        Ok(ForceFormSolution {
-            velocities,
-            stresslets_on_fluid: stresslets,
-            far_field_forces: lam,
-            krylov,
-            schur: self.used.clone(),
-            factorisation_seconds: self.factorisation_seconds,
-            iteration_seconds,
-            far_field_seconds,
-            near_field_seconds,
-        })
+        self.solution(it, stresslets)
     }
 
     /// Solves the force form for a general right-hand side: `λ_r + R_rr (M∞ λ)_r = rhs_r`,
@@ -698,14 +685,22 @@ impl ForceFormPlan {
         if let Some(i) = rhs.iter().position(|v| !v.is_finite()) {
             return Err(InputError::new(format!("force-form right-hand side[{i}]"), "is not finite").into());
         }
-        let Iterated { lam, velocities, krylov, iteration_seconds, far_field_seconds, near_field_seconds } =
-            self.iterate(m_inf, r_nf, rhs, initial, n, d)?;
-        if velocities.iter().any(|t| !t.is_finite()) {
-            return Err(SolveError::NonFinite("force-form velocities".into()));
+        let it = self.iterate(m_inf, r_nf, rhs, initial, n, d)?;
+        self.solution(it, Vec::new())
+    }
+
+    /// The answer of one iteration with its stresslets (empty: not computed), refused when a
+    /// velocity or a stresslet is not finite.
+    fn solution(&self, it: Iterated, stresslets: Vec<f64>) -> Result<ForceFormSolution, SolveError> {
+        let Iterated { lam, velocities, krylov, iteration_seconds, far_field_seconds, near_field_seconds } = it;
+        if velocities.iter().chain(&stresslets).any(|t| !t.is_finite()) {
+            let what =
+                if stresslets.is_empty() { "force-form velocities" } else { "force-form velocities or stresslets" };
+            return Err(SolveError::NonFinite(what.into()));
         }
         Ok(ForceFormSolution {
             velocities,
-            stresslets_on_fluid: Vec::new(),
+            stresslets_on_fluid: stresslets,
             far_field_forces: lam,
             krylov,
             schur: self.used.clone(),
