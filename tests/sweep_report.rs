@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::sweep::{bin, dir, report, summaries, sweep, sweep_file, text, ReportFiles};
+use common::sweep::{bin, dir, report, summaries, sweep, sweep_command, sweep_file, text, ReportFiles};
 use std::path::PathBuf;
 use std::process::Command;
 use std::sync::OnceLock;
@@ -85,15 +85,7 @@ fn an_interrupted_and_restarted_sweep_runs_only_what_was_missing_and_reports_the
 
     // restarted, then stopped by SIGTERM once one more point has finished: the running points
     // checkpoint and the sweep exits 75
-    let child = bin()
-        .arg("sweep")
-        .arg(&file)
-        .arg("--out")
-        .arg(&out)
-        .args(["--jobs", "2", "--threads", "2"])
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = sweep_command(&file, &out).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let t0 = Instant::now();
     while summaries(&out) < 6 {
         assert!(t0.elapsed() < Duration::from_secs(120), "no point finished");

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::sweep::{bin, dir, report, sweep, sweep_text, text, SWEEP};
+use common::sweep::{bin, dir, report, sweep, sweep_command, sweep_text, text, SWEEP};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -92,16 +92,7 @@ fn slow_sweep(d: &Path) -> PathBuf {
 }
 
 fn spawn_sweep(file: &Path, out: &Path) -> std::process::Child {
-    bin()
-        .arg("sweep")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .args(["--jobs", "2", "--threads", "2"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap()
+    sweep_command(file, out).stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap()
 }
 
 fn wait_until(what: &str, mut f: impl FnMut() -> bool) {

@@ -68,16 +68,15 @@ pub fn sweep_file(d: &Path) -> PathBuf {
     f
 }
 
+/// `sweep FILE --out OUT --jobs 2 --threads 2`, not yet run.
+pub fn sweep_command(file: &Path, out: &Path) -> Command {
+    let mut c = bin();
+    c.arg("sweep").arg(file).arg("--out").arg(out).args(["--jobs", "2", "--threads", "2"]);
+    c
+}
+
 pub fn sweep(file: &Path, out: &Path, extra: &[&str]) -> Output {
-    bin()
-        .arg("sweep")
-        .arg(file)
-        .arg("--out")
-        .arg(out)
-        .args(["--jobs", "2", "--threads", "2"])
-        .args(extra)
-        .output()
-        .unwrap()
+    sweep_command(file, out).args(extra).output().unwrap()
 }
 
 pub fn report(d: &Path) -> ReportFiles {
