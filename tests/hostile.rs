@@ -200,7 +200,7 @@ fn an_edited_checkpoint_is_refused_and_nothing_is_padded() {
     std::fs::remove_file(&ts).unwrap();
     refused(&resume(), &["timeseries.csv", "No such file"]);
 
-    // 6. a checkpoint of the old format (no checksum) is refused, naming what is missing
+    // 6. a checkpoint without a checksum is refused, naming what is missing
     edit_checkpoint(&out, |v| {
         v.as_object_mut().unwrap().remove("checksum");
     });
@@ -329,9 +329,8 @@ fn a_gap_fraction_of_one_or_more_is_refused() {
     let d = tmpdir("gapfrac");
     let p = write(&d, "s.toml", &small_run("", &format!("{RUN}\ngap_fraction = 2")));
     let o = bin().arg("run").arg(&p).arg("--out").arg(d.join("o")).output().unwrap();
-    // refused by range here ("run.gap_fraction: must lie in (0, 1)"); once the error-controlled
-    // integrator retires the key, refused as an unknown key — either way by name
-    refused(&o, &["gap_fraction"]);
+    // not a setting (steps are error-controlled): refused by name, pointing at run.tolerance
+    refused(&o, &["run.gap_fraction", "run.tolerance"]);
 }
 
 #[test]

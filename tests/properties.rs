@@ -70,9 +70,10 @@ fn scene_text() -> impl Strategy<Value = String> {
             }
             s
         });
-    let run = prop::option::of((number(), number(), number(), number()).prop_map(|(s, e, m, g)| {
-        format!("[run]\nstrain = {s}\noutput_every = {e}\nmax_step = {m}\ngap_fraction = {g}")
-    }));
+    let run =
+        prop::option::of((number(), number(), number(), number()).prop_map(|(s, e, m, g)| {
+            format!("[run]\nstrain = {s}\noutput_every = {e}\nmax_step = {m}\ntolerance = {g}")
+        }));
     (number(), number(), particles, domain, flow, hydro, run, prop::option::of("[a-z=\\[\\]\"0-9. \n]{0,30}")).prop_map(
         |(mu, a, p, d, f, h, r, junk)| {
             format!(

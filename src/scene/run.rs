@@ -38,8 +38,8 @@ pub struct RunSection {
     pub trajectory: Option<bool>,
     /// [`crate::run::RunFiles::plots`] (default true).
     pub plots: Option<bool>,
-    /// Retired (the gap-limited midpoint scheme's setting): rejected with a message naming
-    /// `run.tolerance`, which replaces it.
+    /// Not a setting (steps are error-controlled): rejected with a message naming
+    /// `run.tolerance`, the step's accuracy.
     pub gap_fraction: Option<f64>,
 }
 /// The `[brownian]` table (Brownian motion; [`crate::brownian::motion`]).
@@ -57,7 +57,7 @@ pub(super) fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {
     if r.gap_fraction.is_some() {
         return Err(InputError::new(
             "run.gap_fraction",
-            "is no longer used: steps are error-controlled, set run.tolerance (relative error per step) instead",
+            "is not a setting: steps are error-controlled, set run.tolerance (relative error per step) instead",
         ));
     }
     let d = OutputCadence::default();

@@ -964,7 +964,7 @@ mod tests {
     }
 
     /// A non-finite operator output inside a cycle (not at the initial residual) is still
-    /// reported, naming the iteration, now that GMRES scans only when the norm is not finite.
+    /// reported, naming the iteration (GMRES scans a vector only when its norm is not finite).
     #[test]
     fn gmres_reports_a_non_finite_operator_output_inside_a_cycle() {
         let n = (SERIAL_CHUNKS + 1) * CHUNK * 2;

@@ -72,8 +72,8 @@
 //! X_22 = X_11, X_21 = X_12 for A, C, M and for Y^H (tensor forms even in d:
 //! H carries ε d d);
 //! Y^B_22 = −Y^B_11, Y^B_21 = −Y^B_12, and likewise X^G, Y^G (forms odd in d).
-//! (An earlier version of this note put Y^H with the odd ones; the lubrication
-//! assembly found it wrong: R2B loses positive definiteness that way.)
+//! (Y^H with the odd ones would be wrong: R2B loses positive definiteness that
+//! way, which the lubrication assembly's definiteness tests catch.)
 //!
 //! The tilde blocks are transposes (symmetry of the grand resistance matrix,
 //! Kim & Karrila §7.2; Jeffrey 1992 eq 3):
