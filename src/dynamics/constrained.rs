@@ -29,8 +29,10 @@
 //! compressible asperities also at most half the shortest asperity relaxation time of the
 //! compressed pairs (explicit Euler is stable below twice it). A step that nevertheless ends
 //! with a pair below the floor (a pair that was out of reach, or an asperity layer crushed), or
-//! whose midpoint stage overlaps, is rejected and retried at half the step (counted in
-//! [`State::rejected`]); at `min_step` the run stops with an error naming the pair. The
+//! whose midpoint stage overlaps, or whose contact problem does not converge (its end gaps
+//! are asked to an absolute tolerance, which a shorter step asks of a smaller velocity
+//! residual), is rejected and retried at half the step (counted in [`State::rejected`]); at
+//! `min_step` the run stops with an error naming the pair or the problem. The
 //! statistics of a sheared suspension converge with the step (docs/performance.md "Whole runs").
 //!
 //! [`State::next_step`]: super::State::next_step
@@ -167,7 +169,14 @@ impl<'a> Simulation<'a> {
                 self.evaluate(&p0, t, dt)?
             } else {
                 let c1 = StepConstraint { dt: self.first_stage_horizon(dt), ..c };
-                self.evaluate_constrained(&p0, t, &c1, geometry.as_deref())?
+                match retry_shorter(self.evaluate_constrained(&p0, t, &c1, geometry.as_deref()), dt, dt_min)? {
+                    Some(ev) => ev,
+                    None => {
+                        self.state.rejected += 1;
+                        dt = (0.5 * dt).max(dt_min);
+                        continue;
+                    }
+                }
             };
             self.state.solves += ev.solves;
             let mut u = ev.solution.velocities.clone();
@@ -189,7 +198,18 @@ impl<'a> Simulation<'a> {
                 let ev2 = if asperity {
                     self.evaluate(&half, t + 0.5 * dt, dt)?
                 } else {
-                    self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref())?
+                    match retry_shorter(
+                        self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref()),
+                        dt,
+                        dt_min,
+                    )? {
+                        Some(ev) => ev,
+                        None => {
+                            self.state.rejected += 1;
+                            dt = (0.5 * dt).max(dt_min);
+                            continue;
+                        }
+                    }
                 };
                 self.state.solves += ev2.solves;
                 // the midpoint stage's velocities at the unwrapped point are these (no wrap in between)
@@ -374,6 +394,18 @@ fn exp_minus_linear(l: [[f64; 2]; 2], dt: f64) -> [[f64; 2]; 2] {
     sum
 }
 
+/// A constrained evaluation's result `r` for a step of `dt`: `Ok(None)` when the contact problem did
+/// not converge and a shorter step is still allowed (its end gaps are asked to the same absolute
+/// tolerance, so a shorter step asks a looser velocity residual of a problem on fewer pairs); the
+/// error itself at `min_step`.
+fn retry_shorter<T>(r: Result<T, SolveError>, dt: f64, dt_min: f64) -> Result<Option<T>, SolveError> {
+    match r {
+        Ok(ev) => Ok(Some(ev)),
+        Err(SolveError::NotConverged(_)) if dt > dt_min * (1.0 + 1e-12) => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -387,5 +419,16 @@ mod tests {
         let (p, m) = (x.exp_m1() - x, (-x).exp_m1() + x);
         assert!((c[0][0] - p).abs() < 1e-14 * p && (c[1][1] - m).abs() < 1e-14 * m, "{c:?} against {p:e}, {m:e}");
         assert_eq!(super::exp_minus_linear([[0.0, 1.0], [0.0, 0.0]], dt), [[0.0; 2]; 2]);
+    }
+
+    #[test]
+    fn a_contact_problem_that_does_not_converge_asks_for_a_shorter_step_until_min_step() {
+        use crate::error::SolveError;
+        let stuck = || Err::<(), _>(SolveError::NotConverged("the contact LCP".into()));
+        assert!(matches!(super::retry_shorter(stuck(), 2e-3, 1e-6), Ok(None)));
+        assert!(matches!(super::retry_shorter(stuck(), 1e-6, 1e-6), Err(SolveError::NotConverged(_))));
+        assert!(matches!(super::retry_shorter(Ok(7), 2e-3, 1e-6), Ok(Some(7))));
+        let bad = Err::<(), _>(SolveError::NonFinite("a velocity".into()));
+        assert!(matches!(super::retry_shorter(bad, 2e-3, 1e-6), Err(SolveError::NonFinite(_))));
     }
 }
