@@ -243,6 +243,10 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_dp54", 14 * 7),
         ("smooth_scheme", 2 * 2 * 2 * 2),
         ("smooth_step", 5 * 3),
+        ("smooth_corner", 2 * 3 * 2),
+        ("smooth_corner_dp54", 2 * 3),
+        ("smooth_crystal_n300", 4),
+        ("smooth_transient", 4 * 14),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)
