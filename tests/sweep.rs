@@ -247,6 +247,8 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_corner_dp54", 2 * 3),
         ("smooth_crystal_n300", 4),
         ("smooth_transient", 4 * 14),
+        ("smooth_dilute_long", 4 * 2),
+        ("smooth_dilute_tol", 4 * 2),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)
