@@ -23,6 +23,7 @@ import os
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.ticker  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
@@ -97,6 +98,13 @@ def transient_table(name="smooth_transient"):
     fig.savefig(os.path.join(IMG, "results_alpha_vs_beta.png"), dpi=110)
 
 
+def log_axis(a):
+    """A logarithmic y axis labelled in plain numbers (1, 2, 5, 10)."""
+    a.set_yscale("log")
+    a.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+    a.yaxis.set_minor_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
+
+
 def terminal(name, key="viscosity_ratio"):
     """{params tuple: (mean, se)} of a study's finished points, params as a sorted tuple."""
     out = {}
@@ -137,7 +145,7 @@ def models_figure():
                 a.errorbar(r[:, 0], r[:, 1], yerr=r[:, 2], fmt=st, ms=4, lw=1, capsize=2, label=label)
         a.set_title(f"β = {b} (λ = {l:g})", fontsize=10)
         a.set_xlabel("area fraction c")
-        a.set_yscale("log")
+        log_axis(a)
     ax[0].set_ylabel("η/η_dil  (η_dil = (10/3)μac, the dilute monolayer)")
     ax[0].legend(fontsize=7)
     fig.suptitle("terminal viscosity of smooth and rough monolayers, N = 100, strain 20 (± block-averaged standard error)", fontsize=10)
@@ -153,8 +161,8 @@ def models_figure():
             a.errorbar(r[:, 0], r[:, 1], yerr=r[:, 2], fmt=st, ms=4, lw=1, capsize=2, label=f"asperities ff = {ff:g}")
         a.set_title(f"β = 0.1, asperities ξ = {xi} a", fontsize=10)
         a.set_xlabel("area fraction c")
-        a.set_yscale("log")
-    ax[0].set_ylabel("η/η_dil")
+        log_axis(a)
+    ax[0].set_ylabel("η/η_dil  (η_dil = (10/3)μac)")
     ax[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(os.path.join(IMG, "results_force_factor.png"), dpi=100)
@@ -180,8 +188,7 @@ def strain_figure():
                 w = s["averaged_over_strain"]
                 ax.hlines(s["terminal"]["viscosity_ratio"]["mean"], w[0], w[1], colors=line.get_color(), linestyles="--", lw=1.2)
     ax.set_xlabel("strain γ = γ̇t")
-    ax.set_ylabel("η/η_dil")
-    ax.set_yscale("log")
+    ax.set_ylabel("η/η_dil  (η_dil = (10/3)μac)")
     ax.set_title("viscosity against strain, N = 100 (dashed: the terminal mean over its steady window)", fontsize=10)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
