@@ -491,7 +491,7 @@ fn brownian_scenes_are_validated() {
         let err = parse(&text).err().unwrap_or_else(|| panic!("accepted:\n{text}")).to_string();
         assert!(err.contains(words), "{err}");
     }
-    // hard contact does not see the noise, and a periodic cell needs the near field
+    // frictional contact is refused, and a periodic cell needs the near field
     use monolayer_sd::dynamics::{Cell, Simulation};
     let go = |text: &str| {
         let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
@@ -505,7 +505,9 @@ fn brownian_scenes_are_validated() {
         sim.with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication).err().map(|e| e.to_string())
     };
     let hard = ok.replace("[brownian]", "[contact]\nmodel = \"hard\"\nroughness = 0.01\n[brownian]");
-    assert!(go(&hard).expect("refused").contains("[contact]"));
+    assert!(go(&hard).is_none(), "hard contact is accepted");
+    let rough = hard.replace("roughness = 0.01", "roughness = 0.01\nfriction = 0.5");
+    assert!(go(&rough).expect("refused").contains("contact.friction"));
     let dry = ok.replace("lubrication = true", "lubrication = false");
     assert!(go(&dry).expect("refused").contains("hydrodynamics.lubrication"));
     assert!(go(&ok).is_none());
@@ -635,4 +637,71 @@ fn a_brownian_run_resumes_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&out);
     run(false);
     assert_ne!(read("trajectory.xyz"), traj);
+}
+
+/// Steps the scene `text` (with its `[contact]` and `[brownian]`) to its strain; returns the
+/// smallest gap over the ends of all steps (radii), the steps, the steps whose contact problem
+/// had a pair under force, and the rejected steps.
+fn run_rough_scene(text: &str) -> (f64, u64, u64, u64) {
+    use monolayer_sd::dynamics::{Cell, Simulation};
+    use monolayer_sd::scene::Scene;
+    let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
+    let solver = sc.hydrodynamics.build();
+    let lcp = monolayer_sd::contact::resolve::LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
+    let settings = sc.run.unwrap();
+    let cell = sc.cell.unwrap();
+    let mut sim = Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(cell), settings.step)
+        .unwrap()
+        .with_contact(sc.contact, lcp)
+        .unwrap()
+        .with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication)
+        .unwrap();
+    let t_end = settings.strain / sim.rate();
+    let (mut smallest, mut pressed) = (f64::INFINITY, 0);
+    while sim.state.time < t_end * (1.0 - 1e-12) {
+        let r = sim.step(t_end - sim.state.time).unwrap();
+        pressed += (r.contacts.active() > 0) as u64;
+        let l = sim.lattice_now().unwrap();
+        let x = &sim.state.positions;
+        for i in 0..x.len() {
+            for j in 0..i {
+                let d = l.minimum_image([x[i][0] - x[j][0], x[i][1] - x[j][1]]);
+                smallest = smallest.min(d[0].hypot(d[1]) - 2.0);
+            }
+        }
+    }
+    (smallest, sim.state.steps, pressed, sim.state.rejected)
+}
+
+#[test]
+fn hard_contact_holds_brownian_pairs_at_the_roughness_height() {
+    // Pe = 1 at c = 0.3: the thermal displacement of a step (√(2 D0 Δt) ≈ 0.03 a free, less
+    // for a lubricated pair) is larger than the roughness 0.01 a, so pairs are pressed by the
+    // noise; the contact problem sees it and every step ends with every gap at or above δ
+    let text = brownian_scene(
+        20,
+        0.3,
+        4,
+        0.005,
+        0.2,
+        "[contact]\nmodel = \"hard\"\nroughness = 0.01\n[brownian]\npeclet = 1.0",
+    );
+    let (smallest, steps, pressed, rejected) = run_rough_scene(&text);
+    println!("hard contact, Pe = 1: smallest gap {smallest:.6e} a over {steps} steps, {pressed} with forces, {rejected} rejected");
+    assert!(smallest >= 0.01 * (1.0 - 1e-6), "a gap below δ: {smallest:e}");
+    // measured: 9 of 42 steps with a pair under force
+    assert!(pressed * 10 >= steps, "the noise presses pairs into contact: {pressed} of {steps} steps");
+    assert_eq!(rejected, 0, "the contact problem sees the noise: no step ends below δ");
+    // compressible asperities: the force follows the gap; no gap below the gap floor
+    let soft = brownian_scene(
+        20,
+        0.3,
+        4,
+        0.005,
+        0.1,
+        "[contact]\nmodel = \"asperity\"\nroughness = 0.01\nforce_factor = 3e-4\n[brownian]\npeclet = 1.0",
+    );
+    let (smallest, steps, pressed, rejected) = run_rough_scene(&soft);
+    println!("asperities, Pe = 1: smallest gap {smallest:.6e} a over {steps} steps, {pressed} with forces, {rejected} rejected");
+    assert!(smallest > 0.0 && smallest < 0.01, "compressed asperities: {smallest:e}");
 }

@@ -414,6 +414,13 @@ impl ContactWarmStart {
 /// by linearity (`U(λ + t d) = U(λ) + t M G d`, stresslets alike), so no final solve. Dense path
 /// ([`LcpMethod::Dense`]): solve without contact forces, `W` formed, the LCP solved exactly, one
 /// more solve with the forces.
+///
+/// `known` (length/time, one a particle): velocities the step adds to the solved ones,
+/// independent of the contact forces (the Brownian velocities, [`crate::brownian::motion`]).
+/// Their approach rates `Gᵀ U_known` enter the drive like the flow's, so the forces hold the
+/// pairs against the whole move; the returned solution does not include them. Frictionless
+/// only (the slip rates would need the thermal angular velocities).
+#[allow(clippy::too_many_arguments)]
 pub fn solve_constrained(
     mu: f64,
     c: &StepConstraint,
@@ -422,6 +429,7 @@ pub fn solve_constrained(
     method: LcpMethod,
     warm: &mut ContactWarmStart,
     geometry: Option<&[ContactPair]>,
+    known: Option<&[[f64; 2]]>,
 ) -> Result<(Solution, ContactForces, u64), SolveError> {
     let (a, n) = (s.radius(), s.len());
     let solves = std::cell::Cell::new(0u64);
@@ -429,6 +437,20 @@ pub fn solve_constrained(
         solves.set(solves.get() + 1);
         problem.solve(f, t, flow)
     };
+    // q += Gᵀ U_known: the approach rates of the known velocities
+    let add_known = |map: &ContactMap, q: &mut [f64]| {
+        if let Some(u) = known {
+            let mut r = vec![0.0; map.len()];
+            map.apply_gt(u, &mut r);
+            q.iter_mut().zip(&r).for_each(|(q, r)| *q += r);
+        }
+    };
+    if mu > 0.0 && known.is_some() {
+        return Err(SolveError::Input(crate::error::InputError::new(
+            "contact.friction",
+            "known velocities (Brownian motion) are supported by the frictionless contact problem only",
+        )));
+    }
     if mu > 0.0 {
         let counted = Counted { problem, solves: &solves };
         let (sol, forces) = solve_with_friction(mu, c.reach, Some(c), &counted, s, method)?;
@@ -450,6 +472,7 @@ pub fn solve_constrained(
             let sol0 = solve(s.forces(), s.torques(), true)?;
             let mut q = map.drive(&map.approach_rates(&sol0.velocities, s.flow()), c.target, c.dt);
             c.correct_images(map.pairs(), &mut q);
+            add_known(&map, &mut q);
             let forces_of = |lambda: Vec<f64>, iterations, residual| ContactForces {
                 pairs: map.pairs().to_vec(),
                 lambda,
@@ -478,6 +501,7 @@ pub fn solve_constrained(
             };
             let mut g = map.drive(&map.approach_rates(&sol.velocities, s.flow()), c.target, c.dt);
             c.correct_images(map.pairs(), &mut g);
+            add_known(&map, &mut g);
             let sol = std::cell::RefCell::new(sol);
             let last: std::cell::RefCell<Option<Solution>> = std::cell::RefCell::new(None);
             let mut f = vec![[0.0; 2]; n];

@@ -105,13 +105,15 @@ impl<'a> Simulation<'a> {
 
     /// One evaluation of a constrained scheme: the suspension of `positions` at time `t` solved
     /// with the contact problem `c`, posed on `geometry` (the step's start) when given, else on
-    /// the pairs of `positions` within reach.
+    /// the pairs of `positions` within reach; `thermal` (length/time) are the Brownian velocities
+    /// the move adds, which the contact forces hold the pairs against.
     pub(super) fn evaluate_constrained(
         &self,
         positions: &[[f64; 2]],
         t: f64,
         c: &StepConstraint,
         geometry: Option<&[ContactPair]>,
+        thermal: Option<&[[f64; 2]]>,
     ) -> Result<Evaluation, SolveError> {
         let susp = self.suspension_at(positions, t)?;
         let lattice = match susp.domain() {
@@ -128,6 +130,7 @@ impl<'a> Simulation<'a> {
             self.lcp,
             &mut self.warm.borrow_mut(),
             geometry,
+            thermal,
         )?;
         Ok(Evaluation { solution, lattice, contacts, solves })
     }
@@ -155,7 +158,21 @@ impl<'a> Simulation<'a> {
         loop {
             let midpoint = self.control.scheme == Scheme::ConstrainedMidpoint;
             let asperity = matches!(self.contact, ContactModel::Asperity(_));
-            let c = self.step_constraint(dt);
+            let mut c = self.step_constraint(dt);
+            // Brownian motion: the thermal velocities of the step's start, drawn before the
+            // contact problem, which holds the pairs against them (the step's controller below
+            // sees the deterministic velocity only)
+            let thermal = match &self.thermal {
+                Some(th) => {
+                    let mut rng = Rng::from_state(noise.expect("a Brownian run's state holds its noise stream"));
+                    let susp = self.suspension_at(&p0, t)?;
+                    let ut = thermal_velocities(self.solver, &susp, th.lubrication.as_ref(), th.kt, dt, &mut rng)?;
+                    noise = Some(rng.state());
+                    c.reach = (c.reach + 2.0 * dt * largest_relative_speed(&ut)).min(CLOSE_PAIR_GAP * a);
+                    Some(ut)
+                }
+                None => None,
+            };
             // the pairs of the step's start: every stage's contact problem bounds the gaps of
             // x₀ + (stage fraction) Δt U through their linearisation there
             let geometry: Option<Vec<ContactPair>> = (!asperity && midpoint).then(|| {
@@ -167,7 +184,7 @@ impl<'a> Simulation<'a> {
                 self.evaluate(&p0, t, dt)?
             } else {
                 let c1 = StepConstraint { dt: self.first_stage_horizon(dt), ..c };
-                self.evaluate_constrained(&p0, t, &c1, geometry.as_deref())?
+                self.evaluate_constrained(&p0, t, &c1, geometry.as_deref(), thermal.as_deref())?
             };
             self.state.solves += ev.solves;
             let mut u = ev.solution.velocities.clone();
@@ -189,7 +206,7 @@ impl<'a> Simulation<'a> {
                 let ev2 = if asperity {
                     self.evaluate(&half, t + 0.5 * dt, dt)?
                 } else {
-                    self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref())?
+                    self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref(), None)?
                 };
                 self.state.solves += ev2.solves;
                 // the midpoint stage's velocities at the unwrapped point are these (no wrap in between)
@@ -197,14 +214,9 @@ impl<'a> Simulation<'a> {
             }
             let u = &u;
             // the move: the solved velocity plus, for Brownian motion, the thermal velocity
-            // (the step's controller below sees the deterministic velocity only)
             let mut moving = u.clone();
-            if let Some(th) = &self.thermal {
-                let mut rng = Rng::from_state(noise.expect("a Brownian run's state holds its noise stream"));
-                let susp = self.suspension_at(&p0, t)?;
-                let ut = thermal_velocities(self.solver, &susp, th.lubrication.as_ref(), th.kt, dt, &mut rng)?;
-                moving.iter_mut().zip(&ut).for_each(|(m, w)| *m = [m[0] + w[0], m[1] + w[1]]);
-                noise = Some(rng.state());
+            if let Some(ut) = &thermal {
+                moving.iter_mut().zip(ut).for_each(|(m, w)| *m = [m[0] + w[0], m[1] + w[1]]);
             }
             let mut y: Vec<[f64; 2]> =
                 p0.iter().zip(&moving).map(|(x, v)| [x[0] + dt * v[0], x[1] + dt * v[1]]).collect();
@@ -213,7 +225,9 @@ impl<'a> Simulation<'a> {
             }
             let ts = t + dt;
             if !midpoint {
-                self.remove_curvature(&p0, t, &mut y, ts, c.reach);
+                let thermal_move: Option<Vec<[f64; 2]>> =
+                    thermal.as_ref().map(|ut| ut.iter().map(|w| [dt * w[0], dt * w[1]]).collect());
+                self.remove_curvature(&p0, t, &mut y, ts, c.reach, thermal_move.as_deref());
             }
             // every gap must end at or above the floor (the contact problem's tolerance is
             // half its band above it; rounding of the positions is far below)
@@ -286,7 +300,22 @@ impl<'a> Simulation<'a> {
     /// where that leaves a pair below the floor the correction is halved back towards the
     /// straight move (down to 1/64, then dropped). `p0` are the positions at time `t`, `y` the
     /// straight move's ends at `ts`, corrected in place.
-    fn remove_curvature(&self, p0: &[[f64; 2]], t: f64, y: &mut [[f64; 2]], ts: f64, reach: f64) {
+    ///
+    /// With Brownian motion `thermal` holds the thermal displacements `Δt U_th` inside `y`, and
+    /// only the deterministic move's excess `e_det` is removed (end gap
+    /// `max(h₀ + n̂₀·Δd, |d₀ + Δd| − 2a − A e_det)`): the noisy move's own excess,
+    /// `|Δd_⊥,th|²/2r` on average `D_⊥Δt/r`, is the Itô drift of the distance that turns into
+    /// the 2D Jacobian of the equilibrium pair distribution, and removing it would pile pairs
+    /// up at contact.
+    fn remove_curvature(
+        &self,
+        p0: &[[f64; 2]],
+        t: f64,
+        y: &mut [[f64; 2]],
+        ts: f64,
+        reach: f64,
+        thermal: Option<&[[f64; 2]]>,
+    ) {
         let a = self.radius();
         let pairs = contact_pairs(&self.domain_at(t), p0, a, reach);
         if pairs.is_empty() {
@@ -303,7 +332,17 @@ impl<'a> Simulation<'a> {
                 let linear = p.gap + p.normal[0] * dd[0] + p.normal[1] * dd[1];
                 let excess = d1[0].hypot(d1[1]) - 2.0 * a - linear;
                 let hindrance = pair_functions(p.distance / a).a.clamp(0.0, 1.0);
-                (p.i, p.j, shift, linear + (1.0 - hindrance) * excess)
+                let target = match thermal {
+                    None => linear + (1.0 - hindrance) * excess,
+                    Some(th) => {
+                        // the deterministic part of the separation's move and its excess
+                        let det = [dd[0] - (th[p.i][0] - th[p.j][0]), dd[1] - (th[p.i][1] - th[p.j][1])];
+                        let e = [p.separation[0] + det[0], p.separation[1] + det[1]];
+                        let e_det = e[0].hypot(e[1]) - p.distance - p.normal[0] * det[0] - p.normal[1] * det[1];
+                        linear.max(d1[0].hypot(d1[1]) - 2.0 * a - hindrance * e_det)
+                    }
+                };
+                (p.i, p.j, shift, target)
             })
             .collect();
         let straight = y.to_vec();
@@ -343,6 +382,14 @@ impl<'a> Simulation<'a> {
             }
         }
     }
+}
+
+/// The largest speed (length/time) of a particle relative to the mean of `u`: half the largest
+/// rate at which velocities `u` can close a pair's gap.
+fn largest_relative_speed(u: &[[f64; 2]]) -> f64 {
+    let n = u.len().max(1) as f64;
+    let m = u.iter().fold([0.0, 0.0], |s, v| [s[0] + v[0] / n, s[1] + v[1] / n]);
+    u.iter().map(|v| (v[0] - m[0]).hypot(v[1] - m[1])).fold(0.0, f64::max)
 }
 
 /// Most Gauss–Seidel passes of [`Simulation::remove_curvature`] a step.

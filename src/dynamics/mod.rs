@@ -532,9 +532,10 @@ impl<'a> Simulation<'a> {
 
     /// Brownian motion at the settings `b` (`docs/brownian.md`): each constrained Euler step adds
     /// the Brownian velocity and the Itô drift of the mobility with the near field
-    /// `lubrication` (the solver's) to the solved velocity before the move. The contact problem
-    /// does not see the thermal velocities, so hard contact and asperities are refused (call
-    /// after [`Self::with_contact`]); so are schemes other than Euler, and a periodic cell
+    /// `lubrication` (the solver's) to the solved velocity; the contact problem (hard contact,
+    /// the floor of smooth spheres) holds the pairs against the whole move, and asperity forces
+    /// follow the gaps. Refused (call after [`Self::with_contact`]): Coulomb friction (the slip
+    /// rates would need the thermal rotations), schemes other than Euler, and a periodic cell
     /// without a near field (its Brownian mobility is unbounded). The noise stream starts at
     /// `b.seed` and lives in [`State::noise`].
     pub fn with_brownian(
@@ -545,11 +546,11 @@ impl<'a> Simulation<'a> {
         if self.control.scheme != Scheme::ConstrainedEuler {
             return Err(InputError::new("brownian.peclet", "needs run.scheme = \"euler\""));
         }
-        if !matches!(self.contact, ContactModel::None) {
+        if self.contact.friction() > 0.0 {
             return Err(InputError::new(
-                "brownian.peclet",
-                "is not supported with [contact] (hard contact or asperities): the contact problem does not see \
-                 the thermal velocities",
+                "contact.friction",
+                "must be 0 with [brownian]: frictional contact with Brownian motion is not supported (the slip \
+                 rates would need the thermal rotations)",
             ));
         }
         if lubrication.is_none() && matches!(self.template.domain(), Domain::Periodic(_)) {
@@ -647,7 +648,7 @@ impl<'a> Simulation<'a> {
         if self.control.scheme.is_constrained() && !matches!(self.contact, ContactModel::Asperity(_)) {
             // the state itself: the first stage of the next proposed step
             let dt = if stage_dt > 0.0 { stage_dt } else { self.first_stage_horizon(self.proposed_step()) };
-            return self.evaluate_constrained(positions, t, &self.step_constraint(dt), None);
+            return self.evaluate_constrained(positions, t, &self.step_constraint(dt), None, None);
         }
         let s = &self.template;
         let domain = self.domain_at(t);
