@@ -24,7 +24,7 @@
 //! lubrication = false
 //! ```
 
-use crate::brownian::motion::BrownianSettings;
+use crate::brownian::motion::{BrownianSettings, Temperature};
 use crate::contact::asperity::AsperityLaw;
 use crate::contact::{AsperityContact, ContactModel, HardContact};
 use crate::dynamics::{Cell, StepControl};
@@ -305,8 +305,11 @@ pub struct ContactSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BrownianSection {
-    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` of the imposed flow (required).
-    pub peclet: f64,
+    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` of the imposed flow (this or `kt`).
+    pub peclet: Option<f64>,
+    /// `kT` (force × length; this or `peclet`); without flow the run's time unit (`run.strain`,
+    /// `max_step`, `output_every`) is the Brownian time `6πμa³/kT`.
+    pub kt: Option<f64>,
     /// Seed of the noise stream (default [`crate::brownian::motion::DEFAULT_SEED`]).
     pub seed: Option<u64>,
 }
@@ -655,7 +658,11 @@ impl Scene {
         if let Some(b) = &self.brownian {
             // a seed read from TOML fits an i64
             let seed = toml::Value::Integer(i64::try_from(b.seed).unwrap_or(i64::MAX));
-            doc.insert("brownian".into(), table(vec![("peclet", f(b.peclet)), ("seed", seed)]));
+            let temperature = match b.temperature {
+                Temperature::Peclet(pe) => ("peclet", f(pe)),
+                Temperature::ThermalEnergy(kt) => ("kt", f(kt)),
+            };
+            doc.insert("brownian".into(), table(vec![temperature, ("seed", seed)]));
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
         format!(
@@ -1023,7 +1030,23 @@ impl Scene {
                 };
                 let euler = r.step.scheme == crate::dynamics::Scheme::ConstrainedEuler;
                 let seed = b.seed.unwrap_or(crate::brownian::motion::DEFAULT_SEED);
-                Some(BrownianSettings::new(b.peclet, seed, suspension.flow(), euler).map_err(|e| e.under("brownian"))?)
+                let temperature = match (b.peclet, b.kt) {
+                    (Some(pe), None) => Temperature::Peclet(pe),
+                    (None, Some(kt)) => Temperature::ThermalEnergy(kt),
+                    (Some(_), Some(_)) => {
+                        return Err(InputError::new("brownian.kt", "and brownian.peclet both set: give one of them"))
+                    }
+                    (None, None) => {
+                        return Err(InputError::new(
+                            "brownian",
+                            "needs the temperature: peclet (Pe = 6πμa³γ̇/kT, with a flow) or kt (force × length)",
+                        ))
+                    }
+                };
+                Some(
+                    BrownianSettings::new(temperature, seed, suspension.flow(), euler)
+                        .map_err(|e| e.under("brownian"))?,
+                )
             }
         };
         Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding, brownian })

@@ -473,7 +473,11 @@ fn brownian_scenes_are_validated() {
     let parse = |t: &str| Scene::from_toml_str(t, std::path::Path::new(".")).map(|s| s.brownian);
     let ok = brownian_scene(20, 0.1, 1, 0.01, 0.1, "[brownian]\npeclet = 2.0");
     let b = parse(&ok).unwrap().expect("a [brownian] table");
-    assert_eq!((b.peclet, b.seed), (2.0, 1), "the seed defaults to 1");
+    assert_eq!(
+        (b.temperature, b.seed),
+        (monolayer_sd::brownian::motion::Temperature::Peclet(2.0), 1),
+        "the seed defaults to 1"
+    );
     assert!(parse(&brownian_scene(20, 0.1, 1, 0.01, 0.1, "")).unwrap().is_none(), "off without the table");
     // the resolved scene writes it back
     let sc = Scene::from_toml_str(&ok, std::path::Path::new(".")).unwrap();
@@ -481,7 +485,9 @@ fn brownian_scenes_are_validated() {
     assert_eq!(back.brownian, sc.brownian);
     for (text, words) in [
         (ok.replace("peclet = 2.0", "peclet = -1.0"), "brownian.peclet"),
-        (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "kt"),
+        (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "brownian.kt"),
+        (ok.replace("peclet = 2.0", "kt = 0.0"), "brownian.kt"),
+        (ok.replace("peclet = 2.0", "seed = 3"), "peclet"),
         (ok.replace("scheme = \"euler\"", "scheme = \"dp54\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", "scheme = \"midpoint\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", ""), "run.scheme = \"euler\""),
@@ -511,6 +517,28 @@ fn brownian_scenes_are_validated() {
     let dry = ok.replace("lubrication = true", "lubrication = false");
     assert!(go(&dry).expect("refused").contains("hydrodynamics.lubrication"));
     assert!(go(&ok).is_none());
+    // without flow the temperature is kT and the time unit the Brownian time 6πμa³/kT
+    let quiet = ok
+        .replace("four_roll = { lambda = 0.0, rate = 1.0 }", "gradient = [[0.0, 0.0], [0.0, 0.0]]")
+        .replace("peclet = 2.0", "kt = 0.5");
+    let b = parse(&quiet).unwrap().expect("a [brownian] table");
+    assert_eq!(b.temperature, monolayer_sd::brownian::motion::Temperature::ThermalEnergy(0.5));
+    let sc = Scene::from_toml_str(&quiet, std::path::Path::new(".")).unwrap();
+    let back = Scene::from_toml_str(&sc.to_toml(), std::path::Path::new(".")).unwrap();
+    assert_eq!(back.brownian, sc.brownian);
+    assert!(go(&quiet).is_none());
+    let solver = sc.hydrodynamics.build();
+    let sim =
+        Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(sc.cell.unwrap()), sc.run.unwrap().step)
+            .unwrap()
+            .with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication)
+            .unwrap();
+    let tau = 6.0 * std::f64::consts::PI / 0.5;
+    assert!((sim.rate() * tau - 1.0).abs() < 1e-15, "1/τ_B: {}", sim.rate());
+    // asperities' force scale is set by the flow rate: refused without flow
+    let soft = quiet
+        .replace("[brownian]", "[contact]\nmodel = \"asperity\"\nroughness = 0.01\nforce_factor = 3e-4\n[brownian]");
+    assert!(go(&soft).expect("refused").contains("contact.model"));
 }
 
 #[test]

@@ -12,7 +12,9 @@
 //! weakly first order.
 //!
 //! The temperature is given by the Péclet number `Pe = 6πμa³γ̇/kT` of the imposed flow,
-//! `γ̇ = √(2E:E)` (the shear rate of simple shear), so a run stays in strain units.
+//! `γ̇ = √(2E:E)` (the shear rate of simple shear), so a run stays in strain units, or by `kT`
+//! itself; without flow the run's time unit is the Brownian time `τ_B = a²/D0 = 6πμa³/kT`
+//! ([`BrownianSettings::brownian_time`]).
 
 use super::drift::{rfd_divergence, DEFAULT_RFD_DELTA};
 use super::sampling::{DenseBrownian, FastBrownian};
@@ -25,11 +27,21 @@ use crate::seeding::rng::Rng;
 use crate::solver::HydrodynamicSolver;
 use crate::system::Suspension;
 
-/// The Brownian settings of a run: the Péclet number and the seed of the noise stream.
+/// How the temperature of a run is given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Temperature {
+    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` the imposed flow's rate (positive, finite; needs a
+    /// flow with a rate of strain).
+    Peclet(f64),
+    /// `kT` (force × length; positive, finite).
+    ThermalEnergy(f64),
+}
+
+/// The Brownian settings of a run: the temperature and the seed of the noise stream.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BrownianSettings {
-    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` the imposed flow's rate (positive, finite).
-    pub peclet: f64,
+    /// The temperature.
+    pub temperature: Temperature,
     /// Seed of the noise stream.
     pub seed: u64,
 }
@@ -39,34 +51,49 @@ pub const DEFAULT_SEED: u64 = 1;
 
 impl BrownianSettings {
     /// Validated settings for a run in `flow` stepped by the constrained Euler scheme
-    /// (`euler_scheme`): `peclet` positive and finite, a flow with `γ̇ = √(2E:E) > 0` (runs are
-    /// in strain units; without a rate of strain `Pe` does not fix a temperature), and only the
-    /// Euler scheme (the adaptive schemes' error control and the midpoint rule's second stage
-    /// are not defined for a noisy right-hand side).
-    pub fn new(peclet: f64, seed: u64, flow: &LinearFlow, euler_scheme: bool) -> Result<Self, InputError> {
-        if !(peclet.is_finite() && peclet > 0.0) {
-            return Err(InputError::new("peclet", format!("must be positive and finite, got {peclet}")));
+    /// (`euler_scheme`): the temperature positive and finite, a Péclet number only with a flow
+    /// of `γ̇ = √(2E:E) > 0` (without a rate of strain `Pe` does not fix a temperature: give
+    /// `kT`), and only the Euler scheme (the adaptive schemes' error control and the midpoint
+    /// rule's second stage are not defined for a noisy right-hand side). Errors name `peclet`
+    /// or `kt`.
+    pub fn new(temperature: Temperature, seed: u64, flow: &LinearFlow, euler_scheme: bool) -> Result<Self, InputError> {
+        let (key, value) = match temperature {
+            Temperature::Peclet(pe) => ("peclet", pe),
+            Temperature::ThermalEnergy(kt) => ("kt", kt),
+        };
+        if !(value.is_finite() && value > 0.0) {
+            return Err(InputError::new(key, format!("must be positive and finite, got {value}")));
         }
-        if strain_rate(flow) <= 0.0 {
+        if matches!(temperature, Temperature::Peclet(_)) && strain_rate(flow) <= 0.0 {
             return Err(InputError::new(
                 "peclet",
                 "needs an imposed flow with a rate of strain (flow.gradient or flow.four_roll): Pe = 6πμa³γ̇/kT with \
-                 γ̇ = √(2E:E) fixes the temperature, and a Brownian run without flow is not supported",
+                 γ̇ = √(2E:E) fixes the temperature; without flow give kt (the time unit is then a²/D0)",
             ));
         }
         if !euler_scheme {
             return Err(InputError::new(
-                "peclet",
+                key,
                 "needs run.scheme = \"euler\": the adaptive schemes (dp54, bs32) and the midpoint rule are not \
                  defined for Brownian motion",
             ));
         }
-        Ok(Self { peclet, seed })
+        Ok(Self { temperature, seed })
     }
 
-    /// `kT = 6πμa³γ̇/Pe` (force × length) for viscosity `mu`, radius `a` and `flow`.
+    /// `kT` (force × length) for viscosity `mu`, radius `a` and `flow`: given, or
+    /// `6πμa³γ̇/Pe`.
     pub fn thermal_energy(&self, mu: f64, a: f64, flow: &LinearFlow) -> f64 {
-        6.0 * std::f64::consts::PI * mu * a.powi(3) * strain_rate(flow) / self.peclet
+        match self.temperature {
+            Temperature::Peclet(pe) => 6.0 * std::f64::consts::PI * mu * a.powi(3) * strain_rate(flow) / pe,
+            Temperature::ThermalEnergy(kt) => kt,
+        }
+    }
+
+    /// The Brownian time `τ_B = a²/D0 = 6πμa³/kT` (time; `D0 = kT/6πμa` the Stokes–Einstein
+    /// diffusivity): the time unit of a run without flow.
+    pub fn brownian_time(&self, mu: f64, a: f64, flow: &LinearFlow) -> f64 {
+        6.0 * std::f64::consts::PI * mu * a.powi(3) / self.thermal_energy(mu, a, flow)
     }
 }
 

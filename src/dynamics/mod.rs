@@ -544,7 +544,14 @@ impl<'a> Simulation<'a> {
         lubrication: Option<crate::lubrication::LubricationParameters>,
     ) -> Result<Self, InputError> {
         if self.control.scheme != Scheme::ConstrainedEuler {
-            return Err(InputError::new("brownian.peclet", "needs run.scheme = \"euler\""));
+            return Err(InputError::new("brownian", "needs run.scheme = \"euler\""));
+        }
+        if matches!(self.contact, ContactModel::Asperity(_)) && flow_rate_scale(self.template.flow()) == 0.0 {
+            return Err(InputError::new(
+                "contact.model",
+                "= \"asperity\" with [brownian] needs an imposed flow: the asperity force scale is set by the flow \
+                 rate; use model = \"hard\"",
+            ));
         }
         if self.contact.friction() > 0.0 {
             return Err(InputError::new(
@@ -555,7 +562,7 @@ impl<'a> Simulation<'a> {
         }
         if lubrication.is_none() && matches!(self.template.domain(), Domain::Periodic(_)) {
             return Err(InputError::new(
-                "brownian.peclet",
+                "brownian",
                 "in a periodic cell needs hydrodynamics.lubrication = true: without a near field the mean motion \
                  of the monolayer is unresisted and its Brownian displacement undefined",
             ));
@@ -597,11 +604,14 @@ impl<'a> Simulation<'a> {
         self.solver.name()
     }
 
-    /// The flow's rate scale `G` (1/time); strain = `G t`. 1 for a quiescent fluid.
+    /// The flow's rate scale `G` (1/time); strain = `G t`. For a quiescent fluid 1, or with
+    /// Brownian motion `1/τ_B = kT/6πμa³` (the run's time unit is then the Brownian time).
     pub fn rate(&self) -> f64 {
         let g = flow_rate_scale(self.template.flow());
         if g > 0.0 {
             g
+        } else if let Some(th) = &self.thermal {
+            th.kt / (6.0 * std::f64::consts::PI * self.template.viscosity() * self.radius().powi(3))
         } else {
             1.0
         }
