@@ -473,7 +473,11 @@ fn brownian_scenes_are_validated() {
     let parse = |t: &str| Scene::from_toml_str(t, std::path::Path::new(".")).map(|s| s.brownian);
     let ok = brownian_scene(20, 0.1, 1, 0.01, 0.1, "[brownian]\npeclet = 2.0");
     let b = parse(&ok).unwrap().expect("a [brownian] table");
-    assert_eq!((b.peclet, b.seed), (2.0, 1), "the seed defaults to 1");
+    assert_eq!(
+        (b.temperature, b.seed),
+        (monolayer_sd::brownian::motion::Temperature::Peclet(2.0), 1),
+        "the seed defaults to 1"
+    );
     assert!(parse(&brownian_scene(20, 0.1, 1, 0.01, 0.1, "")).unwrap().is_none(), "off without the table");
     // the resolved scene writes it back
     let sc = Scene::from_toml_str(&ok, std::path::Path::new(".")).unwrap();
@@ -481,7 +485,9 @@ fn brownian_scenes_are_validated() {
     assert_eq!(back.brownian, sc.brownian);
     for (text, words) in [
         (ok.replace("peclet = 2.0", "peclet = -1.0"), "brownian.peclet"),
-        (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "kt"),
+        (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "brownian.kt"),
+        (ok.replace("peclet = 2.0", "kt = 0.0"), "brownian.kt"),
+        (ok.replace("peclet = 2.0", "seed = 3"), "peclet"),
         (ok.replace("scheme = \"euler\"", "scheme = \"dp54\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", "scheme = \"midpoint\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", ""), "run.scheme = \"euler\""),
@@ -491,7 +497,7 @@ fn brownian_scenes_are_validated() {
         let err = parse(&text).err().unwrap_or_else(|| panic!("accepted:\n{text}")).to_string();
         assert!(err.contains(words), "{err}");
     }
-    // hard contact does not see the noise, and a periodic cell needs the near field
+    // frictional contact is refused, and a periodic cell needs the near field
     use monolayer_sd::dynamics::{Cell, Simulation};
     let go = |text: &str| {
         let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
@@ -505,10 +511,34 @@ fn brownian_scenes_are_validated() {
         sim.with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication).err().map(|e| e.to_string())
     };
     let hard = ok.replace("[brownian]", "[contact]\nmodel = \"hard\"\nroughness = 0.01\n[brownian]");
-    assert!(go(&hard).expect("refused").contains("[contact]"));
+    assert!(go(&hard).is_none(), "hard contact is accepted");
+    let rough = hard.replace("roughness = 0.01", "roughness = 0.01\nfriction = 0.5");
+    assert!(go(&rough).expect("refused").contains("contact.friction"));
     let dry = ok.replace("lubrication = true", "lubrication = false");
     assert!(go(&dry).expect("refused").contains("hydrodynamics.lubrication"));
     assert!(go(&ok).is_none());
+    // without flow the temperature is kT and the time unit the Brownian time 6πμa³/kT
+    let quiet = ok
+        .replace("four_roll = { lambda = 0.0, rate = 1.0 }", "gradient = [[0.0, 0.0], [0.0, 0.0]]")
+        .replace("peclet = 2.0", "kt = 0.5");
+    let b = parse(&quiet).unwrap().expect("a [brownian] table");
+    assert_eq!(b.temperature, monolayer_sd::brownian::motion::Temperature::ThermalEnergy(0.5));
+    let sc = Scene::from_toml_str(&quiet, std::path::Path::new(".")).unwrap();
+    let back = Scene::from_toml_str(&sc.to_toml(), std::path::Path::new(".")).unwrap();
+    assert_eq!(back.brownian, sc.brownian);
+    assert!(go(&quiet).is_none());
+    let solver = sc.hydrodynamics.build();
+    let sim =
+        Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(sc.cell.unwrap()), sc.run.unwrap().step)
+            .unwrap()
+            .with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication)
+            .unwrap();
+    let tau = 6.0 * std::f64::consts::PI / 0.5;
+    assert!((sim.rate() * tau - 1.0).abs() < 1e-15, "1/τ_B: {}", sim.rate());
+    // asperities' force scale is set by the flow rate: refused without flow
+    let soft = quiet
+        .replace("[brownian]", "[contact]\nmodel = \"asperity\"\nroughness = 0.01\nforce_factor = 3e-4\n[brownian]");
+    assert!(go(&soft).expect("refused").contains("contact.model"));
 }
 
 #[test]
@@ -635,4 +665,71 @@ fn a_brownian_run_resumes_bit_for_bit() {
     let _ = std::fs::remove_dir_all(&out);
     run(false);
     assert_ne!(read("trajectory.xyz"), traj);
+}
+
+/// Steps the scene `text` (with its `[contact]` and `[brownian]`) to its strain; returns the
+/// smallest gap over the ends of all steps (radii), the steps, the steps whose contact problem
+/// had a pair under force, and the rejected steps.
+fn run_rough_scene(text: &str) -> (f64, u64, u64, u64) {
+    use monolayer_sd::dynamics::{Cell, Simulation};
+    use monolayer_sd::scene::Scene;
+    let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
+    let solver = sc.hydrodynamics.build();
+    let lcp = monolayer_sd::contact::resolve::LcpMethod::for_hydrodynamics(&sc.hydrodynamics);
+    let settings = sc.run.unwrap();
+    let cell = sc.cell.unwrap();
+    let mut sim = Simulation::new(solver.as_ref(), sc.suspension, Cell::Reproducing(cell), settings.step)
+        .unwrap()
+        .with_contact(sc.contact, lcp)
+        .unwrap()
+        .with_brownian(sc.brownian.unwrap(), sc.hydrodynamics.lubrication)
+        .unwrap();
+    let t_end = settings.strain / sim.rate();
+    let (mut smallest, mut pressed) = (f64::INFINITY, 0);
+    while sim.state.time < t_end * (1.0 - 1e-12) {
+        let r = sim.step(t_end - sim.state.time).unwrap();
+        pressed += (r.contacts.active() > 0) as u64;
+        let l = sim.lattice_now().unwrap();
+        let x = &sim.state.positions;
+        for i in 0..x.len() {
+            for j in 0..i {
+                let d = l.minimum_image([x[i][0] - x[j][0], x[i][1] - x[j][1]]);
+                smallest = smallest.min(d[0].hypot(d[1]) - 2.0);
+            }
+        }
+    }
+    (smallest, sim.state.steps, pressed, sim.state.rejected)
+}
+
+#[test]
+fn hard_contact_holds_brownian_pairs_at_the_roughness_height() {
+    // Pe = 1 at c = 0.3: the thermal displacement of a step (√(2 D0 Δt) ≈ 0.03 a free, less
+    // for a lubricated pair) is larger than the roughness 0.01 a, so pairs are pressed by the
+    // noise; the contact problem sees it and every step ends with every gap at or above δ
+    let text = brownian_scene(
+        20,
+        0.3,
+        4,
+        0.005,
+        0.2,
+        "[contact]\nmodel = \"hard\"\nroughness = 0.01\n[brownian]\npeclet = 1.0",
+    );
+    let (smallest, steps, pressed, rejected) = run_rough_scene(&text);
+    println!("hard contact, Pe = 1: smallest gap {smallest:.6e} a over {steps} steps, {pressed} with forces, {rejected} rejected");
+    assert!(smallest >= 0.01 * (1.0 - 1e-6), "a gap below δ: {smallest:e}");
+    // measured: 9 of 42 steps with a pair under force
+    assert!(pressed * 10 >= steps, "the noise presses pairs into contact: {pressed} of {steps} steps");
+    assert_eq!(rejected, 0, "the contact problem sees the noise: no step ends below δ");
+    // compressible asperities: the force follows the gap; no gap below the gap floor
+    let soft = brownian_scene(
+        20,
+        0.3,
+        4,
+        0.005,
+        0.1,
+        "[contact]\nmodel = \"asperity\"\nroughness = 0.01\nforce_factor = 3e-4\n[brownian]\npeclet = 1.0",
+    );
+    let (smallest, steps, pressed, rejected) = run_rough_scene(&soft);
+    println!("asperities, Pe = 1: smallest gap {smallest:.6e} a over {steps} steps, {pressed} with forces, {rejected} rejected");
+    assert!(smallest > 0.0 && smallest < 0.01, "compressed asperities: {smallest:e}");
 }

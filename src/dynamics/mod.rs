@@ -283,9 +283,10 @@ impl<'a> Simulation<'a> {
 
     /// Brownian motion at the settings `b` (`docs/brownian.md`): each constrained Euler step adds
     /// the Brownian velocity and the Itô drift of the mobility with the near field
-    /// `lubrication` (the solver's) to the solved velocity before the move. The contact problem
-    /// does not see the thermal velocities, so hard contact and asperities are refused (call
-    /// after [`Self::with_contact`]); so are schemes other than Euler, and a periodic cell
+    /// `lubrication` (the solver's) to the solved velocity; the contact problem (hard contact,
+    /// the floor of smooth spheres) holds the pairs against the whole move, and asperity forces
+    /// follow the gaps. Refused (call after [`Self::with_contact`]): Coulomb friction (the slip
+    /// rates would need the thermal rotations), schemes other than Euler, and a periodic cell
     /// without a near field (its Brownian mobility is unbounded). The noise stream starts at
     /// `b.seed` and lives in [`State::noise`].
     pub fn with_brownian(
@@ -294,18 +295,25 @@ impl<'a> Simulation<'a> {
         lubrication: Option<crate::lubrication::LubricationParameters>,
     ) -> Result<Self, InputError> {
         if self.control.scheme != Scheme::ConstrainedEuler {
-            return Err(InputError::new("brownian.peclet", "needs run.scheme = \"euler\""));
+            return Err(InputError::new("brownian", "needs run.scheme = \"euler\""));
         }
-        if !matches!(self.contact, ContactModel::None) {
+        if matches!(self.contact, ContactModel::Asperity(_)) && flow_rate_scale(self.template.flow()) == 0.0 {
             return Err(InputError::new(
-                "brownian.peclet",
-                "is not supported with [contact] (hard contact or asperities): the contact problem does not see \
-                 the thermal velocities",
+                "contact.model",
+                "= \"asperity\" with [brownian] needs an imposed flow: the asperity force scale is set by the flow \
+                 rate; use model = \"hard\"",
+            ));
+        }
+        if self.contact.friction() > 0.0 {
+            return Err(InputError::new(
+                "contact.friction",
+                "must be 0 with [brownian]: frictional contact with Brownian motion is not supported (the slip \
+                 rates would need the thermal rotations)",
             ));
         }
         if lubrication.is_none() && matches!(self.template.domain(), Domain::Periodic(_)) {
             return Err(InputError::new(
-                "brownian.peclet",
+                "brownian",
                 "in a periodic cell needs hydrodynamics.lubrication = true: without a near field the mean motion \
                  of the monolayer is unresisted and its Brownian displacement undefined",
             ));
@@ -347,11 +355,14 @@ impl<'a> Simulation<'a> {
         self.solver.name()
     }
 
-    /// The flow's rate scale `G` (1/time); strain = `G t`. 1 for a quiescent fluid.
+    /// The flow's rate scale `G` (1/time); strain = `G t`. For a quiescent fluid 1, or with
+    /// Brownian motion `1/τ_B = kT/6πμa³` (the run's time unit is then the Brownian time).
     pub fn rate(&self) -> f64 {
         let g = flow_rate_scale(self.template.flow());
         if g > 0.0 {
             g
+        } else if let Some(th) = &self.thermal {
+            th.kt / (6.0 * std::f64::consts::PI * self.template.viscosity() * self.radius().powi(3))
         } else {
             1.0
         }
@@ -398,7 +409,7 @@ impl<'a> Simulation<'a> {
         if self.control.scheme.is_constrained() && !matches!(self.contact, ContactModel::Asperity(_)) {
             // the state itself: the first stage of the next proposed step
             let dt = if stage_dt > 0.0 { stage_dt } else { self.first_stage_horizon(self.proposed_step()) };
-            return self.evaluate_constrained(positions, t, &self.step_constraint(dt), None);
+            return self.evaluate_constrained(positions, t, &self.step_constraint(dt), None, None);
         }
         let s = &self.template;
         let domain = self.domain_at(t);

@@ -41,7 +41,7 @@ pub use particles::{
 };
 pub use run::{run_cell, run_table, BrownianSection, RunSection};
 
-use crate::brownian::motion::BrownianSettings;
+use crate::brownian::motion::{BrownianSettings, Temperature};
 use crate::contact::ContactModel;
 use crate::error::InputError;
 use crate::flow::LinearFlow;
@@ -363,7 +363,23 @@ impl Scene {
                 };
                 let euler = r.step.scheme == crate::dynamics::Scheme::ConstrainedEuler;
                 let seed = b.seed.unwrap_or(crate::brownian::motion::DEFAULT_SEED);
-                Some(BrownianSettings::new(b.peclet, seed, suspension.flow(), euler).map_err(|e| e.under("brownian"))?)
+                let temperature = match (b.peclet, b.kt) {
+                    (Some(pe), None) => Temperature::Peclet(pe),
+                    (None, Some(kt)) => Temperature::ThermalEnergy(kt),
+                    (Some(_), Some(_)) => {
+                        return Err(InputError::new("brownian.kt", "and brownian.peclet both set: give one of them"))
+                    }
+                    (None, None) => {
+                        return Err(InputError::new(
+                            "brownian",
+                            "needs the temperature: peclet (Pe = 6πμa³γ̇/kT, with a flow) or kt (force × length)",
+                        ))
+                    }
+                };
+                Some(
+                    BrownianSettings::new(temperature, seed, suspension.flow(), euler)
+                        .map_err(|e| e.under("brownian"))?,
+                )
             }
         };
         Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding, brownian })

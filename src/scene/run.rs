@@ -46,8 +46,11 @@ pub struct RunSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BrownianSection {
-    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` of the imposed flow (required).
-    pub peclet: f64,
+    /// `Pe = 6πμa³γ̇/kT`, `γ̇ = √(2E:E)` of the imposed flow (this or `kt`).
+    pub peclet: Option<f64>,
+    /// `kT` (force × length; this or `peclet`); without flow the run's time unit (`run.strain`,
+    /// `max_step`, `output_every`) is the Brownian time `6πμa³/kT`.
+    pub kt: Option<f64>,
     /// Seed of the noise stream (default [`crate::brownian::motion::DEFAULT_SEED`]).
     pub seed: Option<u64>,
 }

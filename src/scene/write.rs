@@ -1,6 +1,7 @@
 //! The resolved scene written back as TOML ([`Scene::to_toml`]).
 
 use super::{contact_table, run_table, Scene};
+use crate::brownian::motion::Temperature;
 use crate::solver::Method;
 use crate::system::{Domain, HydrodynamicLevel};
 
@@ -76,7 +77,11 @@ impl Scene {
         if let Some(b) = &self.brownian {
             // a seed read from TOML fits an i64
             let seed = toml::Value::Integer(i64::try_from(b.seed).unwrap_or(i64::MAX));
-            doc.insert("brownian".into(), table(vec![("peclet", f(b.peclet)), ("seed", seed)]));
+            let temperature = match b.temperature {
+                Temperature::Peclet(pe) => ("peclet", f(pe)),
+                Temperature::ThermalEnergy(kt) => ("kt", f(kt)),
+            };
+            doc.insert("brownian".into(), table(vec![temperature, ("seed", seed)]));
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
         format!(
