@@ -249,6 +249,7 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_transient", 4 * 14),
         ("smooth_dilute_long", 4 * 2),
         ("smooth_dilute_tol", 4 * 2),
+        ("smooth_crystal_long", 3),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)

@@ -211,6 +211,8 @@ def order_table(name="smooth_crystal"):
             (m["psi6_mean"], m["psi6_local_mean"], ts["psi6"][0], ts["psi6_local"][0], np.nanmax(ts["psi6"]),
              s["terminal"]["viscosity_ratio"]["mean"])
         )
+    if not rows:
+        return
     n = next(iter(points(study(name))))[2]["provenance"]["scene"]["particles"]["random"]["n"]
     print(f"## {name} (N = {n}): order against c and β, mean ± se over seeds")
     print("| c | β | seeds | global ψ6 | local ψ6 | global ψ6 − start | local ψ6 − start | largest global ψ6 of any sample | η/η_dil |")
