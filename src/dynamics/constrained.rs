@@ -13,8 +13,10 @@
 //! partner by `(v_⊥Δt)²/4a`, as large as a lubricated gap). The gap
 //! of two points moving at constant velocities is convex in time, so the linearised gap is a
 //! lower bound and the step keeps every pair in reach at `h ≥ h*` up to the complementarity
-//! tolerance. `h*` is the middle of the landing band of the adaptive schemes' events, so hard
-//! contact holds pairs at `δ(1 + ε/2)`, `ε` = [`CONTACT_BAND`], and the smooth spheres' floor at
+//! tolerance. `h*` is the middle of a band `[floor, floor(1 + ε)]`: hard contact holds pairs at
+//! `δ(1 + ε/2)`, `ε` = [`CONSTRAINED_CONTACT_BAND`] for Euler (ten times the adaptive
+//! schemes' landing band, which a first-order step does not need) and [`CONTACT_BAND`] for the
+//! midpoint rule, and the smooth spheres' floor at
 //! `h_floor(1 + ε/2)`, `ε` = [`FLOOR_BAND`]; the tolerance is `ε/2` of the floor, so no gap ends
 //! a step below it. A pair reaching contact is stopped by its force, not by cutting the step: the
 //! step does not depend on how many pairs touch.
@@ -35,6 +37,7 @@
 //!
 //! [`State::next_step`]: super::State::next_step
 //! [`State::rejected`]: super::State::rejected
+//! [`CONSTRAINED_CONTACT_BAND`]: super::CONSTRAINED_CONTACT_BAND
 //! [`CONTACT_BAND`]: super::CONTACT_BAND
 //! [`FLOOR_BAND`]: super::FLOOR_BAND
 

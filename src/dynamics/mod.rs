@@ -28,6 +28,16 @@ pub const FLOOR_BAND: f64 = 1e-2;
 /// `h ∈ [δ, δ(1 + ε)]`. Narrow, because a colliding pair leaves contact from the gap it was held
 /// at, and its outgoing offset moves by ~0.15 a per unit change of `ln h` (δ = 1e-2 … 1e-3).
 pub const CONTACT_BAND: f64 = 1e-3;
+/// The band `ε` of hard contact in the constrained Euler scheme ([`Scheme::ConstrainedEuler`]):
+/// the contact problem of a step holds pairs at `δ(1 + ε/2)` and ends every gap in
+/// `[δ, δ(1 + ε)]`. Ten times [`CONTACT_BAND`]: a gap error `εδ` moves a colliding pair's exit
+/// offset by ~0.15 ε a = 1.5e-3 a, below the first-order scheme's own error at half its default
+/// step (0.013 a, tests/rough.rs), and the step's contact problem, warm-started from the last
+/// step's forces, then meets its tolerance at the first solve on more steps (solves per
+/// evaluation 1.7–1.9 in sheared hard-contact suspensions at c = 0.4 against 2.2–2.6 at
+/// [`CONTACT_BAND`], docs/performance.md "Whole runs"). The second-order midpoint rule keeps
+/// [`CONTACT_BAND`]: its error at a quarter of the default step is 0.0025 a.
+pub const CONSTRAINED_CONTACT_BAND: f64 = 1e-2;
 /// Pairs with a gap below this many radii enter the `ln h` part of the error norm.
 pub const CLOSE_PAIR_GAP: f64 = 2.0;
 /// Safety factor of the step-size controller.
@@ -234,14 +244,16 @@ impl<'a> Simulation<'a> {
     /// complementarity problem solved by `lcp` ([`LcpMethod::Dense`] with the dense solver,
     /// [`LcpMethod::Iterative`] with the fast one). With hard contact the gap floor becomes the
     /// roughness height: pairs reaching it are landed in the band `[δ, δ(1 + ε)]`, `ε` =
-    /// [`CONTACT_BAND`] (an event), and
+    /// [`CONTACT_BAND`] (an event; [`CONSTRAINED_CONTACT_BAND`] for the constrained Euler
+    /// scheme's contact problem), and
     /// held there by the contact forces; the drift of a held pair below `δ` over a step is
     /// projected back and counted in [`State::projections`]. Errors when a starting gap is
     /// below `δ`.
     pub fn with_contact(mut self, model: ContactModel, lcp: LcpMethod) -> Result<Self, InputError> {
         if let ContactModel::Hard(h) = &model {
             self.control.min_gap = h.roughness();
-            self.band = CONTACT_BAND;
+            self.band =
+                if self.control.scheme == Scheme::ConstrainedEuler { CONSTRAINED_CONTACT_BAND } else { CONTACT_BAND };
             self.control.validate()?;
             let floor = self.floor();
             if let Some(g) =
