@@ -793,6 +793,7 @@ impl<'a> Run<'a> {
             events: state.events,
             forced_steps: state.forced,
             evaluations: state.evaluations,
+            solves: state.solves,
             wall_seconds: wall,
             cpu_seconds: process_cpu_seconds() - cpu_start,
             from_strain,

@@ -94,6 +94,19 @@ fn run_writes_its_outputs_and_resumes_bit_for_bit() {
     // are separated and counted (identically in both runs, as the equal files show)
     assert!(summary["overlaps_resolved"].as_u64().is_some());
     assert!(summary["terminal"]["viscosity_ratio"]["mean"].as_f64().unwrap() > 1.0);
+    // the cost block: the particles, the run's counts per unit strain, the resumed process's CPU
+    // time per sphere over the strain it covered (from the last checkpoint)
+    assert_eq!(summary["particles"].as_u64(), Some(20));
+    let (evals, solves) = (summary["evaluations"].as_u64().unwrap(), summary["solves"].as_u64().unwrap());
+    assert!(solves >= evals && evals > 0, "{solves} solves, {evals} evaluations");
+    let cost = &summary["cost"];
+    assert_eq!(cost["evaluations_per_strain"].as_f64(), Some(evals as f64 / 0.6));
+    assert_eq!(cost["solves_per_strain"].as_f64(), Some(solves as f64 / 0.6));
+    let cpu = summary["provenance"]["cpu_seconds"].as_f64().unwrap();
+    let from = summary["provenance"]["from_strain"].as_f64().unwrap();
+    assert!(from < 0.6, "resumed from strain {from}");
+    let per = cost["cpu_seconds_per_sphere_strain"].as_f64().unwrap();
+    assert!((per - cpu / (20.0 * (0.6 - from))).abs() <= 1e-12 * per, "{per} against {cpu} CPU s from strain {from}");
 }
 
 #[test]

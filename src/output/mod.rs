@@ -106,8 +106,11 @@ pub struct RunRecord<'a> {
     pub events: u64,
     /// Steps accepted at the smallest step above tolerance.
     pub forced_steps: u64,
-    /// Hydrodynamic evaluations (right-hand sides) of this process.
+    /// Hydrodynamic evaluations (right-hand sides) of the run (resumed parts included).
     pub evaluations: u64,
+    /// Hydrodynamic solves of the run (resumed parts included; several per evaluation when a
+    /// contact problem is solved).
+    pub solves: u64,
     /// Wall time of this process's part of the run (s).
     pub wall_seconds: f64,
     /// CPU time (user + system, every thread) of this process's part of the run (s).

@@ -1,5 +1,6 @@
 //! `summary.json`: what a run found — averages over the steady window (MSER-5) with
-//! block-averaged standard errors, the transient fit, the step counters, the wall time.
+//! block-averaged standard errors, the transient fit, the step counters, the number of
+//! particles, the cost per unit strain (evaluations, solves, CPU s per sphere), the wall time.
 
 use super::{write_atomically, Frame, Output, RunRecord, Sample};
 use crate::rheology::{block_average, fit_transient, steady_window, FlowResponse, SteadyWindow};
@@ -69,8 +70,16 @@ impl Summary {
         } else {
             run.method.to_string()
         };
+        // the cost of the run per unit strain: the counts are the whole run's, the CPU time
+        // this process's (from `from_strain`)
+        let n = run.last.positions.len();
+        let final_strain = rows.last().map(|r| r.strain).unwrap_or(0.0);
+        let per_strain = |x: f64, strain: f64| (strain > 0.0).then(|| x / strain);
+        let cpu_per_sphere_strain =
+            per_strain(run.cpu_seconds, n as f64 * (final_strain - run.from_strain)).filter(|v| v.is_finite());
         let summary = serde_json::json!({
             "method": method,
+            "particles": n,
             "solvers": run.solvers,
             "outputs": rows.len(),
             "final_strain": rows.last().map(|r| r.strain),
@@ -113,6 +122,13 @@ impl Summary {
             "events": run.events,
             "forced_steps": run.forced_steps,
             "evaluations": run.evaluations,
+            "solves": run.solves,
+            "cost": {
+                "evaluations_per_strain": per_strain(run.evaluations as f64, final_strain),
+                "solves_per_strain": per_strain(run.solves as f64, final_strain),
+                "cpu_seconds_per_sphere_strain": cpu_per_sphere_strain,
+                "meaning": "evaluations and hydrodynamic solves of the whole run per unit strain; CPU seconds (user + system, all threads) of this process per sphere and unit strain it covered (provenance.from_strain to final_strain)",
+            },
             "wall_seconds": run.wall_seconds,
             "gap_floor": {
                 "floor": run.gap_floor,
