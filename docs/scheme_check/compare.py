@@ -1,0 +1,130 @@
+#!/usr/bin/env python3
+"""Same physics and speed against error of the time-stepping schemes (docs/performance.md
+"Whole runs"). Reads the sweeps of docs/scheme_check/*.toml run into DIR/MODEL_VARIANT
+(`monolayer-sd sweep docs/scheme_check/MODEL_VARIANT.toml --out DIR/MODEL_VARIANT`), prints, per
+model and variant, the seed means of eta/eta_dil, N1, N2 and the contact share of eta with their
+standard errors across seeds (each run averaged over its own MSER-5 window to its end, the
+summary's), the difference of each variant from dp54 in combined standard errors, and the CPU
+seconds per sphere-strain; with --plot PNG, the statistics against the cost.
+
+    python3 docs/scheme_check/compare.py DIR [--plot docs/img/scheme_speed_error.png]
+"""
+import glob
+import json
+import math
+import os
+import sys
+
+MODELS = [
+    ("asperity", "asperities δ = 0.0034, ff = 2e-4, c = 0.45, λ = 0.1"),
+    ("hard", "hard contact δ = 0.01, c = 0.55, λ = 0.8"),
+    ("smooth", "smooth, c = 0.3, λ = 0.4"),
+]
+VARIANTS = [
+    ("dp54", "dp54, tolerance 1e-4"),
+    ("euler", "euler, max_displacement 0.01, max_step 0.025"),
+    ("half", "euler, max_displacement 0.005, max_step 0.0125"),
+]
+STATS = [("eta", "η/η_dil"), ("N1", "N1"), ("N2", "N2"), ("share", "contact share of η")]
+
+
+def run_values(path):
+    s = json.load(open(path))
+    t = s["terminal"]
+    eta = t["viscosity_ratio"]["mean"]
+    c = s.get("contact")
+    share = c["viscosity_ratio"]["mean"] / eta if c and c.get("viscosity_ratio") else None
+    n = s.get("particles") or s["provenance"]["scene"]["particles"]["random"]["n"]
+    strain = s["final_strain"] - s["provenance"].get("from_strain", 0.0)
+    cpu = s["provenance"]["cpu_seconds"] / (n * strain)
+    return {
+        "eta": eta,
+        "N1": t["N1"]["mean"],
+        "N2": t["N2"]["mean"],
+        "share": share,
+        "cpu": cpu,
+        "evals": s["evaluations"] / s["final_strain"],
+        "start": s["averaged_over_strain"][0],
+    }
+
+
+def seed_mean(values):
+    v = [x for x in values if x is not None]
+    if not v:
+        return None
+    m = sum(v) / len(v)
+    se = math.sqrt(sum((x - m) ** 2 for x in v) / (len(v) - 1) / len(v)) if len(v) > 1 else float("nan")
+    return m, se, len(v)
+
+
+def main():
+    root = sys.argv[1]
+    plot = sys.argv[sys.argv.index("--plot") + 1] if "--plot" in sys.argv else None
+    table = {}
+    for model, mlabel in MODELS:
+        if not glob.glob(os.path.join(root, f"{model}_*", "points", "*", "summary.json")):
+            print(f"\n### {mlabel}: not run")
+            continue
+        print(f"\n### {mlabel}\n")
+        print("| variant | seeds | window start | evaluations / strain | CPU s per sphere-strain | " + " | ".join(l for _, l in STATS) + " |")
+        print("|---" * (5 + len(STATS)) + "|")
+        for var, vlabel in VARIANTS:
+            runs = [run_values(p) for p in sorted(glob.glob(os.path.join(root, f"{model}_{var}", "points", "*", "summary.json")))]
+            if not runs:
+                continue
+            row = {k: seed_mean([r[k] for r in runs]) for k, _ in STATS}
+            row["cpu"] = seed_mean([r["cpu"] for r in runs])
+            row["runs"] = runs
+            table[(model, var)] = row
+            starts = ", ".join(f"{r['start']:g}" for r in runs)
+            ev = f"{min(r['evals'] for r in runs):.0f}–{max(r['evals'] for r in runs):.0f}"
+            cells = []
+            for k, _ in STATS:
+                if row[k] is None:
+                    cells.append("—")
+                else:
+                    m, se, _ = row[k]
+                    cells.append(f"{m:.3f} ± {se:.3f}")
+            print(f"| `{vlabel}` | {len(runs)} | {starts} | {ev} | {row['cpu'][0]:.4f} | " + " | ".join(cells) + " |")
+        ref = table.get((model, "dp54"))
+        for var, vlabel in VARIANTS[1:]:
+            row = table.get((model, var))
+            if not (ref and row):
+                continue
+            diffs = []
+            for k, l in STATS:
+                if row[k] is None or ref[k] is None:
+                    continue
+                d = (row[k][0] - ref[k][0]) / math.hypot(row[k][1], ref[k][1])
+                diffs.append(f"{l} {d:+.2f}")
+            print(f"\n{vlabel} − dp54, in combined standard errors: " + ", ".join(diffs))
+    if plot:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 4, figsize=(16, 4.2))
+        markers = {"dp54": "o", "euler": "s", "half": "^"}
+        colours = {"asperity": "tab:blue", "hard": "tab:red", "smooth": "tab:green"}
+        for ax, (k, l) in zip(axes, STATS):
+            for (model, var), row in table.items():
+                if row[k] is None:
+                    continue
+                m, se, _ = row[k]
+                ax.errorbar(row["cpu"][0], m, yerr=se, marker=markers[var], color=colours[model], capsize=3, ls="none",
+                            label=f"{model}, {var}")
+            ax.set_xscale("log")
+            ax.set_xlabel("CPU s per sphere and unit strain (one thread)")
+            ax.set_ylabel(f"{l} (seed mean ± s.e.)")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        fig.suptitle("Time stepping: steady statistics against cost, N = 100, strain 10, 4 seeds "
+                     "(dp54 = error-controlled with events; euler = constrained, half = half its step)")
+        fig.tight_layout()
+        fig.savefig(plot, dpi=110)
+        print(f"\nwrote {plot}")
+
+
+if __name__ == "__main__":
+    main()
