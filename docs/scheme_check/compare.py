@@ -48,6 +48,10 @@ def run_values(path):
     }
 
 
+def se_n(stat):
+    return stat[2]
+
+
 def seed_mean(values):
     v = [x for x in values if x is not None]
     if not v:
@@ -104,7 +108,10 @@ def main():
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        fig, axes = plt.subplots(1, 4, figsize=(16, 4.2))
+        from matplotlib.ticker import LogLocator, NullFormatter
+
+        fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+        axes = axes.ravel()
         markers = {"dp54": "o", "euler": "s", "half": "^"}
         colours = {"asperity": "tab:blue", "hard": "tab:red", "smooth": "tab:green"}
         for ax, (k, l) in zip(axes, STATS):
@@ -112,15 +119,19 @@ def main():
                 if row[k] is None:
                     continue
                 m, se, _ = row[k]
-                ax.errorbar(row["cpu"][0], m, yerr=se, marker=markers[var], color=colours[model], capsize=3, ls="none",
-                            label=f"{model}, {var}")
+                ax.errorbar(row["cpu"][0], m, yerr=0.0 if math.isnan(se) else se, marker=markers[var],
+                            color=colours[model], capsize=3, ls="none", label=f"{model}, {var} ({se_n(row[k])} seeds)")
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(LogLocator(base=10))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+            ax.set_xlim(1e-3, 1e-1)
             ax.set_xlabel("CPU s per sphere and unit strain (one thread)")
-            ax.set_ylabel(f"{l} (seed mean ± s.e.)")
+            unit = {"eta": "η/η_dil", "N1": "N1/(μ a γ̇ c)", "N2": "N2/(μ a γ̇ c)", "share": "contact share of η"}[k]
+            ax.set_ylabel(f"{unit} (seed mean ± s.e.)")
             ax.grid(alpha=0.3)
         axes[0].legend(fontsize=7)
-        fig.suptitle("Time stepping: steady statistics against cost, N = 100, strain 10, 4 seeds "
-                     "(dp54 = error-controlled with events; euler = constrained, half = half its step)")
+        fig.suptitle("Time stepping: steady statistics against cost, N = 100, strain 10\n"
+                     "(dp54 = error-controlled with events; euler = constrained; half = euler at half its step)")
         fig.tight_layout()
         fig.savefig(plot, dpi=110)
         print(f"\nwrote {plot}")
