@@ -34,7 +34,7 @@ pub const CONTACT_BAND: f64 = 1e-3;
 /// offset by ~0.15 ε a = 1.5e-3 a, below the first-order scheme's own error at half its default
 /// step (0.013 a, tests/rough.rs), and the step's contact problem, warm-started from the last
 /// step's forces, then meets its tolerance at the first solve on more steps (solves per
-/// evaluation 1.7–1.9 in sheared hard-contact suspensions at c = 0.4 against 2.2–2.6 at
+/// evaluation 1.6–1.9 in sheared hard-contact suspensions at c = 0.4 against 2.2–2.6 at
 /// [`CONTACT_BAND`], docs/performance.md "Whole runs"). The second-order midpoint rule keeps
 /// [`CONTACT_BAND`]: its error at a quarter of the default step is 0.0025 a.
 pub const CONSTRAINED_CONTACT_BAND: f64 = 1e-2;
