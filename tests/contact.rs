@@ -326,6 +326,53 @@ fn contact_stress_sign_and_contact_number() {
     assert_eq!(contacts_per_particle(&lam, 3, 0.0), 2.0 / 3.0);
 }
 
+#[test]
+fn contact_stress_of_pairs_at_any_angle_is_the_force_dipole() {
+    // two contacts at general angles (every component of n n and n t nonzero): the stress
+    // against −(1/A) Σ r (λ n n + f (n t + t n)/2), with n, r from the positions, t = ẑ × n
+    let (r1, a1, r2, a2) = (2.004, 0.3, 2.002, 2.0);
+    let pos =
+        vec![[0.0, 0.0], [r1 * f64::cos(a1), r1 * f64::sin(a1)], [r2 * f64::cos(a2), r2 * f64::sin(a2)], [9.0, 9.0]];
+    let pairs = contact_pairs(&Domain::Unbounded, &pos, 1.0, 0.01);
+    assert_eq!(pairs.len(), 2);
+    let (lam, tang, area) = ([2.5, 0.8], [0.7, 0.3], 40.0);
+    let mut expect = [[0.0; 3]; 2];
+    for p in &pairs {
+        // force on i from j, normal from j to i
+        let d = [pos[p.i][0] - pos[p.j][0], pos[p.i][1] - pos[p.j][1]];
+        let r = d[0].hypot(d[1]);
+        let (n, t) = ([d[0] / r, d[1] / r], [-d[1] / r, d[0] / r]);
+        let k = if p.i == 1 || p.j == 1 { 0 } else { 1 };
+        for (friction, e) in expect.iter_mut().enumerate() {
+            let f = if friction == 1 { tang[k] } else { 0.0 };
+            e[0] -= r * (lam[k] * n[0] * n[0] + f * n[0] * t[0]) / area;
+            e[1] -= r * (lam[k] * n[0] * n[1] + f * 0.5 * (n[0] * t[1] + t[0] * n[1])) / area;
+            e[2] -= r * (lam[k] * n[1] * n[1] + f * n[1] * t[1]) / area;
+        }
+    }
+    let order = |v: [f64; 2]| if pairs[0].i == 1 || pairs[0].j == 1 { v.to_vec() } else { vec![v[1], v[0]] };
+    let frictionless = contact_stress(&pairs, &order(lam), area);
+    let frictional = frictional_contact_stress(&pairs, &order(lam), &order(tang), area);
+    for (s, e) in [(frictionless, expect[0]), (frictional, expect[1])] {
+        let got = [s.xx, s.xy, s.yy];
+        for k in 0..3 {
+            assert!((got[k] - e[k]).abs() < 1e-15, "component {k}: {} against {}", got[k], e[k]);
+            assert!(e[k].abs() > 1e-3, "component {k} is exercised: {e:?}");
+        }
+        assert_eq!(s.zz, 0.0);
+    }
+    assert!((frictional.xy - frictionless.xy).abs() > 1e-3, "the tangential forces change Σxy");
+}
+
+#[test]
+fn contact_number_counts_the_forces_above_the_threshold() {
+    // 2 N_c / N: of λ = 0, 1e-3 and 2.5 on 5 particles, two carry a force, one exceeds 1e-3
+    let lam = [0.0, 1e-3, 2.5];
+    assert_eq!(contacts_per_particle(&lam, 5, 0.0), 2.0 * 2.0 / 5.0);
+    assert_eq!(contacts_per_particle(&lam, 5, 1e-3), 2.0 / 5.0);
+    assert_eq!(contacts_per_particle(&[], 0, 0.0), 0.0);
+}
+
 // ---------------------------------------------------------------- asperities: the hard limit
 
 /// Pair on the compressional axis of pure strain `L = G diag(−1, 1)` (a = μ = G = 1): free
