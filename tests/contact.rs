@@ -124,6 +124,17 @@ fn check_solution(w: &[f64], q: &[f64], lam: &[f64], tol: f64) -> f64 {
 }
 
 #[test]
+fn the_minimum_map_residual_is_its_definition() {
+    // r = ‖min(ω λ, w)‖∞ / ‖q‖∞ (contact::lcp module documentation), at a point that is not a
+    // solution: min(2·1, −0.5) = −0.5, min(2·0.25, 3) = 0.5, min(0, 0.2) = 0; ‖q‖∞ = 4
+    let (lam, w, q) = ([1.0, 0.25, 0.0], [-0.5, 3.0, 0.2], [4.0, -2.0, 1.0]);
+    assert_eq!(minimum_map_residual(&lam, &w, &q, 2.0), 0.5 / 4.0);
+    // with q = 0 it is the unnormalised minimum map (0 at λ = w = 0)
+    assert_eq!(minimum_map_residual(&lam, &w, &[0.0; 3], 2.0), 0.5);
+    assert_eq!(minimum_map_residual(&[0.0; 3], &[0.0; 3], &[0.0; 3], 2.0), 0.0);
+}
+
+#[test]
 fn dense_lcp_matches_enumeration_and_is_exact() {
     let mut rng = Rng(7);
     let mut worst = 0.0f64;
