@@ -418,9 +418,12 @@ fn the_coefficients_are_the_measures_of_the_einstein_plus_pair_stress() {
             (contact.normal_in_plane / c, t.contact_n_in_coefficient),
         ];
         for (k, (measured, coefficient)) in pairs.iter().enumerate() {
-            eprintln!("{roughness:?} [{k}]: measures {measured:.12}, coefficient {coefficient:.12}");
+            eprintln!(
+                "{roughness:?} [{k}]: measures {measured:.12}, coefficient {coefficient:.12}, difference {:.1e}",
+                (measured - coefficient).abs()
+            );
             assert!(
-                (measured - coefficient).abs() < 1e-9 * t.viscosity_coefficient,
+                (measured - coefficient).abs() < 5e-13 * t.viscosity_coefficient,
                 "{roughness:?} [{k}]: measures {measured} against {coefficient}"
             );
         }
