@@ -206,7 +206,8 @@ def order_table(name="smooth_crystal"):
     rows = {}
     for pname, p, s, ts in points(study(name)):
         m = json.load(open(os.path.join(study(name), "points", pname, "microstructure.json")))
-        key = (p["particles.random.area_fraction"], beta(p["flow.four_roll.lambda"]))
+        c = p.get("particles.random.area_fraction", s["provenance"]["scene"]["particles"]["random"]["area_fraction"])
+        key = (c, beta(p["flow.four_roll.lambda"]))
         rows.setdefault(key, []).append(
             (m["psi6_mean"], m["psi6_local_mean"], ts["psi6"][0], ts["psi6_local"][0], np.nanmax(ts["psi6"]),
              s["terminal"]["viscosity_ratio"]["mean"])
