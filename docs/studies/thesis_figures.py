@@ -196,7 +196,7 @@ def strain_figure():
 
 
 # a run counts as crystallised when its window-mean global order |<psi6>| reaches this value
-# (a random monolayer of N = 100 has 0.05-0.15, one hexagonal crystal 0.7-1)
+# (the random starts of N = 100 at c = 0.7 have 0.06-0.28, a perfect hexagonal crystal 1)
 ORDERED = 0.35
 
 
