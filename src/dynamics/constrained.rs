@@ -186,21 +186,16 @@ impl<'a> Simulation<'a> {
             });
             self.state.evaluations += 1;
             let ev = if asperity {
-                self.evaluate(&p0, t, dt)?
+                Some(self.evaluate(&p0, t, dt)?)
             } else {
                 let c1 = StepConstraint { dt: self.first_stage_horizon(dt), ..c };
-                match retry_shorter(
-                    self.evaluate_constrained(&p0, t, &c1, geometry.as_deref(), thermal.as_deref()),
-                    dt,
-                    dt_min,
-                )? {
-                    Some(ev) => ev,
-                    None => {
-                        self.state.rejected += 1;
-                        dt = (0.5 * dt).max(dt_min);
-                        continue;
-                    }
-                }
+                let r = self.evaluate_constrained(&p0, t, &c1, geometry.as_deref(), thermal.as_deref());
+                retry_shorter(r, dt, dt_min)?
+            };
+            let Some(ev) = ev else {
+                self.state.rejected += 1;
+                dt = (0.5 * dt).max(dt_min);
+                continue;
             };
             self.state.solves += ev.solves;
             let mut u = ev.solution.velocities.clone();
@@ -220,20 +215,15 @@ impl<'a> Simulation<'a> {
                 }
                 self.state.evaluations += 1;
                 let ev2 = if asperity {
-                    self.evaluate(&half, t + 0.5 * dt, dt)?
+                    Some(self.evaluate(&half, t + 0.5 * dt, dt)?)
                 } else {
-                    match retry_shorter(
-                        self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref(), None),
-                        dt,
-                        dt_min,
-                    )? {
-                        Some(ev) => ev,
-                        None => {
-                            self.state.rejected += 1;
-                            dt = (0.5 * dt).max(dt_min);
-                            continue;
-                        }
-                    }
+                    let r = self.evaluate_constrained(&half, t + 0.5 * dt, &c, geometry.as_deref(), None);
+                    retry_shorter(r, dt, dt_min)?
+                };
+                let Some(ev2) = ev2 else {
+                    self.state.rejected += 1;
+                    dt = (0.5 * dt).max(dt_min);
+                    continue;
                 };
                 self.state.solves += ev2.solves;
                 // the midpoint stage's velocities at the unwrapped point are these (no wrap in between)
