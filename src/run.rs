@@ -376,10 +376,13 @@ impl<'a> Run<'a> {
     /// The standard outputs of a run directory `dir`: `timeseries.csv`, `trajectory.xyz` (unless
     /// [`RunFiles::trajectory`] is off), the PNG plots (unless [`RunFiles::plots`] is off), the
     /// microstructure (`microstructure.json`, `pair_distribution.csv` and, with the plots,
-    /// `.png`; contacts at the simulation's roughness height), and `summary.json` last (its
+    /// `.png`; contacts at the simulation's roughness height), for Brownian runs
+    /// `self_diffusion.csv` (from the equilibration time on), and `summary.json` last (its
     /// presence marks a finished run), with checkpoints in `checkpoint.json` stamped with
     /// `scene_digest`.
     pub fn add_standard_outputs(&mut self, dir: &Path, scene_digest: &str) {
+        use crate::brownian::motion::DEFAULT_EQUILIBRATION;
+        use crate::output::diffusion::SelfDiffusion;
         use crate::output::microstructure::Microstructure;
         use crate::output::{plots::RunPlots, summary::Summary, timeseries::TimeSeries, trajectory::Trajectory};
         let series = dir.join("timeseries.csv");
@@ -396,6 +399,10 @@ impl<'a> Run<'a> {
             self.add_output(Box::new(RunPlots::new(dir)));
         }
         self.add_output(Box::new(Microstructure::new(dir, self.sim.contact().roughness()).with_plot(files.plots)));
+        if let Some(th) = self.sim.thermal() {
+            let from = th.settings.equilibration.unwrap_or(DEFAULT_EQUILIBRATION * self.settings.strain);
+            self.add_output(Box::new(SelfDiffusion::new(dir, self.radius, from / self.sim.rate())));
+        }
         self.add_output(Box::new(Summary::new(&dir.join("summary.json"))));
         self.checkpoint_to(&dir.join("checkpoint.json"), scene_digest);
     }
@@ -491,8 +498,9 @@ impl<'a> Run<'a> {
         })
     }
 
-    fn record(&mut self, sample: Sample, positions: &[[f64; 2]], lattice: Option<&Lattice>) -> anyhow::Result<()> {
-        let frame = Frame { positions, lattice, radius: self.radius };
+    fn record(&mut self, sample: Sample, state: &State, lattice: Option<&Lattice>) -> anyhow::Result<()> {
+        let displacements = (!state.displacements.is_empty()).then_some(state.displacements.as_slice());
+        let frame = Frame { positions: &state.positions, lattice, radius: self.radius, displacements };
         for o in &mut self.outputs {
             o.write(&sample, &frame)?;
         }
@@ -760,7 +768,7 @@ impl<'a> Run<'a> {
                 let gap = self.sim.smallest_gap_now();
                 let brownian = self.sim.brownian_stress_now()?;
                 let sample = self.sample(&ev.solution, &ev.contacts, brownian, lat.as_ref(), &state_now, gap)?;
-                self.record(sample, &state_now.positions, lat.as_ref())?;
+                self.record(sample, &state_now, lat.as_ref())?;
                 break;
             }
             let mut first = true;
@@ -794,7 +802,7 @@ impl<'a> Run<'a> {
                         &state_now,
                         rep.min_gap,
                     )?;
-                    self.record(sample, &state_now.positions, rep.lattice.as_ref())?;
+                    self.record(sample, &state_now, rep.lattice.as_ref())?;
                     first = false;
                 }
                 if inside(self.sim.state.time) && self.stop_requested() {
@@ -819,7 +827,7 @@ impl<'a> Run<'a> {
                 let mean = rep.brownian_stress.map(|b| if dt > 0.0 { sum.scaled(1.0 / dt) } else { b });
                 let sample =
                     self.sample(&rep.start, &rep.contacts, mean, rep.lattice.as_ref(), &state_now, rep.min_gap)?;
-                self.record(sample, &state_now.positions, rep.lattice.as_ref())?;
+                self.record(sample, &state_now, rep.lattice.as_ref())?;
             }
             self.outputs_done += 1;
             if let Some(b) = &bar {
@@ -835,7 +843,12 @@ impl<'a> Run<'a> {
         let state = &self.sim.state;
         let record = RunRecord {
             samples: &self.samples,
-            last: Frame { positions: &state.positions, lattice: lattice.as_ref(), radius: self.radius },
+            last: Frame {
+                positions: &state.positions,
+                lattice: lattice.as_ref(),
+                radius: self.radius,
+                displacements: (!state.displacements.is_empty()).then_some(state.displacements.as_slice()),
+            },
             steps: state.steps,
             rejected_steps: state.rejected,
             overlaps_resolved: state.overlaps,

@@ -470,6 +470,8 @@ fn brownian_scenes_are_validated() {
         (monolayer_sd::brownian::motion::Temperature::Peclet(2.0), 1),
         "the seed defaults to 1"
     );
+    let from = b.equilibration.expect("filled in");
+    assert!((from - 0.01).abs() < 1e-15, "the self-diffusion statistics start at a tenth of run.strain: {from}");
     assert!(parse(&brownian_scene(20, 0.1, 1, 0.01, 0.1, "")).unwrap().is_none(), "off without the table");
     // the resolved scene writes it back
     let sc = Scene::from_toml_str(&ok, std::path::Path::new(".")).unwrap();
@@ -480,6 +482,8 @@ fn brownian_scenes_are_validated() {
         (ok.replace("peclet = 2.0", "peclet = 2.0\nkt = 1.0"), "brownian.kt"),
         (ok.replace("peclet = 2.0", "kt = 0.0"), "brownian.kt"),
         (ok.replace("peclet = 2.0", "seed = 3"), "peclet"),
+        (ok.replace("peclet = 2.0", "peclet = 2.0\nequilibration = 0.1"), "brownian.equilibration"),
+        (ok.replace("peclet = 2.0", "peclet = 2.0\nequilibration = -0.01"), "brownian.equilibration"),
         (ok.replace("scheme = \"euler\"", "scheme = \"dp54\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", "scheme = \"midpoint\""), "run.scheme = \"euler\""),
         (ok.replace("scheme = \"euler\"", ""), "run.scheme = \"euler\""),
@@ -645,13 +649,14 @@ fn a_brownian_run_resumes_bit_for_bit() {
     };
     run(false);
     let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap();
-    let (series, traj) = (read("timeseries.csv"), read("trajectory.xyz"));
+    let (series, traj, diffusion) = (read("timeseries.csv"), read("trajectory.xyz"), read("self_diffusion.csv"));
     assert_eq!(series.lines().count(), 1 + 13, "header + outputs at strain 0, 0.01, …, 0.12");
     let checkpoint: serde_json::Value = serde_json::from_str(&read("checkpoint.json")).unwrap();
     assert!(checkpoint.to_string().contains("\"noise\""), "the checkpoint holds the noise stream");
     run(true);
     assert_eq!(read("timeseries.csv"), series, "resumed time series differs from the uninterrupted run");
     assert_eq!(read("trajectory.xyz"), traj, "resumed trajectory differs");
+    assert_eq!(read("self_diffusion.csv"), diffusion, "resumed self_diffusion.csv differs");
     // and the noise acts: another seed moves the particles elsewhere
     std::fs::write(&scene, std::fs::read_to_string(&scene).unwrap().replace("seed = 7", "seed = 8")).unwrap();
     let _ = std::fs::remove_dir_all(&out);

@@ -45,7 +45,15 @@ pub struct BrownianSettings {
     pub temperature: Temperature,
     /// Seed of the noise stream.
     pub seed: u64,
+    /// The run time (strain units, Brownian times without flow) from which the samples enter
+    /// the self-diffusion statistics (`self_diffusion.csv`, [`crate::output::diffusion`]);
+    /// `None`: [`DEFAULT_EQUILIBRATION`] of the run.
+    pub equilibration: Option<f64>,
 }
+
+/// The share of a run's length before the self-diffusion statistics start when
+/// [`BrownianSettings::equilibration`] is not given: the relaxation of a random start.
+pub const DEFAULT_EQUILIBRATION: f64 = 0.1;
 
 /// The seed of the noise stream when none is given.
 pub const DEFAULT_SEED: u64 = 1;
@@ -79,7 +87,7 @@ impl BrownianSettings {
                  defined for Brownian motion",
             ));
         }
-        Ok(Self { temperature, seed })
+        Ok(Self { temperature, seed, equilibration: None })
     }
 
     /// `kT` (force × length) for viscosity `mu`, radius `a` and `flow`: given, or

@@ -50,8 +50,9 @@ enum Command {
     },
     /// Run a scene's [run] table: time stepping with rheology. Writes into OUT: timeseries.csv,
     /// trajectory.xyz, viscosity.png, normal_stress.png, snapshot.png, microstructure.json,
-    /// pair_distribution.csv/.png (with the per-sample microstructure.samples), checkpoint.json,
-    /// and summary.json last (its presence marks a finished run).
+    /// pair_distribution.csv/.png (with the per-sample microstructure.samples), for Brownian
+    /// runs self_diffusion.csv (with self_diffusion.samples), checkpoint.json, and summary.json
+    /// last (its presence marks a finished run).
     Run {
         /// The scene file (TOML) with a [run] table.
         scene: PathBuf,

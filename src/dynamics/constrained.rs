@@ -284,6 +284,11 @@ impl<'a> Simulation<'a> {
             if v_max > 0.0 {
                 next = next.min(self.control.max_displacement * a / v_max);
             }
+            // the displacement relative to the flow's advection, before the wrap
+            for (d, (x0, x1)) in self.state.displacements.iter_mut().zip(p0.iter().zip(&y)) {
+                let w = flow.velocity_at(*x0);
+                *d = [d[0] + (x1[0] - x0[0] - dt * w[0]), d[1] + (x1[1] - x0[1] - dt * w[1])];
+            }
             if let Cell::Reproducing(r) = &self.cell {
                 r.wrap_positions(ts, &mut y);
             }

@@ -120,6 +120,13 @@ pub struct State {
     /// start.
     #[serde(default, skip_serializing_if = "ContactWarmStart::is_empty")]
     pub contact_warm: ContactWarmStart,
+    /// Brownian runs: each particle's displacement since time 0 relative to the imposed flow's
+    /// advection, `Σ_steps (Δx − Δt u∞(x))` over the constrained Euler steps (`Δx` the step's
+    /// whole move, contact and thermal parts included, before the positions are wrapped into
+    /// the cell; `u∞(x) = L x` at the step's start), so continuous across the periodic
+    /// boundaries (length). Empty for a deterministic run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub displacements: Vec<[f64; 2]>,
 }
 
 /// One right-hand side: the hydrodynamics of a configuration at a time.
@@ -242,6 +249,7 @@ impl<'a> Simulation<'a> {
             solves: 0,
             noise: None,
             contact_warm: ContactWarmStart::default(),
+            displacements: Vec::new(),
         };
         Ok(Self {
             solver,
@@ -319,7 +327,8 @@ impl<'a> Simulation<'a> {
     /// follow the gaps. Refused (call after [`Self::with_contact`]): Coulomb friction (the slip
     /// rates would need the thermal rotations), schemes other than Euler, and a periodic cell
     /// without a near field (its Brownian mobility is unbounded). The noise stream starts at
-    /// `b.seed` and lives in [`State::noise`].
+    /// `b.seed` and lives in [`State::noise`]; the displacements relative to the flow accumulate in
+    /// [`State::displacements`].
     pub fn with_brownian(
         mut self,
         b: crate::brownian::motion::BrownianSettings,
@@ -351,6 +360,7 @@ impl<'a> Simulation<'a> {
         }
         let kt = b.thermal_energy(self.template.viscosity(), self.radius(), self.template.flow());
         self.state.noise = Some(crate::seeding::rng::Rng::seed_from_u64(b.seed).state());
+        self.state.displacements = vec![[0.0; 2]; self.state.positions.len()];
         self.thermal = Some(crate::brownian::motion::Thermal { settings: b, kt, lubrication });
         self.fsal = None;
         Ok(self)

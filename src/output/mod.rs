@@ -13,8 +13,12 @@
 //! * [`microstructure::Microstructure`] — `microstructure.json`, `pair_distribution.csv`,
 //!   `pair_distribution.png` over the steady window (per-sample counts in the sidecar
 //!   `microstructure.samples`);
+//! * [`diffusion::SelfDiffusion`] — `self_diffusion.csv` of Brownian runs: mean-square
+//!   displacements and the self intermediate scattering function against the lag time (the
+//!   per-sample displacements in the sidecar `self_diffusion.samples`);
 //! * [`solve::SolveOutput`] — the JSON of one `solve`.
 
+pub mod diffusion;
 pub mod microstructure;
 pub mod plots;
 pub mod solve;
@@ -107,6 +111,9 @@ pub struct Frame<'a> {
     pub lattice: Option<&'a Lattice>,
     /// Sphere radius (length).
     pub radius: f64,
+    /// Brownian runs: the displacements since time 0 relative to the flow's advection
+    /// ([`crate::dynamics::State::displacements`], length); `None` otherwise.
+    pub displacements: Option<&'a [[f64; 2]]>,
 }
 
 /// What a finished run hands to its outputs' [`Output::finish`].

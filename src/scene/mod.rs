@@ -376,10 +376,21 @@ impl Scene {
                         ))
                     }
                 };
-                Some(
-                    BrownianSettings::new(temperature, seed, suspension.flow(), euler)
-                        .map_err(|e| e.under("brownian"))?,
-                )
+                let mut settings = BrownianSettings::new(temperature, seed, suspension.flow(), euler)
+                    .map_err(|e| e.under("brownian"))?;
+                let t = b.equilibration.unwrap_or(crate::brownian::motion::DEFAULT_EQUILIBRATION * r.strain);
+                if !(t.is_finite() && t >= 0.0 && t < r.strain) {
+                    return Err(InputError::new(
+                        "brownian.equilibration",
+                        format!(
+                            "must be at least 0 and below run.strain = {} (the run time the self-diffusion \
+                             statistics start from), got {t}",
+                            r.strain
+                        ),
+                    ));
+                }
+                settings.equilibration = Some(t);
+                Some(settings)
             }
         };
         Ok(Self { suspension, hydrodynamics, cell, run, contact, seeding, brownian })

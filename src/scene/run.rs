@@ -53,6 +53,9 @@ pub struct BrownianSection {
     pub kt: Option<f64>,
     /// Seed of the noise stream (default [`crate::brownian::motion::DEFAULT_SEED`]).
     pub seed: Option<u64>,
+    /// [`crate::brownian::motion::BrownianSettings::equilibration`] (run units, `0 ≤ … <
+    /// run.strain`; default a tenth of `run.strain`).
+    pub equilibration: Option<f64>,
 }
 /// The `[run]` table as typed settings (defaults from [`OutputCadence`] and [`StepControl`]).
 pub(super) fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {

@@ -81,7 +81,11 @@ impl Scene {
                 Temperature::Peclet(pe) => ("peclet", f(pe)),
                 Temperature::ThermalEnergy(kt) => ("kt", f(kt)),
             };
-            doc.insert("brownian".into(), table(vec![temperature, ("seed", seed)]));
+            let mut items = vec![temperature, ("seed", seed)];
+            if let Some(t) = b.equilibration {
+                items.push(("equilibration", f(t)));
+            }
+            doc.insert("brownian".into(), table(items));
         }
         let body = toml::to_string(&doc).expect("a table of numbers, strings and arrays serialises");
         format!(
