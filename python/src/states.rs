@@ -181,6 +181,16 @@ fn state_dict<'py>(py: Python<'py>, m: StateMsg) -> PyResult<Bound<'py, PyDict>>
     d.set_item("min_gap", s.min_gap)?;
     d.set_item("overlaps", s.overlaps)?;
     d.set_item("contacts_per_particle", s.contacts_per_particle)?;
+    // the Brownian part of the stress and of each measure (timeseries.csv's brownian_* columns)
+    let b = s.brownian.as_ref();
+    match b.map(|b| b.stress) {
+        Some(t) => d.set_item("brownian_stress", numpy::PyArray1::from_vec(py, vec![t.xx, t.xy, t.yy, t.zz]))?,
+        None => d.set_item("brownian_stress", py.None())?,
+    }
+    let br = b.and_then(|b| b.response.as_ref());
+    d.set_item("brownian_viscosity_ratio", br.map(|r| r.viscosity_ratio))?;
+    d.set_item("brownian_normal_in_plane", br.map(|r| r.normal_in_plane))?;
+    d.set_item("brownian_normal_out_of_plane", br.map(|r| r.normal_out_of_plane))?;
     Ok(d)
 }
 

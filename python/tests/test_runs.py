@@ -196,11 +196,22 @@ def test_a_brownian_scene_runs_as_the_cli_runs_it_and_from_parts_takes_the_table
                    capture_output=True)
     sc = m.Scene.from_toml(text)
     assert "[brownian]" in sc.to_toml() and "peclet = 1.0" in sc.to_toml()
-    m.Simulation(sc).run(tmp_path / "py")
+    states = list(m.Simulation(sc).states(out_dir=tmp_path / "py"))
     cli_ts = (tmp_path / "cli" / "timeseries.csv").read_bytes()
     assert cli_ts == (tmp_path / "py" / "timeseries.csv").read_bytes()
+    # the states carry the Brownian part of the stress: the CLI's brownian_* columns exactly
+    ts, _ = m.read_run(tmp_path / "cli", as_frame=False)
+    assert len(states) == len(ts["step"]) == 2
+    for k, st in enumerate(states):
+        assert st.brownian_stress is not None and np.any(st.brownian_stress != 0.0)
+        for c, name in enumerate(["xx", "xy", "yy", "zz"]):
+            assert st.brownian_stress[c] == ts[f"brownian_sigma_{name}"][k]
+        assert st.brownian_viscosity_ratio == ts["brownian_viscosity_ratio"][k]
+        assert st.brownian_normal_in_plane == ts["brownian_normal_in_plane"][k]
+        assert st.brownian_normal_out_of_plane == ts["brownian_normal_out_of_plane"][k]
     # the deterministic run of the same start, and another noise stream, differ from it
-    m.Simulation(m.Scene.from_toml(text.split("[brownian]")[0])).run(tmp_path / "det")
+    det = list(m.Simulation(m.Scene.from_toml(text.split("[brownian]")[0])).states(out_dir=tmp_path / "det"))
+    assert all(st.brownian_stress is None and st.brownian_viscosity_ratio is None for st in det)
     assert (tmp_path / "det" / "timeseries.csv").read_bytes() != cli_ts
     parts = m.Scene.from_parts(sc.suspension, sc.hydrodynamics,
                                run={"strain": 0.05, "output_every": 0.05, "max_step": 0.005, "scheme": "euler",

@@ -197,6 +197,14 @@ class State(NamedTuple):
     """Smallest surface gap, in radii."""
     overlaps: int
     contacts_per_particle: float
+    brownian_stress: Optional[np.ndarray]
+    """Brownian runs: the Brownian part of ``stress`` (xx, xy, yy, zz), force/length — the mean of
+    the output interval's random-finite-difference estimates, as ``timeseries.csv``'s
+    ``brownian_sigma_*``; None for a deterministic run or in free space."""
+    brownian_viscosity_ratio: Optional[float]
+    """Its viscosity ratio (``brownian_viscosity_ratio``); None where undefined."""
+    brownian_normal_in_plane: Optional[float]
+    brownian_normal_out_of_plane: Optional[float]
 
 
 class Simulation:
