@@ -226,3 +226,38 @@ fn a_hard_contact_euler_run_keeps_its_contact_warm_start_in_the_checkpoint_and_r
         assert_eq!(resumed[k], first[k], "{k}");
     }
 }
+
+/// The constrained Euler step following a quantile of the particles' moves
+/// (`run.displacement_quantile`) rather than the largest: fewer steps (measured 39 against 57),
+/// no pair below the roughness height at any output, and `displacement_quantile = 1` the
+/// default's run bit for bit.
+#[test]
+fn a_step_following_a_quantile_of_the_moves_takes_fewer_steps_and_holds_every_contact() {
+    let d = dir("quantile");
+    let text = SCENE
+        .replace("n = 20, area_fraction = 0.3, seed = 4", "n = 40, area_fraction = 0.55, seed = 3")
+        .replace("lambda = 0.5", "lambda = 0.8")
+        .replace("tolerance = 1e-5", "tolerance = 1e-4\n[contact]\nmodel = \"hard\"\nroughness = 0.01")
+        .replace(
+            "strain = 0.6",
+            "strain = 0.3\nscheme = \"euler\"\nmax_step = 0.025\ntrajectory = false\nplots = false",
+        );
+    let go = |name: &str, extra: &str| -> serde_json::Value {
+        let scene = d.join(format!("{name}.toml"));
+        std::fs::write(&scene, text.replace("scheme = \"euler\"", &format!("scheme = \"euler\"{extra}"))).unwrap();
+        let out = d.join(name);
+        run(&scene, &RunOptions { out_dir: out.clone(), resume: false }).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    };
+    let (largest, one, q) =
+        (go("largest", ""), go("one", "\ndisplacement_quantile = 1.0"), go("q", "\ndisplacement_quantile = 0.8"));
+    assert_eq!(one["terminal"], largest["terminal"], "displacement_quantile = 1 is the default");
+    assert_eq!(one["evaluations"], largest["evaluations"]);
+    let evals = |s: &serde_json::Value| s["evaluations"].as_u64().unwrap();
+    println!("evaluations: largest {}, 0.8 quantile {}", evals(&largest), evals(&q));
+    assert!((evals(&q) as f64) < 0.9 * evals(&largest) as f64, "{} vs {}", evals(&q), evals(&largest));
+    for s in [&largest, &q] {
+        let h = s["gap_floor"]["smallest_gap"].as_f64().unwrap();
+        assert!(h >= 0.01 * (1.0 - 1e-6), "smallest gap {h} below the roughness height");
+    }
+}

@@ -27,7 +27,8 @@
 //! Second order in the step for a colliding pair (tests/rough.rs), at twice the evaluations.
 //!
 //! Step: `Δt = min(max_step, max_displacement·a/max_i |U_i − u∞(x_i)|)/G` from the velocities of
-//! the previous step (kept in [`State::next_step`], so a restart continues bit for bit), for
+//! the previous step (with `run.displacement_quantile` q < 1 the q-quantile of the speeds, or
+//! the largest over [`MAX_MOVE_SPREAD`](super::MAX_MOVE_SPREAD) if more, in place of the largest) (kept in [`State::next_step`], so a restart continues bit for bit), for
 //! compressible asperities also at most half the shortest asperity relaxation time of the
 //! compressed pairs (explicit Euler is stable below twice it). A step that nevertheless ends
 //! with a pair below the floor (a pair that was out of reach, or an asperity layer crushed), or
@@ -83,7 +84,7 @@ impl<'a> Simulation<'a> {
         let floor = self.floor();
         let strain = dt * self.rate();
         let target = floor * (1.0 + 0.5 * self.band);
-        let reach = target + 2.0 * (AFFINE_APPROACH * strain + 2.0 * self.control.max_displacement) * a;
+        let reach = target + 2.0 * (AFFINE_APPROACH * strain + 2.0 * self.control.largest_move()) * a;
         let l = self.template.flow().gradient();
         let image_curvature = match self.cell {
             Cell::Unbounded => [[0.0; 2]; 2],
@@ -271,18 +272,20 @@ impl<'a> Simulation<'a> {
                     floor / a
                 )));
             }
-            // the next step: the largest move relative to the imposed flow within max_displacement
-            let v_max = p0
+            // the next step: the largest move relative to the imposed flow (or the chosen
+            // quantile of the moves) within max_displacement
+            let mut speeds: Vec<f64> = p0
                 .iter()
                 .zip(u)
                 .map(|(x, v)| {
                     let w = flow.velocity_at(*x);
                     (v[0] - w[0]).hypot(v[1] - w[1])
                 })
-                .fold(0.0, f64::max);
+                .collect();
+            let v_step = self.control.step_speed(&mut speeds);
             let mut next = self.control.max_step / g;
-            if v_max > 0.0 {
-                next = next.min(self.control.max_displacement * a / v_max);
+            if v_step > 0.0 {
+                next = next.min(self.control.max_displacement * a / v_step);
             }
             if let Cell::Reproducing(r) = &self.cell {
                 r.wrap_positions(ts, &mut y);

@@ -117,6 +117,13 @@ pub struct StepControl {
     /// The constrained schemes: the largest move of a particle relative to the imposed
     /// flow in one step (radii), scene key `run.max_displacement`.
     pub max_displacement: f64,
+    /// The constrained schemes: the fraction of the particles whose move relative to the
+    /// imposed flow in one step is held within `max_displacement` (dimensionless, in (0, 1];
+    /// scene key `run.displacement_quantile`). 1 limits the largest move; below 1 the step
+    /// follows that quantile of the moves, whose distribution does not depend on `N` (the
+    /// largest of `N` grows with `N`), and no particle moves more than
+    /// [`super::MAX_MOVE_SPREAD`] × `max_displacement`.
+    pub displacement_quantile: f64,
 }
 
 impl Default for StepControl {
@@ -134,11 +141,40 @@ impl Default for StepControl {
             scheme: Scheme::DormandPrince54,
             error_norm: ErrorNorm::Gaps,
             max_displacement: DEFAULT_MAX_DISPLACEMENT,
+            displacement_quantile: 1.0,
         }
     }
 }
 
 impl StepControl {
+    /// The largest move of a particle relative to the imposed flow in one step that the step
+    /// rule allows (radii): `max_displacement`, times [`super::MAX_MOVE_SPREAD`] when the step
+    /// follows a quantile of the moves.
+    pub fn largest_move(&self) -> f64 {
+        if self.displacement_quantile < 1.0 {
+            super::MAX_MOVE_SPREAD * self.max_displacement
+        } else {
+            self.max_displacement
+        }
+    }
+
+    /// The speed (length/time) relative to the imposed flow that sets the next step from
+    /// `speeds` (each particle's, reordered in place): the `displacement_quantile` of them by
+    /// nearest rank (the largest at 1), or the largest over [`super::MAX_MOVE_SPREAD`] if that
+    /// is more.
+    pub fn step_speed(&self, speeds: &mut [f64]) -> f64 {
+        if speeds.is_empty() {
+            return 0.0;
+        }
+        let largest = speeds.iter().copied().fold(0.0, f64::max);
+        if self.displacement_quantile >= 1.0 {
+            return largest;
+        }
+        let rank = ((self.displacement_quantile * speeds.len() as f64).ceil() as usize).clamp(1, speeds.len());
+        let (_, q, _) = speeds.select_nth_unstable_by(rank - 1, f64::total_cmp);
+        q.max(largest / super::MAX_MOVE_SPREAD)
+    }
+
     /// Checks the settings; the error names the field (`max_step`, `tolerance`, `min_step`,
     /// `min_gap`) without a prefix (the scene parser adds `run.`).
     pub fn validate(&self) -> Result<(), InputError> {
@@ -161,6 +197,13 @@ impl StepControl {
                     "= {} radii is too large a move per step for the linearised gaps; use 0.1 or less",
                     self.max_displacement
                 ),
+            ));
+        }
+        let q = self.displacement_quantile;
+        if !(q > 0.0 && q <= 1.0) {
+            return Err(InputError::new(
+                "displacement_quantile",
+                format!("= {q} is not a fraction of the particles: it must lie in (0, 1]"),
             ));
         }
         if self.tolerance < 1e-12 {
@@ -191,5 +234,45 @@ impl StepControl {
             ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The step's speed is the nearest-rank quantile of the speeds, never below the largest
+    /// over the spread, and the largest itself at `displacement_quantile = 1`.
+    #[test]
+    fn the_step_follows_the_quantile_of_the_speeds_within_the_spread() {
+        let speeds: Vec<f64> = (1..=100).map(f64::from).collect();
+        let at = |q: f64, v: &[f64]| {
+            let c = StepControl { displacement_quantile: q, ..StepControl::default() };
+            c.step_speed(&mut v.to_vec())
+        };
+        let mut shuffled = speeds.clone();
+        shuffled.reverse();
+        shuffled.swap(3, 70);
+        assert_eq!(at(1.0, &shuffled), 100.0);
+        assert_eq!(at(0.9, &shuffled), 90.0);
+        assert_eq!(at(0.901, &shuffled), 91.0);
+        assert_eq!(at(0.5, &shuffled), 50.0);
+        // the largest over the spread binds when the quantile is far below it
+        assert_eq!(at(0.1, &shuffled), 100.0 / super::super::MAX_MOVE_SPREAD);
+        assert_eq!(at(0.9, &[]), 0.0);
+        assert_eq!(at(0.9, &[3.0]), 3.0);
+        let c = StepControl { displacement_quantile: 0.9, ..StepControl::default() };
+        assert_eq!(c.largest_move(), super::super::MAX_MOVE_SPREAD * c.max_displacement);
+        assert_eq!(StepControl::default().largest_move(), StepControl::default().max_displacement);
+    }
+
+    #[test]
+    fn a_quantile_outside_zero_to_one_is_refused_naming_the_key() {
+        for q in [0.0, -0.5, 1.5, f64::NAN] {
+            let e = StepControl { displacement_quantile: q, ..StepControl::default() }.validate().unwrap_err();
+            assert!(e.to_string().contains("displacement_quantile"), "{e}");
+        }
+        assert!(StepControl { displacement_quantile: 1e-3, ..StepControl::default() }.validate().is_ok());
+        assert!(StepControl::default().validate().is_ok());
     }
 }

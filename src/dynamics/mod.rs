@@ -50,6 +50,9 @@ pub const MAX_GROWTH: f64 = 5.0;
 pub const MAX_SHRINK: f64 = 0.2;
 /// Default [`StepControl::max_displacement`] (radii).
 pub const DEFAULT_MAX_DISPLACEMENT: f64 = 0.01;
+/// The largest move of a particle in one step, in units of `max_displacement`, when the
+/// constrained step follows a quantile of the moves ([`StepControl::displacement_quantile`]).
+pub const MAX_MOVE_SPREAD: f64 = 4.0;
 /// Trials spent locating one gap-floor crossing before the step is accepted as it is.
 pub const MAX_EVENT_TRIALS: u32 = 12;
 

@@ -34,6 +34,8 @@ pub struct RunSection {
     pub error_norm: Option<crate::dynamics::ErrorNorm>,
     /// [`StepControl::max_displacement`] (radii).
     pub max_displacement: Option<f64>,
+    /// [`StepControl::displacement_quantile`].
+    pub displacement_quantile: Option<f64>,
     /// [`crate::run::RunFiles::trajectory`] (default true).
     pub trajectory: Option<bool>,
     /// [`crate::run::RunFiles::plots`] (default true).
@@ -75,6 +77,7 @@ pub(super) fn resolve_run(r: &RunSection) -> Result<RunSettings, InputError> {
         scheme: r.scheme.unwrap_or(d.scheme),
         error_norm: r.error_norm.unwrap_or(d.error_norm),
         max_displacement: r.max_displacement.unwrap_or(d.max_displacement),
+        displacement_quantile: r.displacement_quantile.unwrap_or(d.displacement_quantile),
         ..d
     };
     step.validate().map_err(under)?;
@@ -107,6 +110,7 @@ pub fn run_table(r: &RunSettings) -> toml::Value {
         ("scheme", scheme.into()),
         ("error_norm", error_norm.into()),
         ("max_displacement", f(r.step.max_displacement)),
+        ("displacement_quantile", f(r.step.displacement_quantile)),
         ("trajectory", r.files.trajectory.into()),
         ("plots", r.files.plots.into()),
     ])
