@@ -367,3 +367,32 @@ fn report_flags_what_it_could_not_use() {
     assert!(md.contains("p002: microstructure.json is not JSON"), "{md}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--points` runs the named points only, in its order, each the same as in the whole sweep;
+/// an unknown name is refused naming it, before anything runs.
+#[test]
+fn chosen_points_run_alone_and_equal_the_whole_sweeps() {
+    let (ref_dir, _) = reference();
+    let d = dir("chosen");
+    let file = sweep_file(&d);
+    let out = d.join("out");
+    let o = sweep(&file, &out, &["--points", "p999"]);
+    assert!(!o.status.success() && text(&o).contains("`p999` is not a point"), "{}", text(&o));
+    let o = sweep(&file, &out, &["--points", "p007,p002"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("2 ran, 0 already complete, 0 failed, 0 interrupted, 0 not started, 10 not chosen"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(summaries(&out), 2);
+    for p in ["p002", "p007"] {
+        let read = |d: &std::path::Path| {
+            let s: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(d.join(format!("points/{p}/summary.json"))).unwrap())
+                    .unwrap();
+            s["terminal"].clone()
+        };
+        assert_eq!(read(&out), read(ref_dir), "{p}");
+    }
+}

@@ -113,6 +113,10 @@ enum Command {
         /// Start at most this many points in this invocation (the rest stay for the next).
         #[arg(long)]
         max_points: Option<usize>,
+        /// Run only these points, in this order (names as in DIR/points, comma-separated, e.g.
+        /// `p012,p013`); the others are left as they are for a later invocation.
+        #[arg(long, value_delimiter = ',')]
+        points: Option<Vec<String>>,
         /// With --emit: wall-time limit of one task (Slurm format, e.g. 24:00:00); overrides
         /// the sweep file's [slurm] time.
         #[arg(long)]
@@ -338,7 +342,7 @@ fn run() -> anyhow::Result<i32> {
                 }
             }
         }
-        Command::Sweep { sweep, out, jobs, threads, dry_run, no_estimate, status, emit, max_points, time } => {
+        Command::Sweep { sweep, out, jobs, threads, dry_run, no_estimate, status, emit, max_points, points, time } => {
             let o = sweep::SweepOptions {
                 file: sweep,
                 out,
@@ -349,6 +353,7 @@ fn run() -> anyhow::Result<i32> {
                 status,
                 emit,
                 max_points,
+                points,
                 time,
                 command_line: std::env::args().collect(),
                 stop: stop_flag()?,

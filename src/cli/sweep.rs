@@ -45,6 +45,8 @@ pub struct SweepOptions {
     pub emit: Option<Emit>,
     /// Start at most this many points in this invocation.
     pub max_points: Option<usize>,
+    /// Run only these points, in this order (`--points`).
+    pub points: Option<Vec<String>>,
     /// Wall-time limit of one cluster task (overrides `[slurm] time`).
     pub time: Option<String>,
     /// The whole command line (for the manifest).
@@ -73,6 +75,9 @@ pub fn total_threads(explicit: Option<usize>) -> anyhow::Result<usize> {
 pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
     if o.jobs == 0 {
         bail!("--jobs must be at least 1");
+    }
+    if o.points.is_some() && (o.dry_run || o.status || o.emit.is_some()) {
+        bail!("--points selects the points a local run works on; it does not apply to --dry-run, --status or --emit");
     }
     let sw = sweep::load(&o.file)?;
     let total_strain: f64 = sw.strains.iter().sum();
@@ -301,6 +306,31 @@ fn tail(path: &Path) -> String {
     t.lines().rev().find(|l| l.starts_with("error:")).unwrap_or_else(|| t.lines().last().unwrap_or("")).to_string()
 }
 
+/// The points a run works on: all of the sweep's, or those `--points` names, in its order; an
+/// unknown name is an error listing the sweep's range.
+fn chosen_points<'s>(sw: &'s Sweep, names: Option<&[String]>) -> anyhow::Result<Vec<&'s sweep::Point>> {
+    let Some(names) = names else { return Ok(sw.points.iter().collect()) };
+    let mut out: Vec<&sweep::Point> = Vec::new();
+    for n in names {
+        let n = n.trim();
+        let Some(p) = sw.points.iter().find(|p| p.name == n) else {
+            bail!(
+                "--points: `{n}` is not a point of sweep `{}` (its points are {} … {})",
+                sw.name,
+                sw.points.first().map_or("", |p| p.name.as_str()),
+                sw.points.last().map_or("", |p| p.name.as_str())
+            );
+        };
+        if !out.iter().any(|q| q.name == p.name) {
+            out.push(p);
+        }
+    }
+    if out.is_empty() {
+        bail!("--points names no point");
+    }
+    Ok(out)
+}
+
 /// Runs the sweep's unfinished points as child processes (`monolayer-sd run`, `--resume` when
 /// a checkpoint is there), `jobs` at a time, each with its share of the threads.
 fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLock) -> anyhow::Result<i32> {
@@ -314,12 +344,14 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLo
         sweep::discard_finished(sw, &point_dir(dir, &p.name))
             .with_context(|| format!("discarding files of {}", p.name))?;
     }
+    let chosen = chosen_points(sw, o.points.as_deref())?;
     let todo: Vec<&sweep::Point> =
-        sw.points.iter().filter(|p| point_state(&point_dir(dir, &p.name)) != PointState::Complete).collect();
-    let complete_before = sw.points.len() - todo.len();
+        chosen.iter().copied().filter(|p| point_state(&point_dir(dir, &p.name)) != PointState::Complete).collect();
+    let complete_before = chosen.len() - todo.len();
+    let skipped = sw.points.len() - chosen.len();
     let limit = o.max_points.unwrap_or(usize::MAX);
     let bar = (std::io::IsTerminal::is_terminal(&std::io::stderr()) && std::env::var_os("CI").is_none()).then(|| {
-        let b = indicatif::ProgressBar::new(sw.points.len() as u64);
+        let b = indicatif::ProgressBar::new(chosen.len() as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} points done  {msg}  {elapsed}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
@@ -332,11 +364,17 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLo
     let (mut started, mut ran, mut failed, mut interrupted) = (0usize, Vec::new(), Vec::new(), 0usize);
     let mut forwarded = false;
     let mut resumed = Vec::new();
+    let mut elsewhere = Vec::new();
     loop {
         let stopping = o.stop.load(Ordering::SeqCst);
         while !stopping && running.len() < o.jobs && started < limit {
             let Some(p) = queue.next() else { break };
             let pd = point_dir(dir, &p.name);
+            // finished since this sweep listed its points (a run of it started by hand)
+            if point_state(&pd) == PointState::Complete {
+                elsewhere.push(p.name.clone());
+                continue;
+            }
             let _ = std::fs::remove_file(pd.join("failed.json"));
             let log = std::fs::OpenOptions::new()
                 .create(true)
@@ -398,14 +436,20 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLo
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let not_started = todo.len() - started;
+    let not_started = todo.len() - started - elsewhere.len();
     let _ = writeln!(
         std::io::stderr(),
-        "sweep `{}`: {} points: {} ran, {complete_before} already complete, {} failed, {interrupted} interrupted, {not_started} not started{}{}",
+        "sweep `{}`: {} points: {} ran, {complete_before} already complete, {} failed, {interrupted} interrupted, {not_started} not started{}{}{}{}",
         sw.name,
         sw.points.len(),
         ran.len(),
         failed.len(),
+        if skipped == 0 { String::new() } else { format!(", {skipped} not chosen by --points") },
+        if elsewhere.is_empty() {
+            String::new()
+        } else {
+            format!(" (finished by another process meanwhile: {})", elsewhere.join(" "))
+        },
         if ran.is_empty() { String::new() } else { format!(" (ran: {})", ran.join(" ")) },
         if resumed.is_empty() { String::new() } else { format!(" (resumed from checkpoints: {})", resumed.join(" ")) }
     );
