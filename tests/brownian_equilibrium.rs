@@ -9,7 +9,7 @@
 //! reproducing (fixed, square) cell, `[brownian] kt = 1`, so the time unit is the Brownian time
 //! `τ_B = a²/D0 = 6πμa³/kT`; a random sequential start, relaxed before the counts. The
 //! contact value is the quadratic through the bins of 0.02 a from `σ` to `σ + 0.2a`, at `σ`;
-//! errors are the scatter of the blocks' values. Both runs take minutes and are ignored:
+//! errors are the scatter of the blocks' values. The runs take minutes and are ignored:
 //! `cargo test --release --test brownian_equilibrium -- --ignored --nocapture`.
 
 use monolayer_sd::dynamics::{Cell, Simulation};
@@ -122,6 +122,7 @@ fn run(n: usize, c: f64, s: u64, step: f64, warmup: f64, blocks: usize, block: f
     for b in 0..blocks {
         let mut g = vec![];
         advance(&mut sim, (warmup + (b + 1) as f64 * block) * tau, Some(&mut g));
+        eprintln!("N = {n}, Δt = {step:e} τ_B: block {b}, g(σ⁺) = {:.4}", contact_value(&g, width));
         out.blocks.push(g);
     }
     out.steps = sim.state.steps;
@@ -270,16 +271,35 @@ fn monte_carlo_hard_disks_have_the_henderson_contact_value() {
     }
 }
 
+/// The N = 50 equilibrium run at c = 0.3 with steps of `step` Brownian times: 1 τ_B to relax,
+/// 12 blocks of 1 τ_B; asserts no gap below δ, no rejected step and the contact value within
+/// three block errors of Henderson's.
+fn equilibrium_at_step(step: f64) {
+    let (n, c, width) = (50, 0.3, 0.02);
+    let eta = c * (1.0 + DELTA / 2.0) * (1.0 + DELTA / 2.0);
+    let counts = run(n, c, 2, step, 1.0, 12, 1.0, 10, width);
+    let (g0, err) = report(&format!("N = 50, Δt = {step:e} τ_B"), &counts, width, eta);
+    assert!(counts.smallest >= DELTA * (1.0 - 1e-6), "a gap below δ: {:e}", counts.smallest);
+    assert_eq!(counts.rejected, 0);
+    assert!((g0 - henderson(eta)).abs() < 3.0 * err, "g(σ⁺) = {g0} ± {err}");
+}
+
 #[test]
 #[ignore = "about 6 CPU-minutes (13021 steps of 27 ms): the contact value to 5 %"]
 fn quiescent_brownian_hard_disks_reach_the_hard_disk_contact_value() {
     // N = 50 at c = 0.3 (η = 0.30301), steps of 1e-3 τ_B, 1 τ_B to relax, 12 blocks of 1 τ_B;
     // measured 1.7539 ± 0.0943 against Henderson's 1.7856 (Monte Carlo, N = 100: 1.7843 ± 0.0121)
-    let (n, c, width) = (50, 0.3, 0.02);
-    let eta = c * (1.0 + DELTA / 2.0) * (1.0 + DELTA / 2.0);
-    let counts = run(n, c, 2, 1e-3, 1.0, 12, 1.0, 10, width);
-    let (g0, err) = report("N = 50", &counts, width, eta);
-    assert!(counts.smallest >= DELTA * (1.0 - 1e-6), "a gap below δ: {:e}", counts.smallest);
-    assert_eq!(counts.rejected, 0);
-    assert!((g0 - henderson(eta)).abs() < 3.0 * err, "g(σ⁺) = {g0} ± {err}");
+    equilibrium_at_step(1e-3);
+}
+
+#[test]
+#[ignore = "about 15 CPU-minutes (26 000 steps): the step convergence of the contact value, half the step"]
+fn contact_value_at_half_the_step() {
+    equilibrium_at_step(5e-4);
+}
+
+#[test]
+#[ignore = "about 30 CPU-minutes (52 000 steps): the step convergence of the contact value, a quarter of the step"]
+fn contact_value_at_a_quarter_of_the_step() {
+    equilibrium_at_step(2.5e-4);
 }
