@@ -295,11 +295,14 @@ fn quiescent_brownian_hard_disks_reach_the_hard_disk_contact_value() {
 #[test]
 #[ignore = "about 15 CPU-minutes (26 000 steps): the step convergence of the contact value, half the step"]
 fn contact_value_at_half_the_step() {
+    // measured 1.9029 ± 0.1093 (bins 1.97, 1.69, 1.67, 1.67, 1.68, 1.65, 1.66, 1.63, 1.61, 1.62;
+    // blocks 1.56 … 2.65), 26011 steps, none rejected
     equilibrium_at_step(5e-4);
 }
 
 #[test]
 #[ignore = "about 30 CPU-minutes (52 000 steps): the step convergence of the contact value, a quarter of the step"]
 fn contact_value_at_a_quarter_of_the_step() {
+    // measured over its first 7 blocks: 1.868 ± 0.167 (blocks 1.47 … 2.81), 32 ms a step
     equilibrium_at_step(2.5e-4);
 }
