@@ -17,6 +17,7 @@ import sys
 
 MODELS = [
     ("asperity", "asperities δ = 0.0034, ff = 2e-4, c = 0.45, λ = 0.1"),
+    ("hardshear", "hard contact δ = 0.01, c = 0.4, simple shear"),
     ("hard", "hard contact δ = 0.01, c = 0.55, λ = 0.8"),
     ("smooth", "smooth, c = 0.3, λ = 0.4"),
 ]
@@ -24,6 +25,9 @@ VARIANTS = [
     ("dp54", "dp54, tolerance 1e-4"),
     ("euler", "euler, max_displacement 0.01, max_step 0.025"),
     ("half", "euler, max_displacement 0.005, max_step 0.0125"),
+    ("q95", "euler, 0.95 quantile of the moves 0.01, max_step 0.025"),
+    ("q95half", "euler, 0.95 quantile of the moves 0.005, max_step 0.0125"),
+    ("midpoint", "midpoint, max_displacement 0.01, max_step 0.025"),
 ]
 STATS = [("eta", "η/η_dil"), ("N1", "N1"), ("N2", "N2"), ("share", "contact share of η")]
 
@@ -114,26 +118,43 @@ def main():
 
         fig, axes = plt.subplots(2, 2, figsize=(11, 8))
         axes = axes.ravel()
-        markers = {"dp54": "o", "euler": "s", "half": "^"}
-        colours = {"asperity": "tab:blue", "hard": "tab:red", "smooth": "tab:green"}
+        markers = {"dp54": "o", "euler": "s", "half": "^", "q95": "D", "q95half": "v", "midpoint": "P"}
+        colours = {"asperity": "tab:blue", "hardshear": "tab:orange", "hard": "tab:red", "smooth": "tab:green"}
+        offsets = {v: 1.0 + 0.04 * (i - 3) for i, (v, _) in enumerate(VARIANTS)}
         for ax, (k, l) in zip(axes, STATS):
             for (model, var), row in table.items():
-                if row[k] is None:
+                ref = table.get((model, "dp54"))
+                if row[k] is None or not ref or ref[k] is None:
                     continue
                 m, se, _ = row[k]
-                ax.errorbar(row["cpu"][0], m, yerr=0.0 if math.isnan(se) else se, marker=markers[var],
-                            color=colours[model], capsize=3, ls="none", label=f"{model}, {var} ({se_n(row[k])} seeds)")
+                r = ref[k][0]
+                # the difference from dp54's seed mean, ± the combined standard error (dp54: its own)
+                err = se if var == "dp54" else math.hypot(se, ref[k][1])
+                scale = abs(r) if k == "eta" else 1.0
+                ax.errorbar(row["cpu"][0] * offsets[var], (m - r) / scale, yerr=err / scale, marker=markers[var],
+                            color=colours[model], capsize=3, ls="none")
+            ax.axhline(0.0, color="0.5", lw=0.8)
             ax.set_xscale("log")
             ax.xaxis.set_major_locator(LogLocator(base=10))
             ax.xaxis.set_minor_formatter(NullFormatter())
             ax.set_xlim(1e-3, 1e0)
             ax.set_xlabel("CPU s per sphere and unit strain (one thread)")
-            unit = {"eta": "η/η_dil", "N1": "N1/(μ a γ̇ c)", "N2": "N2/(μ a γ̇ c)", "share": "contact share of η"}[k]
-            ax.set_ylabel(f"{unit} (seed mean ± s.e.)")
+            unit = {"eta": "(η − η_dp54)/η_dp54", "N1": "N1 − N1_dp54  [μ a γ̇ c]", "N2": "N2 − N2_dp54  [μ a γ̇ c]",
+                    "share": "contact share − dp54's"}[k]
+            ax.set_ylabel(f"{unit}  (± combined s.e.)")
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7)
-        fig.suptitle("Time stepping: steady statistics against cost, N = 100, strain 10\n"
-                     "(dp54 = error-controlled with events; euler = constrained; half = euler at half its step)")
+        from matplotlib.lines import Line2D
+
+        mlabels = dict(MODELS)
+        axes[0].legend(handles=[Line2D([], [], color=colours[m], marker="o", ls="none", label=mlabels[m])
+                                for m, _ in MODELS if any(k[0] == m for k in table)],
+                       fontsize=7, title="model (N = 100)", title_fontsize=7)
+        axes[1].legend(handles=[Line2D([], [], color="k", marker=markers[v], ls="none", label=l)
+                                for v, l in VARIANTS if any(k[1] == v for k in table)],
+                       fontsize=7, title="scheme (seed mean ± s.e.)", title_fontsize=7)
+        fig.suptitle("Time stepping: steady statistics, as the difference from dp54 (seed means), against cost; N = 100, strain 10\n"
+                     "(dp54 = error-controlled with events; euler = constrained, step by the largest move; "
+                     "half = euler at half its step;\nq95 = euler, step by the 0.95 quantile of the moves; q95half = q95 at half its step; midpoint = constrained, second order)")
         fig.tight_layout()
         fig.savefig(plot, dpi=110)
         print(f"\nwrote {plot}")
