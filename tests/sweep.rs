@@ -280,3 +280,31 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         }
     }
 }
+
+/// The time-stepping checks kept in the repository (docs/performance.md "Whole runs"): each
+/// `docs/scheme_check/*.toml` validates with its point count, and each committed data directory
+/// is its sweep's: `--status` reads it without refusing it, every point done.
+#[test]
+fn the_scheme_checks_kept_in_the_repository_validate_and_their_data_is_theirs() {
+    let base = root().join("docs/scheme_check");
+    let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(&base)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 20, "{files:?}");
+    for file in files {
+        let name = file.file_stem().unwrap().to_string_lossy().into_owned();
+        let points = if name == "cost_vs_n" { 27 } else { 8 };
+        let o = bin().arg("sweep").arg(&file).args(["--dry-run", "--no-estimate"]).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", text(&o));
+        assert!(text(&o).contains(&format!("{points} points, every scene valid")), "{name}: {}", text(&o));
+        let data = base.join("data").join(&name);
+        if data.join("manifest.json").is_file() {
+            let o = bin().arg("sweep").arg(&file).arg("--out").arg(&data).arg("--status").output().unwrap();
+            assert!(o.status.success(), "{name}: {}", text(&o));
+            assert!(text(&o).contains(&format!("{points}/{points} points done")), "{name}: {}", text(&o));
+        }
+    }
+}

@@ -108,6 +108,28 @@ def main():
                 d = (row[k][0] - ref[k][0]) / math.hypot(row[k][1], ref[k][1])
                 diffs.append(f"{l} {d:+.2f}")
             print(f"\n{vlabel} − dp54, in combined standard errors: " + ", ".join(diffs))
+    # the combined table of docs/performance.md "Whole runs"
+    print("\n| model | scheme | seeds | evaluations / strain | solves / evaluation | CPU s per sphere-strain | "
+          + " | ".join(l for _, l in STATS) + " | − dp54 in combined s.e. (" + ", ".join(l for _, l in STATS) + ") |")
+    print("|---" * (7 + len(STATS)) + "|")
+    short = {"asperity": "asperities", "hardshear": "hard, c = 0.4, shear", "hard": "hard, c = 0.55, λ = 0.8",
+             "smooth": "smooth, c = 0.3, λ = 0.4"}
+    for model, _ in MODELS:
+        ref = table.get((model, "dp54"))
+        for var, _ in VARIANTS:
+            row = table.get((model, var))
+            if not row:
+                continue
+            runs = row["runs"]
+            cells = ["—" if row[k] is None else f"{row[k][0]:.3f} ± {row[k][1]:.3f}" for k, _ in STATS]
+            diffs = "—"
+            if ref and var != "dp54":
+                diffs = ", ".join(f"{(row[k][0] - ref[k][0]) / math.hypot(row[k][1], ref[k][1]):+.1f}"
+                                  for k, _ in STATS if row[k] is not None and ref[k] is not None)
+            solves = sum(r["solves"] for r in runs) / len(runs)
+            solves = "—" if math.isnan(solves) else f"{solves:.2f}"
+            print(f"| {short.get(model, model)} | `{var}` | {len(runs)} | {sum(r['evals'] for r in runs) / len(runs):.0f} | "
+                  f"{solves} | {row['cpu'][0]:.4f} | " + " | ".join(cells) + f" | {diffs} |")
     if plot:
         import matplotlib
 
