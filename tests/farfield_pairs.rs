@@ -1,6 +1,7 @@
 //! Far-field mobility in free space: the isolated sphere, the pair functions against their
 //! closed forms (Kim & Karrila tensor forms, scalar functions of Durlofsky, Brady & Bossis 1987),
-//! Batchelor & Green's far-field relative velocity, symmetry and positive definiteness.
+//! Batchelor & Green's far-field relative velocity, symmetry and positive definiteness; the
+//! even-sector algebra (stresslet basis, rotation) against the Cartesian tensors written out.
 
 mod common;
 
@@ -242,5 +243,111 @@ fn free_space_mobility_is_symmetric_positive_definite() {
         let (lo, hi) = (ev[0], ev[ev.len() - 1]);
         println!("seed {seed}: eigenvalues of M∞ in [{lo:.3e}, {hi:.3e}], condition {:.1}", hi / lo);
         assert!(lo > 0.0);
+    }
+}
+
+// ---------------------------------------------------------------- even-sector algebra
+
+/// `Q(θ)`, the Cartesian rotation about `z`.
+fn rotation_z(th: f64) -> [[f64; 3]; 3] {
+    [[th.cos(), -th.sin(), 0.0], [th.sin(), th.cos(), 0.0], [0.0, 0.0, 1.0]]
+}
+
+fn mat3_mul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| a[i][k] * b[k][j]).sum()))
+}
+
+/// `(s1, s2, s3)` of a symmetric tensor written out from the basis definition
+/// `Y1 = (xx − yy)/√2, Y2 = (xy + yx)/√2, Y3 = (2zz − xx − yy)/√6`.
+fn basis_components(t: &[[f64; 3]; 3]) -> [f64; 3] {
+    let (r2, r6) = (2f64.sqrt(), 6f64.sqrt());
+    [(t[0][0] - t[1][1]) / r2, (t[0][1] + t[1][0]) / r2, (2.0 * t[2][2] - t[0][0] - t[1][1]) / r6]
+}
+
+/// The traceless tensor `Σ c_α Y_α` written out entry by entry.
+fn basis_tensor(c: &[f64; 3]) -> [[f64; 3]; 3] {
+    let (r2, r6) = (2f64.sqrt(), 6f64.sqrt());
+    let (xx, yy, zz, xy) = (c[0] / r2 - c[2] / r6, -c[0] / r2 - c[2] / r6, 2.0 * c[2] / r6, c[1] / r2);
+    [[xx, xy, 0.0], [xy, yy, 0.0], [0.0, 0.0, zz]]
+}
+
+/// The lab-frame sector vector of `(F, T_z, S)` turned by `Q(θ)`: `F → QF`, `T_z` stays,
+/// `S → Q S Qᵀ` (Cartesian, through `basis_tensor` and `basis_components`).
+fn turned(v: &[f64; 6], th: f64) -> [f64; 6] {
+    let q = rotation_z(th);
+    let mut qt = q;
+    for (i, row) in qt.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = q[j][i];
+        }
+    }
+    let s = basis_components(&mat3_mul(&mat3_mul(&q, &basis_tensor(&[v[3], v[4], v[5]])), &qt));
+    [q[0][0] * v[0] + q[0][1] * v[1], q[1][0] * v[0] + q[1][1] * v[1], v[2], s[0], s[1], s[2]]
+}
+
+/// The 6×6 matrix of [`turned`] (its columns are the turned unit vectors).
+fn turning_matrix(th: f64) -> [[f64; 6]; 6] {
+    let cols: [[f64; 6]; 6] = std::array::from_fn(|k| turned(&std::array::from_fn(|i| f64::from(i == k)), th));
+    std::array::from_fn(|i| std::array::from_fn(|k| cols[k][i]))
+}
+
+#[test]
+fn the_stresslet_basis_and_its_components_are_the_written_out_tensors() {
+    use monolayer_sd::sector::{tensor_of, InPlaneTensor};
+    let y = stresslet_basis();
+    for a in 0..3 {
+        let e: [f64; 3] = std::array::from_fn(|b| f64::from(a == b));
+        let want = basis_tensor(&e);
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((y[a][i][j] - want[i][j]).abs() < 1e-15, "Y{} [{i}][{j}]", a + 1);
+            }
+        }
+    }
+    // a general (non-symmetric, non-traceless) tensor: the components see its symmetric
+    // traceless part only
+    let t = [[0.3, -1.1, 0.4], [0.8, 0.5, -0.2], [0.7, 0.9, -1.4]];
+    let (got, want) = (components_of(&t), basis_components(&t));
+    assert!((0..3).all(|a| (got[a] - want[a]).abs() < 1e-15), "{got:?} vs {want:?}");
+    let c = [0.7, -1.3, 0.45];
+    let (got, want) = (tensor_of(&c), basis_tensor(&c));
+    assert!((0..3).all(|i| (0..3).all(|j| (got[i][j] - want[i][j]).abs() < 1e-15)), "{got:?} vs {want:?}");
+    let p = InPlaneTensor::from_components(&c);
+    assert!(
+        [p.xx - want[0][0], p.xy - want[0][1], p.yy - want[1][1], p.zz - want[2][2]].iter().all(|d| d.abs() < 1e-15),
+        "{p:?}"
+    );
+    let q = InPlaneTensor { xx: 0.3, xy: -1.1, yy: 0.5, zz: -0.6 };
+    let (got, want) = (q.components(), basis_components(&[[0.3, -1.1, 0.0], [-1.1, 0.5, 0.0], [0.0, 0.0, -0.6]]));
+    assert!((0..3).all(|a| (got[a] - want[a]).abs() < 1e-15), "{got:?} vs {want:?}");
+    let s = q.scaled(-1.7);
+    assert_eq!([s.xx, s.xy, s.yy, s.zz], [0.3 * -1.7, -1.1 * -1.7, 0.5 * -1.7, -0.6 * -1.7]);
+}
+
+#[test]
+fn the_sector_rotation_is_the_cartesian_rotation_of_forces_torques_and_stresslets() {
+    use monolayer_sd::sector::SectorRotation;
+    let v = [0.3, -1.1, 0.5, 0.9, -0.2, 1.7];
+    let b: [[f64; 6]; 6] = std::array::from_fn(|i| std::array::from_fn(|j| ((i * 7 + j * 3) % 11) as f64 - 4.5));
+    for th in [0.7, 2.3, -1.1] {
+        let r = SectorRotation::new(f64::cos(th), f64::sin(th));
+        let m = turning_matrix(th);
+        let close = |a: &[f64], b: &[f64], what: &str| {
+            assert!(a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-14), "θ={th} {what}: {a:?} vs {b:?}");
+        };
+        close(&r.back(&v), &turned(&v, th), "R v");
+        close(&r.to_frame(&v), &turned(&v, -th), "Rᵀ v");
+        // R B Rᵀ and B Rᵀ against the products with the Cartesian turning matrix
+        let bt: [[f64; 6]; 6] =
+            std::array::from_fn(|i| std::array::from_fn(|j| (0..6).map(|k| b[i][k] * m[j][k]).sum()));
+        let rbt: [[f64; 6]; 6] =
+            std::array::from_fn(|i| std::array::from_fn(|j| (0..6).map(|k| m[i][k] * bt[k][j]).sum()));
+        let mut cols = b;
+        r.rotate_columns(&mut cols);
+        let conj = r.conjugate(&b);
+        for i in 0..6 {
+            close(&cols[i], &bt[i], "B Rᵀ");
+            close(&conj[i], &rbt[i], "R B Rᵀ");
+        }
     }
 }
