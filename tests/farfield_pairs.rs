@@ -351,3 +351,48 @@ fn the_sector_rotation_is_the_cartesian_rotation_of_forces_torques_and_stresslet
         }
     }
 }
+
+#[test]
+fn the_fourier_kernel_is_the_transform_of_the_real_space_kernel() {
+    // For ψ̂(K) = w e^{−K²/4} (so b = K² ψ̂ in `fourier_block`) the generating function is the
+    // Gaussian ψ(r) = w π^{−3/2} e^{−r²}, whose radial derivatives are ψ_m = (−2)^m ψ: the
+    // real-space block `pair_block(x)` must be (2π)⁻³ ∫ [Re M̂(K) cos K·x − Im M̂(K) sin K·x] d³K.
+    // The integrand is smooth and decays as a Gaussian, so the midpoint rule on a cube
+    // |K_i| ≤ 14 converges spectrally; its aliases sit at x + 8.5 m (weight e^{−49}).
+    use monolayer_sd::farfield::kernel::{fourier_block, KernelDerivatives};
+    let weights = [1.0, 0.7, 1.3]; // UF, UC, DC
+    let (period, kmax) = (8.5, 14.0);
+    let h = 2.0 * PI / period;
+    let n = (kmax / h).ceil() as i32;
+    let nodes: Vec<f64> = (-n..n).map(|i| (f64::from(i) + 0.5) * h).collect();
+    for x in [[1.1f64, -0.7], [0.3, 1.6]] {
+        let r2 = x[0] * x[0] + x[1] * x[1];
+        let gauss = |w: f64| -> [f64; 5] {
+            let psi = w * PI.powf(-1.5) * (-r2).exp();
+            std::array::from_fn(|m| if m == 0 { 0.0 } else { (-2f64).powi(m as i32) * psi })
+        };
+        let d = KernelDerivatives { uf: gauss(weights[0]), uc: gauss(weights[1]), dc: gauss(weights[2]) };
+        let real = pair_block(x, &d);
+        let mut sum = [[0.0; 6]; 6];
+        for &kx in &nodes {
+            for &ky in &nodes {
+                for &kz in &nodes {
+                    let k2 = kx * kx + ky * ky + kz * kz;
+                    let g = k2 * (-k2 / 4.0).exp();
+                    let (re, im) = fourier_block([kx, ky, kz], weights.map(|w| w * g));
+                    let (c, s) = ((kx * x[0] + ky * x[1]).cos(), (kx * x[0] + ky * x[1]).sin());
+                    for q in 0..6 {
+                        for p in 0..6 {
+                            sum[q][p] += c * re[q][p] - s * im[q][p];
+                        }
+                    }
+                }
+            }
+        }
+        let norm = h.powi(3) / (2.0 * PI).powi(3);
+        let scale = real.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = (0..36).map(|i| (sum[i / 6][i % 6] * norm - real[i / 6][i % 6]).abs()).fold(0.0, f64::max);
+        println!("x = {x:?}: max |transform − pair_block| = {:.1e} of the largest entry {scale:.3e}", err / scale);
+        assert!(err < 1e-13 * scale, "x = {x:?}: {:.1e}", err / scale);
+    }
+}
