@@ -393,6 +393,25 @@ fn the_fourier_kernel_is_the_transform_of_the_real_space_kernel() {
         let scale = real.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
         let err = (0..36).map(|i| (sum[i / 6][i % 6] * norm - real[i / 6][i % 6]).abs()).fold(0.0, f64::max);
         println!("x = {x:?}: max |transform − pair_block| = {:.1e} of the largest entry {scale:.3e}", err / scale);
-        assert!(err < 1e-13 * scale, "x = {x:?}: {:.1e}", err / scale);
+        // every entry, so that a NaN fails too
+        assert!(
+            (0..36).all(|i| (sum[i / 6][i % 6] * norm - real[i / 6][i % 6]).abs() < 1e-13 * scale),
+            "x = {x:?}: {:.1e}",
+            err / scale
+        );
+    }
+}
+
+#[test]
+fn an_isolated_sphere_has_the_stokes_mobilities() {
+    // U = F/(6πμa), Ω = T/(8πμa³), E = S/((20/3)πμa³) (Stokes; Kim & Karrila ch. 2), a = μ = 1,
+    // and no coupling between them
+    let m = FarFieldMobility::unbounded(&[[0.4, -2.0]]).into_matrix();
+    let want = [6.0, 6.0, 8.0, 20.0 / 3.0, 20.0 / 3.0, 20.0 / 3.0].map(|k| 1.0 / (k * PI));
+    for q in 0..6 {
+        for p in 0..6 {
+            let w = if p == q { want[q] } else { 0.0 };
+            assert!((m[(q, p)] - w).abs() < 1e-16, "M[{q}][{p}] = {} vs {w}", m[(q, p)]);
+        }
     }
 }
