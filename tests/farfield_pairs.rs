@@ -395,7 +395,7 @@ fn the_fourier_kernel_is_the_transform_of_the_real_space_kernel() {
         println!("x = {x:?}: max |transform − pair_block| = {:.1e} of the largest entry {scale:.3e}", err / scale);
         // every entry, so that a NaN fails too
         assert!(
-            (0..36).all(|i| (sum[i / 6][i % 6] * norm - real[i / 6][i % 6]).abs() < 1e-13 * scale),
+            (0..36).all(|i| (sum[i / 6][i % 6] * norm - real[i / 6][i % 6]).abs() < 5e-14 * scale),
             "x = {x:?}: {:.1e}",
             err / scale
         );
