@@ -369,7 +369,8 @@ fn report_flags_what_it_could_not_use() {
 }
 
 /// `--points` runs the named points only, in its order, each the same as in the whole sweep;
-/// an unknown name is refused naming it, before anything runs.
+/// an unknown name is refused naming it, before anything runs. Without `--jobs` each point
+/// runs on one thread.
 #[test]
 fn chosen_points_run_alone_and_equal_the_whole_sweeps() {
     let (ref_dir, _) = reference();
@@ -395,4 +396,17 @@ fn chosen_points_run_alone_and_equal_the_whole_sweeps() {
         };
         assert_eq!(read(&out), read(ref_dir), "{p}");
     }
+    // without --jobs: one point per thread, each run on one thread
+    let o = bin()
+        .arg("sweep")
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .args(["--threads", "2", "--points", "p004"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", text(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("points/p004/summary.json")).unwrap()).unwrap();
+    assert_eq!(s["provenance"]["threads"], 1, "{}", s["provenance"]);
 }

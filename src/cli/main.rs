@@ -88,10 +88,11 @@ enum Command {
         /// The sweep directory.
         #[arg(long, required_unless_present = "dry_run")]
         out: Option<PathBuf>,
-        /// Points run at once (each gets threads/jobs threads); with --emit slurm the array
+        /// Points run at once (each gets threads/jobs threads; default: one point per thread,
+        /// each on one thread, docs/performance.md "Threads"); with --emit slurm the array
         /// throttle %K.
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
+        #[arg(long)]
+        jobs: Option<usize>,
         /// Threads in all (default: RAYON_NUM_THREADS, else SLURM_CPUS_PER_TASK, else the
         /// cores); with --emit, the CPUs of one task.
         #[arg(long)]

@@ -31,8 +31,8 @@ pub struct SweepOptions {
     pub file: PathBuf,
     /// The sweep directory (`None` only with `dry_run`).
     pub out: Option<PathBuf>,
-    /// Points run at once.
-    pub jobs: usize,
+    /// Points run at once (`None`: one per thread).
+    pub jobs: Option<usize>,
     /// Threads in all (`--threads`, else `RAYON_NUM_THREADS`, `SLURM_CPUS_PER_TASK`, the cores).
     pub threads: Option<usize>,
     /// Validate and estimate only.
@@ -73,7 +73,7 @@ pub fn total_threads(explicit: Option<usize>) -> anyhow::Result<usize> {
 
 /// Runs `monolayer-sd sweep`; returns the process's exit code.
 pub fn sweep(o: &SweepOptions) -> anyhow::Result<i32> {
-    if o.jobs == 0 {
+    if o.jobs == Some(0) {
         bail!("--jobs must be at least 1");
     }
     if o.points.is_some() && (o.dry_run || o.status || o.emit.is_some()) {
@@ -336,10 +336,13 @@ fn chosen_points<'s>(sw: &'s Sweep, names: Option<&[String]>) -> anyhow::Result<
 fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLock) -> anyhow::Result<i32> {
     let exe = std::env::current_exe().context("finding this program (to run the points)")?;
     let total = total_threads(o.threads)?;
-    if o.jobs > total {
-        bail!("--jobs {} is more than the {total} threads of this sweep: each point needs one", o.jobs);
+    // one thread a point unless asked: a second thread gains at most 1.15× up to N = 4000
+    // (docs/performance.md "Threads"), two points at once use the cores fully
+    let jobs = o.jobs.unwrap_or(total);
+    if jobs > total {
+        bail!("--jobs {jobs} is more than the {total} threads of this sweep: each point needs one");
     }
-    let share = (total / o.jobs).max(1);
+    let share = (total / jobs).max(1);
     for p in &sw.points {
         sweep::discard_finished(sw, &point_dir(dir, &p.name))
             .with_context(|| format!("discarding files of {}", p.name))?;
@@ -367,7 +370,7 @@ fn run_local(sw: &Sweep, dir: &Path, o: &SweepOptions, lock: &crate::lock::DirLo
     let mut elsewhere = Vec::new();
     loop {
         let stopping = o.stop.load(Ordering::SeqCst);
-        while !stopping && running.len() < o.jobs && started < limit {
+        while !stopping && running.len() < jobs && started < limit {
             let Some(p) = queue.next() else { break };
             let pd = point_dir(dir, &p.name);
             // finished since this sweep listed its points (a run of it started by hand)
@@ -536,7 +539,7 @@ fn emit(sw: &Sweep, dir: &Path, e: Emit, o: &SweepOptions) -> anyhow::Result<Vec
     match e {
         Emit::Slurm => {
             let n = sw.points.len();
-            let throttle = match (o.jobs, s.max_running) {
+            let throttle = match (o.jobs.unwrap_or(1), s.max_running) {
                 (1, None) => String::new(),
                 (1, Some(k)) | (k, _) => format!("%{k}"),
             };
