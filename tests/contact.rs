@@ -742,3 +742,36 @@ fn frictional_contact_stress_is_the_symmetric_dipole() {
     // without tangential force it is the frictionless stress bit for bit
     assert_eq!(frictional_contact_stress(&pairs, &lam, &[0.0], area), contact_stress(&pairs, &lam, area));
 }
+
+/// The dense LCP in the units a scene gives it: `λ(sW, q) = λ(W, q)/s` exactly in exact
+/// arithmetic, so at `s = 1e-8 … 1e8` (mobilities of μ and a far from 1) the pivoting finds the
+/// same complementary set in the same number of pivots and λ scales to round-off; the input
+/// checks keep their meaning at every scale (a relative asymmetry of 1e-6 refused, a negative
+/// diagonal refused, a zero row of a contact that cannot move accepted).
+#[test]
+fn the_dense_lcp_is_invariant_under_the_units_of_the_mobility() {
+    let mut rng = Rng(23);
+    for m in [3usize, 8, 20] {
+        for _ in 0..4 {
+            let w = random_w(&mut rng, m, m + 2, 0.0);
+            let q: Vec<f64> = (0..m).map(|_| rng.normal()).collect();
+            let base = solve_dense(&w, &q).unwrap();
+            for s in [1e-8, 1e8] {
+                let ws: Vec<f64> = w.iter().map(|v| v * s).collect();
+                let r = solve_dense(&ws, &q).unwrap();
+                assert_eq!(r.pivots, base.pivots, "m = {m}, scale {s:e}: pivots");
+                for (x, y) in r.lambda.iter().zip(&base.lambda) {
+                    assert!((x * s - y).abs() <= 1e-12 * (1.0 + y.abs()), "m = {m}, scale {s:e}: {} vs {y}", x * s);
+                }
+                // an asymmetry of 1e-6 of the largest entry is refused at every scale
+                let mut bad = ws.clone();
+                bad[1] = ws[1] + 1e-6 * ws.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                assert!(solve_dense(&bad, &q).is_err(), "m = {m}, scale {s:e}: asymmetric W accepted");
+            }
+        }
+    }
+    // a negative diagonal is refused; a contact with no mobility (a zero row) is not
+    assert!(solve_dense(&[-1.0, 0.0, 0.0, 1.0], &[1.0, 1.0]).is_err());
+    let s = solve_dense(&[0.0, 0.0, 0.0, 1.0], &[1.0, -1.0]).unwrap();
+    assert!((s.lambda[0]).abs() < 1e-15 && (s.lambda[1] - 1.0).abs() < 1e-14, "{:?}", s.lambda);
+}
