@@ -409,15 +409,9 @@ fn fast_rfd_follows_the_dense_one_to_the_solver_tolerance() {
 /// with lubrication, constrained Euler steps of `step` strain to `strain`, and `brownian` (a
 /// `[brownian]` table or nothing).
 fn brownian_scene(n: usize, c: f64, s: u64, step: f64, strain: f64, brownian: &str) -> String {
-    format!(
-        r#"
-[fluid]
-viscosity = 1.0
-[particles]
-radius = 1.0
-random = {{ n = {n}, area_fraction = {c}, seed = {s} }}
-[domain]
-kind = "reproducing"
+    common::random_cell_scene(n, c, s)
+        + &format!(
+            r#"
 [flow]
 four_roll = {{ lambda = 0.0, rate = 1.0 }}
 [hydrodynamics]
@@ -431,7 +425,7 @@ max_step = {step}
 scheme = "euler"
 {brownian}
 "#
-    )
+        )
 }
 
 /// Steps the scene `text` to its strain, calling `each(sim, before)` after every step with the

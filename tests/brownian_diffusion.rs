@@ -15,15 +15,9 @@ use monolayer_sd::scene::Scene;
 /// fraction `c` (seed `s`), fast SD with lubrication, steps of `step` to `time`, an output
 /// every step, the statistics from `equilibration`.
 fn scene(n: usize, c: f64, s: u64, step: f64, time: f64, equilibration: f64) -> String {
-    format!(
-        r#"
-[fluid]
-viscosity = 1.0
-[particles]
-radius = 1.0
-random = {{ n = {n}, area_fraction = {c}, seed = {s} }}
-[domain]
-kind = "reproducing"
+    common::random_cell_scene(n, c, s)
+        + &format!(
+            r#"
 [hydrodynamics]
 lubrication = true
 method = "fast"
@@ -39,7 +33,7 @@ kt = 1.0
 seed = {s}
 equilibration = {equilibration}
 "#
-    )
+        )
 }
 
 /// Runs `text` in a fresh directory `name`; returns the directory.

@@ -12,6 +12,8 @@
 //! errors are the scatter of the blocks' values. The runs take minutes and are ignored:
 //! `cargo test --release --test brownian_equilibrium -- --ignored --nocapture`.
 
+mod common;
+
 use monolayer_sd::dynamics::{Cell, Simulation};
 use monolayer_sd::scene::Scene;
 
@@ -26,15 +28,9 @@ fn henderson(eta: f64) -> f64 {
 /// A quiescent scene of `n` Brownian hard-contact spheres (radius 1) at area fraction `c`
 /// (seed `s`), steps of `step` Brownian times to `time` Brownian times.
 fn scene(n: usize, c: f64, s: u64, step: f64, time: f64) -> String {
-    format!(
-        r#"
-[fluid]
-viscosity = 1.0
-[particles]
-radius = 1.0
-random = {{ n = {n}, area_fraction = {c}, seed = {s} }}
-[domain]
-kind = "reproducing"
+    common::random_cell_scene(n, c, s)
+        + &format!(
+            r#"
 [contact]
 model = "hard"
 roughness = {DELTA}
@@ -51,7 +47,7 @@ scheme = "euler"
 kt = 1.0
 seed = {s}
 "#
-    )
+        )
 }
 
 /// What a run counted: the pair distribution in `bins` bins of width `width` (radii) from

@@ -225,3 +225,12 @@ pub fn squeezed_monolayer(n: usize, c: f64, s: u64) -> (Suspension, f64) {
     let (x, gap, _) = squeeze_close_pairs(&cell, x, &mut rng).unwrap();
     (suspension(x, Domain::Periodic(cell), LinearFlow::quiescent(), 1.0, 1.0), gap)
 }
+
+/// The head of a scene file of `n` random spheres of radius 1 at area fraction `c` (seed `s`)
+/// in a reproducing periodic cell, viscosity 1: the `[fluid]`, `[particles]` and `[domain]`
+/// tables; the caller appends the rest.
+pub fn random_cell_scene(n: usize, c: f64, s: u64) -> String {
+    format!(
+        "[fluid]\nviscosity = 1.0\n[particles]\nradius = 1.0\nrandom = {{ n = {n}, area_fraction = {c}, seed = {s} }}\n[domain]\nkind = \"reproducing\"\n"
+    )
+}
