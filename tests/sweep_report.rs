@@ -379,6 +379,8 @@ fn chosen_points_run_alone_and_equal_the_whole_sweeps() {
     let out = d.join("out");
     let o = sweep(&file, &out, &["--points", "p999"]);
     assert!(!o.status.success() && text(&o).contains("`p999` is not a point"), "{}", text(&o));
+    let o = sweep(&file, &out, &["--points", "p001", "--status"]);
+    assert!(!o.status.success() && text(&o).contains("--points selects the points a local run"), "{}", text(&o));
     let o = sweep(&file, &out, &["--points", "p007,p002"]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(
