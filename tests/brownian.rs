@@ -247,14 +247,85 @@ fn fast_samples_have_the_fdt_covariance() {
     assert!(z < 5.5, "max entry z {z}");
 }
 
+/// `P A P` with `P` the projector removing the mean of the two translational slots (`3N`).
+fn mean_free(a: &Mat<f64>, n: usize) -> Mat<f64> {
+    let p = Mat::from_fn(3 * n, 3 * n, |i, j| {
+        let id = if i == j { 1.0 } else { 0.0 };
+        id - if i % 3 == j % 3 && i % 3 < 2 { 1.0 / n as f64 } else { 0.0 }
+    });
+    &p * a * &p
+}
+
 #[test]
-fn a_periodic_sampler_without_near_field_is_refused() {
-    let (susp, _) = monolayer(16, 0.3, 3);
-    let solver = FastSolver::new(1e-4).unwrap();
-    let problem = solver.prepare_fast(&susp).unwrap();
-    let err = FastBrownian::new(&problem, &susp, None).err().expect("refused").to_string();
-    assert!(err.contains("needs the near field"), "{err}");
-    assert!(DenseBrownian::new(&susp, None, None).is_err());
+fn without_near_pairs_the_mean_motion_is_held_and_the_relative_motion_is_the_limit() {
+    // lubrication off, and a dilute layer (every centre distance > 4.5 a) whose near field has
+    // no pair: the uniform translation meets no resistance, the samplers hold the mean motion
+    let (squeezed, _) = monolayer(16, 0.3, 3);
+    let lattice = monolayer_sd::lattice::Lattice::square((16.0 * std::f64::consts::PI / 0.02f64).sqrt()).unwrap();
+    let dilute = suspension(
+        positions_apart(&lattice, 16, 4.5, 9),
+        Domain::Periodic(lattice),
+        monolayer_sd::flow::LinearFlow::quiescent(),
+        1.0,
+        1.0,
+    );
+    let params = LubricationParameters::default();
+    for (susp, lubrication) in [(&squeezed, None), (&dilute, Some(&params))] {
+        let n = susp.len();
+        let b = DenseBrownian::new(susp, None, lubrication).unwrap();
+        assert!(b.mean_free_basis().is_some() && b.normals() == 3 * n - 2);
+        let mb = b.mobility();
+        // without a near field R_rr(X)⁻¹ is M∞'s rigid Schur complement, linear in the finite
+        // net-force mobility X on the uniform translations only: P R_rr(X)⁻¹ P is the held
+        // mobility at every X (to a round-off growing like X)
+        let m = DenseSolver::new().far_field_matrix(susp);
+        let xs = [10.0, 100.0, 1000.0];
+        let mut errors = Vec::new();
+        for x in xs {
+            let mx = Mat::from_fn(6 * n, 6 * n, |i, j| m[(i, j)] + if i % 6 == j % 6 && i % 6 < 2 { x } else { 0.0 });
+            let rr = rigid_block(&mx.partial_piv_lu().inverse(), n).partial_piv_lu().inverse();
+            errors.push(rel(&mean_free(&rr, n), &mb));
+        }
+        println!(
+            "held mean motion, lubrication {}: P R_rr(X)⁻¹ P vs M_B at X = 10, 100, 1000: {errors:?}",
+            lubrication.is_some()
+        );
+        // measured 2.1e-13 … 1.4e-11 (about 2e-14 X)
+        for (e, x) in errors.iter().zip(xs) {
+            assert!(*e < 2e-13 * x, "X = {x}: {errors:?}");
+        }
+        // dense samples: covariance M_B (rank 3N − 2), zero mean translation
+        let mut rng = StreamRng::seed_from_u64(21);
+        let k = 3000;
+        let samples: Vec<Vec<f64>> = (0..k).map(|_| b.sample(&mut rng)).collect();
+        let z = entrywise_statistic(&samples, &mb);
+        let drift = samples
+            .iter()
+            .flat_map(|v| (0..2).map(|c| v.iter().skip(c).step_by(3).sum::<f64>().abs()))
+            .fold(0.0, f64::max);
+        println!("  dense samples, K = {k}: max entry z {z:.3}, largest mean translation {drift:.1e}");
+        assert!(z < 5.5, "max entry z {z}");
+        assert!(drift < 1e-14, "mean translation {drift:e}");
+        // the fast sampler with the same normals: the dense split route to its tolerance
+        let solver = match lubrication {
+            Some(p) => FastSolver::new(1e-6).unwrap().with_lubrication(*p),
+            None => FastSolver::new(1e-6).unwrap(),
+        };
+        let problem = solver.prepare_fast(susp).unwrap();
+        let fast = FastBrownian::new(&problem, susp, lubrication).unwrap();
+        let mut worst = 0.0f64;
+        for _ in 0..5 {
+            let w1: Vec<f64> = (0..6 * n).map(|_| rng.normal()).collect();
+            let (vf, _) = fast.velocity_from(&w1, &[]).unwrap();
+            let vd = b.velocity_from(&w1, &[]).unwrap();
+            worst = worst.max(rel_err(&vf, &vd));
+            let f: Vec<f64> = (0..3 * n).map(|_| rng.normal()).collect();
+            worst = worst.max(rel_err(&fast.mobility_times(&f).unwrap().0, &b.mobility_times(&f).unwrap()));
+        }
+        println!("  fast vs dense, tol 1e-6: {worst:.2e}");
+        // measured 3.3e-7 (far field only), 5.0e-8 (lubrication, no pair)
+        assert!(worst < 3e-6, "fast vs dense {worst:e}");
+    }
 }
 
 fn free_pair(r: f64) -> Suspension {
@@ -454,6 +525,54 @@ fn run_scene(
 }
 
 #[test]
+fn a_brownian_layer_without_a_near_field_runs_with_its_mean_motion_held() {
+    // lubrication off in a periodic cell, no flow, kT = 1, steps of 0.0025 τ_B: the thermal
+    // move is relative (zero mean); only a step that holds a pair at the gap floor moves the
+    // mean, by the deterministic response to the contact forces
+    let text = brownian_scene(24, 0.02, 4, 0.0025, 0.05, "[brownian]\nkt = 1.0")
+        .replace("lubrication = true", "lubrication = false")
+        .replace("four_roll = { lambda = 0.0, rate = 1.0 }", "gradient = [[0.0, 0.0], [0.0, 0.0]]");
+    let smallest_gap = |x: &[[f64; 2]], lat: &monolayer_sd::lattice::Lattice| {
+        let mut g = f64::INFINITY;
+        for i in 0..x.len() {
+            for j in 0..i {
+                let d = lat.minimum_image([x[i][0] - x[j][0], x[i][1] - x[j][1]]);
+                g = g.min(d[0].hypot(d[1]) - 2.0);
+            }
+        }
+        g
+    };
+    let (mut free_steps, mut worst_mean, mut rms) = (0usize, 0.0f64, 0.0f64);
+    let (_, _, rejected) = run_scene(&text, |sim, before| {
+        let lat = sim.lattice_now().unwrap();
+        let d: Vec<[f64; 2]> = sim
+            .state
+            .positions
+            .iter()
+            .zip(before)
+            .map(|(a, b)| lat.minimum_image([a[0] - b[0], a[1] - b[1]]))
+            .collect();
+        let n = d.len() as f64;
+        rms = rms.max((d.iter().map(|x| x[0] * x[0] + x[1] * x[1]).sum::<f64>() / n).sqrt());
+        if smallest_gap(before, &lat).min(smallest_gap(&sim.state.positions, &lat)) > 0.05 {
+            free_steps += 1;
+            for c in 0..2 {
+                worst_mean = worst_mean.max((d.iter().map(|x| x[c]).sum::<f64>() / n).abs());
+            }
+        }
+    });
+    // a step's thermal move is √(4 D0 Δt) = 0.1 a (D0 = kT/6πμa)
+    println!(
+        "{free_steps} steps without a pair held: largest mean displacement {worst_mean:.1e} a; rms move {rms:.3} a"
+    );
+    assert_eq!(rejected, 0);
+    assert!(free_steps >= 15, "{free_steps} steps without a close pair");
+    assert!(rms > 0.07 && rms < 0.15, "rms move {rms}");
+    // measured 2.5e-13 (round-off of positions of order 50 a)
+    assert!(worst_mean < 2e-12, "mean displacement {worst_mean:e}");
+}
+
+#[test]
 fn brownian_scenes_are_validated() {
     use monolayer_sd::scene::Scene;
     let parse = |t: &str| Scene::from_toml_str(t, std::path::Path::new(".")).map(|s| s.brownian);
@@ -487,7 +606,7 @@ fn brownian_scenes_are_validated() {
         let err = parse(&text).err().unwrap_or_else(|| panic!("accepted:\n{text}")).to_string();
         assert!(err.contains(words), "{err}");
     }
-    // frictional contact is refused, and a periodic cell needs the near field
+    // frictional contact is refused; a periodic cell without lubrication is accepted
     use monolayer_sd::dynamics::{Cell, Simulation};
     let go = |text: &str| {
         let sc = Scene::from_toml_str(text, std::path::Path::new(".")).unwrap();
@@ -505,7 +624,7 @@ fn brownian_scenes_are_validated() {
     let rough = hard.replace("roughness = 0.01", "roughness = 0.01\nfriction = 0.5");
     assert!(go(&rough).expect("refused").contains("contact.friction"));
     let dry = ok.replace("lubrication = true", "lubrication = false");
-    assert!(go(&dry).expect("refused").contains("hydrodynamics.lubrication"));
+    assert!(go(&dry).is_none(), "a periodic cell without lubrication is accepted");
     assert!(go(&ok).is_none());
     // without flow the temperature is kT and the time unit the Brownian time 6πμa³/kT
     let quiet = ok

@@ -35,6 +35,10 @@ pub struct DenseBrownian {
     factor: faer::linalg::solvers::Llt<f64>,
     lower: Mat<f64>,
     near: Option<NearFieldNoise>,
+    /// In a periodic cell without near pairs: the basis `Q₃` (`3N × (3N − 2)`) of rigid
+    /// velocities with zero mean translation that the factor is in (module documentation of
+    /// [`FastBrownian`]: the mean motion is held).
+    mean_free: Option<Mat<f64>>,
 }
 
 /// The response of the Brownian mobility problem to a rigid load `f` (`3N`, reduced): rigid
@@ -74,9 +78,6 @@ impl DenseBrownian {
                 DenseSolver::MAX_PARTICLES
             )));
         }
-        if lubrication.is_none() && matches!(s.domain(), Domain::Periodic(_)) {
-            return Err(no_near_field());
-        }
         let solver = match ewald_xi {
             Some(xi) => DenseSolver::new().ewald_xi(xi),
             None => DenseSolver::new(),
@@ -104,9 +105,13 @@ impl DenseBrownian {
         let far_force = scaled(-0.5);
         let rigid: Vec<usize> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |c| d * p + c)).collect();
         let nf = match lubrication {
-            Some(p) => Some(LubricationMatrix::from_suspension(s, p)?.to_dense()),
+            Some(p) => Some(LubricationMatrix::from_suspension(s, p)?),
             None => None,
         };
+        let periodic = matches!(s.domain(), Domain::Periodic(_));
+        let mean_free =
+            (periodic && nf.as_ref().is_none_or(|r| r.pair_count() == 0)).then(|| zero_net_force_basis(n, RIGID_DOF));
+        let nf = nf.map(|r| r.to_dense());
         let resistance = Mat::from_fn(RIGID_DOF * n, RIGID_DOF * n, |i, j| {
             let (pi, ci, pj, cj) = (i / RIGID_DOF, i % RIGID_DOF, j / RIGID_DOF, j % RIGID_DOF);
             let near = nf
@@ -123,17 +128,39 @@ impl DenseBrownian {
                 0.5 * (k[(d * pi + qi, d * pj + cj)] + k[(d * pj + cj, d * pi + qi)]) + near
             })
         });
-        let factor = resistance.llt(Side::Lower).map_err(|_| {
-            SolveError::NotPositiveDefinite(
-                "the Brownian resistance R_B (without a near field a periodic monolayer's mean motion is unresisted)",
-            )
-        })?;
+        let reduced = match &mean_free {
+            Some(q3) => q3.transpose() * &resistance * q3,
+            None => resistance.clone(),
+        };
+        let factor =
+            reduced.llt(Side::Lower).map_err(|_| SolveError::NotPositiveDefinite("the Brownian resistance R_B"))?;
         let lower = factor.L().to_owned();
         let near = match lubrication {
             Some(p) => Some(NearFieldNoise::new(s, p)?),
             None => None,
         };
-        Ok(Self { n, d, far_force, resistance, strain_rigid, factor, lower, near })
+        Ok(Self { n, d, far_force, resistance, strain_rigid, factor, lower, near, mean_free })
+    }
+
+    /// `M_B b` for rigid right-hand sides `b` (`3N` rows): `R_B⁻¹ b`, or `Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ b`
+    /// when the mean motion is held.
+    fn mobility_of(&self, b: Mat<f64>) -> Mat<f64> {
+        match &self.mean_free {
+            Some(q3) => q3 * self.factor.solve(q3.transpose() * b),
+            None => self.factor.solve(b),
+        }
+    }
+
+    /// The basis `Q₃` of rigid velocities with zero mean translation when the mean motion is
+    /// held (a periodic cell without near pairs: [`FastBrownian`]); the factor is then that of
+    /// `Q₃ᵀ R_B Q₃` and a sample `Q₃ L⁻ᵀ w`.
+    pub fn mean_free_basis(&self) -> Option<&Mat<f64>> {
+        self.mean_free.as_ref()
+    }
+
+    /// Normals a sample draws: `3N`, or `3N − 2` when the mean motion is held.
+    pub fn normals(&self) -> usize {
+        self.lower.nrows()
     }
 
     /// `R_B` (`3N × 3N`, reduced units).
@@ -141,14 +168,14 @@ impl DenseBrownian {
         &self.resistance
     }
 
-    /// The Cholesky factor `L` (`R_B = L Lᵀ`).
+    /// The Cholesky factor `L` (`R_B = L Lᵀ`; `Q₃ᵀ R_B Q₃ = L Lᵀ` when the mean motion is held).
     pub fn factor(&self) -> &Mat<f64> {
         &self.lower
     }
 
-    /// `M_B = R_B⁻¹` (`3N × 3N`).
+    /// `M_B = R_B⁻¹` (`3N × 3N`; `Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ` when the mean motion is held).
     pub fn mobility(&self) -> Mat<f64> {
-        self.factor.solve(Mat::<f64>::identity(RIGID_DOF * self.n, RIGID_DOF * self.n))
+        self.mobility_of(Mat::<f64>::identity(RIGID_DOF * self.n, RIGID_DOF * self.n))
     }
 
     /// The pair noise of the near field, if any.
@@ -156,14 +183,14 @@ impl DenseBrownian {
         self.near.as_ref()
     }
 
-    /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`).
+    /// `M_B f` for a rigid load `f` (`3N`).
     pub fn mobility_times(&self, f: &[f64]) -> Result<Vec<f64>, SolveError> {
         check_len("rigid load", f.len(), RIGID_DOF * self.n)?;
-        let v = self.factor.solve(Mat::from_fn(f.len(), 1, |i, _| f[i]));
+        let v = self.mobility_of(Mat::from_fn(f.len(), 1, |i, _| f[i]));
         Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
     }
 
-    /// The response to a rigid load `f` (`3N`): `v = R_B⁻¹ f` and `s_f = (K + R_nf)_sr v`.
+    /// The response to a rigid load `f` (`3N`): `v = M_B f` and `s_f = (K + R_nf)_sr v`.
     pub fn response(&self, f: &[f64]) -> Result<LoadResponse, SolveError> {
         let v = self.mobility_times(f)?;
         let stresslets_on_fluid = match &self.strain_rigid {
@@ -179,14 +206,16 @@ impl DenseBrownian {
         self.strain_rigid.as_ref().map(|b| b * self.mobility())
     }
 
-    /// A sample `v = L⁻ᵀ w` for `3N` fresh normals.
+    /// A sample `v = L⁻ᵀ w` for [`Self::normals`] fresh normals.
     pub fn sample(&self, rng: &mut Rng) -> Vec<f64> {
-        let w: Vec<f64> = (0..RIGID_DOF * self.n).map(|_| rng.normal()).collect();
-        self.velocity_of_normals(&w)
+        let w: Vec<f64> = (0..self.normals()).map(|_| rng.normal()).collect();
+        self.velocity_of_normals(&w).expect("as many normals as the factor's rows")
     }
 
-    /// `v = L⁻ᵀ w` (back substitution).
-    pub fn velocity_of_normals(&self, w: &[f64]) -> Vec<f64> {
+    /// `v = L⁻ᵀ w` (back substitution; `Q₃ L⁻ᵀ w` when the mean motion is held) for
+    /// [`Self::normals`] normals `w`.
+    pub fn velocity_of_normals(&self, w: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("Brownian normals", w.len(), self.normals())?;
         let l = &self.lower;
         let dim = w.len();
         let mut v = w.to_vec();
@@ -197,7 +226,10 @@ impl DenseBrownian {
             }
             v[i] = acc / l[(i, i)];
         }
-        v
+        Ok(match &self.mean_free {
+            Some(q3) => (0..q3.nrows()).map(|i| (0..dim).map(|k| q3[(i, k)] * v[k]).sum()).collect(),
+            None => v,
+        })
     }
 
     /// The split route with exact pieces: far-field Brownian force `Q A^{-1/2} Qᵀ w₁` (`w₁`:
@@ -211,19 +243,9 @@ impl DenseBrownian {
             None => vec![0.0; RIGID_DOF * self.n],
         };
         let rhs = Mat::from_fn(RIGID_DOF * self.n, 1, |i, _| f[(self.d * (i / RIGID_DOF) + i % RIGID_DOF, 0)] + f2[i]);
-        let v = self.factor.solve(&rhs);
+        let v = self.mobility_of(rhs);
         Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
     }
-}
-
-/// The refusal of a periodic Brownian sampler without a near field.
-fn no_near_field() -> SolveError {
-    InputError::new(
-        "brownian",
-        "in a periodic cell needs the near field (hydrodynamics.lubrication): without it the mean motion of the \
-         monolayer is unresisted and its Brownian displacement undefined",
-    )
-    .into()
 }
 
 fn check_len(what: &str, got: usize, want: usize) -> Result<(), SolveError> {
@@ -259,14 +281,20 @@ pub struct FastSampleReport {
 ///    linearity `λ = λ₀ + Σ α_c λ_c`, the two `λ_c` solved once per configuration
 ///    ([`Self::new`]); `α` from the 2×2 system "net force of `λ` = 0".
 ///
-/// A periodic cell needs a near field: without one `R_B u_c = 0` (a uniform translation of the
-/// whole monolayer meets no resistance once the net-force mode's mobility is unbounded) and the
-/// 2×2 system is singular.
+/// A periodic cell without near pairs (no lubrication, or no pair within its cut-off) has
+/// `R_B u_c = 0`: a uniform translation of the whole monolayer meets no resistance once the
+/// net-force mode's mobility is unbounded, and its Brownian displacement is undefined. There the
+/// mean motion is held: `v` is taken with zero mean translation (`α` so chosen) and the load with
+/// zero net force, so `M_B = Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ` (`Q₃` a basis of rigid velocities with zero
+/// mean translation), the limit of the relative motion as the near field's resistance to a
+/// uniform translation vanishes; the net force of `λ` is then zero by itself (`λ_r = f₂ = 0`).
 pub struct FastBrownian<'a> {
     ops: &'a dyn ResistanceOperators,
     near: Option<NearFieldNoise>,
     /// Per uniform direction `c`: `v_c + u_c`, the net far-field force of `λ_c`, and `λ_c`.
     uniform: Vec<(Vec<f64>, [f64; 2], Vec<f64>)>,
+    /// A periodic cell without near pairs: the mean motion is held.
+    mean_held: bool,
     tol: f64,
 }
 
@@ -297,10 +325,9 @@ impl<'a> FastBrownian<'a> {
             None => None,
         };
         let mut uniform = Vec::new();
-        if periodic {
-            let Some(r) = ops.near_field() else {
-                return Err(no_near_field());
-            };
+        let near_pairs = ops.near_field().is_some_and(|r| r.pair_count() > 0);
+        let mean_held = periodic && !near_pairs;
+        if let (true, Some(r)) = (periodic && near_pairs, ops.near_field()) {
             for c in 0..2 {
                 let mut u = vec![0.0; RIGID_DOF * n];
                 (0..n).for_each(|p| u[RIGID_DOF * p + c] = 1.0);
@@ -326,7 +353,7 @@ impl<'a> FastBrownian<'a> {
             }
         }
         let tol = crate::solver::fast::KRYLOV_SHARE * ops.tolerance();
-        Ok(Self { ops, near, uniform, tol })
+        Ok(Self { ops, near, uniform, mean_held, tol })
     }
 
     /// The pair noise of the near field, if any.
@@ -338,7 +365,7 @@ impl<'a> FastBrownian<'a> {
     pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
         check_len("far-field Brownian normals", w_far.len(), d * n)?;
-        let periodic = !self.uniform.is_empty();
+        let periodic = !self.uniform.is_empty() || self.mean_held;
         let mut b = w_far.to_vec();
         if periodic {
             remove_net_force(&mut b, d);
@@ -405,6 +432,10 @@ impl<'a> FastBrownian<'a> {
     fn solve_with(&self, f2: &[f64], g: &[f64]) -> Result<(Vec<f64>, Vec<f64>, usize), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
         let periodic = !self.uniform.is_empty();
+        let mut f2 = f2.to_vec();
+        if self.mean_held {
+            remove_net_force(&mut f2, RIGID_DOF);
+        }
         let gr: Vec<f64> =
             (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| g[d * p + q]).collect();
         let mut rg = vec![0.0; RIGID_DOF * n];
@@ -433,6 +464,9 @@ impl<'a> FastBrownian<'a> {
                 v.iter_mut().zip(vc).for_each(|(a, b)| *a += alpha[c] * b);
                 lam.iter_mut().zip(lc).for_each(|(a, b)| *a += alpha[c] * b);
             }
+        }
+        if self.mean_held {
+            remove_net_force(&mut v, RIGID_DOF);
         }
         Ok((v, lam, sol.krylov.iterations))
     }

@@ -354,13 +354,6 @@ impl<'a> Simulation<'a> {
                  rates would need the thermal rotations)",
             ));
         }
-        if lubrication.is_none() && matches!(self.template.domain(), Domain::Periodic(_)) {
-            return Err(InputError::new(
-                "brownian",
-                "in a periodic cell needs hydrodynamics.lubrication = true: without a near field the mean motion \
-                 of the monolayer is unresisted and its Brownian displacement undefined",
-            ));
-        }
         let kt = b.thermal_energy(self.template.viscosity(), self.radius(), self.template.flow());
         self.state.noise = Some(crate::seeding::rng::Rng::seed_from_u64(b.seed).state());
         self.state.displacements = vec![[0.0; 2]; self.state.positions.len()];
