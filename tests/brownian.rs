@@ -181,7 +181,7 @@ fn dense_split_route_samples_have_the_fdt_covariance() {
         .map(|_| {
             let w1: Vec<f64> = (0..6 * susp.len()).map(|_| rng.normal()).collect();
             let w2: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
-            b.velocity_from(&w1, &w2).unwrap()
+            b.velocity_of(&b.far_velocity(&w1).unwrap(), &w2).unwrap()
         })
         .collect();
     let t = whitened_statistic(&samples, b.factor());
@@ -199,7 +199,9 @@ fn dense_split_route_samples_have_the_fdt_covariance() {
 }
 
 #[test]
-fn fast_sampler_matches_the_dense_split_route_for_the_same_normals() {
+fn fast_sampler_matches_the_dense_split_route_for_the_same_far_field_velocity() {
+    // one fluctuating far-field velocity g and the same pair normals: the fast force-form solve
+    // and the uniform-translation constraint against the dense R_B⁻¹ (K g + f₂)_r
     let params = LubricationParameters::default();
     for (n, c, s, tol) in [(20, 0.35, 1u64, 1e-4), (30, 0.4, 2, 1e-6)] {
         let (susp, gap) = monolayer(n, c, s);
@@ -214,18 +216,60 @@ fn fast_sampler_matches_the_dense_split_route_for_the_same_normals() {
         for _ in 0..3 {
             let w1: Vec<f64> = (0..6 * n).map(|_| rng.normal()).collect();
             let w2: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
-            let vd = b.velocity_from(&w1, &w2).unwrap();
-            let (vf, report) = fast.velocity_from(&w1, &w2).unwrap();
-            let e = (vf.iter().zip(&vd).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
-                / vd.iter().map(|b| b * b).sum::<f64>())
-            .sqrt();
+            let g = b.far_velocity(&w1).unwrap();
+            let vd = b.velocity_of(&g, &w2).unwrap();
+            let (vf, iterations) = fast.velocity_of(&g, &w2).unwrap();
+            let e = rel_err(&vf, &vd);
             worst = worst.max(e);
-            println!(
-                "N = {n}, tol {tol:e}, gap {gap:.1e}: relative error {e:.2e}, {} Lanczos steps (change {:.1e}), {} GMRES iterations",
-                report.lanczos_steps, report.lanczos_change, report.krylov_iterations
-            );
+            println!("N = {n}, tol {tol:e}, gap {gap:.1e}: relative error {e:.2e}, {iterations} GMRES iterations");
         }
+        // measured 1.3e-5 … 7.6e-5 at tol 1e-4, 2.4e-7 … 7.9e-7 at 1e-6
         assert!(worst < tol, "fast vs dense Brownian velocity: {worst:e} at tolerance {tol:e}");
+    }
+}
+
+#[test]
+fn the_fast_far_field_velocity_is_the_positive_split_root() {
+    // g = P [(P M_r P)^{1/2} P w_r + B ζ]: the real-space root by Lanczos against the exact
+    // root of the fast operator's own M_r (column by column), the wave part exact (above)
+    let params = LubricationParameters::default();
+    for (n, c, s, tol) in [(20, 0.35, 1u64, 1e-4), (30, 0.4, 2, 1e-6)] {
+        let (susp, _) = monolayer(n, c, s);
+        let (mr, _, _) = split_far_field(&susp, monolayer_sd::solver::fast::FAR_FIELD_SHARE * tol);
+        let q = monolayer_sd::brownian::zero_net_force_basis(n, 6);
+        let a = q.transpose() * &mr * &q;
+        let a = Mat::from_fn(a.nrows(), a.ncols(), |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
+        let eig = a.self_adjoint_eigen(Side::Lower).unwrap();
+        let (z, lam) = (eig.U(), eig.S());
+        assert!((0..a.nrows()).all(|k| lam[k] > 0.0), "P M_r P positive definite");
+        let zl = Mat::from_fn(z.nrows(), z.ncols(), |i, k| z[(i, k)] * lam[k].sqrt());
+        let root = &q * (&zl * z.transpose()) * q.transpose();
+        let solver = FastSolver::new(tol).unwrap().with_lubrication(params);
+        let problem = solver.prepare_fast(&susp).unwrap();
+        let fast = FastBrownian::new(&problem, &susp, Some(&params)).unwrap();
+        let mut rng = StreamRng::seed_from_u64(s + 40);
+        use monolayer_sd::solver::ResistanceOperators;
+        let zeta = vec![0.0; problem.wave_normals()];
+        // the modes' multipliers are positive semi-definite: what is clipped is round-off
+        let roots = problem.wave_roots();
+        assert!(roots.smallest_relative_eigenvalue > -1e-14, "{}", roots.smallest_relative_eigenvalue);
+        let mut worst = 0.0f64;
+        let mut steps = Vec::new();
+        for _ in 0..3 {
+            let w: Vec<f64> = (0..6 * n).map(|_| rng.normal()).collect();
+            let (g, iterations, _) = fast.far_velocity(&w, &zeta).unwrap();
+            let exact = &root * Mat::from_fn(6 * n, 1, |i, _| w[i]);
+            let exact: Vec<f64> = (0..6 * n).map(|i| exact[(i, 0)]).collect();
+            worst = worst.max(rel_err(&g, &exact));
+            steps.push(iterations);
+        }
+        let er = sym_eigenvalues(&a);
+        println!(
+            "N = {n}, tol {tol:e}: P M_r P in [{:.3e}, {:.3e}], Lanczos {steps:?} steps, relative error {worst:.2e}",
+            er[0],
+            er[er.len() - 1]
+        );
+        assert!(worst < tol, "Lanczos root of M_r: {worst:e}");
     }
 }
 
@@ -316,8 +360,9 @@ fn without_near_pairs_the_mean_motion_is_held_and_the_relative_motion_is_the_lim
         let mut worst = 0.0f64;
         for _ in 0..5 {
             let w1: Vec<f64> = (0..6 * n).map(|_| rng.normal()).collect();
-            let (vf, _) = fast.velocity_from(&w1, &[]).unwrap();
-            let vd = b.velocity_from(&w1, &[]).unwrap();
+            let g = b.far_velocity(&w1).unwrap();
+            let (vf, _) = fast.velocity_of(&g, &[]).unwrap();
+            let vd = b.velocity_of(&g, &[]).unwrap();
             worst = worst.max(rel_err(&vf, &vd));
             let f: Vec<f64> = (0..3 * n).map(|_| rng.normal()).collect();
             worst = worst.max(rel_err(&fast.mobility_times(&f).unwrap().0, &b.mobility_times(&f).unwrap()));
@@ -842,4 +887,58 @@ fn hard_contact_holds_brownian_pairs_at_the_roughness_height() {
     let (smallest, steps, pressed, rejected) = run_rough_scene(&soft);
     println!("asperities, Pe = 1: smallest gap {smallest:.6e} a over {steps} steps, {pressed} with forces, {rejected} rejected");
     assert!(smallest > 0.0 && smallest < 0.01, "compressed asperities: {smallest:e}");
+}
+
+/// `(M_r, M_w)` of the fast far field of `s` at tolerance `tol`, column by column (`6N × 6N`).
+fn split_far_field(s: &Suspension, tol: f64) -> (Mat<f64>, Mat<f64>, monolayer_sd::farfield::fast::FastFarField) {
+    use monolayer_sd::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
+    let Domain::Periodic(l) = s.domain() else { panic!("periodic") };
+    let ff = FastFarField::new(s.positions(), l, FastParameters::from_tolerance(tol));
+    let d = 6 * s.len();
+    let (mut mr, mut mw) = (Mat::<f64>::zeros(d, d), Mat::<f64>::zeros(d, d));
+    let mut scratch = FarFieldScratch::default();
+    for j in 0..d {
+        let mut x = vec![0.0; d];
+        x[j] = 1.0;
+        let (mut full, mut real) = (vec![0.0; d], vec![0.0; d]);
+        ff.apply_with(&x, &mut full, &mut scratch);
+        ff.apply_real_with(&x, &mut real, &mut scratch);
+        for i in 0..d {
+            mr[(i, j)] = real[i];
+            mw[(i, j)] = full[i] - real[i];
+        }
+    }
+    (mr, mw, ff)
+}
+
+#[test]
+fn the_wave_space_sample_has_exactly_the_wave_space_mobility_as_covariance() {
+    // B Bᵀ summed over every unit normal of the mesh against M_w applied to unit vectors
+    use monolayer_sd::farfield::fast::FarFieldScratch;
+    let (susp, _) = monolayer(6, 0.3, 2);
+    let (_, mw, ff) = split_far_field(&susp, 1e-4);
+    let roots = ff.wave_roots();
+    let d = 6 * susp.len();
+    let mut c = Mat::<f64>::zeros(d, d);
+    let mut scratch = FarFieldScratch::default();
+    let mut zeta = vec![0.0; ff.wave_normals()];
+    for j in 0..zeta.len() {
+        zeta[j] = 1.0;
+        let mut b = vec![0.0; d];
+        ff.wave_sample_add(&roots, &zeta, &mut b, &mut scratch);
+        zeta[j] = 0.0;
+        for p in 0..d {
+            for q in 0..d {
+                c[(p, q)] += b[p] * b[q];
+            }
+        }
+    }
+    let e = rel(&c, &mw);
+    println!(
+        "mesh {:?}: ‖B Bᵀ − M_w‖/‖M_w‖ = {e:.2e}; {} eigenvalues clipped, smallest relative {:.1e}",
+        ff.mesh_size(),
+        roots.clipped,
+        roots.smallest_relative_eigenvalue
+    );
+    assert!(e < 1e-12, "B Bᵀ vs M_w: {e:e}");
 }

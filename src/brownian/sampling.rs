@@ -8,6 +8,7 @@ use super::near_noise::NearFieldNoise;
 use super::{remove_net_force, zero_net_force_basis};
 use crate::error::{InputError, SolveError};
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
+use crate::mesh::spectral::WaveRoots;
 use crate::sector::{DOF, RIGID_DOF};
 use crate::seeding::rng::Rng;
 use crate::solver::dense::DenseSolver;
@@ -26,9 +27,10 @@ pub const MAX_LANCZOS_STEPS: usize = 400;
 pub struct DenseBrownian {
     n: usize,
     d: usize,
-    /// `K^{1/2}`-like map of the far-field normals to the far-field Brownian force:
-    /// `Q A^{-1/2} Qᵀ` (`dN × dN`), `A = Qᵀ M∞ Q`.
-    far_force: Mat<f64>,
+    /// `K = Q A⁻¹ Qᵀ` (`dN × dN`), `A = Qᵀ M∞ Q`: the far-field resistance.
+    far_resistance: Mat<f64>,
+    /// `Q A^{1/2} Qᵀ`: the root of `P M∞ P`, the map of normals to a far-field velocity.
+    far_root: Mat<f64>,
     resistance: Mat<f64>,
     /// `(K + R_nf)_sr` (`3N × 3N`: the strain rows against the rigid columns; `None` at FT).
     strain_rigid: Option<Mat<f64>>,
@@ -102,7 +104,7 @@ impl DenseBrownian {
             &q * (&zl * z.transpose()) * q.transpose()
         };
         let k = scaled(-1.0);
-        let far_force = scaled(-0.5);
+        let far_root = scaled(0.5);
         let rigid: Vec<usize> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |c| d * p + c)).collect();
         let nf = match lubrication {
             Some(p) => Some(LubricationMatrix::from_suspension(s, p)?),
@@ -139,7 +141,7 @@ impl DenseBrownian {
             Some(p) => Some(NearFieldNoise::new(s, p)?),
             None => None,
         };
-        Ok(Self { n, d, far_force, resistance, strain_rigid, factor, lower, near, mean_free })
+        Ok(Self { n, d, far_resistance: k, far_root, resistance, strain_rigid, factor, lower, near, mean_free })
     }
 
     /// `M_B b` for rigid right-hand sides `b` (`3N` rows): `R_B⁻¹ b`, or `Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ b`
@@ -232,12 +234,19 @@ impl DenseBrownian {
         })
     }
 
-    /// The split route with exact pieces: far-field Brownian force `Q A^{-1/2} Qᵀ w₁` (`w₁`:
-    /// `dN` normals), near-field load `f₂` from `w₂` (6 a pair image), `v = R_B⁻¹ (…)_r`.
-    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<Vec<f64>, SolveError> {
-        check_len("far-field Brownian normals", w_far.len(), self.d * self.n)?;
-        let w = Mat::from_fn(w_far.len(), 1, |i, _| w_far[i]);
-        let f = &self.far_force * &w;
+    /// The split route's fluctuating far-field velocity with exact pieces: `g = Q A^{1/2} Qᵀ w`
+    /// (`w`: `dN` normals; covariance `P M∞ P`).
+    pub fn far_velocity(&self, w: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("far-field Brownian normals", w.len(), self.d * self.n)?;
+        let g = &self.far_root * Mat::from_fn(w.len(), 1, |i, _| w[i]);
+        Ok((0..g.nrows()).map(|i| g[(i, 0)]).collect())
+    }
+
+    /// The split route's velocity: far-field Brownian force `K g` of the far-field velocity `g`
+    /// (`dN`), near-field load `f₂` from `w_near` (6 a pair image), `v = M_B (K g + f₂)_r`.
+    pub fn velocity_of(&self, g: &[f64], w_near: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("far-field Brownian velocity", g.len(), self.d * self.n)?;
+        let f = &self.far_resistance * Mat::from_fn(g.len(), 1, |i, _| g[i]);
         let f2 = match &self.near {
             Some(nn) => nn.load_from(w_near)?,
             None => vec![0.0; RIGID_DOF * self.n],
@@ -258,7 +267,7 @@ fn check_len(what: &str, got: usize, want: usize) -> Result<(), SolveError> {
 /// How one fast Brownian sample went.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FastSampleReport {
-    /// Lanczos steps of the far-field square root.
+    /// Lanczos steps of the real-space square root.
     pub lanczos_steps: usize,
     /// The relative change of its last step.
     pub lanczos_change: f64,
@@ -268,10 +277,13 @@ pub struct FastSampleReport {
 
 /// The Brownian sampler of the fast solver: never forms `M∞^{1/2}` or `R_B`.
 ///
-/// 1. `g = (P M∞ P)^{1/2} P w₁` by Lanczos on the far-field operator ([`super::lanczos`]), `P`
-///    the projector on zero net force (`dN`): the far-field Brownian force is `K g`, whose
-///    covariance is `K = (P M∞ P)⁺` (the Banchio–Brady term `M∞^{-1/2} w₁` with the net-force
-///    mode removed), and `g` is the fluctuating far-field velocity it stands for.
+/// 1. `g` of covariance `P M∞ P` by the positive split `M∞ = M_r + M_w` ([`Self::far_velocity`]):
+///    `P (P M_r P)^{1/2} P w_r` by Lanczos on the real-space part ([`super::lanczos`]; `M_r` is
+///    local and well conditioned, so the steps do not grow with `N`) plus `P B ζ`, the
+///    wave-space part's exact root on the mesh (`B Bᵀ = M_w`); `P` the projector on zero net
+///    force (`dN`): the far-field Brownian force is `K g`, whose covariance is
+///    `K = (P M∞ P)⁺` (the Banchio–Brady term `M∞^{-1/2} w₁` with the net-force mode removed),
+///    and `g` is the fluctuating far-field velocity it stands for.
 /// 2. `f₂` from the pair square roots ([`NearFieldNoise`]).
 /// 3. `R_B v = (K g)_r + f₂` solved in the force form with `λ = K (V − g)`, `V = (v, 0)`: `λ`
 ///    has zero net force and `M∞ λ = V − g − U α` for a uniform velocity `α` (2 unknowns: the
@@ -295,6 +307,9 @@ pub struct FastBrownian<'a> {
     uniform: Vec<(Vec<f64>, [f64; 2], Vec<f64>)>,
     /// A periodic cell without near pairs: the mean motion is held.
     mean_held: bool,
+    /// The wave-space part's mode-wise square roots, made at the first sample (mobility
+    /// products do not need them).
+    roots: std::cell::OnceCell<WaveRoots>,
     tol: f64,
 }
 
@@ -353,7 +368,7 @@ impl<'a> FastBrownian<'a> {
             }
         }
         let tol = crate::solver::fast::KRYLOV_SHARE * ops.tolerance();
-        Ok(Self { ops, near, uniform, mean_held, tol })
+        Ok(Self { ops, near, uniform, mean_held, roots: std::cell::OnceCell::new(), tol })
     }
 
     /// The pair noise of the near field, if any.
@@ -361,12 +376,17 @@ impl<'a> FastBrownian<'a> {
         self.near.as_ref()
     }
 
-    /// The velocity for given normals: `w_far` (`dN`) and `w_near` (6 a pair image).
-    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
+    /// The fluctuating far-field velocity `g` (`dN`, zero net force, covariance `P M∞ P`) of
+    /// the positive split `M∞ = M_r + M_w`: `g = P [(P M_r P)^{1/2} P w_r + B ζ]`, the real-space
+    /// root by Lanczos (`w_r`: `dN` normals) and the wave-space one exact on the mesh
+    /// (`ζ`: [`ResistanceOperators::wave_normals`] normals, `B Bᵀ = M_w`); with the Lanczos
+    /// steps and their last relative change.
+    pub fn far_velocity(&self, w_real: &[f64], zeta: &[f64]) -> Result<(Vec<f64>, usize, f64), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
-        check_len("far-field Brownian normals", w_far.len(), d * n)?;
+        check_len("real-space Brownian normals", w_real.len(), d * n)?;
+        check_len("wave-space Brownian normals", zeta.len(), self.ops.wave_normals())?;
         let periodic = !self.uniform.is_empty() || self.mean_held;
-        let mut b = w_far.to_vec();
+        let mut b = w_real.to_vec();
         if periodic {
             remove_net_force(&mut b, d);
         }
@@ -376,22 +396,32 @@ impl<'a> FastBrownian<'a> {
             if periodic {
                 remove_net_force(&mut y, d);
             }
-            self.ops.far_field(&y, out);
+            self.ops.far_field_real(&y, out);
             if periodic {
                 remove_net_force(out, d);
             }
         };
         let LanczosSqrt { x: mut g, iterations, last_change } =
             sqrt_times(&mut apply, &b, self.tol, MAX_LANCZOS_STEPS)?;
+        self.ops.wave_sample_add(self.wave_roots(), zeta, &mut g);
         if periodic {
             remove_net_force(&mut g, d);
         }
+        Ok((g, iterations, last_change))
+    }
+
+    /// The Brownian velocity `v = R_B⁻¹ ((K g)_r + f₂)` of a fluctuating far-field velocity `g`
+    /// (`dN`, zero net force) and the pair normals `w_near` (6 a pair image): one force-form
+    /// solve; with its GMRES iterations.
+    pub fn velocity_of(&self, g: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, usize), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        check_len("far-field Brownian velocity", g.len(), d * n)?;
         let f2 = match &self.near {
             Some(nn) => nn.load_from(w_near)?,
             None => vec![0.0; RIGID_DOF * n],
         };
-        let (v, _, krylov_iterations) = self.solve_with(&f2, &g)?;
-        Ok((v, FastSampleReport { lanczos_steps: iterations, lanczos_change: last_change, krylov_iterations }))
+        let (v, _, krylov_iterations) = self.solve_with(&f2, g)?;
+        Ok((v, krylov_iterations))
     }
 
     /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`), one force-form solve; with the number of
@@ -471,13 +501,22 @@ impl<'a> FastBrownian<'a> {
         Ok((v, lam, sol.krylov.iterations))
     }
 
-    /// A sample for fresh normals from `rng` (the far-field ones first, then the pairs').
+    /// A sample for fresh normals from `rng` (the real-space far-field ones first, then the
+    /// wave-space ones, then the pairs').
     pub fn sample(&self, rng: &mut Rng) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
-        let w_far: Vec<f64> = (0..d * n).map(|_| rng.normal()).collect();
+        let w_real: Vec<f64> = (0..d * n).map(|_| rng.normal()).collect();
+        let zeta: Vec<f64> = (0..self.ops.wave_normals()).map(|_| rng.normal()).collect();
         let pairs = self.near.as_ref().map_or(0, |nn| nn.pair_count());
         let w_near: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
-        self.velocity_from(&w_far, &w_near)
+        let (g, lanczos_steps, lanczos_change) = self.far_velocity(&w_real, &zeta)?;
+        let (v, krylov_iterations) = self.velocity_of(&g, &w_near)?;
+        Ok((v, FastSampleReport { lanczos_steps, lanczos_change, krylov_iterations }))
+    }
+
+    /// The wave-space roots, made on first use.
+    fn wave_roots(&self) -> &WaveRoots {
+        self.roots.get_or_init(|| self.ops.wave_roots())
     }
 }
 

@@ -50,7 +50,7 @@ use crate::geometry::{CellList, Insertion, Torus};
 use crate::lattice::Lattice;
 use crate::mesh::q2d::Q2dKernel;
 pub use crate::mesh::spectral::MeshTiming;
-use crate::mesh::spectral::{next_smooth_even, MeshWorkspace, SpectralMesh};
+use crate::mesh::spectral::{next_smooth_even, MeshWorkspace, SpectralMesh, WaveRoots};
 use crate::mesh::window::EsWindow;
 use crate::sector::DOF;
 use rayon::prelude::*;
@@ -516,9 +516,20 @@ impl FastFarField {
 
     /// `y = M∞ x` in the caller's buffers `scratch`; returns the wall-clock split of this apply.
     pub fn apply_with(&self, x: &[f64], y: &mut [f64], scratch: &mut FarFieldScratch) -> FastTiming {
+        let t0 = Instant::now();
+        self.apply_real_with(x, y, scratch);
+        let real = t0.elapsed().as_secs_f64();
+        let mesh = self.mesh.apply_add(x, y, &mut scratch.mesh);
+        FastTiming { real, mesh, total: t0.elapsed().as_secs_f64() }
+    }
+
+    /// `y = M_r x`, the far field without its wave-space part: the self term less the wave
+    /// part at `x = 0`, the `k = 0` finite part and the real-space pairs. With
+    /// [`Self::wave_sample_add`] the positive split of the Brownian far field (`M∞ = M_r +
+    /// M_wave`, each part positive semi-definite on zero net force: docs/brownian.md).
+    pub fn apply_real_with(&self, x: &[f64], y: &mut [f64], scratch: &mut FarFieldScratch) {
         let n = self.positions.len();
         assert!(x.len() == DOF * n && y.len() == DOF * n, "apply: vectors must have length 6N");
-        let t0 = Instant::now();
         // self term and k = 0 finite part: `y_a = [M_self − M_wave3D(0)] x_a + X (F_x, F_y)`
         let (fx, fy) = x.chunks(DOF).fold((0.0, 0.0), |acc, c| (acc.0 + c[0], acc.1 + c[1]));
         // (with a diagonal self block six products: the same values as the full row sums,
@@ -569,9 +580,23 @@ impl FastFarField {
                 });
             }
         }
-        let real = t0.elapsed().as_secs_f64();
-        let mesh = self.mesh.apply_add(x, y, &mut scratch.mesh);
-        FastTiming { real, mesh, total: t0.elapsed().as_secs_f64() }
+    }
+
+    /// The mode-wise square roots of the wave-space part (`mesh::spectral::SpectralMesh::wave_roots`).
+    pub fn wave_roots(&self) -> WaveRoots {
+        self.mesh.wave_roots()
+    }
+
+    /// `y += B ζ` for [`Self::wave_normals`] standard normals `ζ`, with `B Bᵀ` the wave-space
+    /// part of [`Self::apply_with`] exactly (`mesh::spectral::SpectralMesh::sample_add`; `roots`
+    /// from [`Self::wave_roots`] of this operator's cell).
+    pub fn wave_sample_add(&self, roots: &WaveRoots, normals: &[f64], y: &mut [f64], scratch: &mut FarFieldScratch) {
+        self.mesh.sample_add(roots, normals, y, &mut scratch.mesh);
+    }
+
+    /// Normals a wave-space sample takes: six real fields on the mesh.
+    pub fn wave_normals(&self) -> usize {
+        self.mesh.sample_normals()
     }
 
     /// Seconds spent in [`Self::new`] (tables, mode table, first neighbour list and blocks).

@@ -29,6 +29,7 @@ use crate::error::{InputError, SolveError};
 use crate::farfield::fast::{FarFieldScratch, FastFarField, FastParameters};
 use crate::lattice::Lattice;
 use crate::lubrication::{LubricationMatrix, LubricationParameters, NearPairList, DEFAULT_NEAR_SKIN};
+use crate::mesh::spectral::WaveRoots;
 use crate::sector::{DOF, RIGID_DOF};
 use crate::system::Domain;
 use crate::system::{HydrodynamicLevel, Suspension};
@@ -611,6 +612,46 @@ impl ResistanceOperators for FastProblem<'_> {
 
     fn tolerance(&self) -> f64 {
         self.tolerance
+    }
+
+    fn far_field_real(&self, x: &[f64], y: &mut [f64]) {
+        let ff: &FastFarField = &self.far_field;
+        let mut scratch = self.scratch.borrow_mut();
+        if self.suspension.level() == HydrodynamicLevel::FTS {
+            ff.apply_real_with(x, y, &mut scratch);
+            return;
+        }
+        let n = self.suspension.len();
+        let (mut x6, mut y6) = (vec![0.0; DOF * n], vec![0.0; DOF * n]);
+        for p in 0..n {
+            x6[DOF * p..DOF * p + RIGID_DOF].copy_from_slice(&x[RIGID_DOF * p..RIGID_DOF * (p + 1)]);
+        }
+        ff.apply_real_with(&x6, &mut y6, &mut scratch);
+        for p in 0..n {
+            y[RIGID_DOF * p..RIGID_DOF * (p + 1)].copy_from_slice(&y6[DOF * p..DOF * p + RIGID_DOF]);
+        }
+    }
+
+    fn wave_roots(&self) -> WaveRoots {
+        self.far_field.wave_roots()
+    }
+
+    fn wave_normals(&self) -> usize {
+        self.far_field.wave_normals()
+    }
+
+    fn wave_sample_add(&self, roots: &WaveRoots, normals: &[f64], y: &mut [f64]) {
+        let ff: &FastFarField = &self.far_field;
+        let mut scratch = self.scratch.borrow_mut();
+        let n = self.suspension.len();
+        let mut y6 = vec![0.0; DOF * n];
+        ff.wave_sample_add(roots, normals, &mut y6, &mut scratch);
+        let d = self.unknowns();
+        for p in 0..n {
+            for q in 0..d {
+                y[d * p + q] += y6[DOF * p + q];
+            }
+        }
     }
 }
 

@@ -275,6 +275,17 @@ pub trait ResistanceOperators {
     fn solve_rhs(&self, rhs: Vec<f64>) -> Result<force_form::ForceFormSolution, SolveError>;
     /// The relative accuracy the solves are made to (the method's tolerance).
     fn tolerance(&self) -> f64;
+    /// `y = M_r x` (`dN`): the far field without its wave-space part, the real-space half of
+    /// the positive split `M∞ = M_r + M_w` (both positive semi-definite on zero net force;
+    /// docs/brownian.md).
+    fn far_field_real(&self, x: &[f64], y: &mut [f64]);
+    /// The mode-wise square roots of the wave-space part `M_w` of the configuration's cell.
+    fn wave_roots(&self) -> crate::mesh::spectral::WaveRoots;
+    /// Normals one wave-space sample takes.
+    fn wave_normals(&self) -> usize;
+    /// `y += B ζ` (`dN`) for [`Self::wave_normals`] standard normals `ζ`, `B Bᵀ = M_w`
+    /// exactly, `roots` from [`Self::wave_roots`].
+    fn wave_sample_add(&self, roots: &crate::mesh::spectral::WaveRoots, normals: &[f64], y: &mut [f64]);
 }
 
 /// Which solver computes the hydrodynamics (scene key `hydrodynamics.method`, CLI `--method`).
