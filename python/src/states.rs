@@ -181,6 +181,18 @@ fn state_dict<'py>(py: Python<'py>, m: StateMsg) -> PyResult<Bound<'py, PyDict>>
     d.set_item("min_gap", s.min_gap)?;
     d.set_item("overlaps", s.overlaps)?;
     d.set_item("contacts_per_particle", s.contacts_per_particle)?;
+    // the contact part of the stress and of each measure (timeseries.csv's contact_* columns)
+    let c = s.contact.as_ref();
+    match c.map(|c| c.stress) {
+        Some(t) => d.set_item("contact_stress", numpy::PyArray1::from_vec(py, vec![t.xx, t.xy, t.yy, t.zz]))?,
+        None => d.set_item("contact_stress", py.None())?,
+    }
+    let cr = c.and_then(|c| c.response.as_ref());
+    d.set_item("contact_viscosity_ratio", cr.map(|r| r.viscosity_ratio))?;
+    d.set_item("contact_normal_in_plane", cr.map(|r| r.normal_in_plane))?;
+    d.set_item("contact_normal_out_of_plane", cr.map(|r| r.normal_out_of_plane))?;
+    d.set_item("psi6", s.psi6)?;
+    d.set_item("psi6_local", s.psi6_local)?;
     // the Brownian part of the stress and of each measure (timeseries.csv's brownian_* columns)
     let b = s.brownian.as_ref();
     match b.map(|b| b.stress) {

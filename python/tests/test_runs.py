@@ -178,10 +178,20 @@ def test_rough_random_start_is_seeded_above_the_asperities_and_runs_as_the_cli_d
                    capture_output=True)
     sc = m.Scene.from_parts(s, sc_file.hydrodynamics, run={"strain": 0.02, "output_every": 0.01},
                             contact={"model": "hard", "roughness": delta})
-    m.Simulation(sc).run(tmp_path / "py")
+    states = list(m.Simulation(sc).states(out_dir=tmp_path / "py"))
     ts, _ = m.read_run(tmp_path / "py", as_frame=False)
     assert np.all(ts["viscosity_ratio"] > 1.0)
     assert (tmp_path / "cli" / "timeseries.csv").read_bytes() == (tmp_path / "py" / "timeseries.csv").read_bytes()
+    # the states carry the contact part of the stress and the order: the time series' columns
+    assert len(states) == len(ts["step"])
+    for k, st in enumerate(states):
+        assert st.contact_stress is not None
+        for c, name in enumerate(["xx", "xy", "yy"]):
+            assert st.contact_stress[c] == ts[f"contact_sigma_{name}"][k]
+        assert st.contact_viscosity_ratio == ts["contact_viscosity_ratio"][k]
+        assert st.contact_normal_in_plane == ts["contact_normal_in_plane"][k]
+        assert st.contact_normal_out_of_plane == ts["contact_normal_out_of_plane"][k]
+        assert st.psi6 == ts["psi6"][k] and st.psi6_local == ts["psi6_local"][k]
 
 
 def test_a_brownian_scene_runs_as_the_cli_runs_it_and_from_parts_takes_the_table(tmp_path, cli):

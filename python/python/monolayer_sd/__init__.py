@@ -197,6 +197,17 @@ class State(NamedTuple):
     """Smallest surface gap, in radii."""
     overlaps: int
     contacts_per_particle: float
+    contact_stress: Optional[np.ndarray]
+    """Runs with a contact model: the contact part of ``stress`` (xx, xy, yy, zz), force/length,
+    as ``timeseries.csv``'s ``contact_sigma_*``; None without one or in free space."""
+    contact_viscosity_ratio: Optional[float]
+    """Its viscosity ratio (``contact_viscosity_ratio``); None where undefined."""
+    contact_normal_in_plane: Optional[float]
+    contact_normal_out_of_plane: Optional[float]
+    psi6: float
+    """Global bond-orientational order |⟨ψ₆⟩| (``timeseries.csv``'s ``psi6``)."""
+    psi6_local: float
+    """Mean local order ⟨|ψ₆,i|⟩ (``psi6_local``)."""
     brownian_stress: Optional[np.ndarray]
     """Brownian runs: the Brownian part of ``stress`` (xx, xy, yy, zz), force/length — the mean of
     the output interval's random-finite-difference estimates, as ``timeseries.csv``'s
