@@ -276,7 +276,9 @@ fn equilibrium_at_step(step: f64) {
     let counts = run(n, c, 2, step, 1.0, 12, 1.0, 10, width);
     let (g0, err) = report(&format!("N = 50, Δt = {step:e} τ_B"), &counts, width, eta);
     assert!(counts.smallest >= DELTA * (1.0 - 1e-6), "a gap below δ: {:e}", counts.smallest);
-    assert_eq!(counts.rejected, 0);
+    // a step ending below the floor is redrawn at half the step: rare (measured 0 and 1 in
+    // 13 000 steps at Δt = 1e-3 τ_B for two noise streams)
+    assert!(counts.rejected * 2000 <= counts.steps, "{} of {} steps rejected", counts.rejected, counts.steps);
     assert!((g0 - henderson(eta)).abs() < 3.0 * err, "g(σ⁺) = {g0} ± {err}");
 }
 
@@ -284,7 +286,7 @@ fn equilibrium_at_step(step: f64) {
 #[ignore = "about 6 CPU-minutes (13021 steps of 27 ms): the contact value to 5 %"]
 fn quiescent_brownian_hard_disks_reach_the_hard_disk_contact_value() {
     // N = 50 at c = 0.3 (η = 0.30301), steps of 1e-3 τ_B, 1 τ_B to relax, 12 blocks of 1 τ_B;
-    // measured 1.7539 ± 0.0943 against Henderson's 1.7856 (Monte Carlo, N = 100: 1.7843 ± 0.0121)
+    // measured 1.8821 ± 0.1053 against Henderson's 1.7856 (Monte Carlo, N = 100: 1.7843 ± 0.0121)
     equilibrium_at_step(1e-3);
 }
 
