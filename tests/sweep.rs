@@ -255,6 +255,7 @@ fn the_studies_kept_in_the_repository_validate_with_their_point_counts() {
         ("smooth_crystal_dense_n300", 5),
         ("corner_roughness", 2 * 5),
         ("brownian_shear", 4 * 3),
+        ("brownian_shear_long", 2 * 3),
     ];
     let base = root().join("docs/studies");
     let mut listed: Vec<String> = std::fs::read_dir(&base)

@@ -3,9 +3,10 @@
 against Pe"). Reads each point's self_diffusion.csv in docs/studies/brownian_shear/data, prints
 per Péclet number the seed mean ± standard error of D_yy/(γ̇a²) = slope/2 of msd_y (gradient
 direction, relative to the layer's mean, in a² per unit strain) fitted over lags of 1 to 3
-strain, and with --plot PNG draws msd_y against the lag for every run.
+strain (of 5 to 15 strain with --long, for the runs of docs/studies/brownian_shear_long), and
+with --plot PNG draws msd_y against the lag for every run.
 
-    python3 docs/studies/brownian_shear/diffusion.py [--plot docs/img/brownian_shear_msd.png]
+    python3 docs/studies/brownian_shear/diffusion.py [STUDY_DIR] [--long] [--plot PNG]
 """
 import csv
 import glob
@@ -15,12 +16,19 @@ import os
 import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-FIT = (1.0, 3.0)
+FIT = (5.0, 15.0) if "--long" in sys.argv else (1.0, 3.0)
+
+
+def study_dir():
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    if "--plot" in sys.argv:
+        args = [a for a in args if a != sys.argv[sys.argv.index("--plot") + 1]]
+    return args[0] if args else HERE
 
 
 def runs():
     out = {}
-    for f in sorted(glob.glob(os.path.join(HERE, "data", "points", "*", "self_diffusion.csv"))):
+    for f in sorted(glob.glob(os.path.join(study_dir(), "data", "points", "*", "self_diffusion.csv"))):
         params = json.load(open(os.path.join(os.path.dirname(f), "params.json")))["params"]
         rows = list(csv.DictReader(open(f)))
         lag = [float(r["lag_strain"]) for r in rows]
@@ -37,7 +45,7 @@ def slope(xs, ys):
 
 def main():
     data = runs()
-    print("| Pe | seeds | D_yy/(γ̇a²), lags 1–3 strain | 1/Pe (D0/γ̇a²) |")
+    print(f"| Pe | seeds | D_yy/(γ̇a²), lags {FIT[0]:g}–{FIT[1]:g} strain | 1/Pe (D0/γ̇a²) |")
     print("|---|---|---|---|")
     for pe, rs in sorted(data.items()):
         ds = []
@@ -60,7 +68,7 @@ def main():
             label = "Pe = ∞ (1e12)" if pe > 1e6 else f"Pe = {pe:g}"
             for k, (lag, msd) in enumerate(rs):
                 ax.loglog(lag, msd, color=c, lw=1, label=label if k == 0 else None)
-        xs = [0.05, 4.0]
+        xs = [0.05, max(max(lag) for rs in data.values() for lag, _ in rs)]
         ax.loglog(xs, [2 * 0.1 * x for x in xs], "k--", lw=0.8, label="2·0.1·γ̇t (diffusive)")
         ax.set_xlabel("lag γ̇τ (strain)")
         ax.set_ylabel("transverse MSD ⟨(Δy − Δȳ)²⟩ N/(N−1) / a²")
