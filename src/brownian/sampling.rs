@@ -23,7 +23,8 @@ pub const MAX_LANCZOS_STEPS: usize = 400;
 /// The exact Brownian sampler of the dense reference: `R_B = (K + R_nf)_rr` formed and
 /// factorised by Cholesky, `R_B = L Lᵀ`; a sample is `v = L⁻ᵀ w` (covariance
 /// `L⁻ᵀ L⁻¹ = R_B⁻¹`). Also the split route of the fast sampler with exact pieces
-/// ([`Self::velocity_from`]), against which the fast one is checked with the same normals.
+/// ([`Self::far_velocity`], [`Self::velocity_of`]), against which the fast one is checked with
+/// the same far-field velocity.
 pub struct DenseBrownian {
     n: usize,
     d: usize,
