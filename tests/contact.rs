@@ -237,6 +237,8 @@ fn bbpgd_matches_the_dense_reference() {
         );
         // measured ≤ 9.9e-11 (w) and ≤ 8.2e-10 (λ) at residual 1e-10; PSD ≤ 2.3e-5 at 1e-7
         assert!(worst[0] < 5e-10 && worst_lambda < 5e-9, "m = {m}: {worst:?} {worst_lambda:e}");
+        // SPD: ≤ 44 iterations at every m (the documented ~40, the rate of the BB steps)
+        assert!(iters[0] <= 60, "m = {m}: {} iterations", iters[0]);
         assert!(worst[1] < 1e-4, "m = {m}: {worst:?}");
     }
     let opts = BbOptions { tolerance: 1e-10, max_iterations: 1000 };
