@@ -501,6 +501,10 @@ fn malformed_frictional_problems_are_refused_by_name() {
         w[i] = -1.0;
         assert!(matches!(friction::solve_dense(&w, &ok_q, 0.5), Err(SolveError::NotPositiveDefinite(_))));
     }
+    // a contact with no normal mobility (a zero row and column) is accepted: separating, it is
+    // released (λ = 0, so f = 0, and it slips at v⁰)
+    let s = friction::solve_dense(&[0.0, 0.0, 0.0, 1.0], &[1.0, -0.2], 0.5).unwrap();
+    assert!(s.lambda == [0.0] && s.tangential == [0.0] && (s.slip_rates[0] + 0.2).abs() <= 1e-16, "{s:?}");
     // no contacts: nothing to solve
     let s = friction::solve_dense(&[], &[], 0.5).unwrap();
     assert!(s.lambda.is_empty() && s.residual == 0.0);
@@ -575,6 +579,9 @@ fn the_tangential_problem_is_the_box_qp_with_bounds_mu_lambda() {
     );
     // measured 4.4e-17: the polish solves the stick equalities exactly
     assert!(worst < 5e-16, "{worst:e}");
+    // no drive: no force, residual 0 (unnormalised at ‖v⁰‖ = 0)
+    let s = friction::solve_tangential_dense(&[2.0, 0.5, 0.5, 1.0], &[0.0, 0.0], &[0.3, 0.0]).unwrap();
+    assert!(s.tangential == [0.0, 0.0] && s.residual == 0.0, "{s:?}");
     // bad input is refused
     assert!(matches!(friction::solve_tangential_dense(&[1.0], &[1.0, 2.0], &[1.0, 1.0]), Err(SolveError::Input(_))));
     assert!(matches!(friction::solve_tangential_dense(&[1.0], &[1.0], &[-1.0]), Err(SolveError::NonFinite(_))));
@@ -699,4 +706,71 @@ fn the_warm_form_replaces_a_meaningless_scale_or_step_length() {
     let given = run(1.0, Some(0.25));
     assert!(given.applications == 0 && given.alpha0 == 0.25, "{given:?}");
     assert!((given.residual - (4.0 * 0.3f64).min(g0[0]).abs().max((4.0 * 0.01f64).min(g0[1]).abs())).abs() <= 1e-16);
+}
+
+#[test]
+fn the_dense_friction_solution_satisfies_its_state_equalities_exactly() {
+    // the states Lemke's answer shows are polished: a sliding contact carries |f| = μλ, a
+    // sticking one slips at v = 0 and a loaded one approaches at ḣ = 0, each to the rounding
+    // of one LU solve (measured ≤ 5.5e-16)
+    let mut rng = Rng(53);
+    let (mut worst, mut slipping, mut sticking) = (0.0f64, 0usize, 0usize);
+    for trial in 0..40 {
+        let m = 2 + trial % 5;
+        let mu = [0.2, 0.5, 1.0, 2.0][trial % 4];
+        let w = random_w(&mut rng, 2 * m, 4 * m, 0.02);
+        let q: Vec<f64> = (0..2 * m).map(|i| if i < m { -rng.next_f64() } else { normal(&mut rng) }).collect();
+        let s = friction::solve_dense(&w, &q, mu).unwrap();
+        let x: Vec<f64> = s.lambda.iter().chain(&s.tangential).copied().collect();
+        let y = affine(&w, &x, &q);
+        let (ls, qs) = (inf_norm(&s.lambda), inf_norm(&q));
+        for k in 0..m {
+            let (l, f) = (s.lambda[k], s.tangential[k]);
+            if l <= 1e-9 * ls {
+                continue;
+            }
+            let mut e = y[k].abs() / qs;
+            if f.abs() >= mu * l * (1.0 - 1e-9) {
+                slipping += 1;
+                e = e.max((f.abs() - mu * l).abs() / ls);
+            } else {
+                sticking += 1;
+                e = e.max(y[m + k].abs() / qs);
+            }
+            worst = worst.max(e);
+        }
+    }
+    println!("dense friction: state equalities hold to {worst:.1e} ({slipping} sliding, {sticking} sticking contacts)");
+    assert!(slipping > 20 && sticking > 20, "{slipping} {sticking}");
+    assert!(worst < 4e-15, "{worst:e}");
+}
+
+#[test]
+fn the_tangential_problem_is_the_same_in_any_units() {
+    // f(v⁰ s, b s) = s f(v⁰, b) and f(W_tt/s, v⁰, b s) = s f: the residual is relative to ‖v⁰‖∞,
+    // so the solve meets its 1e-12 at every scale
+    let mut rng = Rng(59);
+    for m in [2usize, 5] {
+        let w = random_w(&mut rng, m, 2 * m, 0.0);
+        let v0: Vec<f64> = (0..m).map(|_| normal(&mut rng)).collect();
+        let b: Vec<f64> = (0..m).map(|_| 0.5 * rng.next_f64()).collect();
+        let base = friction::solve_tangential_dense(&w, &v0, &b).unwrap();
+        for s in [1e-6, 1e6] {
+            let vs: Vec<f64> = v0.iter().map(|v| v * s).collect();
+            let bs: Vec<f64> = b.iter().map(|v| v * s).collect();
+            let r = friction::solve_tangential_dense(&w, &vs, &bs).unwrap();
+            let ws: Vec<f64> = w.iter().map(|v| v / s).collect();
+            let r2 = friction::solve_tangential_dense(&ws, &v0, &bs).unwrap();
+            for k in 0..m {
+                let f = base.tangential[k];
+                assert!((r.tangential[k] / s - f).abs() <= 1e-14 * (1.0 + f.abs()), "scale {s:e}: {:?}", r.tangential);
+                assert!(
+                    (r2.tangential[k] / s - f).abs() <= 1e-14 * (1.0 + f.abs()),
+                    "scale {s:e}: {:?}",
+                    r2.tangential
+                );
+            }
+            assert!(r.residual <= 1e-15 && r2.residual <= 1e-15, "{:e} {:e}", r.residual, r2.residual);
+        }
+    }
 }
