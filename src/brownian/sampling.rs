@@ -8,6 +8,7 @@ use super::near_noise::NearFieldNoise;
 use super::{remove_net_force, zero_net_force_basis};
 use crate::error::{InputError, SolveError};
 use crate::lubrication::{LubricationMatrix, LubricationParameters};
+use crate::mesh::spectral::WaveRoots;
 use crate::sector::{DOF, RIGID_DOF};
 use crate::seeding::rng::Rng;
 use crate::solver::dense::DenseSolver;
@@ -26,15 +27,20 @@ pub const MAX_LANCZOS_STEPS: usize = 400;
 pub struct DenseBrownian {
     n: usize,
     d: usize,
-    /// `K^{1/2}`-like map of the far-field normals to the far-field Brownian force:
-    /// `Q A^{-1/2} Qᵀ` (`dN × dN`), `A = Qᵀ M∞ Q`.
-    far_force: Mat<f64>,
+    /// `K = Q A⁻¹ Qᵀ` (`dN × dN`), `A = Qᵀ M∞ Q`: the far-field resistance.
+    far_resistance: Mat<f64>,
+    /// `Q A^{1/2} Qᵀ`: the root of `P M∞ P`, the map of normals to a far-field velocity.
+    far_root: Mat<f64>,
     resistance: Mat<f64>,
     /// `(K + R_nf)_sr` (`3N × 3N`: the strain rows against the rigid columns; `None` at FT).
     strain_rigid: Option<Mat<f64>>,
     factor: faer::linalg::solvers::Llt<f64>,
     lower: Mat<f64>,
     near: Option<NearFieldNoise>,
+    /// In a periodic cell without near pairs: the basis `Q₃` (`3N × (3N − 2)`) of rigid
+    /// velocities with zero mean translation that the factor is in (module documentation of
+    /// [`FastBrownian`]: the mean motion is held).
+    mean_free: Option<Mat<f64>>,
 }
 
 /// The response of the Brownian mobility problem to a rigid load `f` (`3N`, reduced): rigid
@@ -74,9 +80,6 @@ impl DenseBrownian {
                 DenseSolver::MAX_PARTICLES
             )));
         }
-        if lubrication.is_none() && matches!(s.domain(), Domain::Periodic(_)) {
-            return Err(no_near_field());
-        }
         let solver = match ewald_xi {
             Some(xi) => DenseSolver::new().ewald_xi(xi),
             None => DenseSolver::new(),
@@ -101,12 +104,16 @@ impl DenseBrownian {
             &q * (&zl * z.transpose()) * q.transpose()
         };
         let k = scaled(-1.0);
-        let far_force = scaled(-0.5);
+        let far_root = scaled(0.5);
         let rigid: Vec<usize> = (0..n).flat_map(|p| (0..RIGID_DOF).map(move |c| d * p + c)).collect();
         let nf = match lubrication {
-            Some(p) => Some(LubricationMatrix::from_suspension(s, p)?.to_dense()),
+            Some(p) => Some(LubricationMatrix::from_suspension(s, p)?),
             None => None,
         };
+        let periodic = matches!(s.domain(), Domain::Periodic(_));
+        let mean_free =
+            (periodic && nf.as_ref().is_none_or(|r| r.pair_count() == 0)).then(|| zero_net_force_basis(n, RIGID_DOF));
+        let nf = nf.map(|r| r.to_dense());
         let resistance = Mat::from_fn(RIGID_DOF * n, RIGID_DOF * n, |i, j| {
             let (pi, ci, pj, cj) = (i / RIGID_DOF, i % RIGID_DOF, j / RIGID_DOF, j % RIGID_DOF);
             let near = nf
@@ -123,17 +130,39 @@ impl DenseBrownian {
                 0.5 * (k[(d * pi + qi, d * pj + cj)] + k[(d * pj + cj, d * pi + qi)]) + near
             })
         });
-        let factor = resistance.llt(Side::Lower).map_err(|_| {
-            SolveError::NotPositiveDefinite(
-                "the Brownian resistance R_B (without a near field a periodic monolayer's mean motion is unresisted)",
-            )
-        })?;
+        let reduced = match &mean_free {
+            Some(q3) => q3.transpose() * &resistance * q3,
+            None => resistance.clone(),
+        };
+        let factor =
+            reduced.llt(Side::Lower).map_err(|_| SolveError::NotPositiveDefinite("the Brownian resistance R_B"))?;
         let lower = factor.L().to_owned();
         let near = match lubrication {
             Some(p) => Some(NearFieldNoise::new(s, p)?),
             None => None,
         };
-        Ok(Self { n, d, far_force, resistance, strain_rigid, factor, lower, near })
+        Ok(Self { n, d, far_resistance: k, far_root, resistance, strain_rigid, factor, lower, near, mean_free })
+    }
+
+    /// `M_B b` for rigid right-hand sides `b` (`3N` rows): `R_B⁻¹ b`, or `Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ b`
+    /// when the mean motion is held.
+    fn mobility_of(&self, b: Mat<f64>) -> Mat<f64> {
+        match &self.mean_free {
+            Some(q3) => q3 * self.factor.solve(q3.transpose() * b),
+            None => self.factor.solve(b),
+        }
+    }
+
+    /// The basis `Q₃` of rigid velocities with zero mean translation when the mean motion is
+    /// held (a periodic cell without near pairs: [`FastBrownian`]); the factor is then that of
+    /// `Q₃ᵀ R_B Q₃` and a sample `Q₃ L⁻ᵀ w`.
+    pub fn mean_free_basis(&self) -> Option<&Mat<f64>> {
+        self.mean_free.as_ref()
+    }
+
+    /// Normals a sample draws: `3N`, or `3N − 2` when the mean motion is held.
+    pub fn normals(&self) -> usize {
+        self.lower.nrows()
     }
 
     /// `R_B` (`3N × 3N`, reduced units).
@@ -141,14 +170,14 @@ impl DenseBrownian {
         &self.resistance
     }
 
-    /// The Cholesky factor `L` (`R_B = L Lᵀ`).
+    /// The Cholesky factor `L` (`R_B = L Lᵀ`; `Q₃ᵀ R_B Q₃ = L Lᵀ` when the mean motion is held).
     pub fn factor(&self) -> &Mat<f64> {
         &self.lower
     }
 
-    /// `M_B = R_B⁻¹` (`3N × 3N`).
+    /// `M_B = R_B⁻¹` (`3N × 3N`; `Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ` when the mean motion is held).
     pub fn mobility(&self) -> Mat<f64> {
-        self.factor.solve(Mat::<f64>::identity(RIGID_DOF * self.n, RIGID_DOF * self.n))
+        self.mobility_of(Mat::<f64>::identity(RIGID_DOF * self.n, RIGID_DOF * self.n))
     }
 
     /// The pair noise of the near field, if any.
@@ -156,14 +185,14 @@ impl DenseBrownian {
         self.near.as_ref()
     }
 
-    /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`).
+    /// `M_B f` for a rigid load `f` (`3N`).
     pub fn mobility_times(&self, f: &[f64]) -> Result<Vec<f64>, SolveError> {
         check_len("rigid load", f.len(), RIGID_DOF * self.n)?;
-        let v = self.factor.solve(Mat::from_fn(f.len(), 1, |i, _| f[i]));
+        let v = self.mobility_of(Mat::from_fn(f.len(), 1, |i, _| f[i]));
         Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
     }
 
-    /// The response to a rigid load `f` (`3N`): `v = R_B⁻¹ f` and `s_f = (K + R_nf)_sr v`.
+    /// The response to a rigid load `f` (`3N`): `v = M_B f` and `s_f = (K + R_nf)_sr v`.
     pub fn response(&self, f: &[f64]) -> Result<LoadResponse, SolveError> {
         let v = self.mobility_times(f)?;
         let stresslets_on_fluid = match &self.strain_rigid {
@@ -179,14 +208,16 @@ impl DenseBrownian {
         self.strain_rigid.as_ref().map(|b| b * self.mobility())
     }
 
-    /// A sample `v = L⁻ᵀ w` for `3N` fresh normals.
+    /// A sample `v = L⁻ᵀ w` for [`Self::normals`] fresh normals.
     pub fn sample(&self, rng: &mut Rng) -> Vec<f64> {
-        let w: Vec<f64> = (0..RIGID_DOF * self.n).map(|_| rng.normal()).collect();
-        self.velocity_of_normals(&w)
+        let w: Vec<f64> = (0..self.normals()).map(|_| rng.normal()).collect();
+        self.velocity_of_normals(&w).expect("as many normals as the factor's rows")
     }
 
-    /// `v = L⁻ᵀ w` (back substitution).
-    pub fn velocity_of_normals(&self, w: &[f64]) -> Vec<f64> {
+    /// `v = L⁻ᵀ w` (back substitution; `Q₃ L⁻ᵀ w` when the mean motion is held) for
+    /// [`Self::normals`] normals `w`.
+    pub fn velocity_of_normals(&self, w: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("Brownian normals", w.len(), self.normals())?;
         let l = &self.lower;
         let dim = w.len();
         let mut v = w.to_vec();
@@ -197,33 +228,33 @@ impl DenseBrownian {
             }
             v[i] = acc / l[(i, i)];
         }
-        v
+        Ok(match &self.mean_free {
+            Some(q3) => (0..q3.nrows()).map(|i| (0..dim).map(|k| q3[(i, k)] * v[k]).sum()).collect(),
+            None => v,
+        })
     }
 
-    /// The split route with exact pieces: far-field Brownian force `Q A^{-1/2} Qᵀ w₁` (`w₁`:
-    /// `dN` normals), near-field load `f₂` from `w₂` (6 a pair image), `v = R_B⁻¹ (…)_r`.
-    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<Vec<f64>, SolveError> {
-        check_len("far-field Brownian normals", w_far.len(), self.d * self.n)?;
-        let w = Mat::from_fn(w_far.len(), 1, |i, _| w_far[i]);
-        let f = &self.far_force * &w;
+    /// The split route's fluctuating far-field velocity with exact pieces: `g = Q A^{1/2} Qᵀ w`
+    /// (`w`: `dN` normals; covariance `P M∞ P`).
+    pub fn far_velocity(&self, w: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("far-field Brownian normals", w.len(), self.d * self.n)?;
+        let g = &self.far_root * Mat::from_fn(w.len(), 1, |i, _| w[i]);
+        Ok((0..g.nrows()).map(|i| g[(i, 0)]).collect())
+    }
+
+    /// The split route's velocity: far-field Brownian force `K g` of the far-field velocity `g`
+    /// (`dN`), near-field load `f₂` from `w_near` (6 a pair image), `v = M_B (K g + f₂)_r`.
+    pub fn velocity_of(&self, g: &[f64], w_near: &[f64]) -> Result<Vec<f64>, SolveError> {
+        check_len("far-field Brownian velocity", g.len(), self.d * self.n)?;
+        let f = &self.far_resistance * Mat::from_fn(g.len(), 1, |i, _| g[i]);
         let f2 = match &self.near {
             Some(nn) => nn.load_from(w_near)?,
             None => vec![0.0; RIGID_DOF * self.n],
         };
         let rhs = Mat::from_fn(RIGID_DOF * self.n, 1, |i, _| f[(self.d * (i / RIGID_DOF) + i % RIGID_DOF, 0)] + f2[i]);
-        let v = self.factor.solve(&rhs);
+        let v = self.mobility_of(rhs);
         Ok((0..v.nrows()).map(|i| v[(i, 0)]).collect())
     }
-}
-
-/// The refusal of a periodic Brownian sampler without a near field.
-fn no_near_field() -> SolveError {
-    InputError::new(
-        "brownian",
-        "in a periodic cell needs the near field (hydrodynamics.lubrication): without it the mean motion of the \
-         monolayer is unresisted and its Brownian displacement undefined",
-    )
-    .into()
 }
 
 fn check_len(what: &str, got: usize, want: usize) -> Result<(), SolveError> {
@@ -236,7 +267,7 @@ fn check_len(what: &str, got: usize, want: usize) -> Result<(), SolveError> {
 /// How one fast Brownian sample went.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FastSampleReport {
-    /// Lanczos steps of the far-field square root.
+    /// Lanczos steps of the real-space square root.
     pub lanczos_steps: usize,
     /// The relative change of its last step.
     pub lanczos_change: f64,
@@ -246,10 +277,13 @@ pub struct FastSampleReport {
 
 /// The Brownian sampler of the fast solver: never forms `M∞^{1/2}` or `R_B`.
 ///
-/// 1. `g = (P M∞ P)^{1/2} P w₁` by Lanczos on the far-field operator ([`super::lanczos`]), `P`
-///    the projector on zero net force (`dN`): the far-field Brownian force is `K g`, whose
-///    covariance is `K = (P M∞ P)⁺` (the Banchio–Brady term `M∞^{-1/2} w₁` with the net-force
-///    mode removed), and `g` is the fluctuating far-field velocity it stands for.
+/// 1. `g` of covariance `P M∞ P` by the positive split `M∞ = M_r + M_w` ([`Self::far_velocity`]):
+///    `P (P M_r P)^{1/2} P w_r` by Lanczos on the real-space part ([`super::lanczos`]; `M_r` is
+///    local and well conditioned, so the steps do not grow with `N`) plus `P B ζ`, the
+///    wave-space part's exact root on the mesh (`B Bᵀ = M_w`); `P` the projector on zero net
+///    force (`dN`): the far-field Brownian force is `K g`, whose covariance is
+///    `K = (P M∞ P)⁺` (the Banchio–Brady term `M∞^{-1/2} w₁` with the net-force mode removed),
+///    and `g` is the fluctuating far-field velocity it stands for.
 /// 2. `f₂` from the pair square roots ([`NearFieldNoise`]).
 /// 3. `R_B v = (K g)_r + f₂` solved in the force form with `λ = K (V − g)`, `V = (v, 0)`: `λ`
 ///    has zero net force and `M∞ λ = V − g − U α` for a uniform velocity `α` (2 unknowns: the
@@ -259,14 +293,23 @@ pub struct FastSampleReport {
 ///    linearity `λ = λ₀ + Σ α_c λ_c`, the two `λ_c` solved once per configuration
 ///    ([`Self::new`]); `α` from the 2×2 system "net force of `λ` = 0".
 ///
-/// A periodic cell needs a near field: without one `R_B u_c = 0` (a uniform translation of the
-/// whole monolayer meets no resistance once the net-force mode's mobility is unbounded) and the
-/// 2×2 system is singular.
+/// A periodic cell without near pairs (no lubrication, or no pair within its cut-off) has
+/// `R_B u_c = 0`: a uniform translation of the whole monolayer meets no resistance once the
+/// net-force mode's mobility is unbounded, and its Brownian displacement is undefined. There the
+/// mean motion is held: `v` is taken with zero mean translation (`α` so chosen) and the load with
+/// zero net force, so `M_B = Q₃ (Q₃ᵀ R_B Q₃)⁻¹ Q₃ᵀ` (`Q₃` a basis of rigid velocities with zero
+/// mean translation), the limit of the relative motion as the near field's resistance to a
+/// uniform translation vanishes; the net force of `λ` is then zero by itself (`λ_r = f₂ = 0`).
 pub struct FastBrownian<'a> {
     ops: &'a dyn ResistanceOperators,
     near: Option<NearFieldNoise>,
     /// Per uniform direction `c`: `v_c + u_c`, the net far-field force of `λ_c`, and `λ_c`.
     uniform: Vec<(Vec<f64>, [f64; 2], Vec<f64>)>,
+    /// A periodic cell without near pairs: the mean motion is held.
+    mean_held: bool,
+    /// The wave-space part's mode-wise square roots, made at the first sample (mobility
+    /// products do not need them).
+    roots: std::cell::OnceCell<WaveRoots>,
     tol: f64,
 }
 
@@ -297,10 +340,9 @@ impl<'a> FastBrownian<'a> {
             None => None,
         };
         let mut uniform = Vec::new();
-        if periodic {
-            let Some(r) = ops.near_field() else {
-                return Err(no_near_field());
-            };
+        let near_pairs = ops.near_field().is_some_and(|r| r.pair_count() > 0);
+        let mean_held = periodic && !near_pairs;
+        if let (true, Some(r)) = (periodic && near_pairs, ops.near_field()) {
             for c in 0..2 {
                 let mut u = vec![0.0; RIGID_DOF * n];
                 (0..n).for_each(|p| u[RIGID_DOF * p + c] = 1.0);
@@ -326,7 +368,7 @@ impl<'a> FastBrownian<'a> {
             }
         }
         let tol = crate::solver::fast::KRYLOV_SHARE * ops.tolerance();
-        Ok(Self { ops, near, uniform, tol })
+        Ok(Self { ops, near, uniform, mean_held, roots: std::cell::OnceCell::new(), tol })
     }
 
     /// The pair noise of the near field, if any.
@@ -334,12 +376,17 @@ impl<'a> FastBrownian<'a> {
         self.near.as_ref()
     }
 
-    /// The velocity for given normals: `w_far` (`dN`) and `w_near` (6 a pair image).
-    pub fn velocity_from(&self, w_far: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
+    /// The fluctuating far-field velocity `g` (`dN`, zero net force, covariance `P M∞ P`) of
+    /// the positive split `M∞ = M_r + M_w`: `g = P [(P M_r P)^{1/2} P w_r + B ζ]`, the real-space
+    /// root by Lanczos (`w_r`: `dN` normals) and the wave-space one exact on the mesh
+    /// (`ζ`: [`ResistanceOperators::wave_normals`] normals, `B Bᵀ = M_w`); with the Lanczos
+    /// steps and their last relative change.
+    pub fn far_velocity(&self, w_real: &[f64], zeta: &[f64]) -> Result<(Vec<f64>, usize, f64), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
-        check_len("far-field Brownian normals", w_far.len(), d * n)?;
-        let periodic = !self.uniform.is_empty();
-        let mut b = w_far.to_vec();
+        check_len("real-space Brownian normals", w_real.len(), d * n)?;
+        check_len("wave-space Brownian normals", zeta.len(), self.ops.wave_normals())?;
+        let periodic = !self.uniform.is_empty() || self.mean_held;
+        let mut b = w_real.to_vec();
         if periodic {
             remove_net_force(&mut b, d);
         }
@@ -349,22 +396,32 @@ impl<'a> FastBrownian<'a> {
             if periodic {
                 remove_net_force(&mut y, d);
             }
-            self.ops.far_field(&y, out);
+            self.ops.far_field_real(&y, out);
             if periodic {
                 remove_net_force(out, d);
             }
         };
         let LanczosSqrt { x: mut g, iterations, last_change } =
             sqrt_times(&mut apply, &b, self.tol, MAX_LANCZOS_STEPS)?;
+        self.ops.wave_sample_add(self.wave_roots(), zeta, &mut g);
         if periodic {
             remove_net_force(&mut g, d);
         }
+        Ok((g, iterations, last_change))
+    }
+
+    /// The Brownian velocity `v = R_B⁻¹ ((K g)_r + f₂)` of a fluctuating far-field velocity `g`
+    /// (`dN`, zero net force) and the pair normals `w_near` (6 a pair image): one force-form
+    /// solve; with its GMRES iterations.
+    pub fn velocity_of(&self, g: &[f64], w_near: &[f64]) -> Result<(Vec<f64>, usize), SolveError> {
+        let (n, d) = (self.ops.particles(), self.ops.unknowns());
+        check_len("far-field Brownian velocity", g.len(), d * n)?;
         let f2 = match &self.near {
             Some(nn) => nn.load_from(w_near)?,
             None => vec![0.0; RIGID_DOF * n],
         };
-        let (v, _, krylov_iterations) = self.solve_with(&f2, &g)?;
-        Ok((v, FastSampleReport { lanczos_steps: iterations, lanczos_change: last_change, krylov_iterations }))
+        let (v, _, krylov_iterations) = self.solve_with(&f2, g)?;
+        Ok((v, krylov_iterations))
     }
 
     /// `M_B f = R_B⁻¹ f` for a rigid load `f` (`3N`), one force-form solve; with the number of
@@ -405,6 +462,10 @@ impl<'a> FastBrownian<'a> {
     fn solve_with(&self, f2: &[f64], g: &[f64]) -> Result<(Vec<f64>, Vec<f64>, usize), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
         let periodic = !self.uniform.is_empty();
+        let mut f2 = f2.to_vec();
+        if self.mean_held {
+            remove_net_force(&mut f2, RIGID_DOF);
+        }
         let gr: Vec<f64> =
             (0..n).flat_map(|p| (0..RIGID_DOF).map(move |q| (p, q))).map(|(p, q)| g[d * p + q]).collect();
         let mut rg = vec![0.0; RIGID_DOF * n];
@@ -434,16 +495,28 @@ impl<'a> FastBrownian<'a> {
                 lam.iter_mut().zip(lc).for_each(|(a, b)| *a += alpha[c] * b);
             }
         }
+        if self.mean_held {
+            remove_net_force(&mut v, RIGID_DOF);
+        }
         Ok((v, lam, sol.krylov.iterations))
     }
 
-    /// A sample for fresh normals from `rng` (the far-field ones first, then the pairs').
+    /// A sample for fresh normals from `rng` (the real-space far-field ones first, then the
+    /// wave-space ones, then the pairs').
     pub fn sample(&self, rng: &mut Rng) -> Result<(Vec<f64>, FastSampleReport), SolveError> {
         let (n, d) = (self.ops.particles(), self.ops.unknowns());
-        let w_far: Vec<f64> = (0..d * n).map(|_| rng.normal()).collect();
+        let w_real: Vec<f64> = (0..d * n).map(|_| rng.normal()).collect();
+        let zeta: Vec<f64> = (0..self.ops.wave_normals()).map(|_| rng.normal()).collect();
         let pairs = self.near.as_ref().map_or(0, |nn| nn.pair_count());
         let w_near: Vec<f64> = (0..6 * pairs).map(|_| rng.normal()).collect();
-        self.velocity_from(&w_far, &w_near)
+        let (g, lanczos_steps, lanczos_change) = self.far_velocity(&w_real, &zeta)?;
+        let (v, krylov_iterations) = self.velocity_of(&g, &w_near)?;
+        Ok((v, FastSampleReport { lanczos_steps, lanczos_change, krylov_iterations }))
+    }
+
+    /// The wave-space roots, made on first use.
+    fn wave_roots(&self) -> &WaveRoots {
+        self.roots.get_or_init(|| self.ops.wave_roots())
     }
 }
 
