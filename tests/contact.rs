@@ -2,6 +2,8 @@
 //! and its hard limit, the contact stress, and the rough-pair reference trajectory.
 //! Run with `--nocapture` to see the measured numbers quoted in docs/validation.md ("Contact").
 
+mod common;
+
 use monolayer_sd::contact::asperity::{self, AsperityLaw};
 use monolayer_sd::contact::lcp::{minimum_map_residual, solve_bbpgd, solve_brute_force, solve_dense, BbOptions};
 use monolayer_sd::contact::stress::{contact_stress, contacts_per_particle};
@@ -84,35 +86,6 @@ impl Rng {
     }
 }
 
-/// `W = BᵀB/k (+ shift·I)` with `B` of `k × m` standard normals: SPD for `k ≥ m` or a shift,
-/// PSD of rank `k` otherwise.
-fn random_w(rng: &mut Rng, m: usize, k: usize, shift: f64) -> Vec<f64> {
-    let b: Vec<f64> = (0..k * m).map(|_| rng.normal()).collect();
-    let mut w = vec![0.0; m * m];
-    for r in 0..m {
-        for c in 0..m {
-            w[r * m + c] = (0..k).map(|t| b[t * m + r] * b[t * m + c]).sum::<f64>() / k as f64;
-        }
-        w[r * m + r] += shift;
-    }
-    w
-}
-
-/// A drive with a known complementary solution: `q = w* − Wλ*`, `λ* ⟂ w* ≥ 0`, so the LCP is
-/// solvable even for PSD `W`; about half the contacts active.
-fn solvable_q(rng: &mut Rng, w: &[f64], m: usize) -> Vec<f64> {
-    let mut lam = vec![0.0; m];
-    let mut ws = vec![0.0; m];
-    for i in 0..m {
-        if rng.next() < 0.5 {
-            lam[i] = rng.next();
-        } else {
-            ws[i] = rng.next();
-        }
-    }
-    (0..m).map(|r| ws[r] - (0..m).map(|c| w[r * m + c] * lam[c]).sum::<f64>()).collect()
-}
-
 fn check_solution(w: &[f64], q: &[f64], lam: &[f64], tol: f64) -> f64 {
     let m = q.len();
     let wv: Vec<f64> = (0..m).map(|r| q[r] + (0..m).map(|c| w[r * m + c] * lam[c]).sum::<f64>()).collect();
@@ -141,9 +114,12 @@ fn dense_lcp_matches_enumeration_and_is_exact() {
     let mut worst_diff = 0.0f64;
     for m in 1..=8 {
         for trial in 0..40 {
-            let w = random_w(&mut rng, m, m + 2, 0.0);
-            let q: Vec<f64> =
-                if trial % 2 == 0 { (0..m).map(|_| rng.normal()).collect() } else { solvable_q(&mut rng, &w, m) };
+            let w = common::random_w(|| rng.normal(), m, m + 2, 0.0);
+            let q: Vec<f64> = if trial % 2 == 0 {
+                (0..m).map(|_| rng.normal()).collect()
+            } else {
+                common::solvable_q(|| rng.next(), &w, m)
+            };
             let s = solve_dense(&w, &q).unwrap();
             worst = worst.max(check_solution(&w, &q, &s.lambda, 1e-12));
             let b = solve_brute_force(&w, &q).expect("an SPD LCP has a solution");
@@ -164,14 +140,14 @@ fn dense_lcp_large_and_semidefinite() {
     let (mut worst_spd, mut worst_psd, mut pivots) = (0.0f64, 0.0f64, 0usize);
     for m in [10, 20, 40, 60] {
         for _ in 0..5 {
-            let w = random_w(&mut rng, m, m, 0.0); // SPD but ill-conditioned (k = m)
+            let w = common::random_w(|| rng.normal(), m, m, 0.0); // SPD but ill-conditioned (k = m)
             let q: Vec<f64> = (0..m).map(|_| rng.normal()).collect();
             let s = solve_dense(&w, &q).unwrap();
             pivots = pivots.max(s.pivots);
             worst_spd = worst_spd.max(check_solution(&w, &q, &s.lambda, 1e-12));
             // rank-deficient PSD (rank m/2), solvable by construction
-            let w = random_w(&mut rng, m, m / 2, 0.0);
-            let q = solvable_q(&mut rng, &w, m);
+            let w = common::random_w(|| rng.normal(), m, m / 2, 0.0);
+            let q = common::solvable_q(|| rng.next(), &w, m);
             let s = solve_dense(&w, &q).unwrap();
             worst_psd = worst_psd.max(check_solution(&w, &q, &s.lambda, 1e-12));
         }
@@ -194,8 +170,12 @@ fn bbpgd_matches_the_dense_reference() {
             // semidefinite problems (non-unique λ) converge more slowly: looser tolerance
             let opts = BbOptions { tolerance: if psd { 1e-7 } else { 1e-10 }, max_iterations: 100_000 };
             for _ in 0..4 {
-                let w = if psd { random_w(&mut rng, m, m.div_ceil(2), 0.0) } else { random_w(&mut rng, m, 2 * m, 0.0) };
-                let q = solvable_q(&mut rng, &w, m);
+                let w = if psd {
+                    common::random_w(|| rng.normal(), m, m.div_ceil(2), 0.0)
+                } else {
+                    common::random_w(|| rng.normal(), m, 2 * m, 0.0)
+                };
+                let q = common::solvable_q(|| rng.next(), &w, m);
                 let exact = solve_dense(&w, &q).unwrap();
                 let mut lam = vec![0.0; m];
                 let mut napply = 0;
@@ -243,8 +223,8 @@ fn bbpgd_matches_the_dense_reference() {
     }
     let opts = BbOptions { tolerance: 1e-10, max_iterations: 1000 };
     // warm start at the answer: converged after the start-up applications
-    let w = random_w(&mut rng, 8, 16, 0.0);
-    let q = solvable_q(&mut rng, &w, 8);
+    let w = common::random_w(|| rng.normal(), 8, 16, 0.0);
+    let q = common::solvable_q(|| rng.next(), &w, 8);
     let mut lam = solve_dense(&w, &q).unwrap().lambda;
     let rep = solve_bbpgd(
         |x: &[f64], o: &mut [f64]| -> Result<(), ()> {
@@ -584,7 +564,7 @@ use monolayer_sd::contact::stress::frictional_contact_stress;
 /// A frictional test problem: `W` (2m × 2m, SPD or PSD of rank `k`) and a drive that pushes
 /// about two thirds of the contacts together and shears all of them.
 fn friction_problem(rng: &mut Rng, m: usize, k: usize, shift: f64) -> (Vec<f64>, Vec<f64>) {
-    let w = random_w(rng, 2 * m, k, shift);
+    let w = common::random_w(|| rng.normal(), 2 * m, k, shift);
     let q: Vec<f64> = (0..2 * m)
         .map(|i| {
             if i < m {
@@ -755,7 +735,7 @@ fn the_dense_lcp_is_invariant_under_the_units_of_the_mobility() {
     let mut rng = Rng(23);
     for m in [3usize, 8, 20] {
         for _ in 0..4 {
-            let w = random_w(&mut rng, m, m + 2, 0.0);
+            let w = common::random_w(|| rng.normal(), m, m + 2, 0.0);
             let q: Vec<f64> = (0..m).map(|_| rng.normal()).collect();
             let base = solve_dense(&w, &q).unwrap();
             for s in [1e-8, 1e8] {

@@ -20,34 +20,6 @@ fn normal(rng: &mut Rng) -> f64 {
     (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
 }
 
-/// `W = BᵀB/k + shift·I` with `B` of `k × m` standard normals (SPD for `k ≥ m` or a shift).
-fn random_w(rng: &mut Rng, m: usize, k: usize, shift: f64) -> Vec<f64> {
-    let b: Vec<f64> = (0..k * m).map(|_| normal(rng)).collect();
-    let mut w = vec![0.0; m * m];
-    for r in 0..m {
-        for c in 0..m {
-            w[r * m + c] = (0..k).map(|t| b[t * m + r] * b[t * m + c]).sum::<f64>() / k as f64;
-        }
-        w[r * m + r] += shift;
-    }
-    w
-}
-
-/// A drive with a known complementary solution: `q = w* − Wλ*`, `λ* ⟂ w* ≥ 0`, about half the
-/// contacts loaded (solvable for semidefinite `W` too).
-fn solvable_q(rng: &mut Rng, w: &[f64], m: usize) -> Vec<f64> {
-    let mut lam = vec![0.0; m];
-    let mut ws = vec![0.0; m];
-    for i in 0..m {
-        if rng.next_f64() < 0.5 {
-            lam[i] = rng.next_f64();
-        } else {
-            ws[i] = rng.next_f64();
-        }
-    }
-    (0..m).map(|r| ws[r] - (0..m).map(|c| w[r * m + c] * lam[c]).sum::<f64>()).collect()
-}
-
 /// `W x + q` (row-major `m × m`).
 fn affine(w: &[f64], x: &[f64], q: &[f64]) -> Vec<f64> {
     let m = q.len();
@@ -145,7 +117,7 @@ fn box_bbpgd_matches_the_enumerated_box_qp() {
     let (mut worst_x, mut worst_r, mut most) = (0.0f64, 0.0f64, 0usize);
     for m in 1..=6 {
         for _ in 0..12 {
-            let w = random_w(&mut rng, m, 2 * m, 0.0);
+            let w = common::random_w(|| normal(&mut rng), m, 2 * m, 0.0);
             let q: Vec<f64> = (0..m).map(|_| normal(&mut rng)).collect();
             let (mut lower, mut upper) = (vec![0.0; m], vec![f64::INFINITY; m]);
             for i in 0..m {
@@ -274,8 +246,8 @@ fn the_warm_iteration_is_the_cold_one_written_on_changes() {
     // the iteration counts drift apart after a few hundred iterations)
     for (m, k, shift) in [(3usize, 6usize, 0.0), (10, 20, 0.0), (30, 60, 0.0), (60, 120, 0.0), (20, 20, 1e-2)] {
         for _ in 0..4 {
-            let w = random_w(&mut rng, m, k, shift);
-            let q = solvable_q(&mut rng, &w, m);
+            let w = common::random_w(|| normal(&mut rng), m, k, shift);
+            let q = common::solvable_q(|| rng.next_f64(), &w, m);
             if q.iter().all(|v| *v >= 0.0) {
                 continue;
             }
@@ -343,8 +315,8 @@ fn the_safeguard_keeps_the_objective_below_its_recent_maximum() {
     let mut limited = 0usize;
     for (m, k) in [(20usize, 10usize), (40, 20), (60, 30)] {
         for _ in 0..4 {
-            let w = random_w(&mut rng, m, k, 1e-3);
-            let q = solvable_q(&mut rng, &w, m);
+            let w = common::random_w(|| normal(&mut rng), m, k, 1e-3);
+            let q = common::solvable_q(|| rng.next_f64(), &w, m);
             let zero = vec![0.0; m];
             let f = |l: &[f64]| 0.5 * dot(l, &affine(&w, l, &zero)) + dot(&q, l);
             let (mut l, mut g) = (vec![0.0; m], q.clone());
@@ -396,7 +368,7 @@ fn enumeration_is_invariant_under_the_units_of_w_and_q() {
     let mut rng = Rng(29);
     for m in [2usize, 5, 8] {
         for _ in 0..4 {
-            let w = random_w(&mut rng, m, m + 2, 0.0);
+            let w = common::random_w(|| normal(&mut rng), m, m + 2, 0.0);
             let q: Vec<f64> = (0..m).map(|_| normal(&mut rng)).collect();
             let base = solve_dense(&w, &q).unwrap();
             for (sw, sq) in [(1.0, 1e8), (1.0, 1e-8), (1e8, 1e8), (1e-6, 1.0)] {
@@ -520,7 +492,7 @@ fn the_forces_of_a_state_assignment_satisfy_its_equalities() {
     let mut worst = 0.0f64;
     for m in 1..=5 {
         for _ in 0..20 {
-            let w = random_w(&mut rng, 2 * m, 4 * m, 0.0);
+            let w = common::random_w(|| normal(&mut rng), 2 * m, 4 * m, 0.0);
             let q: Vec<f64> = (0..2 * m).map(|_| normal(&mut rng)).collect();
             let mu = 0.2 + rng.next_f64();
             let states: Vec<ContactState> = (0..m).map(|_| all[(rng.next_f64() * 4.0) as usize]).collect();
@@ -553,7 +525,7 @@ fn the_tangential_problem_is_the_box_qp_with_bounds_mu_lambda() {
     let (mut worst, mut worst_r) = (0.0f64, 0.0f64);
     for m in 1..=6 {
         for _ in 0..10 {
-            let w = random_w(&mut rng, m, 2 * m, 0.0);
+            let w = common::random_w(|| normal(&mut rng), m, 2 * m, 0.0);
             let v0: Vec<f64> = (0..m).map(|_| normal(&mut rng)).collect();
             let b: Vec<f64> = (0..m).map(|_| if rng.next_f64() < 0.15 { 0.0 } else { 0.6 * rng.next_f64() }).collect();
             let lo: Vec<f64> = b.iter().map(|v| -v).collect();
@@ -597,10 +569,10 @@ fn the_dense_residual_is_measured_at_the_largest_diagonal_entry() {
     let mut worst = 0.0f64;
     for m in [6usize, 12, 20] {
         for _ in 0..4 {
-            let w0 = random_w(&mut rng, m, m / 2, 0.0);
+            let w0 = common::random_w(|| normal(&mut rng), m, m / 2, 0.0);
             let d: Vec<f64> = (0..m).map(|i| 10f64.powf(-4.0 * (m - 1 - i) as f64 / (m - 1) as f64).sqrt()).collect();
             let w: Vec<f64> = (0..m * m).map(|e| d[e / m] * w0[e] * d[e % m]).collect();
-            let q = solvable_q(&mut rng, &w, m);
+            let q = common::solvable_q(|| rng.next_f64(), &w, m);
             let s = solve_dense(&w, &q).unwrap();
             let omega = (0..m).fold(0.0f64, |a, i| a.max(w[i * m + i]));
             let r = minimum_map_residual(&s.lambda, &affine(&w, &s.lambda, &q), &q, omega);
@@ -621,7 +593,7 @@ fn the_reported_residual_at_the_start_is_the_documented_one() {
     // scale ω: 1/α₀, α₀ = gᵀg/gᵀWg of the projected gradient (or the α₀ given to the warm form)
     let mut rng = Rng(47);
     for m in [3usize, 8] {
-        let w = random_w(&mut rng, m, 2 * m, 0.0);
+        let w = common::random_w(|| normal(&mut rng), m, 2 * m, 0.0);
         let zero = vec![0.0; m];
         let apply = |v: &[f64], o: &mut [f64]| -> Result<(), ()> {
             o.copy_from_slice(&affine(&w, v, &zero));
@@ -718,7 +690,7 @@ fn the_dense_friction_solution_satisfies_its_state_equalities_exactly() {
     for trial in 0..40 {
         let m = 2 + trial % 5;
         let mu = [0.2, 0.5, 1.0, 2.0][trial % 4];
-        let w = random_w(&mut rng, 2 * m, 4 * m, 0.02);
+        let w = common::random_w(|| normal(&mut rng), 2 * m, 4 * m, 0.02);
         let q: Vec<f64> = (0..2 * m).map(|i| if i < m { -rng.next_f64() } else { normal(&mut rng) }).collect();
         let s = friction::solve_dense(&w, &q, mu).unwrap();
         let x: Vec<f64> = s.lambda.iter().chain(&s.tangential).copied().collect();
@@ -751,7 +723,7 @@ fn the_tangential_problem_is_the_same_in_any_units() {
     // so the solve meets its 1e-12 at every scale
     let mut rng = Rng(59);
     for m in [2usize, 5] {
-        let w = random_w(&mut rng, m, 2 * m, 0.0);
+        let w = common::random_w(|| normal(&mut rng), m, 2 * m, 0.0);
         let v0: Vec<f64> = (0..m).map(|_| normal(&mut rng)).collect();
         let b: Vec<f64> = (0..m).map(|_| 0.5 * rng.next_f64()).collect();
         let base = friction::solve_tangential_dense(&w, &v0, &b).unwrap();

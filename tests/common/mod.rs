@@ -234,3 +234,33 @@ pub fn random_cell_scene(n: usize, c: f64, s: u64) -> String {
         "[fluid]\nviscosity = 1.0\n[particles]\nradius = 1.0\nrandom = {{ n = {n}, area_fraction = {c}, seed = {s} }}\n[domain]\nkind = \"reproducing\"\n"
     )
 }
+
+/// `W = BᵀB/k + shift·I` (`m × m`, row-major) with `B` of `k × m` draws of `normal`: SPD for
+/// `k ≥ m` or a shift, PSD of rank `k` otherwise (the random contact matrices of the LCP tests).
+pub fn random_w(mut normal: impl FnMut() -> f64, m: usize, k: usize, shift: f64) -> Vec<f64> {
+    let b: Vec<f64> = (0..k * m).map(|_| normal()).collect();
+    let mut w = vec![0.0; m * m];
+    for r in 0..m {
+        for c in 0..m {
+            w[r * m + c] = (0..k).map(|t| b[t * m + r] * b[t * m + c]).sum::<f64>() / k as f64;
+        }
+        w[r * m + r] += shift;
+    }
+    w
+}
+
+/// A drive with a known complementary solution: `q = w* − Wλ*`, `λ* ⟂ w* ≥ 0` (draws of
+/// `uniform` in `[0, 1)`), so the LCP is solvable even for PSD `W`; about half the contacts
+/// loaded.
+pub fn solvable_q(mut uniform: impl FnMut() -> f64, w: &[f64], m: usize) -> Vec<f64> {
+    let mut lam = vec![0.0; m];
+    let mut ws = vec![0.0; m];
+    for i in 0..m {
+        if uniform() < 0.5 {
+            lam[i] = uniform();
+        } else {
+            ws[i] = uniform();
+        }
+    }
+    (0..m).map(|r| ws[r] - (0..m).map(|c| w[r * m + c] * lam[c]).sum::<f64>()).collect()
+}
