@@ -942,3 +942,28 @@ fn the_wave_space_sample_has_exactly_the_wave_space_mobility_as_covariance() {
     );
     assert!(e < 1e-12, "B Bᵀ vs M_w: {e:e}");
 }
+
+#[test]
+fn samplers_refuse_normals_and_velocities_of_the_wrong_length_by_name() {
+    let params = LubricationParameters::default();
+    let (susp, _) = monolayer(16, 0.3, 3);
+    let n = susp.len();
+    let dense = DenseBrownian::new(&susp, None, Some(&params)).unwrap();
+    let err = dense.velocity_of_normals(&vec![0.0; 3 * n - 1]).unwrap_err().to_string();
+    assert!(err.contains("Brownian normals"), "{err}");
+    let err = dense.far_velocity(&vec![0.0; 6 * n + 1]).unwrap_err().to_string();
+    assert!(err.contains("far-field Brownian normals"), "{err}");
+    let err = dense.velocity_of(&vec![0.0; 5], &[]).unwrap_err().to_string();
+    assert!(err.contains("far-field Brownian velocity"), "{err}");
+    let solver = FastSolver::new(1e-4).unwrap().with_lubrication(params);
+    let problem = solver.prepare_fast(&susp).unwrap();
+    let fast = FastBrownian::new(&problem, &susp, Some(&params)).unwrap();
+    use monolayer_sd::solver::ResistanceOperators;
+    let zeta = vec![0.0; problem.wave_normals()];
+    let err = fast.far_velocity(&vec![0.0; 6 * n - 6], &zeta).unwrap_err().to_string();
+    assert!(err.contains("real-space Brownian normals"), "{err}");
+    let err = fast.far_velocity(&vec![0.0; 6 * n], &zeta[1..]).unwrap_err().to_string();
+    assert!(err.contains("wave-space Brownian normals"), "{err}");
+    let err = fast.velocity_of(&vec![0.0; 3 * n], &[]).unwrap_err().to_string();
+    assert!(err.contains("far-field Brownian velocity"), "{err}");
+}
