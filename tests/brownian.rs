@@ -953,7 +953,7 @@ fn samplers_refuse_normals_and_velocities_of_the_wrong_length_by_name() {
     assert!(err.contains("Brownian normals"), "{err}");
     let err = dense.far_velocity(&vec![0.0; 6 * n + 1]).unwrap_err().to_string();
     assert!(err.contains("far-field Brownian normals"), "{err}");
-    let err = dense.velocity_of(&vec![0.0; 5], &[]).unwrap_err().to_string();
+    let err = dense.velocity_of(&[0.0; 5], &[]).unwrap_err().to_string();
     assert!(err.contains("far-field Brownian velocity"), "{err}");
     let solver = FastSolver::new(1e-4).unwrap().with_lubrication(params);
     let problem = solver.prepare_fast(&susp).unwrap();
